@@ -1,0 +1,1 @@
+"""Command-line tools, configuration and wiring of devices to the tree."""

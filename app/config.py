@@ -1,0 +1,357 @@
+"""The typed configuration schema and its loader.
+
+``config.yaml`` (shipped inside the package) holds every default. ``--config FILE`` names a file that is
+laid over it: a user writes only what changes. Every key is checked against the schema below; an unknown
+key, a wrong type or an out-of-range value raises :class:`ConfigError` with one line naming the file, the
+key, the value and what is allowed.
+
+Device sections (``arm``, ``gripper``, ``sensors``, ``camera``) carry a ``type:``; each type has its own
+dataclass in :data:`DEVICE_TYPES`, which the real-hardware backends extend with
+:func:`register_device_type`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "config.yaml"
+
+
+class ConfigError(ValueError):
+    """A configuration file is missing, unreadable, or breaks the schema."""
+
+    def __init__(self, file: str | Path, key: str, value: Any, expected: str, problem: str = "") -> None:
+        self.file, self.key, self.value, self.expected = str(file), key, value, expected
+        what = f" {problem}" if problem else ""
+        where = f"{key} = {value!r}" if key else repr(value)
+        super().__init__(f"{self.file}: {where}{what}: expected {expected}")
+
+
+def spec(default: Any = dataclasses.MISSING, *, lo: float | None = None, hi: float | None = None,
+         choices: tuple[str, ...] | None = None, length: int | None = None, doc: str = "") -> Any:
+    """A schema field: its default, the allowed range or choices, a fixed list length, a description."""
+    meta = {"lo": lo, "hi": hi, "choices": choices, "length": length, "doc": doc}
+    if isinstance(default, list):
+        return field(default_factory=lambda d=default: list(d), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+# --- sections ------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """Fixed for the whole project: outcomes move with these (FEASIBILITY.md section 1)."""
+
+    timestep_hz: int = spec(240, lo=60, hi=2000, doc="physics steps per simulated second")
+    solver_iterations: int = spec(50, lo=1, hi=1000, doc="pybullet numSolverIterations")
+    gravity: float = spec(-9.81, lo=-20.0, hi=0.0, doc="m/s^2 along z")
+
+
+@dataclass(frozen=True)
+class WorkspaceConfig:
+    """The packaging box on the table, in the robot/world frame (metres)."""
+
+    center: list[float] = spec([0.70, 0.0], length=2, doc="x, y of the box centre")
+    size: list[float] = spec([0.40, 0.30], length=2, lo=0.05, hi=2.0, doc="inner x, y extent of the box")
+    wall_height: float = spec(0.06, lo=0.0, hi=0.5)
+    wall_thickness: float = spec(0.01, lo=0.001, hi=0.1)
+    table_height: float = spec(0.72, lo=0.0, hi=1.5, doc="z of the table top (the box floor)")
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Limits every backend enforces; margins are noted in config.yaml."""
+
+    max_grip_force: int = spec(200, lo=0, hi=255, doc="cap on the 0-255 force command")
+    max_fingertip_force: float = spec(60.0, lo=1.0, hi=500.0, doc="N; arm motion stops above this")
+    min_palm_height: float = spec(0.005, lo=0.0, hi=0.5, doc="m above the table top, palm underside")
+    max_palm_height: float = spec(0.45, lo=0.05, hi=2.0, doc="m above the table top")
+    max_speed: float = spec(0.5, lo=0.001, hi=2.0, doc="m/s, Cartesian palm speed")
+    max_yaw_rate: float = spec(3.0, lo=0.01, hi=10.0, doc="rad/s")
+
+
+@dataclass(frozen=True)
+class GraspConfig:
+    """The grasp interaction (approach, close, lift, hold) shared by the tree, collection and evaluation."""
+
+    approach_s: float = spec(0.3, lo=0.0, hi=5.0, doc="descent to the grasp pose")
+    approach_height: float = spec(0.05, lo=0.0, hi=0.3, doc="m above the grasp pose where descent starts")
+    close_s: float = spec(1.5, lo=0.1, hi=10.0, doc="time given to the fingers to close")
+    lift_height: float = spec(0.15, lo=0.01, hi=0.5, doc="m")
+    lift_s: float = spec(1.0, lo=0.1, hi=10.0)
+    hold_s: float = spec(0.5, lo=0.0, hi=10.0)
+    close_speed: int = spec(255, lo=0, hi=255)
+    close_force: int = spec(150, lo=0, hi=255)
+    success_height: float = spec(0.08, lo=0.01, hi=0.5, doc="m the object must rise to count as lifted")
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    gui: bool = spec(False, doc="open the pybullet GUI")
+    seed: int = spec(0, lo=0, hi=2**31 - 1)
+    objects: str = spec("test.yaml", doc="object set: a path, or the name of a set shipped in sim_backend/objects")
+
+
+# --- device sections: one dataclass per type -------------------------------------------------------------
+@dataclass(frozen=True)
+class SimWristArmConfig:
+    """A kinematic wrist (the gripper's palm driven by a constraint); it never enters the table or walls."""
+
+    type: str = "sim_wrist"
+    speed: float = spec(0.25, lo=0.001, hi=2.0, doc="default Cartesian speed, m/s")
+    transit_height: float = spec(0.12, lo=0.02, hi=0.5, doc="m above the table for moves over the walls")
+    max_force: float = spec(400.0, lo=1.0, hi=5000.0, doc="N the wrist constraint may exert")
+
+
+@dataclass(frozen=True)
+class SimGripperConfig:
+    type: str = "sim"
+    activation_s: float = spec(0.2, lo=0.0, hi=10.0, doc="time the activation takes")
+    mode_change_s: float = spec(0.3, lo=0.0, hi=10.0, doc="time a mode change takes")
+
+
+@dataclass(frozen=True)
+class SimSensorsConfig:
+    """Fingertip sensors from the pad contact forces plus a sensor model."""
+
+    type: str = "sim"
+    rate_hz: float = spec(100.0, lo=1.0, hi=1000.0)
+    noise_std: float = spec(0.2, lo=0.0, hi=10.0, doc="N, Gaussian white noise per axis")
+    bias_std: float = spec(0.05, lo=0.0, hi=10.0, doc="N, per-axis offset drawn once per connect")
+    quantization: float = spec(0.01, lo=0.0, hi=1.0, doc="N per count; 0 disables")
+    lowpass_hz: float = spec(30.0, lo=0.0, hi=500.0, doc="first-order low-pass cut-off; 0 disables")
+
+
+@dataclass(frozen=True)
+class SimCameraConfig:
+    """A head-mounted RGB-D camera looking down at the box."""
+
+    type: str = "sim"
+    width: int = spec(160, lo=8, hi=4096)
+    height: int = spec(120, lo=8, hi=4096)
+    fov_deg: float = spec(55.0, lo=5.0, hi=150.0, doc="vertical field of view")
+    eye: list[float] = spec([0.15, 0.0, 1.45], length=3, doc="camera position (Fetch head, roughly)")
+    target: list[float] = spec([0.70, 0.0, 0.72], length=3, doc="point the camera looks at")
+    near: float = spec(0.05, lo=0.001, hi=10.0)
+    far: float = spec(3.0, lo=0.01, hi=100.0)
+
+
+DEVICE_TYPES: dict[str, dict[str, type]] = {
+    "arm": {"sim_wrist": SimWristArmConfig},
+    "gripper": {"sim": SimGripperConfig},
+    "sensors": {"sim": SimSensorsConfig},
+    "camera": {"sim": SimCameraConfig},
+}
+
+
+def register_device_type(section: str, type_name: str, cls: type) -> None:
+    """Adds a backend type (e.g. ``gripper: robotiq_tcp``) with its options dataclass to the schema."""
+    DEVICE_TYPES.setdefault(section, {})[type_name] = cls
+
+
+@dataclass(frozen=True)
+class Config:
+    physics: PhysicsConfig
+    workspace: WorkspaceConfig
+    safety: SafetyConfig
+    grasp: GraspConfig
+    sim: SimConfig
+    arm: Any
+    gripper: Any
+    sensors: Any
+    camera: Any
+    source: str = ""
+
+    def with_overrides(self, **sections: Any) -> Config:
+        """A copy with whole sections or ``section={key: value}`` changes replaced (validated types kept)."""
+        changes = {}
+        for name, value in sections.items():
+            current = getattr(self, name)
+            changes[name] = dataclasses.replace(current, **value) if isinstance(value, dict) else value
+        return dataclasses.replace(self, **changes)
+
+
+_SECTIONS = {f.name: f for f in dataclasses.fields(Config) if f.name != "source"}
+
+
+# --- loading -------------------------------------------------------------------------------------------------
+def read_yaml(path: str | Path) -> dict[str, Any]:
+    """Reads a YAML mapping, turning every failure into a :class:`ConfigError` naming the file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ConfigError(path, "", str(path), "an existing YAML file", "does not exist") from None
+    except OSError as e:
+        raise ConfigError(path, "", str(path), "a readable YAML file", f"cannot be read ({e.strerror})") from e
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ConfigError(path, "", "<file>", "valid YAML", f"is not valid YAML{at}") from e
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(path, "", type(data).__name__, "a mapping of section names to sections",
+                          "is not a mapping")
+    return data
+
+
+def load_config(path: str | Path | None = None) -> Config:
+    """The default configuration, with the file ``path`` (if given) laid over it, validated."""
+    raw = read_yaml(DEFAULT_CONFIG)
+    sources: dict[str, str] = {}
+    _mark(raw, "", str(DEFAULT_CONFIG), sources)
+    if path is not None:
+        user = read_yaml(path)
+        _overlay(raw, user, "", str(path), sources)
+    cfg = _build_config(raw, sources)
+    return dataclasses.replace(cfg, source=str(path) if path is not None else str(DEFAULT_CONFIG))
+
+
+def _mark(tree: Any, prefix: str, src: str, sources: dict[str, str]) -> None:
+    if isinstance(tree, dict):
+        for k, v in tree.items():
+            key = f"{prefix}{k}"
+            sources[key] = src
+            _mark(v, key + ".", src, sources)
+
+
+def _overlay(base: dict, top: dict, prefix: str, src: str, sources: dict[str, str]) -> None:
+    for k, v in top.items():
+        key = f"{prefix}{k}"
+        replace_section = (prefix == "" and isinstance(v, dict) and isinstance(base.get(k), dict)
+                           and "type" in v and v["type"] != base[k].get("type"))
+        if isinstance(v, dict) and isinstance(base.get(k), dict) and not replace_section:
+            sources[key] = src
+            _overlay(base[k], v, key + ".", src, sources)
+        else:
+            base[k] = v
+            sources[key] = src
+            _mark(v, key + ".", src, sources)
+
+
+def _build_config(raw: dict[str, Any], sources: dict[str, str]) -> Config:
+    default_src = str(DEFAULT_CONFIG)
+
+    def src(key: str) -> str:
+        return sources.get(key, default_src)
+
+    for name in raw:
+        if name not in _SECTIONS:
+            raise ConfigError(src(name), name, raw[name], f"one of the sections {', '.join(_SECTIONS)}",
+                              "is an unknown section")
+    built: dict[str, Any] = {}
+    for name in _SECTIONS:
+        section = raw.get(name, {})
+        if not isinstance(section, dict):
+            raise ConfigError(src(name), name, section, "a mapping of keys to values", "is not a mapping")
+        if name in DEVICE_TYPES:
+            kinds = DEVICE_TYPES[name]
+            type_name = section.get("type")
+            if type_name not in kinds:
+                raise ConfigError(src(f"{name}.type"), f"{name}.type", type_name,
+                                  f"one of {', '.join(sorted(kinds))}", "is not a known device type")
+            built[name] = build_dataclass(kinds[type_name], section, name, src)
+        else:
+            built[name] = build_dataclass(_SECTION_TYPES[name], section, name, src)
+    return Config(**built)
+
+
+_SECTION_TYPES = {"physics": PhysicsConfig, "workspace": WorkspaceConfig, "safety": SafetyConfig,
+                  "grasp": GraspConfig, "sim": SimConfig}
+
+
+def build_dataclass(cls: type, raw: dict[str, Any], prefix: str, src: Any) -> Any:
+    """Validates ``raw`` against the dataclass ``cls`` and returns an instance.
+
+    ``src`` is a file name or a function from a dotted key to the file it came from."""
+    where = src if callable(src) else (lambda _key, s=src: str(s))
+    hints = typing.get_type_hints(cls)
+    known = {f.name: f for f in dataclasses.fields(cls)}
+    for key in raw:
+        if key not in known:
+            dotted = f"{prefix}.{key}" if prefix else str(key)
+            raise ConfigError(where(dotted), dotted, raw[key], f"one of the keys {', '.join(known)}",
+                              "is an unknown key")
+    values = {}
+    for name, f in known.items():
+        dotted = f"{prefix}.{name}" if prefix else name
+        if name not in raw:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise ConfigError(where(prefix or name), dotted, None, "a value", "is missing")
+            continue
+        values[name] = _check(raw[name], hints[name], f.metadata, dotted, where(dotted))
+    return cls(**values)
+
+
+def _check(value: Any, hint: Any, meta: Any, key: str, file: str) -> Any:
+    meta = dict(meta)
+    origin = typing.get_origin(hint)
+    if origin in (types.UnionType, typing.Union):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        if value is None:
+            return None
+        hint, origin = args[0], typing.get_origin(args[0])
+    if dataclasses.is_dataclass(hint):
+        if not isinstance(value, dict):
+            raise ConfigError(file, key, value, "a mapping", "is not a mapping")
+        return build_dataclass(hint, value, key, file)
+    if origin is list:
+        (item,) = typing.get_args(hint)
+        n = meta.get("length")
+        if not isinstance(value, list) or (n is not None and len(value) != n):
+            size = f"{n} " if n is not None else ""
+            raise ConfigError(file, key, value, f"a list of {size}{_type_name(item)}s", "has the wrong shape")
+        return [_check(v, item, meta, f"{key}[{i}]", file) for i, v in enumerate(value)]
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(file, key, value, "true or false", "has the wrong type")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(file, key, value, f"an integer{_range_text(meta)}", "has the wrong type")
+        _check_range(value, meta, key, file, "an integer")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            raise ConfigError(file, key, value, f"a number{_range_text(meta)}", "has the wrong type")
+        _check_range(value, meta, key, file, "a number")
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigError(file, key, value, "a string", "has the wrong type")
+        choices = meta.get("choices")
+        if choices and value not in choices:
+            raise ConfigError(file, key, value, f"one of {', '.join(choices)}", "is not allowed")
+        return value
+    raise TypeError(f"schema field {key} has an unsupported type {hint!r}")
+
+
+def _type_name(hint: Any) -> str:
+    return {float: "number", int: "integer", str: "string", bool: "boolean"}.get(hint, str(hint))
+
+
+def _range_text(meta: dict) -> str:
+    lo, hi = meta.get("lo"), meta.get("hi")
+    if lo is not None and hi is not None:
+        return f" in [{lo}, {hi}]"
+    if lo is not None:
+        return f" >= {lo}"
+    if hi is not None:
+        return f" <= {hi}"
+    return ""
+
+
+def _check_range(value: float, meta: dict, key: str, file: str, kind: str) -> None:
+    lo, hi = meta.get("lo"), meta.get("hi")
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise ConfigError(file, key, value, f"{kind}{_range_text(meta)}", "is out of range")

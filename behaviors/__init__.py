@@ -1,0 +1,1 @@
+"""py_trees behaviours of the grasping pipeline."""

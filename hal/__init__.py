@@ -1,0 +1,1 @@
+"""Hardware abstraction layer: device Protocols, readings, errors, lifecycle."""

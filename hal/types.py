@@ -1,0 +1,176 @@
+"""Readings and commands exchanged with the devices: frozen dataclasses and enums.
+
+Gripper enums mirror the Robotiq 3-Finger status fields (HARDWARE.md section A.3) so that the real driver
+maps registers onto them one to one and the simulator reports the same states.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+
+FINGERS = ("A", "B", "C")
+"""Finger names of the 3F: A is the thumb, opposite B and C (which share one side)."""
+
+TACTILE_CHANNELS = tuple(f"{f}_{c}" for f in FINGERS for c in ("F", "Fx", "Fy", "Fz"))
+"""Names of the 12 haptic channels, in the order of :attr:`TactileSample.values`."""
+
+
+class GripperMode(IntEnum):
+    """rMOD / gMOD. ``BASIC`` is the paper's "normal" mode."""
+
+    BASIC = 0
+    PINCH = 1
+    WIDE = 2
+    SCISSOR = 3
+
+    @classmethod
+    def parse(cls, name: str | int | GripperMode) -> GripperMode:
+        """Accepts ``pinch``, ``normal`` (= basic), ``basic``, ``wide``, ``scissor`` or the enum/int."""
+        if isinstance(name, GripperMode):
+            return name
+        if isinstance(name, int):
+            return cls(name)
+        key = name.strip().lower()
+        if key == "normal":
+            return cls.BASIC
+        try:
+            return cls[key.upper()]
+        except KeyError:
+            raise ValueError(f"unknown gripper mode {name!r}: expected pinch, normal, wide or scissor") from None
+
+    @property
+    def label(self) -> str:
+        return "normal" if self is GripperMode.BASIC else self.name.lower()
+
+
+GRASP_MODES = (GripperMode.PINCH, GripperMode.BASIC, GripperMode.WIDE)
+"""The three modes the method uses, in the order of the one-hot condition vector."""
+
+
+class InitStatus(IntEnum):
+    """gIMC: activation and mode-change state."""
+
+    RESET = 0
+    ACTIVATING = 1
+    MODE_CHANGE = 2
+    READY = 3
+
+
+class MotionStatus(IntEnum):
+    """gSTA: motion state of the fingers (meaningful when go-to is set)."""
+
+    MOVING = 0
+    SOME_STOPPED_EARLY = 1
+    ALL_STOPPED_EARLY = 2
+    AT_REQUEST = 3
+
+
+class ObjectStatus(IntEnum):
+    """gDTx: per-finger object detection."""
+
+    MOVING = 0
+    CONTACT_OPENING = 1
+    CONTACT_CLOSING = 2
+    AT_REQUEST = 3
+
+
+@dataclass(frozen=True)
+class FingerStatus:
+    """One finger's status triplet (gPRx echo, gPOx position, gCUx current) and its gDTx flag."""
+
+    requested: int
+    position: int
+    current: int
+    object: ObjectStatus
+
+    @property
+    def in_contact(self) -> bool:
+        return self.object in (ObjectStatus.CONTACT_OPENING, ObjectStatus.CONTACT_CLOSING)
+
+
+@dataclass(frozen=True)
+class GripperStatus:
+    """Robotiq 3F status: activation, mode, motion, per-finger status and the gFLT fault code."""
+
+    activated: bool
+    mode: GripperMode
+    go_to: bool
+    init: InitStatus
+    motion: MotionStatus
+    fingers: tuple[FingerStatus, FingerStatus, FingerStatus]
+    fault: int = 0
+
+    @property
+    def ready(self) -> bool:
+        return self.activated and self.init is InitStatus.READY
+
+    @property
+    def moving(self) -> bool:
+        return self.go_to and self.motion is MotionStatus.MOVING
+
+    @property
+    def positions(self) -> tuple[int, int, int]:
+        a, b, c = self.fingers
+        return (a.position, b.position, c.position)
+
+    @property
+    def contacts(self) -> tuple[bool, bool, bool]:
+        a, b, c = self.fingers
+        return (a.in_contact, b.in_contact, c.in_contact)
+
+
+@dataclass(frozen=True)
+class GraspPose:
+    """A planar top-down grasp: palm centre at (x, y, z) in metres in the robot/world frame, yaw theta
+    in radians about the vertical, the fingers pointing down. z is the height of the palm's underside."""
+
+    x: float
+    y: float
+    z: float
+    theta: float
+
+    def offset(self, dx: float = 0.0, dy: float = 0.0, dz: float = 0.0, dtheta: float = 0.0) -> GraspPose:
+        return GraspPose(self.x + dx, self.y + dy, self.z + dz, wrap_angle(self.theta + dtheta))
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.x, self.y, self.z, self.theta], dtype=np.float64)
+
+
+def wrap_angle(a: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class TactileSample:
+    """One 100 Hz sample of the three fingertip sensors.
+
+    ``t`` is the sample time in seconds on the device clock; ``values`` is float32 of shape (12,): per finger
+    A, B, C the magnitude F and the components Fx, Fy, Fz in newtons, in that fingertip's frame (z along
+    the pad's outward normal; Fz > 0 when the pad is pushed)."""
+
+    t: float
+    values: np.ndarray = field(repr=False)
+
+    def finger(self, i: int) -> np.ndarray:
+        return self.values[4 * i : 4 * i + 4]
+
+    @property
+    def magnitudes(self) -> np.ndarray:
+        return self.values[0::4]
+
+
+@dataclass(frozen=True)
+class CameraFrame:
+    """An RGB-D frame: ``rgb`` uint8 (H, W, 3), ``depth`` float32 metres (H, W), the 3x3 ``intrinsics`` and
+    the 4x4 ``camera_to_world`` transform (OpenCV convention: x right, y down, z forward)."""
+
+    t: float
+    rgb: np.ndarray = field(repr=False)
+    depth: np.ndarray = field(repr=False)
+    intrinsics: np.ndarray = field(repr=False)
+    camera_to_world: np.ndarray = field(repr=False)

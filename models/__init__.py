@@ -1,0 +1,1 @@
+"""torch models: haptic auto-encoder, stability net, re-grasp policy."""

@@ -1,0 +1,1 @@
+"""Touch localization, grasp sampling and motion planning (no backend or app imports)."""

@@ -1,0 +1,1 @@
+"""pybullet implementation of the HAL Protocols: world, gripper, sensors, wrist, camera, objects."""
