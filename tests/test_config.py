@@ -1,0 +1,103 @@
+"""The config schema: defaults load, overlays apply, every kind of error names file, key, value, allowed."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from gws.app.config import DEFAULT_CONFIG, ConfigError, load_config
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    p = tmp_path / "mine.yaml"
+    p.write_text(text)
+    return p
+
+
+def test_defaults_load_with_the_fixed_physics() -> None:
+    cfg = load_config()
+    assert cfg.physics.timestep_hz == 240 and cfg.physics.solver_iterations == 50
+    assert cfg.workspace.size == [0.40, 0.30]
+    assert cfg.sensors.type == "sim" and cfg.sensors.noise_std == pytest.approx(0.2)
+    assert cfg.source == str(DEFAULT_CONFIG)
+
+
+def test_overlay_changes_only_what_the_file_names(tmp_path: Path) -> None:
+    cfg = load_config(write(tmp_path, "sensors:\n  noise_std: 0.5\ngrasp:\n  hold_s: 1\n"))
+    assert cfg.sensors.noise_std == 0.5
+    assert cfg.grasp.hold_s == 1.0 and isinstance(cfg.grasp.hold_s, float)
+    assert cfg.sensors.rate_hz == 100.0  # untouched default
+    assert cfg.physics.timestep_hz == 240
+
+
+@pytest.mark.parametrize(
+    ("text", "key", "fragment"),
+    [
+        ("sensors:\n  noise_sd: 0.1\n", "sensors.noise_sd", "unknown key"),
+        ("sensorz:\n  noise_std: 0.1\n", "sensorz", "unknown section"),
+        ("sensors:\n  noise_std: loud\n", "sensors.noise_std", "wrong type"),
+        ("sensors:\n  noise_std: -1\n", "sensors.noise_std", "out of range"),
+        ("physics:\n  timestep_hz: 240.5\n", "physics.timestep_hz", "wrong type"),
+        ("physics:\n  solver_iterations: true\n", "physics.solver_iterations", "wrong type"),
+        ("workspace:\n  size: [0.4]\n", "workspace.size", "wrong shape"),
+        ("workspace:\n  size: [0.4, 9.0]\n", "workspace.size[1]", "out of range"),
+        ("sim:\n  gui: 1\n", "sim.gui", "wrong type"),
+        ("gripper:\n  type: robotiq_ethercat\n", "gripper.type", "not a known device type"),
+        ("safety: 3\n", "safety", "not a mapping"),
+    ],
+)
+def test_each_error_names_file_key_value_and_what_is_allowed(tmp_path: Path, text: str, key: str,
+                                                             fragment: str) -> None:
+    path = write(tmp_path, text)
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    err = info.value
+    assert err.file == str(path)
+    assert err.key == key
+    msg = str(err)
+    assert msg.startswith(str(path)) and key in msg and fragment in msg and "expected" in msg
+    assert "\n" not in msg
+
+
+def test_out_of_range_message_states_the_range(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"sensors.noise_std = -1 .*expected a number in \[0.0, 10.0\]"):
+        load_config(write(tmp_path, "sensors:\n  noise_std: -1\n"))
+
+
+def test_unknown_key_lists_the_allowed_keys(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="rate_hz"):
+        load_config(write(tmp_path, "sensors:\n  rate: 50\n"))
+
+
+def test_missing_and_broken_files_are_reported_by_name(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_config(tmp_path / "nope.yaml")
+    bad = write(tmp_path, "sensors: [1, 2\n")
+    with pytest.raises(ConfigError, match=r"not valid YAML at line"):
+        load_config(bad)
+    with pytest.raises(ConfigError, match="not a mapping"):
+        load_config(write(tmp_path, "- 1\n- 2\n"))
+
+
+def test_empty_file_means_all_defaults(tmp_path: Path) -> None:
+    assert load_config(write(tmp_path, "")).grasp == load_config().grasp
+
+
+def test_changing_a_device_type_replaces_its_section(tmp_path: Path) -> None:
+    from dataclasses import dataclass
+
+    from gws.app.config import DEVICE_TYPES, register_device_type, spec
+
+    @dataclass(frozen=True)
+    class FakeGripperConfig:
+        type: str = "fake"
+        host: str = spec("127.0.0.1")
+
+    register_device_type("gripper", "fake", FakeGripperConfig)
+    try:
+        # the default's sim-only keys (activation_s ...) must not leak into the new type's section
+        cfg = load_config(write(tmp_path, "gripper:\n  type: fake\n  host: 10.0.0.2\n"))
+        assert cfg.gripper == FakeGripperConfig(host="10.0.0.2")
+    finally:
+        del DEVICE_TYPES["gripper"]["fake"]
