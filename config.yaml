@@ -39,6 +39,41 @@ sim:
   seed: 0
   objects: test.yaml        # a shipped set (train.yaml, test.yaml, set_a.yaml, set_b.yaml) or a path
 
+localization:              # touch-localization particle filter (SPEC section 1)
+  n_particles: 5000
+  motion_sigma: 0.005       # m per scan: touching may push the object a little
+  free_radius: 0.025        # the paper's 2.5 cm around the swept, contact-free path
+  contact_radius: 0.025     # and around the contact point
+  free_weight: 0.1
+  contact_weight: 3.0
+  contact_offset: 0.0       # 0 = the paper's model (disc centred on the contact)
+
+scan:
+  pattern: fixed            # fixed (the paper's parallel sweeps) or info_gain (next line by expected information)
+  n_scans: 8
+  speed: 0.1                # m/s
+  force_threshold: 1.0      # N on the probe fingertip = contact (5x the 0.2 N sensor noise)
+  probe_height: 0.02        # m above the box floor
+  margin: 0.015             # m kept from the walls
+  fixed_axis: y
+  object_radius: 0.03       # info_gain's prior object radius
+
+policy:                     # the paper's baselines until learned models are configured
+  initial: random
+  stability: lift_test
+  regrasp: random
+  encoder: none
+  p_threshold: 0.5
+  max_trials: 4             # T_max, the initial grasp included
+
+run:
+  tick_hz: 100.0
+  scan_timeout_s: 300.0     # wall-clock limits per stage; a stage past its limit triggers the safe stop
+  grasp_timeout_s: 120.0
+  episode_timeout_s: 1200.0
+  verify_s: 0.5
+  record_dir: runs
+
 arm:
   type: sim_wrist           # sim_wrist: a kinematic wrist; the Fetch arm comes with its own types
   speed: 0.25

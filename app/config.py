@@ -99,6 +99,57 @@ class SimConfig:
     objects: str = spec("test.yaml", doc="object set: a path, or the name of a set shipped in sim_backend/objects")
 
 
+@dataclass(frozen=True)
+class LocalizationConfig:
+    """The touch-localization particle filter (SPEC section 1)."""
+
+    n_particles: int = spec(5000, lo=10, hi=1_000_000)
+    motion_sigma: float = spec(0.005, lo=0.0, hi=0.1, doc="m, Gaussian motion model per scan")
+    free_radius: float = spec(0.025, lo=0.0, hi=0.2, doc="m around the contact-free swept path")
+    contact_radius: float = spec(0.025, lo=0.0, hi=0.2, doc="m around the contact point")
+    free_weight: float = spec(0.1, lo=1e-6, hi=1.0, doc="factor for particles on the free path")
+    contact_weight: float = spec(3.0, lo=1.0, hi=1000.0, doc="factor for particles near the contact")
+    contact_offset: float = spec(0.0, lo=0.0, hi=0.2, doc="m past the contact for the up-weighted disc (0 = paper)")
+
+
+@dataclass(frozen=True)
+class ScanSection:
+    """Line scans of the scan plane with one fingertip as the probe."""
+
+    pattern: str = spec("fixed", choices=("fixed", "info_gain"), doc="the paper's sweeps, or by information")
+    n_scans: int = spec(8, lo=1, hi=200)
+    speed: float = spec(0.1, lo=0.005, hi=1.0, doc="m/s along the line")
+    force_threshold: float = spec(1.0, lo=0.05, hi=50.0, doc="N on the probe: contact")
+    probe_height: float = spec(0.02, lo=0.0, hi=0.3, doc="m above the box floor")
+    margin: float = spec(0.015, lo=0.0, hi=0.1, doc="m kept from the walls")
+    fixed_axis: str = spec("y", choices=("x", "y"), doc="fixed pattern: lines run along this axis")
+    object_radius: float = spec(0.03, lo=0.0, hi=0.2, doc="info_gain: prior object radius")
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """Which decision makers the tree uses: the paper's baselines, or learned models (later issues)."""
+
+    initial: str = spec("random", choices=("random",), doc="initial grasp around the estimate")
+    stability: str = spec("lift_test", choices=("lift_test",), doc="Stability?: baseline lift test")
+    regrasp: str = spec("random", choices=("random",), doc="Adjust: baseline random re-grasp")
+    encoder: str = spec("none", choices=("none",), doc="Encode: haptic features (none for the baselines)")
+    p_threshold: float = spec(0.5, lo=0.0, hi=1.0, doc="Stability? succeeds above this")
+    max_trials: int = spec(4, lo=1, hi=20, doc="T_max: grasps in all, the initial one included")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """gws-run: tick rate, stage time-outs (wall clock), records."""
+
+    tick_hz: float = spec(100.0, lo=1.0, hi=1000.0, doc="behaviour-tree ticks per second of robot time")
+    scan_timeout_s: float = spec(300.0, lo=1.0, hi=36000.0)
+    grasp_timeout_s: float = spec(120.0, lo=1.0, hi=36000.0, doc="per grasp interaction stage")
+    episode_timeout_s: float = spec(1200.0, lo=1.0, hi=360000.0)
+    verify_s: float = spec(0.5, lo=0.0, hi=60.0, doc="extra hold before the final success label")
+    record_dir: str = spec("runs", doc="run records go to RECORD_DIR/<time>/")
+
+
 # --- device sections: one dataclass per type -------------------------------------------------------------
 @dataclass(frozen=True)
 class SimWristArmConfig:
@@ -163,6 +214,10 @@ class Config:
     safety: SafetyConfig
     grasp: GraspConfig
     sim: SimConfig
+    localization: LocalizationConfig
+    scan: ScanSection
+    policy: PolicyConfig
+    run: RunConfig
     arm: Any
     gripper: Any
     sensors: Any
@@ -267,7 +322,9 @@ def _build_config(raw: dict[str, Any], sources: dict[str, str]) -> Config:
 
 
 _SECTION_TYPES = {"physics": PhysicsConfig, "workspace": WorkspaceConfig, "safety": SafetyConfig,
-                  "grasp": GraspConfig, "sim": SimConfig}
+                  "grasp": GraspConfig, "sim": SimConfig,
+                  "localization": LocalizationConfig, "scan": ScanSection, "policy": PolicyConfig,
+                  "run": RunConfig}
 
 
 def build_dataclass(cls: type, raw: dict[str, Any], prefix: str, src: Any) -> Any:

@@ -1,0 +1,120 @@
+"""The grasping behaviour tree, built by one pure function.
+
+::
+
+    Episode [?]
+    ├── No fault? (EternalGuard)
+    │   └── Pipeline [→]
+    │       ├── Scan ≤ t                      line scans, particle filter
+    │       ├── Localize                      estimate = mean of the resampled particles
+    │       ├── InitialGrasp ≤ t              g1 from the initial policy
+    │       ├── Up to T_max trials (FailureIsSuccess)
+    │       │   └── Re-grasp loop (Retry T_max)
+    │       │       └── Trial [→]
+    │       │           ├── Grasp ready? [?]
+    │       │           │   ├── Fresh grasp?  the current grasp has not been judged
+    │       │           │   └── Adjust ≤ t    put down, g <- g + delta, grasp again
+    │       │           ├── Encode            H = M_ENC(O)
+    │       │           └── Stability?        p = M_stability(H) > threshold
+    │       └── LiftAndVerify ≤ t             hold, label, put down
+    └── SafeStop                              stop arm, open gripper, fail with the reason
+
+The root SUCCEEDS when an episode ran to its end (``/gws/success`` says whether the object was held),
+and FAILS after a safe stop (``/gws/fault`` says why).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import py_trees
+
+from gws.app.config import GraspConfig
+from gws.behaviors.decide import Encode, FreshGrasp, Stability
+from gws.behaviors.grasp import Adjust, InitialGrasp, LiftAndVerify
+from gws.behaviors.safety import SafeStop, StageTimeout, fault_guard
+from gws.behaviors.scan import Localize, ProbeGeometry, ScanWorkspace
+from gws.hal.types import GraspPose
+from gws.planners.particle_filter import ParticleFilter
+from gws.planners.policies import HapticEncoder, RegraspPolicy, StabilityEstimator
+from gws.planners.scan import ScanConfig
+
+
+@dataclass(frozen=True)
+class TreeParts:
+    """Everything the tree is built from: configuration and decision makers, no hardware."""
+
+    scan: ScanConfig
+    make_filter: Callable[[np.random.Generator], ParticleFilter]
+    box_center: tuple[float, float]
+    box_size: tuple[float, float]
+    floor_z: float
+    probe: ProbeGeometry
+    grasp: GraspConfig
+    initial_policy: object
+    encoder: HapticEncoder
+    stability: StabilityEstimator
+    regrasp: RegraspPolicy
+    limits: Callable[[GraspPose], GraspPose]
+    p_threshold: float = 0.5
+    max_trials: int = 4
+    scan_timeout_s: float = 300.0
+    grasp_timeout_s: float = 120.0
+    verify_s: float = 0.5
+
+
+@dataclass
+class Leaves:
+    """The leaves the tree is assembled from (real behaviours, or stubs in tests)."""
+
+    scan: py_trees.behaviour.Behaviour
+    localize: py_trees.behaviour.Behaviour
+    initial: py_trees.behaviour.Behaviour
+    fresh: py_trees.behaviour.Behaviour
+    adjust: py_trees.behaviour.Behaviour
+    encode: py_trees.behaviour.Behaviour
+    stability: py_trees.behaviour.Behaviour
+    lift: py_trees.behaviour.Behaviour
+    safe_stop: py_trees.behaviour.Behaviour
+
+
+def assemble(leaves: Leaves, *, max_trials: int = 4, scan_timeout_s: float = 300.0,
+             grasp_timeout_s: float = 120.0) -> py_trees.behaviour.Behaviour:
+    """Composes the leaves with py_trees' composites and decorators into the episode tree."""
+    ready = py_trees.composites.Selector("Grasp ready?", memory=True, children=[
+        leaves.fresh, StageTimeout(leaves.adjust, grasp_timeout_s)])
+    trial = py_trees.composites.Sequence("Trial", memory=True, children=[
+        ready, leaves.encode, leaves.stability])
+    loop = py_trees.decorators.Retry("Re-grasp loop", trial, num_failures=max_trials)
+    trials = py_trees.decorators.FailureIsSuccess(f"Up to {max_trials} trials", loop)
+    pipeline = py_trees.composites.Sequence("Pipeline", memory=True, children=[
+        StageTimeout(leaves.scan, scan_timeout_s),
+        leaves.localize,
+        StageTimeout(leaves.initial, grasp_timeout_s),
+        trials,
+        StageTimeout(leaves.lift, grasp_timeout_s),
+    ])
+    return py_trees.composites.Selector("Episode", memory=True, children=[
+        fault_guard(pipeline), leaves.safe_stop])
+
+
+def create_root(parts: TreeParts) -> py_trees.behaviour.Behaviour:
+    """The whole tree; safe to call with no robot (rendering, tests). ``setup(robot=, judge=, rng=)``
+    hands the hardware to every behaviour."""
+    g = parts.grasp
+    leaves = Leaves(
+        scan=ScanWorkspace(parts.scan, parts.make_filter, parts.box_center, parts.box_size, parts.floor_z,
+                           parts.probe),
+        localize=Localize(),
+        initial=InitialGrasp(parts.initial_policy, g),
+        fresh=FreshGrasp(),
+        adjust=Adjust(parts.regrasp, g, parts.limits),
+        encode=Encode(parts.encoder),
+        stability=Stability(parts.stability, parts.p_threshold),
+        lift=LiftAndVerify(g, parts.verify_s),
+        safe_stop=SafeStop(),
+    )
+    return assemble(leaves, max_trials=parts.max_trials, scan_timeout_s=parts.scan_timeout_s,
+                    grasp_timeout_s=parts.grasp_timeout_s)

@@ -1,0 +1,81 @@
+"""What every hardware behaviour shares: the robot handle, fault capture, the stop in ``terminate()``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import py_trees
+from py_trees.common import Access, Status
+
+from gws.hal.errors import HalError
+from gws.hal.robot import Robot
+
+NAMESPACE = "/gws"
+
+
+class HardwareBehaviour(py_trees.behaviour.Behaviour):
+    """Base of the behaviours that command the robot.
+
+    ``__init__`` takes configuration only; ``setup(robot=...)`` receives the HAL. ``update()`` calls
+    ``step()`` (the subclass' non-blocking work) and turns a :class:`HalError` into ``/gws/fault`` plus
+    FAILURE, so the safe-stop branch can act on it. Once a fault is on the blackboard, no hardware
+    behaviour starts anything. When pre-empted (``terminate(INVALID)``, e.g. by a Timeout or the fault
+    guard) ``halt()`` stops what the behaviour set in motion.
+
+    Blackboard: reads and writes ``fault``.
+    """
+
+    def __init__(self, name: str) -> None:
+        super().__init__(name)
+        self.bb = self.attach_blackboard_client(name=name, namespace=NAMESPACE)
+        self.bb.register_key("fault", access=Access.WRITE)
+        self.robot: Robot | None = None
+
+    def keys(self, read: tuple[str, ...] = (), write: tuple[str, ...] = ()) -> None:
+        for k in read:
+            self.bb.register_key(k, access=Access.READ)
+        for k in write:
+            self.bb.register_key(k, access=Access.WRITE)
+
+    def setup(self, **kwargs: Any) -> None:
+        robot = kwargs.get("robot")
+        if robot is None:
+            raise KeyError(f"{self.name}: setup() needs robot=<gws.hal.robot.Robot>")
+        self.robot = robot
+
+    def get(self, key: str, default: Any = None) -> Any:
+        return self.bb.get(key) if self.bb.exists(key) else default
+
+    @property
+    def faulted(self) -> bool:
+        return self.get("fault") is not None
+
+    def update(self) -> Status:
+        if self.faulted:
+            self.feedback_message = "not started: a fault is pending"
+            return Status.FAILURE
+        try:
+            return self.step()
+        except HalError as e:
+            self.bb.fault = f"{self.name}: {e}"
+            self.feedback_message = str(e)
+            self.halt()
+            return Status.FAILURE
+
+    def step(self) -> Status:  # pragma: no cover - every subclass overrides
+        raise NotImplementedError
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status is Status.INVALID and self.status is Status.RUNNING:
+            self.halt()
+
+    def halt(self) -> None:
+        """Stops the motion this behaviour started. Never raises (the robot may be the problem)."""
+        if self.robot is None:
+            return
+        for device in (self.robot.arm, self.robot.gripper):
+            try:
+                if device.is_active:
+                    device.stop()
+            except HalError as e:
+                self.logger.warning(f"{self.name}: stopping {device.name} failed: {e}")

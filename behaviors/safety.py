@@ -1,0 +1,77 @@
+"""The safe-stop branch: stage time-outs that raise a fault, the fault guard, and SafeStop itself."""
+
+from __future__ import annotations
+
+import py_trees
+from py_trees.common import Access, Status
+
+from gws.behaviors.base import NAMESPACE, HardwareBehaviour
+from gws.hal.errors import HalError
+
+
+class StageTimeout(py_trees.decorators.Timeout):
+    """py_trees' Timeout that also writes ``/gws/fault`` (naming the stage), so the safe stop runs."""
+
+    def __init__(self, child: py_trees.behaviour.Behaviour, duration: float) -> None:
+        super().__init__(name=f"{child.name} ≤ {duration:g} s", child=child, duration=duration)
+        self.stage, self.duration = child.name, duration
+        self.bb = self.attach_blackboard_client(name=self.name, namespace=NAMESPACE)
+        self.bb.register_key("fault", access=Access.WRITE)
+
+    def update(self) -> Status:
+        status = super().update()
+        if status is Status.FAILURE and self.feedback_message == "timed out":
+            if not self.bb.exists("fault") or self.bb.fault is None:
+                self.bb.fault = f"stage {self.stage} timed out after {self.duration:g} s"
+        return status
+
+
+def fault_guard(child: py_trees.behaviour.Behaviour) -> py_trees.decorators.EternalGuard:
+    """Fails ``child`` (stopping whatever runs in it) on the first tick where ``/gws/fault`` is set."""
+
+    def no_fault(blackboard: py_trees.blackboard.Client) -> bool:
+        key = f"{NAMESPACE}/fault"
+        return blackboard.get(key) is None if blackboard.exists(key) else True
+
+    return py_trees.decorators.EternalGuard(name="No fault?", child=child, condition=no_fault,
+                                            blackboard_keys=[f"{NAMESPACE}/fault"])
+
+
+class SafeStop(HardwareBehaviour):
+    """Stops the arm and opens the gripper, then FAILS so the episode ends as a safe stop.
+
+    It runs for any reason the pipeline failed; the reason is ``/gws/fault`` (or the pipeline's failure).
+    Each step is tried even if an earlier one raised; problems are appended to the reason.
+
+    Blackboard: reads and writes fault."""
+
+    def __init__(self, open_timeout: float = 3.0, name: str = "SafeStop") -> None:
+        super().__init__(name)
+        self.open_timeout = open_timeout
+        self.deadline = 0.0
+
+    def initialise(self) -> None:
+        assert self.robot is not None
+        if self.get("fault") is None:
+            self.bb.fault = "the grasp pipeline failed"
+        problems = []
+        for what, action in (("stop arm", self.robot.arm.stop),
+                             ("open gripper", lambda: self.robot.gripper.go_to(0, speed=255, force=50))):
+            try:
+                action()
+            except HalError as e:
+                problems.append(f"{what}: {e}")
+        if problems:
+            self.bb.fault = f"{self.bb.fault} (safe stop: {'; '.join(problems)})"
+        self.deadline = self.robot.clock.now() + self.open_timeout
+        self.feedback_message = self.bb.fault
+
+    def update(self) -> Status:
+        assert self.robot is not None
+        try:
+            opening = self.robot.gripper.status().moving
+        except HalError:
+            opening = False
+        if opening and self.robot.clock.now() < self.deadline:
+            return Status.RUNNING
+        return Status.FAILURE
