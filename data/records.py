@@ -1,0 +1,218 @@
+"""The HDF5 record of grasping episodes, written by ``gws-run`` (and by data collection).
+
+One file holds one or more episodes; each file is written whole to a temporary name and renamed into
+place, so a crash never leaves a half-written record. Layout (schema version 1)::
+
+    /                           attrs: format="gws-episodes", schema_version, gws_version, created_utc,
+                                       config (the YAML of the run's configuration)
+    /episodes/<id>/             attrs: id, seed, object_name, object_material, object_set, object_group,
+                                       true_pose [x, y, z, yaw] (NaN when unknown, e.g. on the robot),
+                                       outcome ("success" | "failure" | "safe_stop"), success, fault,
+                                       estimate [x, y], localization_error (m, NaN when unknown),
+                                       n_trials, sim_time_s, wall_time_s
+        probes/                 start (K, 2), end (K, 2), z (K,), contact (K, 2) (NaN = free scan),
+                                path (M, 2) fingertip path of all scans, path_index (K + 1,) into it
+        beliefs/                particles (K, N, 2) float32, estimate (K, 2), spread (K,)  (after scan k)
+        interactions/<j>/       attrs: kind ("initial" | "regrasp"), pose [x, y, z, theta], mode,
+                                       mode_index, adjustment [dx, dy, dz, dtheta] (NaN for an initial
+                                       grasp), success, p_stable (NaN when not judged), events (JSON
+                                       name -> time in s)
+                                t (T,) s, haptics (T, 12) float32 N (A_F, A_Fx, A_Fy, A_Fz, B_..., C_...),
+                                controls (T, 4) float32 (mode index, finger A, B, C positions 0-255)
+            frames/<event>/     rgb (H, W, 3) uint8, depth (H, W) float32 m   (optional)
+
+Arrays are chunked and gzip-compressed. Nothing is pickled.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+import gws
+
+FORMAT = "gws-episodes"
+SCHEMA_VERSION = 1
+_COMPRESS = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
+
+
+class RecordError(ValueError):
+    """A record file is missing, damaged, or of another schema version. The message names the file."""
+
+
+@dataclass
+class InteractionEntry:
+    """One grasp interaction as recorded: the grasp, its haptics and controls, its label."""
+
+    kind: str
+    pose: Sequence[float]
+    mode: str
+    mode_index: int
+    t: np.ndarray
+    haptics: np.ndarray
+    controls: np.ndarray
+    success: bool
+    events: Mapping[str, float] = field(default_factory=dict)
+    adjustment: Sequence[float] | None = None
+    p_stable: float | None = None
+    frames: Mapping[str, Mapping[str, np.ndarray]] = field(default_factory=dict)
+
+
+@dataclass
+class EpisodeEntry:
+    """One episode: scans, beliefs, every interaction and the outcome."""
+
+    id: str
+    seed: int
+    outcome: str
+    success: bool
+    interactions: list[InteractionEntry]
+    probes: list[Mapping[str, Any]] = field(default_factory=list)
+    beliefs: list[Any] = field(default_factory=list)
+    object_name: str = ""
+    object_material: str = ""
+    object_set: str = ""
+    object_group: str = ""
+    true_pose: Sequence[float] | None = None
+    estimate: Sequence[float] | None = None
+    localization_error: float | None = None
+    fault: str = ""
+    sim_time_s: float = float("nan")
+    wall_time_s: float = float("nan")
+
+
+def _nan_or(values: Sequence[float] | None, n: int) -> np.ndarray:
+    return np.full(n, np.nan) if values is None else np.asarray(values, dtype=np.float64).reshape(n)
+
+
+def _array(group: h5py.Group, name: str, data: np.ndarray) -> None:
+    data = np.asarray(data)
+    if data.size == 0:
+        group.create_dataset(name, data=data)
+    else:
+        group.create_dataset(name, data=data, chunks=True, **_COMPRESS)
+
+
+def _write_interaction(group: h5py.Group, it: InteractionEntry) -> None:
+    group.attrs.update({
+        "kind": it.kind, "pose": _nan_or(it.pose, 4), "mode": it.mode, "mode_index": int(it.mode_index),
+        "adjustment": _nan_or(it.adjustment, 4), "success": bool(it.success),
+        "p_stable": np.nan if it.p_stable is None else float(it.p_stable),
+        "events": json.dumps({k: float(v) for k, v in it.events.items()}),
+    })
+    _array(group, "t", np.asarray(it.t, np.float64))
+    _array(group, "haptics", np.asarray(it.haptics, np.float32).reshape(-1, 12))
+    _array(group, "controls", np.asarray(it.controls, np.float32).reshape(-1, 4))
+    for event, images in it.frames.items():
+        fg = group.create_group(f"frames/{event}")
+        for name, img in images.items():
+            _array(fg, name, img)
+
+
+def _write_episode(group: h5py.Group, ep: EpisodeEntry) -> None:
+    group.attrs.update({
+        "id": ep.id, "seed": int(ep.seed), "object_name": ep.object_name,
+        "object_material": ep.object_material, "object_set": ep.object_set, "object_group": ep.object_group,
+        "true_pose": _nan_or(ep.true_pose, 4), "outcome": ep.outcome, "success": bool(ep.success),
+        "fault": ep.fault, "estimate": _nan_or(ep.estimate, 2),
+        "localization_error": np.nan if ep.localization_error is None else float(ep.localization_error),
+        "n_trials": len(ep.interactions), "sim_time_s": float(ep.sim_time_s),
+        "wall_time_s": float(ep.wall_time_s),
+    })
+    pg = group.create_group("probes")
+    k = len(ep.probes)
+    pg.create_dataset("start", data=np.array([p["start"] for p in ep.probes], np.float64).reshape(k, 2))
+    pg.create_dataset("end", data=np.array([p["end"] for p in ep.probes], np.float64).reshape(k, 2))
+    pg.create_dataset("z", data=np.array([p.get("z", np.nan) for p in ep.probes], np.float64))
+    contact = [p["contact"] if p["contact"] is not None else (np.nan, np.nan) for p in ep.probes]
+    pg.create_dataset("contact", data=np.array(contact, np.float64).reshape(k, 2))
+    paths = [np.asarray(p.get("path", np.empty((0, 2))), np.float32).reshape(-1, 2) for p in ep.probes]
+    _array(pg, "path", np.concatenate(paths) if paths else np.empty((0, 2), np.float32))
+    pg.create_dataset("path_index", data=np.cumsum([0] + [len(p) for p in paths]).astype(np.int64))
+    bg = group.create_group("beliefs")
+    if ep.beliefs:
+        _array(bg, "particles", np.stack([np.asarray(b.particles, np.float32) for b in ep.beliefs]))
+        bg.create_dataset("estimate", data=np.array([b.estimate for b in ep.beliefs], np.float64))
+        bg.create_dataset("spread", data=np.array([b.spread for b in ep.beliefs], np.float64))
+    ig = group.create_group("interactions")
+    for j, it in enumerate(ep.interactions):
+        _write_interaction(ig.create_group(f"{j:02d}"), it)
+
+
+def write_episodes(path: str | Path, episodes: Sequence[EpisodeEntry], config_yaml: str = "") -> Path:
+    """Writes ``episodes`` to the HDF5 file ``path`` atomically (temporary file, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    os.close(fd)
+    try:
+        with h5py.File(tmp, "w") as f:
+            f.attrs.update({"format": FORMAT, "schema_version": SCHEMA_VERSION,
+                            "gws_version": gws.__version__, "config": config_yaml,
+                            "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
+            eg = f.create_group("episodes")
+            for ep in episodes:
+                _write_episode(eg.create_group(ep.id), ep)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def open_record(path: str | Path) -> h5py.File:
+    """Opens a record file read-only, checking its format and schema version."""
+    path = Path(path)
+    try:
+        f = h5py.File(path, "r")
+    except FileNotFoundError:
+        raise RecordError(f"{path}: no such record file") from None
+    except OSError as e:
+        raise RecordError(f"{path}: not a readable HDF5 file ({e})") from e
+    fmt, version = f.attrs.get("format"), f.attrs.get("schema_version")
+    version = version.item() if isinstance(version, np.generic) else version
+    if fmt != FORMAT:
+        f.close()
+        raise RecordError(f"{path}: format is {fmt!r}, expected {FORMAT!r}")
+    if version != SCHEMA_VERSION:
+        f.close()
+        raise RecordError(f"{path}: schema_version is {version!r}, this gws reads version {SCHEMA_VERSION}")
+    return f
+
+
+def _attrs(node: h5py.HLObject) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in node.attrs.items():
+        out[k] = v.item() if isinstance(v, np.generic) else v
+    return out
+
+
+def read_episodes(path: str | Path) -> Iterator[dict[str, Any]]:
+    """Yields each episode of a record file as plain dicts and numpy arrays."""
+    with open_record(path) as f:
+        for eid in f["episodes"]:
+            g = f["episodes"][eid]
+            ep = _attrs(g)
+            ep["probes"] = {k: g["probes"][k][()] for k in g["probes"]}
+            ep["beliefs"] = {k: g["beliefs"][k][()] for k in g["beliefs"]}
+            its = []
+            for j in sorted(g["interactions"]):
+                ig = g["interactions"][j]
+                it = _attrs(ig)
+                it["events"] = json.loads(it["events"])
+                for k in ("t", "haptics", "controls"):
+                    it[k] = ig[k][()]
+                it["frames"] = {e: {n: ig["frames"][e][n][()] for n in ig["frames"][e]}
+                                for e in ig.get("frames", {})}
+                its.append(it)
+            ep["interactions"] = its
+            yield ep

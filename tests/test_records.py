@@ -1,0 +1,99 @@
+"""The HDF5 episode record: round trip, atomic writes, clear errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from gws.data.records import (
+    SCHEMA_VERSION,
+    EpisodeEntry,
+    InteractionEntry,
+    RecordError,
+    read_episodes,
+    write_episodes,
+)
+from gws.planners.particle_filter import ParticleFilter, ScanResult
+
+
+def episode(rng: np.random.Generator, eid: str = "0001") -> EpisodeEntry:
+    pf = ParticleFilter((0.7, 0.0), (0.4, 0.3), 500, rng=1)
+    pf.update(ScanResult((0.55, -0.1), (0.55, 0.1), (0.55, 0.02)))
+    its = [
+        InteractionEntry(kind=k, pose=(0.7, 0.01 * j, 0.8, 0.3), mode="pinch", mode_index=0,
+                         t=np.arange(330) / 100.0, haptics=rng.normal(size=(330, 12)).astype(np.float32),
+                         controls=rng.uniform(0, 255, size=(330, 4)).astype(np.float32), success=bool(j),
+                         events={"approach": 0.0, "close": 0.3}, adjustment=None if j == 0 else (0.01, 0, 0, 0.2),
+                         p_stable=None if j == 0 else 0.4,
+                         frames={"before": {"rgb": np.zeros((12, 16, 3), np.uint8),
+                                            "depth": np.ones((12, 16), np.float32)}} if j == 0 else {})
+        for j, k in enumerate(["initial", "regrasp"])
+    ]
+    probes = [{"start": (0.55, -0.1), "end": (0.55, 0.1), "z": 0.74, "contact": (0.55, 0.02),
+               "path": np.array([[0.55, -0.1], [0.55, 0.02]], np.float32)},
+              {"start": (0.6, 0.1), "end": (0.6, -0.1), "z": 0.74, "contact": None,
+               "path": np.array([[0.6, 0.1], [0.6, 0.0], [0.6, -0.1]], np.float32)}]
+    return EpisodeEntry(id=eid, seed=3, outcome="success", success=True, interactions=its, probes=probes,
+                        beliefs=[pf.snapshot(), pf.snapshot()], object_name="duck", object_material="hard_plastic",
+                        object_set="test", object_group="B", true_pose=(0.7, 0.0, 0.75, 1.0), estimate=(0.69, 0.01),
+                        localization_error=0.014, sim_time_s=30.0, wall_time_s=6.0)
+
+
+def test_what_is_written_reads_back_equal(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    ep = episode(rng)
+    path = write_episodes(tmp_path / "r.h5", [ep, episode(rng, "0002")], config_yaml="sim: {}\n")
+    back = list(read_episodes(path))
+    assert [e["id"] for e in back] == ["0001", "0002"]
+    e = back[0]
+    assert e["object_name"] == "duck" and e["outcome"] == "success" and e["n_trials"] == 2
+    np.testing.assert_allclose(e["true_pose"], ep.true_pose)
+    assert e["localization_error"] == pytest.approx(0.014)
+    np.testing.assert_allclose(e["probes"]["contact"][0], (0.55, 0.02))
+    assert np.isnan(e["probes"]["contact"][1]).all()
+    idx = e["probes"]["path_index"]
+    np.testing.assert_array_equal(e["probes"]["path"][idx[1]:idx[2]], ep.probes[1]["path"])
+    np.testing.assert_array_equal(e["beliefs"]["particles"][0], ep.beliefs[0].particles)
+    for got, want in zip(e["interactions"], ep.interactions, strict=True):
+        np.testing.assert_array_equal(got["haptics"], want.haptics)
+        np.testing.assert_array_equal(got["controls"], want.controls)
+        np.testing.assert_allclose(got["t"], want.t)
+        assert got["success"] == want.success and got["kind"] == want.kind
+        assert got["events"] == want.events
+    assert np.isnan(e["interactions"][0]["adjustment"]).all() and np.isnan(e["interactions"][0]["p_stable"])
+    np.testing.assert_allclose(e["interactions"][1]["adjustment"], (0.01, 0, 0, 0.2))
+    assert e["interactions"][0]["frames"]["before"]["rgb"].shape == (12, 16, 3)
+    with h5py.File(path) as f:
+        assert f["episodes/0001/interactions/00/haptics"].compression == "gzip"
+        assert f.attrs["config"] == "sim: {}\n"
+
+
+def test_a_failed_write_leaves_no_file(tmp_path: Path) -> None:
+    bad = episode(np.random.default_rng(0))
+    bad.interactions[0].haptics = np.zeros((5, 7))  # cannot be reshaped to 12 channels
+    with pytest.raises(ValueError):
+        write_episodes(tmp_path / "r.h5", [bad])
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_schema_version_mismatch_is_a_clear_error(tmp_path: Path) -> None:
+    path = write_episodes(tmp_path / "r.h5", [episode(np.random.default_rng(0))])
+    with h5py.File(path, "a") as f:
+        f.attrs["schema_version"] = SCHEMA_VERSION + 1
+    with pytest.raises(RecordError, match=rf"r.h5: schema_version is {SCHEMA_VERSION + 1}"):
+        list(read_episodes(path))
+
+
+def test_missing_and_foreign_files(tmp_path: Path) -> None:
+    with pytest.raises(RecordError, match="no such record file"):
+        list(read_episodes(tmp_path / "none.h5"))
+    (tmp_path / "junk.h5").write_bytes(b"not hdf5")
+    with pytest.raises(RecordError, match="junk.h5: not a readable HDF5 file"):
+        list(read_episodes(tmp_path / "junk.h5"))
+    with h5py.File(tmp_path / "other.h5", "w") as f:
+        f.attrs["format"] = "something-else"
+    with pytest.raises(RecordError, match="format is 'something-else'"):
+        list(read_episodes(tmp_path / "other.h5"))
