@@ -1,0 +1,669 @@
+"""Object sets (YAML files naming the objects to grasp) and spawning one object into a pybullet world.
+
+An object-set file::
+
+    name: set-b
+    objects:
+      - name: duck
+        urdf: pybullet_data:duck_vhacd.urdf   # pybullet_data-relative, or a path relative to this file
+        scale: 1.0
+        material: hard_plastic
+      - name: tall-box
+        primitive: {shape: box, size: [0.05, 0.05, 0.12]}  # box: size; cylinder: radius, height;
+                                                           # sphere: radius
+        material: wood
+        mass: 0.3          # optional, kg; default: the material's density x the volume
+
+Optional per object: ``set`` (``A`` or ``B`` for the test sets), ``rpy`` (roll, pitch, yaw in radians
+of the resting pose before the spawn yaw, e.g. to stand an object up), ``color`` (RGBA 0-1, primitives
+and a URDF's visual override) and ``note`` (free text).
+
+:func:`load_object_set` validates a whole file and raises :class:`ObjectSetError` (a
+:class:`~gws.app.config.ConfigError`) naming the file, the object, the key, the value and what is
+expected. The shipped sets live in ``sim_backend/objects/``: ``train.yaml`` (52 objects), ``test.yaml``
+(20 = ``set_a.yaml`` + ``set_b.yaml``). ``random_urdfs`` 900-999 are reserved for external evaluation and
+rejected everywhere.
+
+:func:`spawn_object` builds the body in a :class:`~pybullet_utils.bullet_client.BulletClient`, sets
+its mass (explicit, or density x volume) and inertia, applies the material and rests it on the floor.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pybullet
+import pybullet_data
+from gws.app.config import ConfigError, read_yaml
+from gws.sim_backend.materials import MATERIAL_NAMES, MATERIALS, apply_material
+from pybullet_utils.bullet_client import BulletClient
+
+SHIPPED_DIR = Path(__file__).resolve().parent / "objects"
+"""Folder of the shipped object sets; a bare set name resolves here."""
+
+PYBULLET_DATA_PREFIX = "pybullet_data:"
+"""A ``urdf`` value starting with this is relative to ``pybullet_data.getDataPath()``."""
+
+RESERVED_RANDOM_URDFS = range(900, 1000)
+"""``random_urdfs/900``-``999`` are held out for external evaluation: never load them."""
+_RESERVED_RE = re.compile(r"random_urdfs[/\\]+(9\d\d)(?!\d)")
+
+# --- what the hand and the box allow ------------------------------------------------------------------
+HAND_OPENING = 0.14
+"""m: the fingers open to about 14 cm, so an object's narrower footprint side must be below this."""
+MAX_FOOTPRINT_DIAMETER = 0.25
+"""m: twice the footprint bounding radius; the box is 0.40 x 0.30 m and the fingers need room around."""
+MAX_HEIGHT = 0.20
+"""m: taller objects tip over under a top-down grasp and exceed the approach height."""
+MIN_SIZE = 0.005
+"""m: thinner than this (in every dimension that matters) the pads cannot close on it."""
+MASS_RANGE = (0.05, 1.0)
+"""kg: lighter objects fly off on contact, heavier ones exceed a fingertip grasp."""
+
+PRIMITIVE_KEYS: dict[str, tuple[str, ...]] = {
+    "box": ("size",),
+    "cylinder": ("radius", "height"),
+    "sphere": ("radius",),
+}
+"""Shapes a ``primitive`` may have and the dimension keys each one needs (metres)."""
+
+OBJECT_KEYS = ("name", "urdf", "primitive", "scale", "material", "mass", "set", "rpy", "color", "note")
+SET_KEYS = ("name", "objects", "description")
+
+_MATERIAL_COLORS: dict[str, tuple[float, float, float, float]] = {
+    "metal": (0.62, 0.64, 0.68, 1.0),
+    "hard_plastic": (0.15, 0.45, 0.85, 1.0),
+    "elastic_plastic": (0.95, 0.55, 0.15, 1.0),
+    "stuffed_fabric": (0.75, 0.35, 0.55, 1.0),
+    "wood": (0.72, 0.52, 0.30, 1.0),
+    "glass": (0.70, 0.90, 0.95, 1.0),
+    "ceramic": (0.93, 0.92, 0.86, 1.0),
+}
+
+
+class ObjectSetError(ConfigError):
+    """An object-set file is missing, invalid, or names an object that cannot be used.
+
+    ``index`` and ``object_name`` identify the object (``None`` for problems of the whole file)."""
+
+    def __init__(self, file: str | Path, key: str, value: Any, expected: str, problem: str = "",
+                 index: int | None = None, object_name: str | None = None) -> None:
+        if object_name is not None:
+            problem = f"{problem} (object {object_name!r})" if problem else f"(object {object_name!r})"
+        super().__init__(file, key, value, expected, problem)
+        self.index = index
+        self.object_name = object_name
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """One object of a set: exactly one of ``urdf`` (as written in the file) or ``primitive``.
+
+    ``urdf_path`` is the resolved absolute path; ``mass`` None means density x volume; ``set`` tags a
+    test object ``A`` (harder) or ``B`` (easier); ``rpy`` is the resting orientation before the yaw;
+    ``source`` is the file it came from."""
+
+    name: str
+    urdf: str | None
+    primitive: dict[str, Any] | None
+    scale: float
+    material: str
+    mass: float | None = None
+    set: str | None = None
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    color: tuple[float, float, float, float] | None = None
+    note: str = ""
+    urdf_path: str | None = None
+    source: str = ""
+    index: int = -1
+
+    @property
+    def material_label(self) -> int:
+        """Class index 0..6 of the material, in :data:`~gws.sim_backend.materials.MATERIAL_NAMES` order."""
+        return MATERIAL_NAMES.index(self.material)
+
+
+@dataclass(frozen=True)
+class ObjectSet:
+    """A named list of objects, loaded from ``path``."""
+
+    name: str
+    objects: tuple[ObjectSpec, ...]
+    path: str
+    description: str = ""
+
+    def __len__(self) -> int:
+        return len(self.objects)
+
+    def __iter__(self) -> Iterator[ObjectSpec]:
+        return iter(self.objects)
+
+    def by_name(self, name: str) -> ObjectSpec:
+        """The object called ``name``; ``KeyError`` lists the names when it is missing."""
+        for spec in self.objects:
+            if spec.name == name:
+                return spec
+        raise KeyError(f"{self.path}: no object {name!r}; objects: {', '.join(self.names)}")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(s.name for s in self.objects)
+
+
+@dataclass(frozen=True)
+class SpawnedObject:
+    """An object standing in a world: ``rest_z`` is the base (centre-of-mass frame) z at rest,
+    ``height`` the top above the floor, ``radius`` the footprint's bounding radius about (x, y).
+
+    ``extents`` are the x, y, z sizes of the body at zero spawn yaw; ``volume_method`` says where
+    ``volume`` came from (``primitive``, ``mesh`` = closed collision mesh, ``aabb`` = 0.5 x bounding box)."""
+
+    body_id: int
+    spec: ObjectSpec
+    rest_z: float
+    height: float
+    radius: float
+    mass: float = 0.0
+    volume: float = 0.0
+    volume_method: str = ""
+    extents: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0))
+
+
+# --- loading -------------------------------------------------------------------------------------------
+def shipped_sets() -> list[str]:
+    """Names of the object sets shipped in :data:`SHIPPED_DIR` (``train``, ``test``, ...)."""
+    return sorted(p.stem for p in SHIPPED_DIR.glob("*.yaml"))
+
+
+def resolve_set_path(name_or_path: str | Path) -> Path:
+    """A bare name (``test`` or ``test.yaml``) is a shipped set; anything else is a path."""
+    text = str(name_or_path)
+    if "/" not in text and "\\" not in text:
+        stem = text[:-5] if text.endswith(".yaml") else text[:-4] if text.endswith(".yml") else text
+        shipped = SHIPPED_DIR / f"{stem}.yaml"
+        if shipped.is_file() or not Path(text).exists():
+            if not shipped.is_file():
+                raise ObjectSetError(text, "", text, f"a path or one of the shipped sets "
+                                     f"{', '.join(shipped_sets())}", "is not an object set")
+            return shipped
+    return Path(text).expanduser()
+
+
+def load_object_set(name_or_path: str | Path) -> ObjectSet:
+    """Reads and validates an object-set file (see the module docstring for the schema).
+
+    Raises :class:`ObjectSetError` on the first problem, naming the file, the object index and name,
+    the key, the value and what is expected."""
+    path = resolve_set_path(name_or_path)
+    try:
+        raw = read_yaml(path)
+    except ConfigError as e:
+        raise ObjectSetError(e.file, e.key, e.value, e.expected, _problem_of(e)) from e
+    file = str(path)
+    for key in raw:
+        if key not in SET_KEYS:
+            raise ObjectSetError(file, str(key), raw[key], f"one of the keys {', '.join(SET_KEYS)}",
+                                 "is an unknown key")
+    name = raw.get("name", path.stem)
+    if not isinstance(name, str) or not name.strip():
+        raise ObjectSetError(file, "name", name, "a non-empty string", "is not a set name")
+    description = raw.get("description", "")
+    if not isinstance(description, str):
+        raise ObjectSetError(file, "description", description, "a string", "has the wrong type")
+    items = raw.get("objects")
+    if not isinstance(items, list) or not items:
+        raise ObjectSetError(file, "objects", items, "a non-empty list of objects",
+                             "is missing" if items is None else "is not a non-empty list")
+    specs: list[ObjectSpec] = []
+    seen: dict[str, int] = {}
+    for i, item in enumerate(items):
+        spec = _parse_object(item, i, path)
+        if spec.name in seen:
+            raise ObjectSetError(file, f"objects[{i}].name", spec.name,
+                                 f"a name not used before (objects[{seen[spec.name]}] has it)",
+                                 "is a duplicate object name", i, spec.name)
+        seen[spec.name] = i
+        specs.append(spec)
+    return ObjectSet(name=name, objects=tuple(specs), path=file, description=description)
+
+
+def _problem_of(e: ConfigError) -> str:
+    """The "problem" part of a ConfigError message (between the value and ": expected")."""
+    message = str(e)
+    head = message.rsplit(": expected", 1)[0]
+    where = f"{e.key} = {e.value!r}" if e.key else repr(e.value)
+    marker = f"{e.file}: {where}"
+    return head[len(marker):].strip() if head.startswith(marker) else ""
+
+
+def _parse_object(item: Any, i: int, path: Path) -> ObjectSpec:
+    file = str(path)
+    where = f"objects[{i}]"
+    if not isinstance(item, dict):
+        raise ObjectSetError(file, where, item, "a mapping with name, urdf or primitive, material",
+                             "is not a mapping", i)
+    name = item.get("name")
+    if not isinstance(name, str) or not name.strip():
+        raise ObjectSetError(file, f"{where}.name", name, "a non-empty string",
+                             "is missing" if name is None else "is not a valid name", i)
+
+    def err(key: str, value: Any, expected: str, problem: str) -> ObjectSetError:
+        return ObjectSetError(file, f"{where}.{key}", value, expected, problem, i, name)
+
+    for key in item:
+        if key not in OBJECT_KEYS:
+            raise err(str(key), item[key], f"one of the keys {', '.join(OBJECT_KEYS)}", "is an unknown key")
+
+    material = item.get("material")
+    if not isinstance(material, str) or material not in MATERIALS:
+        raise err("material", material, f"one of {', '.join(MATERIAL_NAMES)}",
+                  "is missing" if material is None else "is an unknown material")
+
+    scale = item.get("scale", 1.0)
+    if isinstance(scale, bool) or not isinstance(scale, int | float) or not (0 < scale <= 20):
+        raise err("scale", scale, "a number in (0, 20]", "is not a valid scale")
+
+    mass = item.get("mass")
+    if mass is not None:
+        if isinstance(mass, bool) or not isinstance(mass, int | float) or not math.isfinite(mass):
+            raise err("mass", mass, f"a number in kg in [{MASS_RANGE[0]}, {MASS_RANGE[1]}]",
+                      "has the wrong type")
+        if not MASS_RANGE[0] <= mass <= MASS_RANGE[1]:
+            raise err("mass", mass, f"a number in kg in [{MASS_RANGE[0]}, {MASS_RANGE[1]}]",
+                      "is out of the hand's range")
+        mass = float(mass)
+
+    set_tag = item.get("set")
+    if set_tag is not None and set_tag not in ("A", "B"):
+        raise err("set", set_tag, "A (harder) or B (easier)", "is not a test-set tag")
+
+    rpy = item.get("rpy", [0.0, 0.0, 0.0])
+    if (not isinstance(rpy, list) or len(rpy) != 3
+            or not all(isinstance(a, int | float) and not isinstance(a, bool) for a in rpy)):
+        raise err("rpy", rpy, "a list of 3 numbers (roll, pitch, yaw in radians)", "has the wrong shape")
+
+    color = item.get("color")
+    if color is not None and (not isinstance(color, list) or len(color) != 4 or not all(
+            isinstance(c, int | float) and not isinstance(c, bool) and 0 <= c <= 1 for c in color)):
+        raise err("color", color, "a list of 4 numbers in [0, 1] (RGBA)", "is not a colour")
+
+    note = item.get("note", "")
+    if not isinstance(note, str):
+        raise err("note", note, "a string", "has the wrong type")
+
+    urdf, primitive = item.get("urdf"), item.get("primitive")
+    if (urdf is None) == (primitive is None):
+        both = urdf is not None
+        raise err("urdf" if both else "urdf/primitive",
+                  {"urdf": urdf, "primitive": primitive} if both else None,
+                  "exactly one of urdf or primitive", "gives both" if both else "gives neither")
+    urdf_path: str | None = None
+    if urdf is not None:
+        if not isinstance(urdf, str) or not urdf.strip():
+            raise err("urdf", urdf, "a path string (pybullet_data:NAME.urdf or relative to the set file)",
+                      "has the wrong type")
+        resolved = resolve_urdf(urdf, path.parent)
+        reserved = reserved_random_urdf(urdf) or reserved_random_urdf(str(resolved))
+        if reserved is not None:
+            raise err("urdf", urdf, "random_urdfs 000-899 (900-999 are reserved for external evaluation)",
+                      "is a reserved object")
+        if not resolved.is_file():
+            raise err("urdf", urdf, "an existing URDF file", f"does not exist ({resolved})")
+        urdf_path = str(resolved)
+    else:
+        primitive = _check_primitive(primitive, err)
+        scaled = _scaled_primitive(primitive, float(scale))
+        _check_fit(primitive_extents(scaled), lambda v, exp, prob: err("primitive", primitive, exp, prob))
+        if mass is None:
+            derived = MATERIALS[material].density * primitive_volume(scaled)
+            if not MASS_RANGE[0] <= derived <= MASS_RANGE[1]:
+                raise err("mass", None, f"an explicit mass in [{MASS_RANGE[0]}, {MASS_RANGE[1]}] kg",
+                          f"defaults to {derived:.3f} kg ({material} density "
+                          f"{MATERIALS[material].density:g} kg/m^3 x volume), out of the hand's range")
+
+    return ObjectSpec(
+        name=name, urdf=urdf, primitive=primitive, scale=float(scale), material=material, mass=mass,
+        set=set_tag, rpy=(float(rpy[0]), float(rpy[1]), float(rpy[2])),
+        color=tuple(float(c) for c in color) if color is not None else None,  # type: ignore[arg-type]
+        note=note, urdf_path=urdf_path, source=str(path), index=i,
+    )
+
+
+def _check_primitive(primitive: Any, err: Any) -> dict[str, Any]:
+    if not isinstance(primitive, dict):
+        raise err("primitive", primitive, "a mapping {shape: box|cylinder|sphere, ...}", "is not a mapping")
+    shape = primitive.get("shape")
+    if shape not in PRIMITIVE_KEYS:
+        raise err("primitive.shape", shape, f"one of {', '.join(PRIMITIVE_KEYS)}",
+                  "is missing" if shape is None else "is an unknown shape")
+    needed = PRIMITIVE_KEYS[shape]
+    for key in primitive:
+        if key != "shape" and key not in needed:
+            raise err(f"primitive.{key}", primitive[key], f"for a {shape} only the keys {', '.join(needed)}",
+                      "is an unknown key")
+    out: dict[str, Any] = {"shape": shape}
+    for key in needed:
+        value = primitive.get(key)
+        if value is None:
+            raise err(f"primitive.{key}", None, f"the keys {', '.join(needed)} (metres) for a {shape}",
+                      "is missing")
+        if key == "size":
+            if (not isinstance(value, list) or len(value) != 3
+                    or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)):
+                raise err("primitive.size", value, "a list of 3 numbers (x, y, z full sizes in metres)",
+                          "has the wrong shape")
+            if any(v <= 0 for v in value):
+                raise err("primitive.size", value, "3 sizes > 0 m", "has a size <= 0")
+            out[key] = [float(v) for v in value]
+        else:
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise err(f"primitive.{key}", value, "a number in metres > 0", "has the wrong type")
+            if value <= 0:
+                raise err(f"primitive.{key}", value, "a number in metres > 0", "is not positive")
+            out[key] = float(value)
+    return out
+
+
+def _check_fit(extents: tuple[float, float, float], err: Any) -> None:
+    """Raises ``err(value, expected, problem)`` unless a body of x, y, z sizes ``extents`` suits the hand
+    and the box."""
+    sx, sy, sz = extents
+    narrow, wide = sorted((sx, sy))
+    diameter = math.hypot(sx, sy)
+    if narrow > HAND_OPENING:
+        raise err(extents, f"a footprint narrower than the hand opening {HAND_OPENING} m",
+                  f"is {narrow:.3f} m wide at its narrowest")
+    if diameter > MAX_FOOTPRINT_DIAMETER:
+        raise err(extents, f"a footprint diagonal <= {MAX_FOOTPRINT_DIAMETER} m (box 0.40 x 0.30 m)",
+                  f"has a {diameter:.3f} m footprint diagonal")
+    if sz > MAX_HEIGHT:
+        raise err(extents, f"a height <= {MAX_HEIGHT} m", f"is {sz:.3f} m tall")
+    if max(narrow, sz) < MIN_SIZE or wide < MIN_SIZE:
+        raise err(extents, f"sizes >= {MIN_SIZE} m", "is too small to grasp")
+
+
+def resolve_urdf(urdf: str, base_dir: str | Path) -> Path:
+    """``pybullet_data:X`` -> the pybullet_data file X; an absolute path as is; anything else relative to
+    ``base_dir``."""
+    if urdf.startswith(PYBULLET_DATA_PREFIX):
+        return Path(pybullet_data.getDataPath()) / urdf[len(PYBULLET_DATA_PREFIX):]
+    p = Path(urdf).expanduser()
+    return p if p.is_absolute() else (Path(base_dir) / p).resolve()
+
+
+def reserved_random_urdf(path: str) -> int | None:
+    """The reserved ``random_urdfs`` ID (900-999) that ``path`` names, or None."""
+    m = _RESERVED_RE.search(path)
+    return int(m.group(1)) if m else None
+
+
+def primitive_extents(primitive: dict[str, Any]) -> tuple[float, float, float]:
+    """x, y, z full sizes of a validated primitive."""
+    shape = primitive["shape"]
+    if shape == "box":
+        sx, sy, sz = primitive["size"]
+        return (sx, sy, sz)
+    if shape == "cylinder":
+        d = 2.0 * primitive["radius"]
+        return (d, d, primitive["height"])
+    d = 2.0 * primitive["radius"]
+    return (d, d, d)
+
+
+def primitive_volume(primitive: dict[str, Any]) -> float:
+    """Exact volume (m^3) of a validated primitive."""
+    shape = primitive["shape"]
+    if shape == "box":
+        return float(np.prod(primitive["size"]))
+    if shape == "cylinder":
+        return math.pi * primitive["radius"] ** 2 * primitive["height"]
+    return 4.0 / 3.0 * math.pi * primitive["radius"] ** 3
+
+
+# --- spawning ------------------------------------------------------------------------------------------
+def spawn_object(client: BulletClient, spec: ObjectSpec, x: float, y: float, yaw: float,
+                 floor_z: float) -> SpawnedObject:
+    """Creates ``spec`` in ``client`` with its lowest point on ``z = floor_z``, its base at (x, y) and
+    rotated by ``yaw`` about the vertical (after the spec's ``rpy``).
+
+    Mass is ``spec.mass`` or the material density x the volume: exact for primitives; for meshes the
+    enclosed volume of the collision mesh (sum of signed tetrahedra, which for VHACD files is the sum
+    of the convex parts), falling back to half the bounding-box volume when the mesh is not closed. The
+    inertia is pybullet's (computed from the collision shape) rescaled to that mass. Raises
+    :class:`ObjectSetError` (and removes the body) when the spawned object does not fit the hand or the
+    box or its mass is out of :data:`MASS_RANGE`."""
+    material = MATERIALS[spec.material]
+    q_rest = client.getQuaternionFromEuler(spec.rpy)
+    if spec.urdf is not None:
+        urdf_path = spec.urdf_path or str(resolve_urdf(spec.urdf, Path(spec.source).parent if spec.source
+                                                       else Path.cwd()))
+        if reserved_random_urdf(spec.urdf) is not None or reserved_random_urdf(urdf_path) is not None:
+            raise _spawn_error(spec, "urdf", spec.urdf, "random_urdfs 000-899", "is a reserved object")
+        try:
+            body = client.loadURDF(urdf_path, basePosition=[x, y, floor_z + 1.0], baseOrientation=q_rest,
+                                   globalScaling=spec.scale)
+        except pybullet.error as e:
+            raise _spawn_error(spec, "urdf", spec.urdf, "a URDF pybullet can load",
+                               f"failed to load ({e})") from e
+        if spec.color is not None:
+            for link in [-1, *range(client.getNumJoints(body))]:
+                client.changeVisualShape(body, link, rgbaColor=list(spec.color))
+        volume, method = _body_volume(client, body)
+    else:
+        assert spec.primitive is not None
+        body = _create_primitive(client, spec, [x, y, floor_z + 1.0], q_rest)
+        volume, method = primitive_volume(_scaled_primitive(spec.primitive, spec.scale)), "primitive"
+
+    mass = spec.mass if spec.mass is not None else material.density * volume
+    # local footprint and height at zero yaw (radius is yaw-invariant about the base)
+    lo, hi = _body_aabb(client, body)
+    base = np.array(client.getBasePositionAndOrientation(body)[0])
+    bottom, top = _vertical_bounds(client, body, float(lo[2]), float(hi[2]))
+    extents = (float(hi[0] - lo[0]), float(hi[1] - lo[1]), top - bottom)
+    corners = np.array([[lo[0], lo[1]], [lo[0], hi[1]], [hi[0], lo[1]], [hi[0], hi[1]]]) - base[:2]
+    radius = float(np.max(np.hypot(corners[:, 0], corners[:, 1])))
+    below = float(base[2] - bottom)
+
+    def fit_err(value: Any, expected: str, problem: str) -> ObjectSetError:
+        return _spawn_error(spec, "urdf" if spec.urdf else "primitive", value, expected,
+                            f"{problem} once spawned (scale {spec.scale:g})")
+
+    try:
+        _check_fit(extents, fit_err)
+        if not MASS_RANGE[0] <= mass <= MASS_RANGE[1]:
+            raise _spawn_error(spec, "mass", spec.mass, f"an explicit mass in [{MASS_RANGE[0]}, "
+                               f"{MASS_RANGE[1]}] kg", f"defaults to {mass:.3f} kg ({spec.material} density "
+                               f"x {method} volume {volume * 1e6:.0f} cm^3), out of the hand's range")
+    except ObjectSetError:
+        client.removeBody(body)
+        raise
+
+    _set_mass(client, body, mass)
+    apply_material(client, body, material)
+    q_yaw = client.getQuaternionFromEuler([0.0, 0.0, yaw])
+    _, q = client.multiplyTransforms([0, 0, 0], q_yaw, [0, 0, 0], q_rest)
+    rest_z = floor_z + below
+    client.resetBasePositionAndOrientation(body, [x, y, rest_z], q)
+    client.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0])
+    return SpawnedObject(body_id=body, spec=spec, rest_z=rest_z, height=extents[2], radius=radius,
+                         mass=float(mass), volume=float(volume), volume_method=method, extents=extents)
+
+
+def _spawn_error(spec: ObjectSpec, key: str, value: Any, expected: str, problem: str) -> ObjectSetError:
+    return ObjectSetError(spec.source or "<spec>", f"objects[{spec.index}].{key}", value, expected, problem,
+                          spec.index, spec.name)
+
+
+def _scaled_primitive(primitive: dict[str, Any], scale: float) -> dict[str, Any]:
+    out = dict(primitive)
+    if "size" in out:
+        out["size"] = [v * scale for v in out["size"]]
+    for key in ("radius", "height"):
+        if key in out:
+            out[key] = out[key] * scale
+    return out
+
+
+def _create_primitive(client: BulletClient, spec: ObjectSpec, pos: list[float], orn: Any) -> int:
+    assert spec.primitive is not None
+    prim = _scaled_primitive(spec.primitive, spec.scale)
+    shape = prim["shape"]
+    color = list(spec.color or _MATERIAL_COLORS[spec.material])
+    if shape == "box":
+        half = [v / 2.0 for v in prim["size"]]
+        col = client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
+        vis = client.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=color)
+    elif shape == "cylinder":
+        col = client.createCollisionShape(pybullet.GEOM_CYLINDER, radius=prim["radius"],
+                                          height=prim["height"])
+        vis = client.createVisualShape(pybullet.GEOM_CYLINDER, radius=prim["radius"], length=prim["height"],
+                                       rgbaColor=color)
+    else:
+        col = client.createCollisionShape(pybullet.GEOM_SPHERE, radius=prim["radius"])
+        vis = client.createVisualShape(pybullet.GEOM_SPHERE, radius=prim["radius"], rgbaColor=color)
+    return client.createMultiBody(baseMass=1.0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+                                  basePosition=pos, baseOrientation=orn)
+
+
+def _body_aabb(client: BulletClient, body: int) -> tuple[np.ndarray, np.ndarray]:
+    """World AABB over the base and all links."""
+    lo, hi = (np.array(v) for v in client.getAABB(body, -1))
+    for link in range(client.getNumJoints(body)):
+        l2, h2 = (np.array(v) for v in client.getAABB(body, link))
+        lo, hi = np.minimum(lo, l2), np.maximum(hi, h2)
+    return lo, hi
+
+
+_PLANES: dict[int, tuple[int, int]] = {}
+"""Per physics client: the up- and down-facing plane shapes used to find a body's lowest/highest point."""
+
+
+def _plane_shapes(client: BulletClient, fresh: bool = False) -> tuple[int, int]:
+    key = int(getattr(client, "_client", id(client)))
+    if fresh or key not in _PLANES:
+        _PLANES[key] = (client.createCollisionShape(pybullet.GEOM_PLANE, planeNormal=[0, 0, 1]),
+                        client.createCollisionShape(pybullet.GEOM_PLANE, planeNormal=[0, 0, -1]))
+    return _PLANES[key]
+
+
+def _vertical_bounds(client: BulletClient, body: int, aabb_lo: float, aabb_hi: float) -> tuple[float, float]:
+    """Exact z of the lowest and highest point of the body's collision geometry (margins included, as
+    contacts see them), from closest-point queries against an up- and a down-facing plane shape.
+
+    The two planes are created once per client and reused (pybullet never frees collision shapes). The
+    planes are queried 100 m to the side: a plane's distance does not depend on that, any finite shape's
+    would, so a cached id that no longer names our plane (after ``resetSimulation``) is detected and the
+    planes are made again. The AABB (which pads meshes by a few mm) is the last fallback."""
+    for fresh in (False, True):
+        up, down = _plane_shapes(client, fresh)
+        below_z, above_z = aabb_lo - 1.0, aabb_hi + 1.0
+        try:
+            low = client.getClosestPoints(bodyA=body, bodyB=-1, distance=5.0, collisionShapeB=up,
+                                          collisionShapePositionB=[100.0, -100.0, below_z])
+            high = client.getClosestPoints(bodyA=body, bodyB=-1, distance=5.0, collisionShapeB=down,
+                                           collisionShapePositionB=[100.0, -100.0, above_z])
+        except pybullet.error:
+            low = high = ()
+        if low and high:
+            bottom = below_z + min(c[8] for c in low)
+            top = above_z - min(c[8] for c in high)
+            if -1e-3 <= bottom - aabb_lo <= 0.05 and -1e-3 <= aabb_hi - top <= 0.05:
+                return float(bottom), float(top)
+    return float(aabb_lo), float(aabb_hi)
+
+
+def _body_volume(client: BulletClient, body: int) -> tuple[float, str]:
+    """Volume (m^3) of a loaded body's collision shapes and how it was found: ``primitive``, ``mesh`` or
+    ``aabb``."""
+    total, methods = 0.0, set()
+    for link in [-1, *range(client.getNumJoints(body))]:
+        for shape in client.getCollisionShapeData(body, link):
+            geom, dims, filename = shape[2], shape[3], shape[4]
+            if geom == pybullet.GEOM_BOX:
+                total += float(np.prod(dims))
+                methods.add("primitive")
+            elif geom == pybullet.GEOM_SPHERE:
+                total += 4.0 / 3.0 * math.pi * dims[0] ** 3
+                methods.add("primitive")
+            elif geom in (pybullet.GEOM_CYLINDER, pybullet.GEOM_CAPSULE):
+                h, r = dims[0], dims[1]
+                extra = 4.0 / 3.0 * math.pi * r ** 3 if geom == pybullet.GEOM_CAPSULE else 0.0
+                total += math.pi * r * r * h + extra
+                methods.add("primitive")
+            elif geom == pybullet.GEOM_MESH and filename:
+                vol = _mesh_volume(filename.decode() if isinstance(filename, bytes) else str(filename),
+                                   (float(dims[0]), float(dims[1]), float(dims[2])))
+                if vol is not None:
+                    total += vol
+                    methods.add("mesh")
+                else:
+                    methods.add("aabb")
+            else:
+                methods.add("aabb")
+    lo, hi = _body_aabb(client, body)
+    box = float(np.prod(hi - lo))
+    if "aabb" in methods or total <= 0.0 or total > 1.05 * box:
+        return 0.5 * box, "aabb"
+    return total, "mesh" if "mesh" in methods else "primitive"
+
+
+def _mesh_volume(filename: str, scale: tuple[float, float, float]) -> float | None:
+    """Enclosed volume of an .obj mesh at ``scale``, or None if it is not a closed, outward mesh."""
+    unit = _obj_unit_volume(filename)
+    if unit is None:
+        return None
+    return unit * scale[0] * scale[1] * scale[2]
+
+
+@lru_cache(maxsize=256)
+def _obj_unit_volume(filename: str) -> float | None:
+    """Volume of the .obj at scale 1 by the divergence theorem (per ``o`` group, absolute, summed)."""
+    try:
+        lines = Path(filename).read_text(errors="replace").splitlines()
+    except OSError:
+        return None
+    verts: list[tuple[float, float, float]] = []
+    groups: list[float] = [0.0]
+    for line in lines:
+        if line.startswith("v "):
+            parts = line.split()
+            verts.append((float(parts[1]), float(parts[2]), float(parts[3])))
+        elif line.startswith("o ") or line.startswith("g "):
+            if groups[-1] != 0.0:
+                groups.append(0.0)
+        elif line.startswith("f "):
+            idx = []
+            for tok in line.split()[1:]:
+                k = int(tok.split("/")[0])
+                idx.append(k - 1 if k > 0 else len(verts) + k)
+            if len(idx) < 3:
+                continue
+            a = np.array(verts[idx[0]])
+            for j in range(1, len(idx) - 1):
+                b, c = np.array(verts[idx[j]]), np.array(verts[idx[j + 1]])
+                groups[-1] += float(np.dot(a, np.cross(b, c))) / 6.0
+    vol = sum(abs(g) for g in groups)
+    return vol if vol > 0 else None
+
+
+def _set_mass(client: BulletClient, body: int, mass: float) -> None:
+    """Scales every link's mass and inertia so the body weighs ``mass`` in total."""
+    links = [-1, *range(client.getNumJoints(body))]
+    infos = {link: client.getDynamicsInfo(body, link) for link in links}
+    total = sum(info[0] for info in infos.values())
+    if total <= 0:
+        raise ValueError("body has no mass to rescale")
+    factor = mass / total
+    for link, info in infos.items():
+        m0, inertia = info[0], info[2]
+        if m0 <= 0:
+            continue
+        client.changeDynamics(body, link, mass=m0 * factor,
+                              localInertiaDiagonal=[float(v) * factor for v in inertia])

@@ -1,0 +1,68 @@
+# Test Set A: 10 harder objects (concave, elongated, thin or flat, light or slippery, irregular)
+# Written for gws; see sim_backend/objects.py for the schema.
+name: set-a
+description: "Test Set A: 10 harder objects (concave, elongated, thin or flat, light or slippery, irregular)"
+objects:
+  - name: teddy
+    urdf: pybullet_data:teddy_vhacd.urdf
+    scale: 1.0
+    material: stuffed_fabric
+    mass: 0.08
+    set: A
+    note: "teddy bear 8x10x6.5 cm: soft, irregular, articulated-looking"
+  - name: mug
+    urdf: pybullet_data:objects/mug.urdf
+    scale: 0.8
+    material: ceramic
+    mass: 0.35
+    set: A
+    note: "mug with handle 7x10x8 cm: concave"
+  - name: glass-bauble
+    urdf: pybullet_data:sphere_small.urdf
+    scale: 1.0
+    material: glass
+    mass: 0.06
+    set: A
+    note: "light hollow glass sphere r3 cm: slippery, rolls"
+  - name: metal-rod
+    primitive: {shape: cylinder, radius: 0.01, height: 0.13}
+    material: metal
+    rpy: [1.5708, 0.0, 0.0]
+    set: A
+    note: "long thin rod r1 x 13 cm lying: low and narrow"
+  - name: plastic-straw
+    primitive: {shape: cylinder, radius: 0.008, height: 0.12}
+    material: hard_plastic
+    mass: 0.05
+    rpy: [1.5708, 0.0, 0.0]
+    set: A
+    note: "thin tube r0.8 x 12 cm lying: very light"
+  - name: ceramic-tile
+    primitive: {shape: box, size: [0.09, 0.06, 0.01]}
+    material: ceramic
+    set: A
+    note: "flat tile 9x6x1 cm: almost nothing to pinch"
+  - name: random-000
+    urdf: pybullet_data:random_urdfs/000/000.urdf
+    scale: 0.8
+    material: elastic_plastic
+    set: A
+    note: "flat irregular plate 8x10x3 cm"
+  - name: random-052
+    urdf: pybullet_data:random_urdfs/052/052.urdf
+    scale: 0.8
+    material: metal
+    set: A
+    note: "flat wide plate, rocks a little 10x10x3 cm"
+  - name: random-597
+    urdf: pybullet_data:random_urdfs/597/597.urdf
+    scale: 1.0
+    material: wood
+    set: A
+    note: "elongated bar 4x13x3 cm"
+  - name: random-759
+    urdf: pybullet_data:random_urdfs/759/759.urdf
+    scale: 1.1
+    material: glass
+    set: A
+    note: "elongated bar: slippery 4x11x4 cm"
