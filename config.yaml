@@ -42,11 +42,14 @@ sim:
 localization:              # touch-localization particle filter (SPEC section 1)
   n_particles: 5000
   motion_sigma: 0.005       # m per scan: touching may push the object a little
-  free_radius: 0.025        # the paper's 2.5 cm around the swept, contact-free path
-  contact_radius: 0.025     # and around the contact point
+  # The paper's model is free 2.5 cm x0.1, contact 2.5 cm x3, no offset: it localizes to ~6 cm after 8
+  # scans on synthetic objects. One object in the box makes a contact strong evidence (x30), and a particle
+  # is the object's centre while the probe stops on its surface (offset 3 cm): ~1.1 cm (README).
+  free_radius: 0.025        # m around the swept, contact-free path
+  contact_radius: 0.03      # m around the (offset) contact point
   free_weight: 0.1
-  contact_weight: 3.0
-  contact_offset: 0.0       # 0 = the paper's model (disc centred on the contact)
+  contact_weight: 30.0
+  contact_offset: 0.03      # m past the contact along the scan
 
 scan:
   pattern: fixed            # fixed (the paper's parallel sweeps) or info_gain (next line by expected information)
@@ -55,7 +58,7 @@ scan:
   force_threshold: 1.0      # N on the probe fingertip = contact (5x the 0.2 N sensor noise)
   probe_height: 0.02        # m above the box floor
   margin: 0.015             # m kept from the walls
-  fixed_axis: y
+  fixed_axis: x             # lines along the 0.4 m side, 3.4 cm apart
   object_radius: 0.03       # info_gain's prior object radius
 
 policy:                     # the paper's baselines until learned models are configured

@@ -106,10 +106,10 @@ class LocalizationConfig:
     n_particles: int = spec(5000, lo=10, hi=1_000_000)
     motion_sigma: float = spec(0.005, lo=0.0, hi=0.1, doc="m, Gaussian motion model per scan")
     free_radius: float = spec(0.025, lo=0.0, hi=0.2, doc="m around the contact-free swept path")
-    contact_radius: float = spec(0.025, lo=0.0, hi=0.2, doc="m around the contact point")
+    contact_radius: float = spec(0.03, lo=0.0, hi=0.2, doc="m around the contact point")
     free_weight: float = spec(0.1, lo=1e-6, hi=1.0, doc="factor for particles on the free path")
-    contact_weight: float = spec(3.0, lo=1.0, hi=1000.0, doc="factor for particles near the contact")
-    contact_offset: float = spec(0.0, lo=0.0, hi=0.2, doc="m past the contact for the up-weighted disc (0 = paper)")
+    contact_weight: float = spec(30.0, lo=1.0, hi=1000.0, doc="factor for particles near the contact")
+    contact_offset: float = spec(0.03, lo=0.0, hi=0.2, doc="m past the contact for the up-weighted disc (0 = paper)")
 
 
 @dataclass(frozen=True)
@@ -122,7 +122,7 @@ class ScanSection:
     force_threshold: float = spec(1.0, lo=0.05, hi=50.0, doc="N on the probe: contact")
     probe_height: float = spec(0.02, lo=0.0, hi=0.3, doc="m above the box floor")
     margin: float = spec(0.015, lo=0.0, hi=0.1, doc="m kept from the walls")
-    fixed_axis: str = spec("y", choices=("x", "y"), doc="fixed pattern: lines run along this axis")
+    fixed_axis: str = spec("x", choices=("x", "y"), doc="fixed pattern: lines run along this axis")
     object_radius: float = spec(0.03, lo=0.0, hi=0.2, doc="info_gain: prior object radius")
 
 

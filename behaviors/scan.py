@@ -75,7 +75,7 @@ class ScanWorkspace(HardwareBehaviour):
     def initialise(self) -> None:
         assert self.rng is not None
         self.pf = self.make_filter(self.rng)
-        self.planner = ScanPlanner(self.cfg, self.box_center, self.box_size, self.floor_z, rng=self.rng)
+        self.planner = ScanPlanner(self.cfg, self.box_center, self.box_size, floor_z=self.floor_z, rng=self.rng)
         self.bb.belief = self.pf
         self.bb.probes, self.bb.beliefs = [], []
         self.phase = "posture"

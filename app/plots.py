@@ -1,0 +1,63 @@
+"""PNG plots for users: the belief over the box after each scan, with probe paths and the truth."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
+
+
+def plot_beliefs(path: str | Path, probes: Sequence[Mapping[str, Any]], beliefs: Sequence[Any],
+                 box_center: Sequence[float], box_size: Sequence[float],
+                 true_xy: Sequence[float] | None = None, title: str = "") -> Path:
+    """One panel per scan: the particles after it, every probe path so far (the current one bold; a red
+    cross where it touched), the estimate and its spread, and the true object position (a star)."""
+    n = len(beliefs)
+    if n == 0:
+        raise ValueError("no beliefs to plot: the episode made no scans")
+    cols = min(4, n)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.8 * rows), squeeze=False)
+    cx, cy = box_center
+    sx, sy = box_size
+    for k, ax in enumerate(axes.flat):
+        if k >= n:
+            ax.axis("off")
+            continue
+        b = beliefs[k]
+        pts = np.asarray(b.particles)
+        ax.scatter(pts[:, 0], pts[:, 1], s=1, alpha=0.25, color="tab:blue", rasterized=True)
+        ax.add_patch(Rectangle((cx - sx / 2, cy - sy / 2), sx, sy, fill=False, color="k", lw=1))
+        for j, p in enumerate(probes[: k + 1]):
+            end = p["contact"] if p["contact"] is not None else p["end"]
+            ax.plot([p["start"][0], end[0]], [p["start"][1], end[1]], color="tab:orange",
+                    lw=2.0 if j == k else 0.8, alpha=1.0 if j == k else 0.5)
+            if p["contact"] is not None:
+                ax.plot(*p["contact"], "x", color="tab:red", ms=7 if j == k else 4, mew=2)
+        ex, ey = b.estimate
+        ax.add_patch(plt.Circle((ex, ey), b.spread, fill=False, color="tab:green", lw=1.2))
+        ax.plot(ex, ey, "+", color="tab:green", ms=9, mew=2)
+        if true_xy is not None:
+            ax.plot(true_xy[0], true_xy[1], "*", color="gold", mec="k", ms=12)
+        hit = "contact" if probes[k]["contact"] is not None else "free"
+        ax.set_title(f"scan {k + 1} ({hit}), spread {100 * b.spread:.1f} cm", fontsize=8)
+        ax.set_aspect("equal")
+        ax.set_xlim(cx - sx / 2 - 0.02, cx + sx / 2 + 0.02)
+        ax.set_ylim(cy - sy / 2 - 0.02, cy + sy / 2 + 0.02)
+        ax.tick_params(labelsize=6)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,310 @@
+"""``gws-run``: the tactile grasping pipeline as a behaviour tree, on the robot or (``--sim``) in
+simulation.
+
+Per episode: the tree is built (:func:`gws.app.tree.create_root`), set up with the robot, and ticked at
+``run.tick_hz`` of robot time, drawn live on a terminal (a plain log otherwise). At the end: a summary per
+episode, the success rate, the run record (HDF5) and log under ``run.record_dir``; ``--report`` writes the
+same summary as JSON. Exit status: 0 when every episode ran to its end, 1 after a safe stop, 2 for bad
+input, 130 after Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+import signal
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import numpy as np
+import py_trees
+import yaml
+from py_trees.common import Status
+from rich.console import Console
+from rich.table import Table
+
+from gws.app.config import Config, ConfigError, load_config
+from gws.app.display import TreeView, rich_tree
+from gws.app.tree import create_root
+from gws.app.wiring import Session, open_session, tree_parts
+from gws.behaviors.base import NAMESPACE
+from gws.data.records import EpisodeEntry, InteractionEntry, write_episodes
+from gws.hal.errors import HalError
+
+log = logging.getLogger("gws.run")
+
+SHOWN_KEYS = ("trial", "estimate", "spread", "grasp", "mode", "p_stable", "success", "fault")
+
+
+@dataclass
+class EpisodeSummary:
+    episode: int
+    object: str
+    group: str
+    outcome: str
+    success: bool
+    trials: int
+    localization_error_m: float | None
+    spread_m: float | None
+    sim_time_s: float
+    wall_time_s: float
+    reason: str = ""
+
+
+class Interrupt:
+    """SIGINT -> a flag the tick loop turns into ``/gws/fault`` (so the tree's safe stop runs). A second
+    Ctrl-C raises KeyboardInterrupt at once."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self._old: Any = None
+
+    def __enter__(self) -> Interrupt:
+        self._old = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        signal.signal(signal.SIGINT, self._old)
+
+    def _handler(self, signum: int, frame: FrameType | None) -> None:
+        self.count += 1
+        if self.count > 1:
+            raise KeyboardInterrupt
+
+
+def blackboard_values() -> dict[str, Any]:
+    bb = py_trees.blackboard.Blackboard
+    out: dict[str, Any] = {}
+    for k in SHOWN_KEYS:
+        key = f"{NAMESPACE}/{k}"
+        if bb.exists(key):
+            v = bb.get(key)
+            if k == "grasp" and v is not None:
+                v = f"({v.x:.3f}, {v.y:.3f}, {v.z:.3f}, {math.degrees(v.theta):.0f}°)"
+            elif k == "mode" and v is not None:
+                v = v.label
+            elif k == "spread" and v is not None:
+                v = f"{100 * v:.2f} cm"
+            out[k] = v
+    return out
+
+
+def _bb(key: str, default: Any = None) -> Any:
+    full = f"{NAMESPACE}/{key}"
+    return py_trees.blackboard.Blackboard.get(full) if py_trees.blackboard.Blackboard.exists(full) else default
+
+
+def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Generator, view_live: bool | None,
+                interrupt: Interrupt, stream: Any = None) -> tuple[EpisodeSummary, EpisodeEntry]:
+    """Builds, sets up and ticks the tree for one episode; returns its summary and record."""
+    py_trees.blackboard.Blackboard.clear()
+    truth = session.begin_episode(index, rng)
+    root = create_root(tree_parts(cfg))
+    tree = py_trees.trees.BehaviourTree(root)
+    robot = session.robot
+    tree.setup(timeout=30.0, robot=robot, judge=session.judge, rng=rng, on_event=session.on_event)
+    clock, period = robot.clock, 1.0 / cfg.run.tick_hz
+    t0_sim, t0_wall = clock.now(), time.monotonic()
+    deadline = t0_wall + cfg.run.episode_timeout_s
+    with TreeView(root, blackboard_values, live=view_live, stream=stream, clock=clock.now) as view:
+        while True:
+            if interrupt.count and _bb("fault") is None:
+                py_trees.blackboard.Blackboard.set(f"{NAMESPACE}/fault", "interrupted (Ctrl-C)")
+            if time.monotonic() > deadline and _bb("fault") is None:
+                py_trees.blackboard.Blackboard.set(
+                    f"{NAMESPACE}/fault", f"episode timed out after {cfg.run.episode_timeout_s:g} s")
+            tree.tick()
+            view.update(force=root.status is not Status.RUNNING)
+            if root.status is not Status.RUNNING:
+                break
+            clock.sleep(period)
+    tree.shutdown()
+    fault = _bb("fault")
+    success = bool(_bb("success", False)) and root.status is Status.SUCCESS
+    outcome = "safe_stop" if root.status is not Status.SUCCESS else ("success" if success else "failure")
+    estimate = _bb("estimate")
+    err = None
+    if truth.xy is not None and estimate is not None:
+        err = float(np.hypot(estimate[0] - truth.xy[0], estimate[1] - truth.xy[1]))
+    records = _bb("records", []) or []
+    summary = EpisodeSummary(index, truth.name, truth.group, outcome, success, len(records), err,
+                             _bb("spread"), clock.now() - t0_sim, time.monotonic() - t0_wall, fault or "")
+    entry = EpisodeEntry(
+        id=f"{index:04d}", seed=int(session.seed), outcome=outcome, success=success,
+        interactions=[_interaction(r, j) for j, r in enumerate(records)],
+        probes=_bb("probes", []) or [], beliefs=_bb("beliefs", []) or [], object_name=truth.name,
+        object_material=truth.material, object_set=truth.set_name, object_group=truth.group,
+        true_pose=truth.pose, estimate=estimate, localization_error=err, fault=fault or "",
+        sim_time_s=summary.sim_time_s, wall_time_s=summary.wall_time_s)
+    return summary, entry
+
+
+def _interaction(record: Any, j: int) -> InteractionEntry:
+    adjustment = getattr(record, "adjustment", None)
+    return InteractionEntry(
+        kind="initial" if j == 0 else "regrasp", pose=tuple(record.pose.as_array()), mode=record.mode.label,
+        mode_index=int(record.mode), t=record.t, haptics=record.haptics, controls=record.controls,
+        success=bool(record.success), events=dict(record.events), adjustment=adjustment,
+        p_stable=getattr(record, "p_stable", None), frames=getattr(record, "frames", {}) or {})
+
+
+def print_summary(console: Console, summaries: list[EpisodeSummary]) -> None:
+    table = Table(title="gws-run episodes")
+    for col in ("#", "object", "set", "outcome", "trials", "loc. error", "time (sim / wall)"):
+        table.add_column(col)
+    for s in summaries:
+        err = "-" if s.localization_error_m is None else f"{100 * s.localization_error_m:.1f} cm"
+        table.add_row(str(s.episode), s.object, s.group or "-", s.outcome, str(s.trials), err,
+                      f"{s.sim_time_s:.1f} s / {s.wall_time_s:.1f} s")
+    console.print(table)
+    console.print(totals_line(summaries))
+
+
+def totals(summaries: list[EpisodeSummary]) -> dict[str, Any]:
+    n = len(summaries)
+    errs = [s.localization_error_m for s in summaries if s.localization_error_m is not None]
+    out: dict[str, Any] = {
+        "episodes": n,
+        "successes": sum(s.success for s in summaries),
+        "success_rate": (sum(s.success for s in summaries) / n) if n else None,
+        "safe_stops": sum(s.outcome == "safe_stop" for s in summaries),
+        "mean_localization_error_m": float(np.mean(errs)) if errs else None,
+        "mean_trials": float(np.mean([s.trials for s in summaries])) if n else None,
+    }
+    groups = sorted({s.group for s in summaries if s.group})
+    out["success_rate_by_group"] = {g: float(np.mean([s.success for s in summaries if s.group == g]))
+                                    for g in groups}
+    return out
+
+
+def totals_line(summaries: list[EpisodeSummary]) -> str:
+    t = totals(summaries)
+    if not t["episodes"]:
+        return "no episodes"
+    err = t["mean_localization_error_m"]
+    err_txt = f", mean localization error {100 * err:.2f} cm" if err is not None else ""
+    by = "".join(f", set {g}: {100 * r:.0f} %" for g, r in t["success_rate_by_group"].items())
+    return (f"success rate {100 * t['success_rate']:.1f} % ({t['successes']}/{t['episodes']}){by}"
+            f"{err_txt}, mean trials {t['mean_trials']:.2f}")
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="gws-run", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sim", action="store_true", help="run on the simulated robot (pybullet)")
+    ap.add_argument("--config", type=Path, help="a YAML file laid over the default config.yaml")
+    ap.add_argument("--episodes", type=int, default=1, help="episodes to run (default 1)")
+    ap.add_argument("--objects", help="object set for --sim: a shipped name (test, set_a, ...) or a file")
+    ap.add_argument("--seed", type=int, help="seed of object placement and policies (default: sim.seed)")
+    ap.add_argument("--gui", action="store_true", help="--sim: open the pybullet GUI")
+    ap.add_argument("--report", type=Path, help="write the summary as JSON to this file")
+    ap.add_argument("--render-tree", action="store_true", help="print the tree's structure and exit")
+    ap.add_argument("--plots", type=Path, help="write a belief plot per episode (PNG) into this folder")
+    ap.add_argument("--record-dir", type=Path, help="override run.record_dir")
+    ap.add_argument("--no-record", action="store_true", help="do not write the HDF5 run record")
+    ap.add_argument("--plain", action="store_true", help="plain log instead of the live tree")
+    args = ap.parse_args(argv)
+    if args.episodes < 1:
+        ap.error(f"--episodes must be >= 1, got {args.episodes}")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    console = Console()
+    err = Console(stderr=True)
+    try:
+        cfg = load_config(args.config)
+    except ConfigError as e:
+        err.print(f"gws-run: {e}", markup=False, highlight=False)
+        return 2
+    if args.render_tree:
+        console.print(rich_tree(create_root(tree_parts(cfg)), with_status=False))
+        return 0
+    seed = cfg.sim.seed if args.seed is None else args.seed
+    run_dir = Path(args.record_dir or cfg.run.record_dir) / time.strftime("%Y%m%d-%H%M%S")
+    run_dir = _unique(run_dir)
+    run_dir.mkdir(parents=True)
+    handler = logging.FileHandler(run_dir / "run.log")
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    logging.getLogger("gws").addHandler(handler)
+    logging.getLogger("gws").setLevel(logging.INFO)
+    log.info("gws-run %s in %s, seed %d, config %s", "--sim" if args.sim else "(robot)", run_dir, seed,
+             cfg.source)
+    try:
+        session = open_session(cfg, sim=args.sim, gui=args.gui, seed=seed, objects=args.objects)
+    except (ConfigError, ValueError) as e:
+        err.print(f"gws-run: {e}", markup=False, highlight=False)
+        return 2
+    except HalError as e:
+        err.print(f"gws-run: cannot start the robot: {e}", markup=False, highlight=False)
+        return 1
+    rng = np.random.default_rng(seed)
+    summaries: list[EpisodeSummary] = []
+    entries: list[EpisodeEntry] = []
+    code, reason = 0, ""
+    live = False if args.plain else None
+    with Interrupt() as interrupt:
+        try:
+            session.start()
+            for i in range(args.episodes):
+                summary, entry = run_episode(session, cfg, i, rng, live, interrupt)
+                summaries.append(summary)
+                entries.append(entry)
+                log.info("episode %d: %s", i, json.dumps(asdict(summary)))
+                if args.plots and entry.beliefs:
+                    from gws.app.plots import plot_beliefs
+
+                    plot_beliefs(args.plots / f"episode_{i:04d}_belief.png", entry.probes, entry.beliefs,
+                                 cfg.workspace.center, cfg.workspace.size,
+                                 None if entry.true_pose is None else entry.true_pose[:2],
+                                 title=f"episode {i}: {summary.object}")
+                if summary.outcome == "safe_stop":
+                    code = 130 if interrupt.count else 1
+                    reason = summary.reason
+                    break
+        except KeyboardInterrupt:
+            code, reason = 130, "interrupted twice (Ctrl-C): stopped at once"
+        except HalError as e:
+            code, reason = 1, f"device error: {e}"
+        finally:
+            problems = session.close()
+            if problems:
+                log.error("safe stop problems: %s", "; ".join(problems))
+            if entries and not args.no_record:
+                write_episodes(run_dir / "episodes.h5", entries, config_yaml=yaml.safe_dump(asdict_config(cfg)))
+    if summaries:
+        print_summary(console, summaries)
+    report = {"config": cfg.source, "seed": seed, "run_dir": str(run_dir), "exit_code": code,
+              "reason": reason, "episodes": [asdict(s) for s in summaries], "totals": totals(summaries)}
+    if args.report:
+        tmp = args.report.with_suffix(args.report.suffix + ".part")
+        tmp.write_text(json.dumps(report, indent=2))
+        os.replace(tmp, args.report)
+    console.print(f"run record: {run_dir}", highlight=False)
+    if code:
+        log.error("stopped: %s", reason)
+        err.print(f"gws-run: safe stop: {reason}", markup=False, highlight=False)
+    return code
+
+
+def asdict_config(cfg: Config) -> dict[str, Any]:
+    return {k: v for k, v in asdict(cfg).items() if k != "source"}
+
+
+def _unique(path: Path) -> Path:
+    candidate, n = path, 1
+    while candidate.exists():
+        n += 1
+        candidate = path.with_name(f"{path.name}-{n}")
+    return candidate
+
+
+if __name__ == "__main__":
+    sys.exit(main())

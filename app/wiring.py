@@ -1,0 +1,178 @@
+"""From configuration to running parts: the tree's parts, the robot, and a session of episodes.
+
+A :class:`Session` is what ``gws-run`` drives: it owns the robot, gives each episode its scene (in
+simulation: the next object of the set at a random pose) and the success judge, and closes everything
+with a safe stop.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from gws.app.config import Config
+from gws.app.tree import TreeParts
+from gws.behaviors.scan import ProbeGeometry
+from gws.hal.robot import Robot
+from gws.hal.types import GraspPose, GripperMode
+from gws.planners.particle_filter import MeasurementModel, ParticleFilter
+from gws.planners.policies import LiftTest, NoEncoder, RandomRegrasp
+from gws.planners.scan import ScanConfig
+
+SIM_TYPES = {"arm": ("sim_wrist",), "gripper": ("sim",), "sensors": ("sim",), "camera": ("sim",)}
+
+
+# --- the gripper's geometry, as the tree needs it ---------------------------------------------------------
+# The 3F's finger A (the thumb) hangs at +55 mm along the palm's y axis; its open fingertip reaches
+# 117 mm below the palm's underside (phalanges 57 + 38 + 22 mm; sim_backend.gripper_model uses the same).
+THUMB_Y = 0.055
+FINGER_REACH = 0.117
+
+
+def probe_geometry() -> ProbeGeometry:
+    """Finger A is the probe: gripper open in basic mode, the palm yawed so that A leads the scan."""
+    return ProbeGeometry(offset=(0.0, THUMB_Y, FINGER_REACH), lead=math.pi / 2, mode=GripperMode.BASIC,
+                         position=0)
+
+
+def pose_limits(cfg: Config):  # noqa: ANN201 - returns a clipping function
+    """Clips a grasp pose into the box (palm centre inside the walls) and the safety height band."""
+    cx, cy = cfg.workspace.center
+    hx, hy = cfg.workspace.size[0] / 2, cfg.workspace.size[1] / 2
+    z_lo = cfg.workspace.table_height + cfg.safety.min_palm_height
+    z_hi = cfg.workspace.table_height + cfg.safety.max_palm_height
+
+    def clip(p: GraspPose) -> GraspPose:
+        return GraspPose(float(np.clip(p.x, cx - hx, cx + hx)), float(np.clip(p.y, cy - hy, cy + hy)),
+                         float(np.clip(p.z, z_lo, z_hi)), p.theta)
+
+    return clip
+
+
+def scan_config(cfg: Config) -> ScanConfig:
+    s = cfg.scan
+    return ScanConfig(pattern=s.pattern, n_scans=s.n_scans, speed=s.speed, force_threshold=s.force_threshold,
+                      probe_height=s.probe_height, margin=s.margin, fixed_axis=s.fixed_axis,
+                      object_radius=s.object_radius)
+
+
+def filter_factory(cfg: Config):  # noqa: ANN201
+    loc, ws = cfg.localization, cfg.workspace
+
+    def make(rng: np.random.Generator) -> ParticleFilter:
+        model = MeasurementModel(free_radius=loc.free_radius, contact_radius=loc.contact_radius,
+                                 free_weight=loc.free_weight, contact_weight=loc.contact_weight,
+                                 contact_offset=loc.contact_offset)
+        return ParticleFilter(tuple(ws.center), tuple(ws.size), loc.n_particles, motion_sigma=loc.motion_sigma,
+                              model=model, rng=rng)
+
+    return make
+
+
+def initial_policy(cfg: Config) -> Any:
+    from gws.planners.grasp_sampler import RandomGraspPolicy
+
+    return RandomGraspPolicy(table_z=cfg.workspace.table_height)
+
+
+def tree_parts(cfg: Config) -> TreeParts:
+    """Everything :func:`gws.app.tree.create_root` needs, from the configuration (no hardware)."""
+    return TreeParts(
+        scan=scan_config(cfg), make_filter=filter_factory(cfg), box_center=tuple(cfg.workspace.center),
+        box_size=tuple(cfg.workspace.size), floor_z=cfg.workspace.table_height, probe=probe_geometry(),
+        grasp=cfg.grasp, initial_policy=initial_policy(cfg), encoder=NoEncoder(), stability=LiftTest(),
+        regrasp=RandomRegrasp(), limits=pose_limits(cfg), p_threshold=cfg.policy.p_threshold,
+        max_trials=cfg.policy.max_trials, scan_timeout_s=cfg.run.scan_timeout_s,
+        grasp_timeout_s=cfg.run.grasp_timeout_s, verify_s=cfg.run.verify_s)
+
+
+# --- sessions -------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Truth:
+    """What is known of an episode's scene: in simulation everything, on the robot only a name."""
+
+    name: str = ""
+    group: str = ""
+    material: str = ""
+    set_name: str = ""
+    xy: tuple[float, float] | None = None
+    pose: tuple[float, float, float, float] | None = None
+
+
+class Session:
+    """Base: a robot, a success judge, per-episode scenes, and a safe close."""
+
+    seed: int = 0
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        self.on_event = None
+
+    def start(self) -> None:
+        self.robot.connect()
+        self.robot.activate()
+
+    def begin_episode(self, index: int, rng: np.random.Generator) -> Truth:
+        return Truth()
+
+    def judge(self) -> bool:
+        """On the robot: held = every finger stopped by contact while closing (gDTx = 2) short of 255."""
+        status = self.robot.gripper.status()
+        return all(f.in_contact and f.position < 250 for f in status.fingers)
+
+    def close(self) -> list[str]:
+        return self.robot.safe_stop()
+
+
+class SimSession(Session):
+    """The simulated robot; episode i grasps object i mod n of the set at a random pose and yaw."""
+
+    SETTLE_S = 0.3
+
+    def __init__(self, cfg: Config, *, gui: bool, seed: int, objects: str | None) -> None:
+        from gws.sim_backend.objects import load_object_set
+        from gws.sim_backend.robot import make_sim_robot
+
+        self.object_set = load_object_set(objects or cfg.sim.objects)
+        super().__init__(make_sim_robot(cfg, gui=gui, seed=seed))
+        self.cfg, self.seed = cfg, seed
+        self.world = self.robot.extras["world"]
+
+    def begin_episode(self, index: int, rng: np.random.Generator) -> Truth:
+        spec = self.object_set.objects[index % len(self.object_set.objects)]
+        self.world.remove_object()
+        x, y, yaw = self.world.random_object_pose(rng, margin=0.0)
+        placed = self.world.place_object(spec, x, y, yaw)
+        self.robot.clock.sleep(self.SETTLE_S)
+        pos, orn = self.world.object_pose()
+        yaw_now = _yaw(orn)
+        return Truth(name=spec.name, group=str(getattr(spec, "set", "") or ""), material=spec.material,
+                     set_name=self.object_set.name, xy=(float(pos[0]), float(pos[1])),
+                     pose=(float(pos[0]), float(pos[1]), float(pos[2]), yaw_now)) if placed else Truth()
+
+    def judge(self) -> bool:
+        return bool(self.world.object_lifted(self.cfg.grasp.success_height))
+
+    def close(self) -> list[str]:
+        problems = super().close()
+        self.world.close()
+        return problems
+
+
+def _yaw(orn: Any) -> float:
+    x, y, z, w = (float(v) for v in orn)
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def open_session(cfg: Config, *, sim: bool, gui: bool = False, seed: int = 0,
+                 objects: str | None = None) -> Session:
+    """The simulated robot with ``sim``; otherwise the real devices named in the config."""
+    if sim:
+        return SimSession(cfg, gui=gui, seed=seed, objects=objects)
+    simulated = [f"{k}.type={getattr(cfg, k).type}" for k, types in SIM_TYPES.items()
+                 if getattr(cfg, k).type in types]
+    raise ValueError(f"{cfg.source}: gws-run without --sim needs real device types, but "
+                     f"{', '.join(simulated)} name simulated devices; add --sim to run in simulation")

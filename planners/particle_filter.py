@@ -1,0 +1,416 @@
+"""Touch-localization particle filter over the object's (x, y) position in the packaging box.
+
+The paper's recursive Bayes filter (Murali et al. 2018, section III-A, Algorithm 1): the belief over the
+object position is a particle set, uniform over the workspace at first; every line scan moves the
+particles by a Gaussian motion model, weights them by an occupancy measurement model and resamples them
+(systematic resampling). The estimate is the mean of the resampled set.
+
+Measurement model (occupancy), per scan:
+
+* particles within ``free_radius`` of the contact-free, swept part of the probe path are multiplied by
+  ``free_weight`` (< 1). A scan that ended without contact sweeps its whole path (a capsule around the
+  segment). A scan that stopped on contact sweeps the band from the start up to the contact point, *not*
+  the half disc beyond it: that is where the object is;
+* particles within ``contact_radius`` of the contact point are multiplied by ``contact_weight`` (> 1);
+  this wins over the free band where the two overlap;
+* all other particles keep their weight.
+
+Beyond the paper (:class:`MeasurementModel`): ``contact_offset`` centres the up-weighted disc that far
+along the scan direction past the contact point (a particle stands for the object's *centre*, while the
+probe stops on its *surface*), and the default contact factor is x30 rather than x3. With a single
+object, a contact is evidence against every place other than the contact, including the unswept shadow
+behind it; with x3 that shadow keeps most of the mass (about 6 cm mean error after 8 scans on synthetic
+objects against about 1 cm with the defaults). ``MeasurementModel.paper()`` restores the paper's values.
+
+Everything is vectorised numpy in float32 (FEASIBILITY.md section 6: float32 and
+``rng.standard_normal(dtype=np.float32)`` keep a 5,000-particle update well under a millisecond).
+Depends on numpy only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float32]
+IndexArray = npt.NDArray[np.intp]
+Point = tuple[float, float]
+
+_EPS = 1e-9
+
+
+def _point(p: Sequence[float] | npt.ArrayLike, name: str) -> Point:
+    a = np.asarray(p, dtype=np.float64).reshape(-1)
+    if a.shape != (2,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be a finite (x, y) pair, got {p!r}")
+    return (float(a[0]), float(a[1]))
+
+
+@dataclass(frozen=True)
+class ScanResult:
+    """One executed line scan in the scan plane (metres, world frame).
+
+    ``start`` and ``end`` are the commanded probe path; ``contact`` is where the probe stopped because the
+    fingertip force exceeded the threshold, or None when it reached ``end`` without contact (a free scan).
+    """
+
+    start: Point
+    end: Point
+    contact: Point | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", _point(self.start, "start"))
+        object.__setattr__(self, "end", _point(self.end, "end"))
+        if self.contact is not None:
+            object.__setattr__(self, "contact", _point(self.contact, "contact"))
+
+    @property
+    def hit(self) -> bool:
+        """True when the probe stopped on contact."""
+        return self.contact is not None
+
+    @property
+    def direction(self) -> Point:
+        """Unit vector from start to end ((1, 0) for a zero-length path)."""
+        dx, dy = self.end[0] - self.start[0], self.end[1] - self.start[1]
+        n = float(np.hypot(dx, dy))
+        if n < _EPS:
+            return (1.0, 0.0)
+        return (dx / n, dy / n)
+
+    @property
+    def free_end(self) -> Point:
+        """Where the contact-free swept part of the path ends: the contact point, or ``end``."""
+        return self.contact if self.contact is not None else self.end
+
+    @property
+    def swept_length(self) -> float:
+        """Length of the contact-free part of the path, measured along the scan direction."""
+        ux, uy = self.direction
+        fx, fy = self.free_end
+        return max(0.0, (fx - self.start[0]) * ux + (fy - self.start[1]) * uy)
+
+
+Scan = ScanResult
+"""Alias: a scan is recorded by its result."""
+
+
+@dataclass(frozen=True)
+class BeliefSnapshot:
+    """A copy of the belief, cheap to record: particles (n, 2) and weights (n,) in float32, the estimate
+    (mean), the per-axis standard deviation, the scalar spread (RMS radius, metres), the effective sample
+    size and the number of scans folded in so far."""
+
+    particles: FloatArray
+    weights: FloatArray
+    estimate: Point
+    std: Point
+    spread: float
+    ess: float
+    n_scans: int
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain arrays and numbers, e.g. for an HDF5 group or ``np.savez``."""
+        return {
+            "particles": self.particles,
+            "weights": self.weights,
+            "estimate": np.asarray(self.estimate, dtype=np.float64),
+            "std": np.asarray(self.std, dtype=np.float64),
+            "spread": self.spread,
+            "ess": self.ess,
+            "n_scans": self.n_scans,
+        }
+
+
+def systematic_resample(
+    weights: npt.ArrayLike, rng: np.random.Generator, n_out: int | None = None
+) -> IndexArray:
+    """Indices of a systematic resample of ``weights`` (need not be normalised; must sum > 0).
+
+    One uniform offset u places m evenly spaced pointers (u + i) / m on the normalised cumulative sum
+    (m = ``n_out``, default len(weights)); index i is chosen ``floor(m w_i)`` or ``ceil(m w_i)`` times.
+    cumsum + searchsorted, no Python loop. The cumulative sum runs in float64 so that the counts keep
+    that bound at 50,000 particles.
+    """
+    w = np.asarray(weights)
+    n = w.shape[0]
+    m = n if n_out is None else int(n_out)
+    if n == 0 or m == 0:
+        return np.empty(0, dtype=np.intp)
+    cum = np.cumsum(w, dtype=np.float64)
+    total = cum[-1]
+    if not (np.isfinite(total) and total > 0.0):
+        raise ValueError("weights must be finite and sum to a positive number")
+    positions = (np.arange(m, dtype=np.float64) + rng.random()) * (total / m)
+    idx = np.searchsorted(cum, positions, side="right")
+    np.minimum(idx, n - 1, out=idx)
+    return idx
+
+
+def reflect_into_box(xy: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """Reflect points (n, 2) at the box walls into [lo, hi], in place (returned).
+
+    One reflection per wall, then a clip for the rare point that would need two (a jump larger than the
+    box). Works column by column, so a (2, n) array seen as its transpose is processed contiguously.
+    """
+    for k in range(2):
+        col = xy[:, k]
+        a, b = np.float32(lo[k]), np.float32(hi[k])
+        np.subtract(col, a, out=col)
+        np.abs(col, out=col)
+        np.add(col, a, out=col)
+        np.subtract(b, col, out=col)
+        np.abs(col, out=col)
+        np.subtract(b, col, out=col)
+        np.clip(col, a, b, out=col)
+    return xy
+
+
+@dataclass(frozen=True)
+class MeasurementModel:
+    """The occupancy measurement model's knobs (see the module doc). Lengths in metres.
+
+    The defaults are ours, tuned on synthetic scans of 2-4.5 cm objects (``tests/test_particle_filter``):
+    the paper's x3 contact factor leaves most of the mass in the unswept "shadow" behind a contact after
+    8 scans (about 6 cm mean error), so we up-weight x30 and centre the disc 3 cm past the contact.
+    :meth:`paper` gives the paper's values (2.5 cm radii, no offset) with the factors of FEASIBILITY.md.
+    """
+
+    free_radius: float = 0.025
+    """Particles closer than this to the contact-free swept path are down-weighted."""
+    contact_radius: float = 0.03
+    """Particles closer than this to the (offset) contact point are up-weighted."""
+    free_weight: float = 0.1
+    """Factor on the free band (< 1)."""
+    contact_weight: float = 30.0
+    """Factor on the contact disc (> 1); with one object it is also the odds against everywhere else."""
+    contact_offset: float = 0.03
+    """How far past the contact, along the scan direction, the disc is centred (about object radius
+    plus probe radius: a particle is the object's centre, the probe stops on its surface)."""
+
+    def __post_init__(self) -> None:
+        if self.free_radius < 0 or self.contact_radius < 0:
+            raise ValueError("free_radius and contact_radius must be >= 0")
+        if not (self.free_weight > 0 and self.contact_weight > 0):
+            raise ValueError("free_weight and contact_weight must be > 0")
+
+    @classmethod
+    def paper(cls) -> MeasurementModel:
+        """Murali et al. 2018: 2.5 cm vicinity of the free path and of the contact point, x0.1 / x3."""
+        return cls(free_radius=0.025, contact_radius=0.025, free_weight=0.1, contact_weight=3.0,
+                   contact_offset=0.0)
+
+
+def measurement_likelihood(
+    particles: FloatArray, scan: ScanResult, model: MeasurementModel | None = None
+) -> FloatArray:
+    """Per-particle weight factors (n,) float32 of the occupancy measurement model (see module doc)."""
+    m = model if model is not None else MeasurementModel()
+    p = particles
+    ax, ay = scan.start
+    ux, uy = scan.direction
+    px = p[:, 0] - np.float32(ax)
+    py = p[:, 1] - np.float32(ay)
+    along = px * np.float32(ux) + py * np.float32(uy)
+    perp = px * np.float32(uy) - py * np.float32(ux)
+    if scan.contact is None:
+        t_end = float(np.hypot(scan.end[0] - ax, scan.end[1] - ay))
+    else:
+        t_end = scan.swept_length
+    overshoot = along - np.clip(along, np.float32(0.0), np.float32(t_end))
+    free = overshoot * overshoot + perp * perp < np.float32(m.free_radius * m.free_radius)
+    if scan.contact is not None:
+        # the band stops at the contact: the half disc beyond it is where the object is
+        free &= along <= np.float32(t_end)
+    factor = np.where(free, np.float32(m.free_weight), np.float32(1.0))
+    if scan.contact is not None:
+        cx = scan.contact[0] + m.contact_offset * ux
+        cy = scan.contact[1] + m.contact_offset * uy
+        dx = p[:, 0] - np.float32(cx)
+        dy = p[:, 1] - np.float32(cy)
+        near = dx * dx + dy * dy < np.float32(m.contact_radius * m.contact_radius)
+        factor[near] = np.float32(m.contact_weight)
+    return factor
+
+
+class ParticleFilter:
+    """Belief over the object's (x, y) in a rectangular workspace, updated one line scan at a time.
+
+    ``box_center`` and ``box_size`` give the workspace (the packaging box's inner extent);
+    ``motion_sigma`` is the std (m) of the Gaussian motion model per scan; ``model`` the measurement
+    model (default :class:`MeasurementModel`); ``rng`` a numpy Generator or a seed. Particles (n, 2)
+    and weights (n,) are float32; after each :meth:`update` the set is resampled, so the weights are
+    uniform and the estimate is the plain mean.
+    """
+
+    def __init__(
+        self,
+        box_center: Sequence[float],
+        box_size: Sequence[float],
+        n_particles: int = 5000,
+        *,
+        motion_sigma: float = 0.005,
+        model: MeasurementModel | None = None,
+        rng: np.random.Generator | int | None = None,
+    ) -> None:
+        center = _point(box_center, "box_center")
+        size = _point(box_size, "box_size")
+        if size[0] <= 0 or size[1] <= 0:
+            raise ValueError(f"box_size must be positive, got {box_size!r}")
+        if n_particles < 1:
+            raise ValueError(f"n_particles must be >= 1, got {n_particles}")
+        if motion_sigma < 0:
+            raise ValueError(f"motion_sigma must be >= 0, got {motion_sigma}")
+        self.box_center = center
+        self.box_size = size
+        self.n_particles = int(n_particles)
+        self.motion_sigma = float(motion_sigma)
+        self.model = model if model is not None else MeasurementModel()
+        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        half = np.asarray(size, dtype=np.float32) / 2
+        self._lo: FloatArray = (np.asarray(center, dtype=np.float32) - half).astype(np.float32)
+        self._hi: FloatArray = (np.asarray(center, dtype=np.float32) + half).astype(np.float32)
+        self._xy: FloatArray = np.empty((2, self.n_particles), dtype=np.float32)  # (2, n): contiguous axes
+        self._weights: FloatArray = np.empty(self.n_particles, dtype=np.float32)
+        self.n_scans = 0
+        self.history: list[ScanResult] = []
+        self.reset()
+
+    # ----------------------------------------------------------------- state
+    @property
+    def box_lo(self) -> Point:
+        """Lower-left corner of the workspace."""
+        return (float(self._lo[0]), float(self._lo[1]))
+
+    @property
+    def box_hi(self) -> Point:
+        """Upper-right corner of the workspace."""
+        return (float(self._hi[0]), float(self._hi[1]))
+
+    @property
+    def particles(self) -> FloatArray:
+        """The particle positions (n, 2) float32: a view of the filter's own (2, n) array, do not write."""
+        return self._xy.T
+
+
+    @property
+    def weights(self) -> FloatArray:
+        """Normalised weights (n,) float32 (uniform right after a resample)."""
+        return self._weights
+
+    @property
+    def estimate(self) -> Point:
+        """Weighted mean of the particles: the object position estimate (x, y)."""
+        w = self._weights.astype(np.float64)
+        m = self._xy.astype(np.float64) @ w / w.sum()
+        return (float(m[0]), float(m[1]))
+
+    @property
+    def covariance(self) -> npt.NDArray[np.float64]:
+        """Weighted 2x2 covariance of the particles (float64)."""
+        w = self._weights.astype(np.float64)
+        w /= w.sum()
+        xy = self._xy.astype(np.float64)
+        d = xy - (xy @ w)[:, None]
+        return (d * w) @ d.T
+
+    @property
+    def std(self) -> Point:
+        """Per-axis standard deviation of the belief (m)."""
+        s = np.sqrt(np.diag(self.covariance))
+        return (float(s[0]), float(s[1]))
+
+    @property
+    def spread(self) -> float:
+        """Scalar spread: RMS distance of the particles to the estimate, sqrt(var_x + var_y) (m)."""
+        return float(np.sqrt(max(0.0, float(np.trace(self.covariance)))))
+
+    @property
+    def ess(self) -> float:
+        """Effective sample size 1 / sum(w^2) of the current weights."""
+        w = self._weights.astype(np.float64)
+        w /= w.sum()
+        return float(1.0 / np.dot(w, w))
+
+    def snapshot(self) -> BeliefSnapshot:
+        """A copy of the belief for logging and plotting."""
+        return BeliefSnapshot(
+            particles=self.particles.copy(),
+            weights=self._weights.copy(),
+            estimate=self.estimate,
+            std=self.std,
+            spread=self.spread,
+            ess=self.ess,
+            n_scans=self.n_scans,
+        )
+
+    # ----------------------------------------------------------------- steps
+    def reset(self) -> None:
+        """Particles uniform over the box, uniform weights, no scans."""
+        u = self.rng.random((2, self.n_particles), dtype=np.float32)
+        self._xy = self._lo[:, None] + u * (self._hi - self._lo)[:, None]
+        self._weights = np.full(self.n_particles, 1.0 / self.n_particles, dtype=np.float32)
+        self.n_scans = 0
+        self.history = []
+
+    def set_belief(self, particles: npt.ArrayLike, weights: npt.ArrayLike | None = None) -> None:
+        """Replace the belief, e.g. with a prior from vision: particles (n, 2) inside the box (clipped),
+        weights (n,) or uniform. The number of particles becomes n."""
+        p = np.array(particles, dtype=np.float32, copy=True).reshape(-1, 2)
+        if p.shape[0] < 1:
+            raise ValueError("set_belief needs at least one particle")
+        np.clip(p, self._lo, self._hi, out=p)
+        if weights is None:
+            w = np.full(p.shape[0], 1.0 / p.shape[0], dtype=np.float32)
+        else:
+            w = np.array(weights, dtype=np.float32, copy=True).reshape(-1)
+            total = float(w.sum(dtype=np.float64))
+            if w.shape[0] != p.shape[0] or np.any(w < 0) or not total > 0:
+                raise ValueError("weights must be n non-negative numbers with a positive sum")
+            w *= np.float32(1.0 / total)
+        self.n_particles = p.shape[0]
+        self._xy, self._weights = np.ascontiguousarray(p.T), w
+
+    def predict(self) -> None:
+        """Motion model: x_t ~ N(x_{t-1}, sigma^2 I), reflected at the box walls."""
+        if self.motion_sigma == 0.0:
+            return
+        noise = self.rng.standard_normal((2, self.n_particles), dtype=np.float32)
+        noise *= np.float32(self.motion_sigma)
+        noise += self._xy
+        reflect_into_box(noise.T, self._lo, self._hi)
+        self._xy = noise
+
+    def likelihood(self, scan: ScanResult) -> FloatArray:
+        """Weight factors (n,) of the measurement model for ``scan`` at the current particles."""
+        return measurement_likelihood(self.particles, scan, self.model)
+
+    def weigh(self, scan: ScanResult) -> FloatArray:
+        """Multiply the weights by the measurement model and normalise; returns the factors."""
+        factor = self.likelihood(scan)
+        w = self._weights * factor
+        total = float(w.sum(dtype=np.float64))
+        if not (np.isfinite(total) and total > 0.0):  # cannot happen with factors > 0, but stay safe
+            w = np.full(self.n_particles, 1.0 / self.n_particles, dtype=np.float32)
+        else:
+            w *= np.float32(1.0 / total)
+        self._weights = w
+        return factor
+
+    def resample(self) -> None:
+        """Systematic resampling; the weights become uniform."""
+        idx = systematic_resample(self._weights, self.rng)
+        self._xy = np.take(self._xy, idx, axis=1)
+        self._weights = np.full(self.n_particles, 1.0 / self.n_particles, dtype=np.float32)
+
+    def update(self, scan: ScanResult) -> None:
+        """One step of Algorithm 1: motion model, measurement model, resampling."""
+        self.predict()
+        self.weigh(scan)
+        self.resample()
+        self.n_scans += 1
+        self.history.append(scan)

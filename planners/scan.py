@@ -1,0 +1,527 @@
+"""Scan planning for touch localization: which line the probe finger sweeps next.
+
+One finger is the probe. It moves along a straight line in a fixed horizontal plane of the workspace
+until the fingertip force magnitude exceeds a threshold (contact) or the line ends (free); the result
+is a :class:`~gws.planners.particle_filter.ScanResult` for the particle filter.
+
+Two patterns (``ScanConfig.pattern``):
+
+* ``fixed`` — the paper's: parallel sweeps across the box (along x at evenly spaced y by default),
+  alternating in direction so that the probe meets the object from both sides;
+* ``info_gain`` — beyond the paper: each next line is the candidate (lines across the box at several
+  offsets and directions, both senses) whose outcome is most uncertain under the current belief.
+  Each particle is taken as an object disk of radius ``object_radius`` (plus the probe radius); along
+  every candidate the predicted outcome is the first-contact position, binned by ``bin_size``, or
+  "free". With this deterministic predictive model the expected entropy reduction of the belief equals
+  the entropy of the predicted outcome, H(Z) = I(X; Z), computed vectorised over particles x candidates.
+
+Also pure-geometry helpers that simulate a scan against a known disk or (rotated) rectangle footprint,
+for tests and benchmarks. Depends on numpy and :mod:`gws.planners.particle_filter` only.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from gws.planners.particle_filter import (
+    BeliefSnapshot,
+    ParticleFilter,
+    Point,
+    ScanResult,
+    systematic_resample,
+)
+
+Pattern = Literal["fixed", "info_gain"]
+Axis = Literal["x", "y"]
+FloatArray = npt.NDArray[np.float32]
+
+_EPS = 1e-9
+
+
+# --------------------------------------------------------------------------- configuration
+@dataclass(frozen=True)
+class ScanConfig:
+    """Knobs of the scan stage (the app maps ``config.yaml`` onto these).
+
+    Lengths in metres, speed in m/s, force in newtons, angles in degrees.
+    """
+
+    pattern: Pattern = "fixed"
+    """``fixed`` (the paper's parallel sweeps) or ``info_gain`` (next line by expected information)."""
+    n_scans: int = 8
+    """Number of line scans per localization."""
+    speed: float = 0.1
+    """Probe speed along the line."""
+    force_threshold: float = 1.0
+    """Fingertip force magnitude above which the probe stops: contact."""
+    probe_height: float = 0.02
+    """Height of the scan plane above the box floor."""
+    probe_finger: str = "A"
+    """The finger used as the probe (its fingertip is the probe point)."""
+    probe_radius: float = 0.008
+    """Radius of the fingertip, for the predictive model and the geometry helpers."""
+    margin: float = 0.015
+    """Clearance kept between the scan lines and the box walls."""
+    fixed_axis: Axis = "x"
+    """``fixed`` pattern: the lines run along this axis, evenly spaced across the other one. Along x
+    (the box's long side) spaces 8 lines 3.4 cm apart over its 0.3 m width, which localizes better
+    (about 1.0 cm mean error on synthetic 2-4.5 cm objects) than along y (4.6 cm apart, about 1.9 cm)."""
+    alternate: bool = True
+    """``fixed`` pattern: reverse every other line (boustrophedon), so contacts come from both sides."""
+    object_radius: float = 0.03
+    """``info_gain``: prior object radius of the predictive model (each particle = a disk this size)."""
+    candidate_angles_deg: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0)
+    """``info_gain``: directions of the candidate lines; each is also tried in the opposite sense."""
+    candidate_offsets: int = 21
+    """``info_gain``: parallel lines per direction, evenly spread across the box."""
+    bin_size: float = 0.02
+    """``info_gain``: resolution of the predicted first-contact position along a line."""
+    max_eval_particles: int = 2000
+    """``info_gain``: the belief is subsampled (systematically) to at most this many particles."""
+    length_cost: float = 0.0
+    """``info_gain``: nats subtracted per metre of line, to prefer short scans (0 = pure information)."""
+    min_line_length: float = 0.05
+    """Candidate lines shorter than this (corners of diagonals) are dropped."""
+    allow_repeats: bool = False
+    """``info_gain``: may a localization scan the same candidate line twice."""
+
+    def __post_init__(self) -> None:
+        def bad(key: str, value: object, allowed: str) -> ValueError:
+            return ValueError(f"scan.{key}: got {value!r}, expected {allowed}")
+
+        if self.pattern not in ("fixed", "info_gain"):
+            raise bad("pattern", self.pattern, "'fixed' or 'info_gain'")
+        if self.fixed_axis not in ("x", "y"):
+            raise bad("fixed_axis", self.fixed_axis, "'x' or 'y'")
+        if self.n_scans < 1:
+            raise bad("n_scans", self.n_scans, "an integer >= 1")
+        for key in ("speed", "force_threshold", "bin_size"):
+            if not getattr(self, key) > 0:
+                raise bad(key, getattr(self, key), "a number > 0")
+        for key in ("probe_radius", "margin", "object_radius", "length_cost", "min_line_length"):
+            if not getattr(self, key) >= 0:
+                raise bad(key, getattr(self, key), "a number >= 0")
+        if self.candidate_offsets < 1:
+            raise bad("candidate_offsets", self.candidate_offsets, "an integer >= 1")
+        if len(self.candidate_angles_deg) < 1:
+            raise bad("candidate_angles_deg", self.candidate_angles_deg, "at least one angle")
+        if self.max_eval_particles < 1:
+            raise bad("max_eval_particles", self.max_eval_particles, "an integer >= 1")
+
+
+# --------------------------------------------------------------------------- lines
+@dataclass(frozen=True)
+class ScanLine:
+    """A commanded probe path: from ``start`` to ``end`` (x, y) in the plane at height ``z``."""
+
+    start: Point
+    end: Point
+    z: float = 0.0
+
+    @property
+    def length(self) -> float:
+        """Path length (m)."""
+        return math.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1])
+
+    @property
+    def direction(self) -> Point:
+        """Unit vector from start to end."""
+        n = self.length
+        if n < _EPS:
+            return (1.0, 0.0)
+        return ((self.end[0] - self.start[0]) / n, (self.end[1] - self.start[1]) / n)
+
+    def duration(self, speed: float) -> float:
+        """Time to sweep the whole line at ``speed`` (s)."""
+        return self.length / speed
+
+    def result(self, contact: Sequence[float] | None) -> ScanResult:
+        """The :class:`ScanResult` of this line with the probe stopped at ``contact`` (None = free)."""
+        c = None if contact is None else (float(contact[0]), float(contact[1]))
+        return ScanResult(self.start, self.end, c)
+
+
+def _box_bounds(
+    box_center: Sequence[float], box_size: Sequence[float], margin: float
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    c = np.asarray(box_center, dtype=np.float64)
+    h = np.asarray(box_size, dtype=np.float64) / 2 - margin
+    if c.shape != (2,) or h.shape != (2,) or np.any(h <= 0):
+        raise ValueError(f"box of size {box_size!r} leaves nothing to scan with margin {margin}")
+    return c - h, c + h
+
+
+def fixed_pattern(
+    box_center: Sequence[float],
+    box_size: Sequence[float],
+    n_lines: int = 8,
+    *,
+    axis: Axis = "x",
+    margin: float = 0.015,
+    alternate: bool = True,
+    z: float = 0.0,
+) -> list[ScanLine]:
+    """The paper's pattern: ``n_lines`` parallel lines running along ``axis`` across the whole box,
+    at the centres of ``n_lines`` equal strips of the other axis, ``margin`` inside the walls; every
+    other line reversed when ``alternate``."""
+    if n_lines < 1:
+        raise ValueError(f"n_lines must be >= 1, got {n_lines}")
+    lo, hi = _box_bounds(box_center, box_size, margin)
+    k = 0 if axis == "x" else 1  # the axis the lines run along
+    j = 1 - k  # the axis they are spread across
+    offsets = lo[j] + (np.arange(n_lines) + 0.5) * (hi[j] - lo[j]) / n_lines
+    lines = []
+    for i, off in enumerate(offsets):
+        a = [0.0, 0.0]
+        b = [0.0, 0.0]
+        a[j] = b[j] = float(off)
+        a[k], b[k] = float(lo[k]), float(hi[k])
+        if alternate and i % 2 == 1:
+            a, b = b, a
+        lines.append(ScanLine((a[0], a[1]), (b[0], b[1]), z))
+    return lines
+
+
+def candidate_lines(
+    box_center: Sequence[float],
+    box_size: Sequence[float],
+    *,
+    angles_deg: Sequence[float] = (0.0, 45.0, 90.0, 135.0),
+    n_offsets: int = 21,
+    margin: float = 0.015,
+    min_length: float = 0.05,
+) -> tuple[FloatArray, FloatArray]:
+    """Candidate scan lines across the box: for each angle (and its opposite sense), ``n_offsets``
+    parallel lines evenly spread over the box's width seen from that direction, clipped to the box
+    ``margin`` inside the walls. Returns ``starts`` and ``ends``, each (C, 2) float32."""
+    lo, hi = _box_bounds(box_center, box_size, margin)
+    c = (lo + hi) / 2
+    half = (hi - lo) / 2
+    starts: list[npt.NDArray[np.float64]] = []
+    ends: list[npt.NDArray[np.float64]] = []
+    angles = [float(a) for a in angles_deg]
+    for a in angles + [a + 180.0 for a in angles]:
+        th = math.radians(a)
+        u = np.array([math.cos(th), math.sin(th)])
+        nrm = np.array([-u[1], u[0]])
+        h = abs(nrm[0]) * half[0] + abs(nrm[1]) * half[1]  # half-width of the box seen along u
+        for s in -h + (np.arange(n_offsets) + 0.5) * (2 * h / n_offsets):
+            o = c + s * nrm
+            t_lo, t_hi = -np.inf, np.inf
+            for k in range(2):  # slab clipping of the infinite line to the box
+                if abs(u[k]) < _EPS:
+                    if not lo[k] <= o[k] <= hi[k]:
+                        t_lo, t_hi = 1.0, 0.0
+                    continue
+                t1, t2 = (lo[k] - o[k]) / u[k], (hi[k] - o[k]) / u[k]
+                t_lo, t_hi = max(t_lo, min(t1, t2)), min(t_hi, max(t1, t2))
+            if t_hi - t_lo >= max(min_length, _EPS):
+                starts.append(o + t_lo * u)
+                ends.append(o + t_hi * u)
+    if not starts:
+        raise ValueError("no candidate line is long enough: lower min_length or margin")
+    return np.asarray(starts, dtype=np.float32), np.asarray(ends, dtype=np.float32)
+
+
+# --------------------------------------------------------------------------- predictive model
+def predicted_first_contact(
+    particles: FloatArray, starts: FloatArray, ends: FloatArray, radius: float
+) -> FloatArray:
+    """Distance along each candidate line at which the probe would first touch an object disk of
+    ``radius`` (object radius + probe radius) centred on each particle: (N, C) float32, ``inf`` where
+    the line misses. A line starting inside the disk touches at 0."""
+    d = ends - starts
+    length = np.sqrt((d * d).sum(axis=1))
+    u = d / np.maximum(length, np.float32(_EPS))[:, None]
+    rx = particles[:, 0:1] - starts[None, :, 0]  # (N, C)
+    ry = particles[:, 1:2] - starts[None, :, 1]
+    along = rx * u[None, :, 0] + ry * u[None, :, 1]
+    perp = rx * u[None, :, 1] - ry * u[None, :, 0]
+    disc = np.float32(radius * radius) - perp * perp
+    half_chord = np.sqrt(np.maximum(disc, np.float32(0.0)))
+    t = np.maximum(along - half_chord, np.float32(0.0))
+    hit = (disc >= 0) & (along + half_chord >= 0) & (t <= length[None, :])
+    return np.where(hit, t, np.float32(np.inf))
+
+
+def expected_information_gain(
+    particles: FloatArray,
+    weights: FloatArray | None,
+    starts: FloatArray,
+    ends: FloatArray,
+    *,
+    radius: float,
+    bin_size: float = 0.02,
+) -> npt.NDArray[np.float64]:
+    """Expected entropy reduction (nats) of the particle belief for each candidate line (C,).
+
+    The outcome of a line is "free" or the first-contact position binned by ``bin_size``; with the
+    deterministic disk model of :func:`predicted_first_contact` the expected reduction is the entropy
+    of the predicted outcome distribution under the particle weights."""
+    n, c = particles.shape[0], starts.shape[0]
+    t = predicted_first_contact(particles, starts, ends, radius)
+    d = ends - starts
+    n_bins = int(np.ceil(float(np.sqrt((d * d).sum(axis=1)).max()) / bin_size)) + 1
+    k = np.where(np.isfinite(t), np.minimum(t / np.float32(bin_size), n_bins - 1), n_bins)
+    k = k.astype(np.intp)  # bin n_bins = free
+    k += np.arange(c, dtype=np.intp)[None, :] * (n_bins + 1)
+    w = np.full(n, 1.0 / n) if weights is None else np.asarray(weights, dtype=np.float64)
+    w = w / w.sum()
+    p = np.bincount(k.ravel(), weights=np.repeat(w, c), minlength=c * (n_bins + 1))
+    p = p.reshape(c, n_bins + 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h = -np.where(p > 0, p * np.log(p), 0.0).sum(axis=1)
+    return h
+
+
+# --------------------------------------------------------------------------- planner
+class ScanPlanner:
+    """Gives the next scan line of a localization, by the configured pattern.
+
+    ``fixed`` ignores the belief and returns the paper's lines in order; ``info_gain`` needs the current
+    particles (and weights) and picks the most informative candidate not scanned yet in this
+    localization (``config.allow_repeats`` lifts that). ``z`` of every line is
+    ``floor_z + config.probe_height``. :meth:`next_line` returns None once ``n_scans`` lines were given.
+    """
+
+    def __init__(
+        self,
+        config: ScanConfig,
+        box_center: Sequence[float],
+        box_size: Sequence[float],
+        *,
+        floor_z: float = 0.0,
+        rng: np.random.Generator | int | None = None,
+    ) -> None:
+        self.config = config
+        self.box_center: Point = (float(box_center[0]), float(box_center[1]))
+        self.box_size: Point = (float(box_size[0]), float(box_size[1]))
+        self.floor_z = float(floor_z)
+        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        self._fixed = fixed_pattern(
+            self.box_center,
+            self.box_size,
+            config.n_scans,
+            axis=config.fixed_axis,
+            margin=config.margin,
+            alternate=config.alternate,
+            z=self.z,
+        )
+        self.starts, self.ends = candidate_lines(
+            self.box_center,
+            self.box_size,
+            angles_deg=config.candidate_angles_deg,
+            n_offsets=config.candidate_offsets,
+            margin=config.margin,
+            min_length=config.min_line_length,
+        )
+        d = self.ends - self.starts
+        self.lengths: npt.NDArray[np.float64] = np.sqrt((d * d).sum(axis=1)).astype(np.float64)
+        self.n_planned = 0
+        self.last_gains: npt.NDArray[np.float64] | None = None
+        self._used = np.zeros(self.starts.shape[0], dtype=bool)
+
+    @property
+    def z(self) -> float:
+        """Height of the scan plane."""
+        return self.floor_z + self.config.probe_height
+
+    @property
+    def done(self) -> bool:
+        """True once ``n_scans`` lines were planned."""
+        return self.n_planned >= self.config.n_scans
+
+    def reset(self) -> None:
+        """Start a new localization."""
+        self.n_planned = 0
+        self.last_gains = None
+        self._used[:] = False
+
+    def fixed_lines(self) -> list[ScanLine]:
+        """All lines of the fixed pattern, in order."""
+        return list(self._fixed)
+
+    def next_line(
+        self, particles: FloatArray | None = None, weights: FloatArray | None = None
+    ) -> ScanLine | None:
+        """The next line to scan, or None when the localization has its ``n_scans`` lines."""
+        if self.done:
+            return None
+        if self.config.pattern == "fixed":
+            line = self._fixed[self.n_planned]
+        else:
+            if particles is None:
+                raise ValueError("the info_gain pattern needs the current particles")
+            i = self.best_index(particles, weights)
+            if not self.config.allow_repeats:
+                self._used[i] = True
+            line = self.candidate(i)
+        self.n_planned += 1
+        return line
+
+    def candidate(self, i: int) -> ScanLine:
+        """Candidate line ``i`` as a :class:`ScanLine`."""
+        s, e = self.starts[i], self.ends[i]
+        return ScanLine((float(s[0]), float(s[1])), (float(e[0]), float(e[1])), self.z)
+
+    def gains(self, particles: FloatArray, weights: FloatArray | None = None) -> npt.NDArray[np.float64]:
+        """Expected information gain (nats) of every candidate under the belief (C,)."""
+        cfg = self.config
+        p = np.asarray(particles, dtype=np.float32)
+        w = None if weights is None else np.asarray(weights, dtype=np.float32)
+        if p.shape[0] > cfg.max_eval_particles:
+            ones = np.ones(p.shape[0], np.float32)
+            idx = systematic_resample(ones if w is None else w, self.rng, cfg.max_eval_particles)
+            p, w = p[idx], None
+        return expected_information_gain(
+            p, w, self.starts, self.ends, radius=cfg.object_radius + cfg.probe_radius, bin_size=cfg.bin_size
+        )
+
+    def best_index(self, particles: FloatArray, weights: FloatArray | None = None) -> int:
+        """Index of the candidate of highest gain minus length cost, among those not used yet."""
+        gains = self.gains(particles, weights)
+        self.last_gains = gains
+        score = gains - self.config.length_cost * self.lengths
+        if not self._used.all():
+            score = np.where(self._used, -np.inf, score)
+        return int(np.argmax(score))
+
+    def best_line(self, particles: FloatArray, weights: FloatArray | None = None) -> ScanLine:
+        """The candidate line of highest expected information gain (does not mark it used)."""
+        return self.candidate(self.best_index(particles, weights))
+
+
+def localize(
+    planner: ScanPlanner,
+    pf: ParticleFilter,
+    execute: Callable[[ScanLine], ScanResult],
+    on_scan: Callable[[ScanLine, ScanResult, BeliefSnapshot], None] | None = None,
+) -> list[ScanResult]:
+    """Run a whole touch localization: plan a line, ``execute`` it (robot, simulator or the geometry
+    helper), fold the result into ``pf``, until the planner is done. ``on_scan`` sees every step (e.g.
+    to record the belief). Returns the scan results; the estimate is ``pf.estimate``."""
+    results: list[ScanResult] = []
+    planner.reset()
+    while (line := planner.next_line(pf.particles, pf.weights)) is not None:
+        res = execute(line)
+        pf.update(res)
+        results.append(res)
+        if on_scan is not None:
+            on_scan(line, res, pf.snapshot())
+    return results
+
+
+# --------------------------------------------------------------------------- geometry helpers
+@dataclass(frozen=True)
+class Disk:
+    """A circular object footprint."""
+
+    center: Point
+    radius: float
+
+
+@dataclass(frozen=True)
+class Rectangle:
+    """A rectangular object footprint: centre, full size (x, y) in its own frame, yaw ``theta`` (rad)."""
+
+    center: Point
+    size: Point
+    theta: float = 0.0
+
+
+Footprint = Disk | Rectangle
+
+
+def _segment_disk(o: npt.NDArray[np.float64], u: npt.NDArray[np.float64], length: float,
+                  c: npt.NDArray[np.float64], rho: float) -> float | None:
+    """First t in [0, length] where o + t u lies in the disk (c, rho), or None."""
+    r = c - o
+    along = float(r @ u)
+    perp2 = float(r @ r) - along * along
+    disc = rho * rho - perp2
+    if disc < 0:
+        return None
+    hc = math.sqrt(disc)
+    if along + hc < 0:
+        return None
+    t = max(along - hc, 0.0)
+    return t if t <= length else None
+
+
+def _segment_aabb(o: npt.NDArray[np.float64], u: npt.NDArray[np.float64], length: float,
+                  half: npt.NDArray[np.float64]) -> float | None:
+    """First t in [0, length] where o + t u lies in the box |x| <= half (centred at 0), or None."""
+    t_lo, t_hi = 0.0, length
+    for k in range(2):
+        if abs(u[k]) < _EPS:
+            if abs(o[k]) > half[k]:
+                return None
+            continue
+        t1, t2 = (-half[k] - o[k]) / u[k], (half[k] - o[k]) / u[k]
+        t_lo, t_hi = max(t_lo, min(t1, t2)), min(t_hi, max(t1, t2))
+        if t_lo > t_hi:
+            return None
+    return t_lo
+
+
+def first_contact(
+    start: Sequence[float], end: Sequence[float], footprint: Footprint, probe_radius: float = 0.0
+) -> Point | None:
+    """Where a probe of ``probe_radius`` moving from ``start`` to ``end`` first touches ``footprint``
+    (its centre at that moment), or None if it never does. Exact: the footprint is grown by the probe
+    radius (a disk, or a rounded rectangle) and intersected with the segment."""
+    a = np.asarray(start, dtype=np.float64)
+    b = np.asarray(end, dtype=np.float64)
+    length = float(np.hypot(*(b - a)))
+    u = (b - a) / length if length > _EPS else np.array([1.0, 0.0])
+    t: float | None
+    if isinstance(footprint, Disk):
+        t = _segment_disk(a, u, length, np.asarray(footprint.center, float), footprint.radius + probe_radius)
+    elif isinstance(footprint, Rectangle):
+        cth, sth = math.cos(footprint.theta), math.sin(footprint.theta)
+        rot = np.array([[cth, sth], [-sth, cth]])  # world -> rectangle frame
+        o = rot @ (a - np.asarray(footprint.center, float))
+        v = rot @ u
+        half = np.asarray(footprint.size, float) / 2
+        r = probe_radius
+        hits = [
+            _segment_aabb(o, v, length, half + np.array([r, 0.0])),
+            _segment_aabb(o, v, length, half + np.array([0.0, r])),
+        ]
+        if r > 0:
+            for sx in (-1.0, 1.0):
+                for sy in (-1.0, 1.0):
+                    hits.append(_segment_disk(o, v, length, half * np.array([sx, sy]), r))
+        found = [h for h in hits if h is not None]
+        t = min(found) if found else None
+    else:
+        raise TypeError(f"unknown footprint {footprint!r}")
+    if t is None:
+        return None
+    p = a + t * u
+    return (float(p[0]), float(p[1]))
+
+
+def simulate_scan(
+    line: ScanLine,
+    footprint: Footprint,
+    probe_radius: float = 0.0,
+    *,
+    contact_noise: float = 0.0,
+    rng: np.random.Generator | None = None,
+) -> ScanResult:
+    """The :class:`ScanResult` of ``line`` against a known footprint; ``contact_noise`` (m, std) jitters
+    the contact point along the line (sensor lag, a small push)."""
+    c = first_contact(line.start, line.end, footprint, probe_radius)
+    if c is not None and contact_noise > 0:
+        g = rng if rng is not None else np.random.default_rng()
+        ux, uy = line.direction
+        e = float(g.normal(0.0, contact_noise))
+        c = (c[0] + e * ux, c[1] + e * uy)
+    return line.result(c)
