@@ -1,0 +1,273 @@
+"""One grasp interaction (approach, close, lift, hold) over the HAL Protocols, for any backend.
+
+:class:`GraspInteraction` is a non-blocking state machine: ``start()`` sends the first commands and every
+``update()`` does one control period of work (read the sensors and the gripper, record, advance the phase)
+and returns True when the interaction is over, so a behaviour-tree leaf can tick it. :func:`run_grasp`
+drives one to the end with ``robot.clock.sleep``.
+
+The sequence (times from :class:`~gws.app.config.GraspConfig`; about 3.3-3.5 s recorded):
+
+1. prepare: set the mode, open the gripper, then ``arm.move_to`` the pose raised by
+   ``approach_height``; ``on_event('before')``, tare the sensors;
+2. ``approach``: ``move_linear`` down to the pose in ``approach_s`` (it stops early on contact force);
+3. ``close``: ``go_to(255, close_speed, close_force)`` for ``close_s``; ``on_event('during')``;
+4. ``lift``: ``move_linear`` up by ``lift_height`` in ``lift_s``;
+5. ``hold``: ``hold_s``; then ``end``: the judge labels the grasp, ``on_event('after')``;
+6. release: open the gripper and raise it (skipped with ``release=False``).
+
+Recording runs from ``approach`` to ``end`` at the sensor rate: the 12-D haptics of every sample and,
+per sample, the gripper controls [mode index in :data:`~gws.hal.types.GRASP_MODES`, finger A, B, C
+position 0..255] as last read. Times in the record are seconds since the ``approach`` event.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import TYPE_CHECKING
+
+import numpy as np
+from gws.hal.errors import DeviceTimeout, HalError
+from gws.hal.robot import Robot
+from gws.hal.types import GRASP_MODES, GraspPose, GripperMode
+
+if TYPE_CHECKING:  # the HAL does not import the app at run time; any object with these fields works
+    from gws.app.config import GraspConfig
+
+PHASES = ("approach", "close", "lift", "hold", "end")
+"""Event names every record carries, in order."""
+
+PREPARE_TIMEOUT_S = 10.0
+"""Seconds of robot time the prepare phase (mode change, opening, move_to) may take."""
+RELEASE_S = 0.4
+"""Seconds given to opening and raising after the hold."""
+PHASE_SLACK_S = 1.0
+"""A move that has not finished this long after its nominal duration raises DeviceTimeout."""
+
+
+@dataclass(frozen=True, eq=False)
+class GraspRecord:
+    """What one grasp interaction recorded.
+
+    ``t`` (N,) seconds since the approach started; ``haptics`` (N, 12) float32 in
+    :data:`~gws.hal.types.TACTILE_CHANNELS` order; ``controls`` (N, 4) float32 [mode index, fA, fB, fC];
+    ``events`` name -> time (same time base) with at least approach, close, lift, hold, end (plus
+    ``during`` and ``after``); ``t0`` the robot-clock time of the approach event; ``success`` the judge's
+    label."""
+
+    pose: GraspPose
+    mode: GripperMode
+    t: np.ndarray = field(repr=False)
+    haptics: np.ndarray = field(repr=False)
+    controls: np.ndarray = field(repr=False)
+    events: dict[str, float]
+    success: bool
+    t0: float = 0.0
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.t.shape[0])
+
+
+class _Phase(Enum):
+    IDLE = "idle"
+    PREPARE = "prepare"
+    APPROACH = "approach"
+    CLOSE = "close"
+    LIFT = "lift"
+    HOLD = "hold"
+    RELEASE = "release"
+    DONE = "done"
+
+
+class GraspInteraction:
+    """One grasp at ``pose`` in ``mode``, as a tickable state machine over a :class:`~gws.hal.robot.Robot`.
+
+    HAL calls: gripper.set_mode / go_to / status, arm.move_to / move_linear / is_moving / pose,
+    sensors.read / tare, clock.now. ``judge()`` returns the success label at the end of the hold;
+    ``on_event(name)`` is called at ``before``, ``during`` and ``after``. ``update()`` never blocks."""
+
+    def __init__(self, robot: Robot, pose: GraspPose, mode: GripperMode | str, grasp_cfg: GraspConfig,
+                 judge: Callable[[], bool], on_event: Callable[[str], None] | None = None, *,
+                 release: bool = True) -> None:
+        self.robot = robot
+        self.pose = pose
+        self.mode = GripperMode.parse(mode)
+        if self.mode not in GRASP_MODES:
+            raise ValueError(f"mode {self.mode.label} is not one of the grasp modes pinch, normal, wide")
+        self.cfg = grasp_cfg
+        self.judge = judge
+        self.on_event = on_event
+        self.release = release
+        self._phase = _Phase.IDLE
+        self._phase_t = 0.0
+        self._t0 = 0.0
+        self._events: dict[str, float] = {}
+        self._t: list[float] = []
+        self._haptics: list[np.ndarray] = []
+        self._controls: list[tuple[float, float, float, float]] = []
+        self._ctrl = (float(GRASP_MODES.index(self.mode)), 0.0, 0.0, 0.0)
+        self._success = False
+        self._result: GraspRecord | None = None
+        self._lift_z = 0.0
+        self._moved = False
+
+    # --- public ---------------------------------------------------------------------------------------
+    @property
+    def phase(self) -> str:
+        return self._phase.value
+
+    @property
+    def done(self) -> bool:
+        return self._phase is _Phase.DONE
+
+    @property
+    def result(self) -> GraspRecord:
+        """The record; raises ``RuntimeError`` before the interaction has finished."""
+        if self._result is None:
+            raise RuntimeError("the grasp interaction has not finished yet")
+        return self._result
+
+    @property
+    def period(self) -> float:
+        """The control period: one sensor sample."""
+        return 1.0 / float(self.robot.sensors.rate_hz)
+
+    def start(self) -> None:
+        """Sets the mode and opens the gripper; the arm goes above the pose once the fingers are open."""
+        r = self.robot
+        if r.gripper.status().mode is not self.mode:
+            r.gripper.set_mode(self.mode)
+        r.gripper.go_to(0, speed=255, force=int(self.cfg.close_force))
+        self._moved = False
+        self._enter(_Phase.PREPARE)
+
+    def update(self) -> bool:
+        """One control period: record, advance the phase. True once the interaction is over."""
+        ph = self._phase
+        if ph is _Phase.DONE:
+            return True
+        if ph is _Phase.IDLE:
+            self.start()
+            return False
+        r = self.robot
+        now = r.clock.now()
+        elapsed = now - self._phase_t
+        cfg = self.cfg
+        if ph is _Phase.PREPARE:
+            st = r.gripper.status()
+            gripper_ready = st.ready and not st.moving and st.mode is self.mode
+            if gripper_ready and not self._moved:
+                r.arm.move_to(self.pose.offset(dz=float(self.cfg.approach_height)))
+                self._moved = True
+            if gripper_ready and self._moved and not r.arm.is_moving():
+                self._emit("before")
+                r.sensors.read()
+                r.sensors.tare()
+                self._t0 = now
+                self._event("approach", now)
+                p = self.pose
+                speed = max(float(cfg.approach_height) / max(float(cfg.approach_s), 1e-3), 1e-3)
+                r.arm.move_linear(p.x, p.y, p.z, speed=speed)
+                self._enter(_Phase.APPROACH)
+            elif elapsed > PREPARE_TIMEOUT_S:
+                raise DeviceTimeout(f"grasp preparation did not finish within {PREPARE_TIMEOUT_S:.1f} s")
+            return False
+        self._record()
+        if ph is _Phase.APPROACH:
+            if elapsed >= float(cfg.approach_s) - 1e-9 and not r.arm.is_moving():
+                self._event("close", now)
+                r.gripper.go_to(255, speed=int(cfg.close_speed), force=int(cfg.close_force))
+                self._enter(_Phase.CLOSE)
+            elif elapsed > float(cfg.approach_s) + PHASE_SLACK_S:
+                raise DeviceTimeout("the approach did not finish")
+        elif ph is _Phase.CLOSE:
+            if elapsed >= float(cfg.close_s) - 1e-9:
+                self._emit("during")
+                self._event("during", now)
+                self._event("lift", now)
+                cur = r.arm.pose()
+                self._lift_z = cur.z + float(cfg.lift_height)
+                speed = float(cfg.lift_height) / max(float(cfg.lift_s), 1e-3)
+                r.arm.move_linear(cur.x, cur.y, self._lift_z, speed=speed)
+                self._enter(_Phase.LIFT)
+        elif ph is _Phase.LIFT:
+            if elapsed >= float(cfg.lift_s) - 1e-9 and not r.arm.is_moving():
+                self._event("hold", now)
+                self._enter(_Phase.HOLD)
+            elif elapsed > float(cfg.lift_s) + PHASE_SLACK_S:
+                raise DeviceTimeout("the lift did not finish")
+        elif ph is _Phase.HOLD:
+            if elapsed >= float(cfg.hold_s) - 1e-9:
+                self._finish(now)
+        elif ph is _Phase.RELEASE:
+            if elapsed >= RELEASE_S - 1e-9 or (not r.arm.is_moving() and not r.gripper.status().moving):
+                self._phase = _Phase.DONE
+                return True
+        return False
+
+    # --- internals -------------------------------------------------------------------------------------
+    def _enter(self, phase: _Phase) -> None:
+        self._phase = phase
+        self._phase_t = self.robot.clock.now()
+
+    def _event(self, name: str, t: float) -> None:
+        self._events[name] = float(t - self._t0)
+
+    def _emit(self, name: str) -> None:
+        if self.on_event is not None:
+            self.on_event(name)
+
+    def _record(self) -> None:
+        r = self.robot
+        samples = r.sensors.read()
+        st = r.gripper.status()
+        a, b, c = st.positions
+        self._ctrl = (float(GRASP_MODES.index(self.mode)), float(a), float(b), float(c))
+        for s in samples:
+            self._t.append(s.t - self._t0)
+            self._haptics.append(s.values)
+            self._controls.append(self._ctrl)
+
+    def _finish(self, now: float) -> None:
+        self._event("end", now)
+        self._success = bool(self.judge())
+        self._emit("after")
+        self._event("after", now)
+        n = len(self._t)
+        self._result = GraspRecord(
+            pose=self.pose, mode=self.mode,
+            t=np.asarray(self._t, dtype=np.float64).reshape(n),
+            haptics=(np.stack(self._haptics).astype(np.float32) if n else np.zeros((0, 12), np.float32)),
+            controls=np.asarray(self._controls, dtype=np.float32).reshape(n, 4),
+            events=dict(self._events), success=self._success, t0=self._t0)
+        if not self.release:
+            self._phase = _Phase.DONE
+            return
+        r = self.robot
+        r.gripper.go_to(0, speed=255, force=int(self.cfg.close_force))
+        cur = r.arm.pose()
+        try:
+            r.arm.move_linear(cur.x, cur.y, max(cur.z, self._lift_z) + 0.02, speed=0.3)
+        except HalError:
+            pass  # already at the height limit: opening alone releases
+        self._enter(_Phase.RELEASE)
+
+
+def run_grasp(robot: Robot, pose: GraspPose, mode: GripperMode | str, grasp_cfg: GraspConfig,
+              judge: Callable[[], bool], on_event: Callable[[str], None] | None = None, *,
+              release: bool = True) -> GraspRecord:
+    """Runs one :class:`GraspInteraction` to the end, sleeping one control period between updates."""
+    ia = GraspInteraction(robot, pose, mode, grasp_cfg, judge, on_event, release=release)
+    ia.start()
+    period = ia.period
+    budget = (PREPARE_TIMEOUT_S + grasp_cfg.approach_s + grasp_cfg.close_s + grasp_cfg.lift_s
+              + grasp_cfg.hold_s + RELEASE_S + 4 * PHASE_SLACK_S)
+    steps = int(math.ceil(budget / period)) + 10
+    for _ in range(steps):
+        if ia.update():
+            return ia.result
+        robot.clock.sleep(period)
+    raise DeviceTimeout(f"the grasp interaction did not finish within {budget:.1f} s")

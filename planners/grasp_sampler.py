@@ -1,0 +1,109 @@
+"""The paper's random grasp policy and random re-grasp adjustments (numpy only).
+
+:class:`RandomGraspPolicy` samples a top-down grasp around an (x, y) estimate of the object: a uniform
+yaw, a uniform mode among pinch / normal / wide, and offsets dx, dy uniform within +-2.5 cm (the size
+of the re-grasp adjustments) and dz uniform in -2.5..+8.5 cm (configurable). The nominal palm height
+is the height at which the open fingertips stop ``clearance`` above the table (FEASIBILITY.md section 3:
+1.8 cm above the table plus the finger length), or 5 mm above the object's top when its height is known
+and that is higher. The grasp is deliberately poor: re-grasping is what corrects it.
+
+:func:`random_regrasp` samples the paper's adjustment uniformly within the ranges of SPEC.md section 4
+(dx, dy, dz in +-0.025 m, dtheta in +-pi/4) and applies it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from gws.hal.types import GRASP_MODES, GraspPose, GripperMode, wrap_angle
+
+REGRASP_LIMITS = np.array([0.025, 0.025, 0.025, math.pi / 4])
+"""Half-ranges of the re-grasp adjustment (dx, dy, dz in m, dtheta in rad), SPEC.md section 4."""
+
+DEFAULT_DZ_RANGE = (-0.025, 0.085)
+"""m: the z offset about the nominal height (see :class:`RandomGraspPolicy`)."""
+
+DEFAULT_FINGER_REACH = 0.117
+"""m below the palm underside that the open fingertips reach (the simulated 3F: 57 + 38 + 22 mm)."""
+
+
+@dataclass(frozen=True)
+class GraspSample:
+    """One sampled grasp and the offsets it was drawn with (dx, dy, dz from the nominal pose)."""
+
+    pose: GraspPose
+    mode: GripperMode
+    offsets: tuple[float, float, float]
+
+
+class RandomGraspPolicy:
+    """Random top-down grasps around an object estimate, from a seeded numpy Generator.
+
+    ``table_height`` is the z of the box floor; ``finger_reach`` the open fingertips' reach below the
+    palm underside; ``clearance`` how far above the table the fingertips stop at the nominal height;
+    ``dxy`` the half-range of the uniform x/y offsets; ``dz`` the half-range of the z offset or its
+    (lo, hi) range; ``modes`` the modes drawn from; ``z_limits`` optional (lo, hi) absolute bounds the
+    palm height is clipped to.
+
+    The default z range, -2.5 to +8.5 cm about the nominal height, is wider upwards than the re-grasp
+    step: the paper samples the initial grasp from "the rest of the parameter space" (height included),
+    and with +-2.5 cm the simulated test set succeeded 65 % of the time against the paper's 24 %
+    (NOTES_sim_core.md)."""
+
+    def __init__(self, table_height: float, *, finger_reach: float = DEFAULT_FINGER_REACH,
+                 clearance: float = 0.018, dxy: float = 0.025,
+                 dz: float | tuple[float, float] = DEFAULT_DZ_RANGE,
+                 modes: tuple[GripperMode, ...] = GRASP_MODES, rng: np.random.Generator | None = None,
+                 seed: int | None = None, z_limits: tuple[float, float] | None = None) -> None:
+        dz_range = (-float(dz), float(dz)) if isinstance(dz, int | float) else (float(dz[0]), float(dz[1]))
+        if dxy < 0 or dz_range[0] > dz_range[1]:
+            raise ValueError(f"offset ranges must be non-empty (dxy={dxy}, dz={dz})")
+        if not modes:
+            raise ValueError("modes must name at least one gripper mode")
+        self.table_height = float(table_height)
+        self.finger_reach = float(finger_reach)
+        self.clearance = float(clearance)
+        self.dxy = float(dxy)
+        self.dz_range = dz_range
+        self.modes = tuple(GripperMode.parse(m) for m in modes)
+        self.rng = rng if rng is not None else np.random.default_rng(seed)
+        self.z_limits = z_limits
+
+    def nominal_z(self, object_height: float | None = None) -> float:
+        """The palm-underside height before the dz offset."""
+        z = self.table_height + self.finger_reach + self.clearance
+        if object_height is not None:
+            z = max(z, self.table_height + float(object_height) + 0.005)
+        return z
+
+    def sample(self, x: float, y: float, object_height: float | None = None) -> GraspSample:
+        """A random grasp around (x, y)."""
+        rng = self.rng
+        dx, dy = rng.uniform(-self.dxy, self.dxy, 2)
+        dz = rng.uniform(*self.dz_range)
+        theta = rng.uniform(-math.pi, math.pi)
+        mode = self.modes[int(rng.integers(len(self.modes)))]
+        z = self.nominal_z(object_height) + dz
+        if self.z_limits is not None:
+            z = min(max(z, self.z_limits[0]), self.z_limits[1])
+        pose = GraspPose(float(x + dx), float(y + dy), float(z), wrap_angle(float(theta)))
+        return GraspSample(pose, mode, (float(dx), float(dy), float(dz)))
+
+    def __call__(self, x: float, y: float,
+                 object_height: float | None = None) -> tuple[GraspPose, GripperMode]:
+        s = self.sample(x, y, object_height)
+        return s.pose, s.mode
+
+
+def sample_adjustment(rng: np.random.Generator, limits: np.ndarray = REGRASP_LIMITS) -> np.ndarray:
+    """A re-grasp adjustment (dx, dy, dz, dtheta) uniform within +-``limits``, shape (4,)."""
+    return rng.uniform(-limits, limits)
+
+
+def random_regrasp(pose: GraspPose, rng: np.random.Generator,
+                   limits: np.ndarray = REGRASP_LIMITS) -> tuple[GraspPose, np.ndarray]:
+    """``pose`` moved by a uniform random adjustment within the SPEC ranges; returns (new pose, delta)."""
+    d = sample_adjustment(rng, limits)
+    return pose.offset(float(d[0]), float(d[1]), float(d[2]), float(d[3])), d

@@ -1,0 +1,533 @@
+"""The simulated Robotiq 3-Finger gripper: an under-actuated closing controller and a 3F-like status.
+
+:class:`SimGripper` drives the body from :mod:`gws.sim_backend.gripper_model` from a pre-step callback of
+the :class:`~gws.sim_backend.world.SimWorld`. The 3F has one motor per finger behind a linkage; the
+simulator emulates the under-actuation in the controller (FEASIBILITY.md, "Underactuation"):
+
+- closing runs one phalanx at a time in ``VELOCITY_CONTROL`` with a torque limit (2.0 / 1.2 / 0.6 Nm at
+  full force); phalanges not yet started are held by weak ``POSITION_CONTROL`` (0.4 Nm), and while the
+  proximal closes (stage 1) the distal is kept parallel to the palm normal;
+- a phalanx hands over to the next when it (or a more distal link) touches something, stalls, or hits
+  its software end-stop; phalanges that handed over on contact or stall keep squeezing at their torque
+  limit, those at the end-stop are held there;
+- the finger position 0..255 is the finger's progress along that staged closing, so a finger closing on
+  nothing ends at 255 and one stopped by an object reads where it stopped.
+
+Force 0..255 (capped by ``SafetyConfig.max_grip_force``) scales the torque limits from 25 % to 100 %
+(the 3F's 15-60 N, HARDWARE.md); speed 0..255 scales the closing rate from 20 % to 100 % of 4 rad/s.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet as p
+from gws.app.config import SafetyConfig, SimGripperConfig
+from gws.hal.lifecycle import Lifecycle
+from gws.hal.types import (
+    FINGERS,
+    FingerStatus,
+    GripperMode,
+    GripperStatus,
+    InitStatus,
+    MotionStatus,
+    ObjectStatus,
+)
+from gws.sim_backend.gripper_model import (
+    J1_LIMITS,
+    J2_LIMITS,
+    J3_LIMITS,
+    SCISSOR_ANGLES,
+    GripperBody,
+)
+from gws.sim_backend.world import SimWorld
+
+MAX_TORQUE = (2.0, 1.2, 0.6)
+"""Nm per phalanx at force 255."""
+HOLD_TORQUE = 0.4
+"""Nm holding a phalanx that has not started yet (it gives way when pushed: the fingers wrap)."""
+OPEN_TORQUE = (3.0, 2.0, 1.0)
+"""Nm used to open (the 3F opens at full force)."""
+MAX_RATE = 4.0
+"""rad/s of the active phalanx at speed 255."""
+SCISSOR_TORQUE = 8.0
+STALL_RATE = 0.1
+"""rad/s below which the active phalanx counts as stalled ..."""
+STALL_STEPS = 5
+"""... for this many consecutive steps, once it has been active for ``MIN_ACTIVE_STEPS``."""
+MIN_ACTIVE_STEPS = 8
+LIMIT_EPS = 0.01
+CONTACT_FORCE = 0.05
+"""N of normal force that counts as touching."""
+AT_TARGET_RAD = 0.03
+"""Opening is complete when every joint is within this of its target."""
+
+L1, Q1, Q2, Q3_HI = J1_LIMITS[0], J1_LIMITS[1], J2_LIMITS[1], J3_LIMITS[1]
+TRAVEL = (Q1 - L1) + Q2 + (Q3_HI + Q1)
+"""Joint-space length of the free closing path (proximal, then medial, then the distal curl)."""
+
+_VEL, _POS = p.VELOCITY_CONTROL, p.POSITION_CONTROL
+_POS_SCALE = 255.0 / TRAVEL
+_CURRENT_SCALE = 255.0 / sum(MAX_TORQUE)
+
+
+def progress(q1: float, q2: float, q3: float) -> float:
+    """Progress (rad) along the staged closing path of a finger with joint angles q1..q3.
+
+    The path starts open (q1 = L1, q2 = 0, q3 = -L1: distal vertical); then q1 L1->Q1 with q3 = -q1
+    (distal parallel to the palm normal), then q2 0->Q2, then q3 -Q1->Q3_HI. The formula
+    ``(q1 - L1) + q2 + (q1 + q3)`` counts each joint's travel and grows along any stage sequence."""
+    return 2.0 * q1 + q2 + q3 - L1
+
+
+def free_configuration(u: float) -> tuple[float, float, float]:
+    """Joint angles at progress ``u`` (rad) along the free closing path; the inverse of :func:`progress`."""
+    u1 = min(max(u, 0.0), Q1 - L1)
+    rem = u - u1
+    u2 = min(max(rem, 0.0), Q2)
+    rem -= u2
+    u3 = min(max(rem, 0.0), Q3_HI + Q1)
+    q1 = L1 + u1
+    return (q1, u2, -q1 + u3)
+
+
+def position_to_progress(position: int) -> float:
+    return TRAVEL * min(max(position, 0), 255) / 255.0
+
+
+def progress_to_position(u: float) -> int:
+    return int(round(min(max(u / TRAVEL, 0.0), 1.0) * 255.0))
+
+
+@dataclass
+class _Finger:
+    """Controller state of one finger."""
+
+    stage: int = 3
+    """Active phalanx 0..2 while closing; 3 when done (or idle)."""
+    closing: bool = False
+    opening: bool = False
+    target_u: float = 0.0
+    """Requested progress (rad)."""
+    squeeze: list[bool] = field(default_factory=lambda: [False, False, False])
+    """Per phalanx: keeps pushing at its torque limit (handed over on contact/stall)."""
+    at_limit: list[bool] = field(default_factory=lambda: [False, False, False])
+    hold: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """Position targets of held phalanges."""
+    active_steps: int = 0
+    still_steps: int = 0
+    status: ObjectStatus = ObjectStatus.AT_REQUEST
+    open_goal: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass
+class _State:
+    init: InitStatus = InitStatus.RESET
+    mode: GripperMode = GripperMode.BASIC
+    scissor_from: float = 0.0
+    scissor_to: float = 0.0
+    busy_from: float = 0.0
+    busy_until: float = 0.0
+    go_to: bool = False
+    requested: int = 0
+    speed: int = 255
+    force: int = 150
+    pending: tuple[int, int, int] | None = None
+    fingers: list[_Finger] = field(default_factory=lambda: [_Finger() for _ in FINGERS])
+
+
+class SimGripper(Lifecycle):
+    """A Robotiq 3F in pybullet, conforming to :class:`gws.hal.protocols.Gripper`.
+
+    ``activate()`` starts the 3F's activation: status ``ACTIVATING`` for ``activation_s`` of simulated
+    time while the fingers open, then ``READY``. ``set_mode`` takes ``mode_change_s`` (status
+    ``MODE_CHANGE``, the B/C scissor joints move); a ``go_to`` sent meanwhile starts when it completes,
+    as on the real gripper. All motion happens as the world steps."""
+
+    name = "gripper"
+
+    def __init__(self, world: SimWorld, body: GripperBody, cfg: SimGripperConfig | None = None,
+                 safety: SafetyConfig | None = None, name: str | None = None) -> None:
+        super().__init__(name)
+        self.world = world
+        self.body = body
+        self.cfg = cfg or SimGripperConfig()
+        self.safety = safety or SafetyConfig()
+        self._s = _State()
+        c = world.client
+        self._bid = body.body_id
+        self._finger_joints = [body.joints[f] for f in FINGERS]
+        self._all_joints = [j for js in self._finger_joints for j in js]
+        self._scissor_joints = [body.scissor["B"], body.scissor["C"]]
+        self._get_joints = c.getJointStates
+        self._set_array = c.setJointMotorControlArray
+        self._sent: dict[int, tuple[int, float, float]] = {}
+        self._link_finger = body.link_finger
+        self._phalanx_of = {}
+        for fi, f in enumerate(FINGERS):
+            j1, j2, j3 = body.joints[f]
+            self._phalanx_of.update({j1: (fi, 0), j2: (fi, 1), j3: (fi, 2), body.pads[f]: (fi, 2)})
+        self._registered = False
+
+    # --- lifecycle hooks -------------------------------------------------------------------------------
+    def _on_connect(self) -> None:
+        if not self._registered:
+            self.world.add_pre_step(self._control)
+            self.world.register_state(self._snapshot, self._restore)
+            self._registered = True
+        q = self._joint_positions()
+        for fi in range(3):
+            self._s.fingers[fi].hold = list(q[fi])
+        self._hold_all(q)
+
+    def _on_activate(self) -> None:
+        s = self._s
+        now = self.world.time
+        s.init = InitStatus.ACTIVATING
+        s.busy_from, s.busy_until = now, now + float(self.cfg.activation_s)
+        s.scissor_from = self._scissor_angle()
+        s.scissor_to = SCISSOR_ANGLES[s.mode]
+        s.go_to, s.requested = True, 0
+        s.pending = None
+        self._start_opening(0)
+
+    def _on_deactivate(self) -> None:
+        s = self._s
+        s.init = InitStatus.RESET
+        s.go_to = False
+        s.pending = None
+        self._hold_all(self._joint_positions())
+
+    def _on_disconnect(self) -> None:
+        if self._registered and not self.world.closed:
+            self.world.remove_callback(self._control)
+            self._registered = False
+
+    # --- commands --------------------------------------------------------------------------------------
+    def set_mode(self, mode: GripperMode | str | int) -> None:
+        """Starts a mode change (pinch / normal / wide / scissor); takes ``mode_change_s``."""
+        self.require_active()
+        mode = GripperMode.parse(mode)
+        s = self._s
+        if mode is s.mode and s.init is InitStatus.READY:
+            return
+        now = self.world.time
+        s.mode = mode
+        s.init = InitStatus.MODE_CHANGE if s.init is not InitStatus.ACTIVATING else s.init
+        s.scissor_from = self._scissor_angle()
+        s.scissor_to = SCISSOR_ANGLES[mode]
+        s.busy_from = now
+        s.busy_until = max(s.busy_until, now + float(self.cfg.mode_change_s))
+
+    def go_to(self, position: int, speed: int = 255, force: int = 150) -> None:
+        """Moves every finger towards ``position`` (0 open .. 255 closed) at ``speed`` with ``force``
+        (0..255, capped by ``safety.max_grip_force``)."""
+        self.require_active()
+        position, speed, force = (int(min(max(v, 0), 255)) for v in (position, speed, force))
+        force = min(force, int(self.safety.max_grip_force))
+        s = self._s
+        if s.init is not InitStatus.READY:
+            s.pending = (position, speed, force)
+            return
+        self._start_go_to(position, speed, force)
+
+    def stop(self) -> None:
+        """Clears go-to: the fingers hold where they are."""
+        self.require_active()
+        s = self._s
+        s.go_to = False
+        s.pending = None
+        q = self._joint_positions()
+        for fi, fs in enumerate(s.fingers):
+            fs.closing = fs.opening = False
+            fs.stage = 3
+            fs.hold = list(q[fi])
+        self._hold_all(q)
+
+    def status(self) -> GripperStatus:
+        """The 3F status: activation, mode, motion, and per finger (echo, position, current, object)."""
+        self.require_connected()
+        s = self._s
+        states = self._get_joints(self._bid, self._all_joints)
+        ready = s.init is InitStatus.READY
+        fingers = []
+        early = 0
+        moving = False
+        for fi in range(3):
+            a, b, c = states[3 * fi], states[3 * fi + 1], states[3 * fi + 2]
+            u = 2.0 * a[0] + b[0] + c[0] - L1
+            torque = (abs(a[3]) + abs(b[3]) + abs(c[3])) * _CURRENT_SCALE
+            if not s.go_to:
+                obj = ObjectStatus.AT_REQUEST
+            elif not ready:
+                obj = ObjectStatus.MOVING
+            else:
+                obj = s.fingers[fi].status
+            if obj is ObjectStatus.MOVING:
+                moving = True
+            elif obj is not ObjectStatus.AT_REQUEST:
+                early += 1
+            pos = int(round(min(max(u * _POS_SCALE, 0.0), 255.0)))
+            fingers.append(FingerStatus(s.requested, pos, min(255, int(round(torque))), obj))
+        if moving or not s.go_to:
+            motion = MotionStatus.MOVING if s.go_to else MotionStatus.AT_REQUEST
+        else:
+            motion = (MotionStatus.AT_REQUEST if early == 0 else
+                      MotionStatus.ALL_STOPPED_EARLY if early == 3 else MotionStatus.SOME_STOPPED_EARLY)
+        return GripperStatus(self.is_active, s.mode, s.go_to, s.init, motion,
+                             (fingers[0], fingers[1], fingers[2]), 0)
+
+    # --- helpers for the other sim devices ---------------------------------------------------------------
+    @property
+    def mode(self) -> GripperMode:
+        return self._s.mode
+
+    @property
+    def command(self) -> tuple[int, int, int]:
+        """The go-to in effect: (position, speed, force), the force already capped by the safety limit."""
+        s = self._s
+        return (s.requested, s.speed, s.force)
+
+    def finger_positions(self) -> tuple[int, int, int]:
+        """Finger positions 0..255 without building a full status."""
+        st = self._get_joints(self._bid, self._all_joints)
+        return tuple(progress_to_position(progress(st[3 * i][0], st[3 * i + 1][0], st[3 * i + 2][0]))
+                     for i in range(3))  # type: ignore[return-value]
+
+    def reset_open(self) -> None:
+        """Teleports the fingers to the open posture of the current mode (joint states, no dynamics) and
+        leaves the gripper READY at position 0: for setting up a scene, not for use mid-grasp."""
+        c = self.world.client
+        open_q = free_configuration(0.0)
+        for js in self._finger_joints:
+            for j, q in zip(js, open_q, strict=True):
+                c.resetJointState(self._bid, j, q, 0.0)
+        ang = SCISSOR_ANGLES[self._s.mode]
+        c.resetJointState(self._bid, self._scissor_joints[0], ang, 0.0)
+        c.resetJointState(self._bid, self._scissor_joints[1], -ang, 0.0)
+        s = self._s
+        if self.is_active:
+            s.init = InitStatus.READY
+            s.busy_until = self.world.time
+            s.scissor_from = s.scissor_to = ang
+            s.go_to, s.requested, s.pending = True, 0, None
+        for fs in s.fingers:
+            fs.closing = fs.opening = False
+            fs.stage = 3
+            fs.status = ObjectStatus.AT_REQUEST
+            fs.hold = list(open_q)
+        self._sent.clear()
+        self._hold_all([list(open_q)] * 3)
+        self._send_scissor(ang)
+
+    # --- control -----------------------------------------------------------------------------------------
+    def _scissor_angle(self) -> float:
+        return float(self.world.client.getJointState(self._bid, self._scissor_joints[0])[0])
+
+    def _joint_positions(self) -> list[list[float]]:
+        st = self._get_joints(self._bid, self._all_joints)
+        return [[st[3 * i + k][0] for k in range(3)] for i in range(3)]
+
+    def _torque_scale(self) -> float:
+        return (15.0 + 45.0 * self._s.force / 255.0) / 60.0
+
+    def _rate(self) -> float:
+        return MAX_RATE * (0.2 + 0.8 * self._s.speed / 255.0)
+
+    def _start_go_to(self, position: int, speed: int, force: int) -> None:
+        s = self._s
+        s.go_to, s.requested, s.speed, s.force = True, position, speed, force
+        q = self._joint_positions()
+        target = position_to_progress(position)
+        for fi, fs in enumerate(s.fingers):
+            u = progress(*q[fi])
+            fs.target_u = target
+            fs.active_steps = fs.still_steps = 0
+            if position >= 255 or target > u + 1e-3:
+                fs.closing, fs.opening = True, False
+                fs.squeeze = [False, False, False]
+                fs.at_limit = [False, False, False]
+                fs.stage = 0
+                fs.hold = list(q[fi])
+                fs.status = ObjectStatus.MOVING
+            else:
+                self._start_opening_finger(fi, position)
+
+    def _start_opening(self, position: int) -> None:
+        for fi in range(3):
+            self._start_opening_finger(fi, position)
+
+    def _start_opening_finger(self, fi: int, position: int) -> None:
+        fs = self._s.fingers[fi]
+        fs.closing, fs.opening = False, True
+        fs.stage = 3
+        fs.open_goal = free_configuration(position_to_progress(position))
+        fs.hold = list(self._joint_positions()[fi])
+        fs.still_steps = fs.active_steps = 0
+        fs.status = ObjectStatus.MOVING
+
+    def _hold_all(self, q: list[list[float]]) -> None:
+        cmds = {}
+        for fi, js in enumerate(self._finger_joints):
+            for k, j in enumerate(js):
+                cmds[j] = (_POS, float(q[fi][k]), OPEN_TORQUE[k])
+        self._send(cmds)
+
+    def _send(self, cmds: dict[int, tuple[int, float, float]]) -> None:
+        """Sends the joint commands that differ from what was last sent, grouped by control mode."""
+        vel_j, vel_t, vel_f, pos_j, pos_t, pos_f = [], [], [], [], [], []
+        sent = self._sent
+        for j, cmd in cmds.items():
+            if sent.get(j) == cmd:
+                continue
+            sent[j] = cmd
+            if cmd[0] == _VEL:
+                vel_j.append(j)
+                vel_t.append(cmd[1])
+                vel_f.append(cmd[2])
+            else:
+                pos_j.append(j)
+                pos_t.append(cmd[1])
+                pos_f.append(cmd[2])
+        if vel_j:
+            self._set_array(self._bid, vel_j, _VEL, targetVelocities=vel_t, forces=vel_f)
+        if pos_j:
+            self._set_array(self._bid, pos_j, _POS, targetPositions=pos_t, forces=pos_f,
+                            positionGains=[0.2] * len(pos_j), velocityGains=[1.0] * len(pos_j))
+
+    def _send_scissor(self, angle: float) -> None:
+        self._send({self._scissor_joints[0]: (_POS, float(angle), SCISSOR_TORQUE),
+                    self._scissor_joints[1]: (_POS, float(-angle), SCISSOR_TORQUE)})
+
+    def _control(self) -> None:
+        """Pre-step callback: scissor ramp, activation/mode-change timing, finger stages."""
+        s = self._s
+        if s.init is InitStatus.RESET:
+            return
+        now = self.world.time
+        if s.init in (InitStatus.ACTIVATING, InitStatus.MODE_CHANGE):
+            span = max(s.busy_until - s.busy_from, 1e-9)
+            a = min(max((now - s.busy_from) / span, 0.0), 1.0)
+            self._send_scissor(s.scissor_from + a * (s.scissor_to - s.scissor_from))
+            if now >= s.busy_until - 1e-9:
+                s.init = InitStatus.READY
+                if s.pending is not None:
+                    pending, s.pending = s.pending, None
+                    self._start_go_to(*pending)
+        fingers = s.fingers
+        if not any(fs.closing or fs.opening for fs in fingers):
+            return
+        st = self._get_joints(self._bid, self._all_joints)
+        touching = self._touching()
+        scale = self._torque_scale()
+        rate = self._rate()
+        dt = self.world.dt
+        cmds: dict[int, tuple[int, float, float]] = {}
+        for fi, fs in enumerate(fingers):
+            js = self._finger_joints[fi]
+            q = [st[3 * fi + k][0] for k in range(3)]
+            dq = [st[3 * fi + k][1] for k in range(3)]
+            if fs.closing:
+                self._close_finger(fi, fs, js, q, dq, touching[fi], scale, rate, cmds)
+            elif fs.opening:
+                self._open_finger(fs, js, q, dq, rate, dt, cmds)
+        self._send(cmds)
+
+    def _touching(self) -> list[list[bool]]:
+        """Per finger, per phalanx (the pad counts as the distal): touching a non-gripper body."""
+        out = [[False, False, False] for _ in range(3)]
+        bid = self._bid
+        ph = self._phalanx_of
+        for c in self.world.contacts(bid):
+            if c[2] == bid or c[9] < CONTACT_FORCE:
+                continue
+            hit = ph.get(c[3])
+            if hit is not None:
+                out[hit[0]][hit[1]] = True
+        return out
+
+    def _close_finger(self, fi: int, fs: _Finger, js: tuple[int, int, int], q: list[float],
+                      dq: list[float], touch: list[bool], scale: float, rate: float,
+                      cmds: dict[int, tuple[int, float, float]]) -> None:
+        limits = (J1_LIMITS[1], J2_LIMITS[1], J3_LIMITS[1])
+        u = progress(*q)
+        if fs.target_u < TRAVEL - 1e-6 and u >= fs.target_u:
+            # reached a partial request: hold here
+            fs.closing = False
+            fs.stage = 3
+            fs.status = ObjectStatus.AT_REQUEST
+            for k, j in enumerate(js):
+                cmds[j] = (_POS, q[k], MAX_TORQUE[k] * scale)
+            return
+        k = fs.stage
+        if k < 3:
+            fs.active_steps += 1
+            fs.still_steps = fs.still_steps + 1 if abs(dq[k]) < STALL_RATE else 0
+            hit_limit = q[k] >= limits[k] - LIMIT_EPS
+            touched = any(touch[k:])
+            stalled = fs.active_steps >= MIN_ACTIVE_STEPS and fs.still_steps >= STALL_STEPS
+            if hit_limit or touched or stalled:
+                fs.at_limit[k] = hit_limit
+                fs.squeeze[k] = not hit_limit
+                fs.hold[k] = limits[k] if hit_limit else q[k]
+                fs.stage = k = k + 1
+                fs.active_steps = fs.still_steps = 0
+                for later in range(k, 3):
+                    fs.hold[later] = q[later]
+                if k == 3:
+                    fs.closing = False
+                    fs.status = (ObjectStatus.CONTACT_CLOSING if any(touch) or any(fs.squeeze)
+                                 else ObjectStatus.AT_REQUEST)
+        for i, j in enumerate(js):
+            torque = MAX_TORQUE[i] * scale
+            if i == k:
+                cmds[j] = (_VEL, rate if i < 2 else 1.5 * rate, torque)
+            elif i < k or k == 3:
+                if fs.at_limit[i] or q[i] >= limits[i] - LIMIT_EPS:
+                    fs.at_limit[i] = True
+                    cmds[j] = (_POS, limits[i], torque)  # software end-stop
+                elif fs.squeeze[i]:
+                    cmds[j] = (_VEL, rate, torque)
+                else:
+                    cmds[j] = (_POS, fs.hold[i], torque)
+            elif i == 2 and k == 0:
+                cmds[j] = (_POS, max(-q[0] - q[1], J3_LIMITS[0]), HOLD_TORQUE)  # distal parallel
+            else:
+                cmds[j] = (_POS, fs.hold[i], HOLD_TORQUE)
+
+    def _open_finger(self, fs: _Finger, js: tuple[int, int, int], q: list[float], dq: list[float],
+                     rate: float, dt: float, cmds: dict[int, tuple[int, float, float]]) -> None:
+        step = 1.5 * rate * dt
+        done = True
+        for i, j in enumerate(js):
+            goal = fs.open_goal[i]
+            cur = fs.hold[i]
+            nxt = goal if abs(goal - cur) <= step else cur + step * np.sign(goal - cur)
+            fs.hold[i] = float(nxt)
+            cmds[j] = (_POS, float(nxt), OPEN_TORQUE[i])
+            if abs(q[i] - goal) > AT_TARGET_RAD:
+                done = False
+        if done:
+            fs.opening = False
+            fs.status = ObjectStatus.AT_REQUEST
+            return
+        fs.active_steps += 1
+        moving = any(abs(v) > STALL_RATE for v in dq)
+        fs.still_steps = 0 if moving else fs.still_steps + 1
+        ramp_done = all(fs.hold[i] == fs.open_goal[i] for i in range(3))
+        if ramp_done and fs.active_steps > MIN_ACTIVE_STEPS and fs.still_steps >= 3 * STALL_STEPS:
+            fs.opening = False
+            fs.status = ObjectStatus.CONTACT_OPENING
+
+    # --- save / restore ------------------------------------------------------------------------------------
+    def _snapshot(self) -> tuple[_State, dict[int, tuple[int, float, float]]]:
+        return copy.deepcopy(self._s), dict(self._sent)
+
+    def _restore(self, snap: tuple[_State, dict[int, tuple[int, float, float]]]) -> None:
+        self._s = copy.deepcopy(snap[0])
+        # restoreState does not restore motor commands: resend everything from the snapshot
+        cmds = dict(snap[1])
+        self._sent.clear()
+        self._send(cmds)

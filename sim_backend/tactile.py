@@ -1,0 +1,238 @@
+"""Simulated OptoForce fingertip sensors: pad contact forces, an even sample clock and a sensor model.
+
+Per physics step :class:`SimTactileSensors` sums, for each pad, the contact forces pybullet reports
+(normal plus both friction components, FEASIBILITY.md section 2; it reads exactly 0 without contact,
+unlike pybullet's F/T sensor) and rotates the sum into the pad frame (z along the pad's outward normal,
+y along the finger towards the tip). The reported vector is the force the pad exerts on what it touches
+(the reaction of the contact force on the pad), so Fz > 0 when the pad is pushed; a surface dragged
+across the pad in +x reads Fx < 0.
+
+Samples fall on an even clock, sample k at exactly ``k / rate_hz`` seconds: 240 Hz physics gives 2 or 3
+steps per 10 ms, so each sample is interpolated linearly between the two physics steps that bracket it.
+Then the sensor model (:class:`~gws.app.config.SimSensorsConfig`): a first-order low-pass at
+``lowpass_hz``, a per-axis bias drawn once per connect (``bias_std``), white Gaussian noise
+(``noise_std``), the tare offset, quantisation; F is the magnitude of (Fx, Fy, Fz) after the model.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+from gws.app.config import SimSensorsConfig
+from gws.hal.lifecycle import Lifecycle
+from gws.hal.types import TactileSample
+from gws.sim_backend.gripper_model import GripperBody
+from gws.sim_backend.world import SimWorld
+
+BUFFER_S = 60.0
+"""Seconds of samples kept when nobody reads (the oldest are dropped)."""
+TARE_SAMPLES = 10
+"""``tare()`` averages this many of the newest samples (100 ms at 100 Hz: the noise left in the offset is
+noise_std / sqrt(10))."""
+
+
+def pad_forces_world(contacts: tuple, body_id: int, pad_index: dict[int, int]) -> list[list[float]] | None:
+    """Contact force ON each pad in the world frame, [[fx, fy, fz] for A, B, C], from ``getContactPoints``
+    rows with the gripper as body A; None when no pad touches anything."""
+    out: list[list[float]] | None = None
+    for c in contacts:
+        i = pad_index.get(c[3])
+        if i is None or c[2] == body_id:
+            continue
+        if out is None:
+            out = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+        n, f1, d1, f2, d2 = c[7], c[10], c[11], c[12], c[13]
+        fn = c[9]
+        row = out[i]
+        row[0] += fn * n[0] + f1 * d1[0] + f2 * d2[0]
+        row[1] += fn * n[1] + f1 * d1[1] + f2 * d2[1]
+        row[2] += fn * n[2] + f1 * d1[2] + f2 * d2[2]
+    return out
+
+
+def rotate_into(q: tuple[float, float, float, float], v: list[float]) -> tuple[float, float, float]:
+    """``R(q)^T v``: world vector ``v`` in the frame whose orientation is the quaternion q (x, y, z, w)."""
+    x, y, z, w = -q[0], -q[1], -q[2], q[3]  # the conjugate rotates world -> frame
+    vx, vy, vz = v
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    return (vx + w * tx + (y * tz - z * ty), vy + w * ty + (z * tx - x * tz), vz + w * tz + (x * ty - y * tx))
+
+
+NOISE_BLOCK = 512
+"""Noise is drawn in blocks of this many samples (fewer generator calls; same stream for a seed)."""
+
+
+class SimTactileSensors(Lifecycle):
+    """Three fingertip force sensors in pybullet, conforming to :class:`gws.hal.protocols.TactileSensors`.
+
+    Deterministic given ``seed`` (or the ``rng`` passed in): the bias is drawn at each ``connect()``,
+    the noise per sample, both from that generator. ``read()`` drains the samples taken since the last
+    read, oldest first; ``latest()`` is the newest; ``tare()`` zeroes the current reading."""
+
+    name = "sensors"
+
+    def __init__(self, world: SimWorld, body: GripperBody, cfg: SimSensorsConfig | None = None, *,
+                 seed: int = 0, rng: np.random.Generator | None = None, name: str | None = None) -> None:
+        super().__init__(name)
+        self.world = world
+        self.body = body
+        self.cfg = cfg or SimSensorsConfig()
+        self._rng = rng if rng is not None else np.random.default_rng(seed)
+        self._rate = float(self.cfg.rate_hz)
+        self._bid = body.body_id
+        self._pads = body.pad_links
+        self._pad_index = {link: i for i, link in enumerate(self._pads)}
+        self._get_link_state = world.client.getLinkState
+        fc = float(self.cfg.lowpass_hz)
+        self._alpha = 1.0 - math.exp(-2.0 * math.pi * fc / self._rate) if fc > 0 else 1.0
+        self._bias = [0.0] * 9
+        self._offset = [0.0] * 9
+        self._filt = [0.0] * 9
+        self._prev_raw = [0.0] * 9
+        self._noise: list[list[float]] = []
+        self._noise_i = 0
+        self._prev_t = 0.0
+        self._next_k = 0
+        self._buf: deque[TactileSample] = deque(maxlen=int(BUFFER_S * self._rate) + 1)
+        self._latest: TactileSample | None = None
+        self._recent: deque[TactileSample] = deque(maxlen=TARE_SAMPLES)
+        self._registered = False
+
+    # --- lifecycle ---------------------------------------------------------------------------------------
+    def _on_connect(self) -> None:
+        self._bias = (self._rng.normal(0.0, float(self.cfg.bias_std), 9).tolist() if self.cfg.bias_std > 0
+                      else [0.0] * 9)
+        self._offset = [0.0] * 9
+        self._noise, self._noise_i = [], 0
+        self._prev_raw = self._raw()
+        self._filt = list(self._prev_raw)
+        self._prev_t = self.world.time
+        self._next_k = math.ceil(self._prev_t * self._rate - 1e-9)
+        self._buf.clear()
+        self._recent.clear()
+        self._latest = None
+        if not self._registered:
+            self.world.add_post_step(self._on_step)
+            self.world.register_state(self._snapshot, self._restore)
+            self._registered = True
+
+    def _on_disconnect(self) -> None:
+        if self._registered and not self.world.closed:
+            self.world.remove_callback(self._on_step)
+            self._registered = False
+
+    # --- the TactileSensors Protocol -------------------------------------------------------------------
+    @property
+    def rate_hz(self) -> float:
+        return self._rate
+
+    def read(self) -> list[TactileSample]:
+        """The samples taken since the previous call, oldest first."""
+        self.require_connected()
+        out = list(self._buf)
+        self._buf.clear()
+        return out
+
+    def latest(self) -> TactileSample:
+        """The newest sample (a zero sample at the current time before the first one)."""
+        self.require_connected()
+        if self._latest is None:
+            return TactileSample(self.world.time, np.zeros(12, dtype=np.float32))
+        return self._latest
+
+    def tare(self) -> None:
+        """Takes the mean (Fx, Fy, Fz) of the newest ``TARE_SAMPLES`` samples as the new zero."""
+        self.require_connected()
+        recent = list(self._recent)
+        if not recent:
+            return
+        xyz = np.mean([s.values.reshape(3, 4)[:, 1:].reshape(9) for s in recent], axis=0)
+        self._offset = [o + float(x) for o, x in zip(self._offset, xyz, strict=True)]
+
+    # --- raw forces ----------------------------------------------------------------------------------------
+    def raw(self) -> np.ndarray:
+        """The noiseless pad forces now, shape (9,) (A xyz, B xyz, C xyz) in the pad frames, sign as in the
+        module docstring."""
+        return np.asarray(self._raw())
+
+    def _raw(self) -> list[float]:
+        fw = pad_forces_world(self.world.contacts(self._bid), self._bid, self._pad_index)
+        if fw is None:
+            return [0.0] * 9
+        out = [0.0] * 9
+        for i, link in enumerate(self._pads):
+            f = fw[i]
+            if f[0] == 0.0 and f[1] == 0.0 and f[2] == 0.0:
+                continue
+            fx, fy, fz = rotate_into(self._get_link_state(self._bid, link)[5], f)
+            out[3 * i], out[3 * i + 1], out[3 * i + 2] = -fx, -fy, -fz
+        return out
+
+    def _on_step(self) -> None:
+        t = self.world.time
+        rate = self._rate
+        k = self._next_k
+        if k / rate > t + 1e-12:
+            # no sample in this step: remember the raw value only if the next step brackets a sample
+            if (k / rate) <= t + self.world.dt + 1e-12:
+                self._prev_raw = self._raw()
+            self._prev_t = t
+            return
+        cur = self._raw()
+        t0, r0 = self._prev_t, self._prev_raw
+        span = t - t0
+        while k / rate <= t + 1e-12:
+            s = k / rate
+            w = (s - t0) / span if span > 0 else 1.0
+            self._emit(s, [a + w * (b - a) for a, b in zip(r0, cur, strict=True)])
+            k += 1
+        self._next_k = k
+        self._prev_raw, self._prev_t = cur, t
+
+    def _noise_row(self) -> list[float]:
+        if self._noise_i >= len(self._noise):
+            self._noise = (float(self.cfg.noise_std) * self._rng.standard_normal((NOISE_BLOCK, 9))).tolist()
+            self._noise_i = 0
+        row = self._noise[self._noise_i]
+        self._noise_i += 1
+        return row
+
+    def _emit(self, t: float, raw: list[float]) -> None:
+        a = self._alpha
+        filt, bias, off = self._filt, self._bias, self._offset
+        noisy = self.cfg.noise_std > 0
+        noise = self._noise_row() if noisy else None
+        q = float(self.cfg.quantization)
+        v = [0.0] * 9
+        for i in range(9):
+            filt[i] += a * (raw[i] - filt[i])
+            x = filt[i] + bias[i] - off[i]
+            if noise is not None:
+                x += noise[i]
+            if q > 0:
+                x = round(x / q) * q
+            v[i] = x
+        vals: list[float] = []
+        for i in range(3):
+            fx, fy, fz = v[3 * i], v[3 * i + 1], v[3 * i + 2]
+            vals += (math.sqrt(fx * fx + fy * fy + fz * fz), fx, fy, fz)
+        sample = TactileSample(t, np.array(vals, dtype=np.float32))
+        self._buf.append(sample)
+        self._recent.append(sample)
+        self._latest = sample
+
+    # --- save / restore ------------------------------------------------------------------------------------
+    def _snapshot(self) -> tuple:
+        return (list(self._filt), list(self._prev_raw), self._prev_t, self._next_k, list(self._offset),
+                self._latest)
+
+    def _restore(self, snap: tuple) -> None:
+        filt, prev_raw, prev_t, next_k, offset, latest = snap
+        self._filt, self._prev_raw, self._prev_t = list(filt), list(prev_raw), prev_t
+        self._next_k, self._offset, self._latest = next_k, list(offset), latest
+        self._buf.clear()
+        self._recent.clear()

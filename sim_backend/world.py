@@ -1,0 +1,338 @@
+"""The simulated world: one pybullet client, the table, the packaging box and one object slot.
+
+:class:`SimWorld` owns its own :class:`~pybullet_utils.bullet_client.BulletClient` (DIRECT unless the GUI
+is asked for; never pybullet's module-global client) with the physics fixed by
+:class:`~gws.app.config.PhysicsConfig` (FEASIBILITY.md section 1: 240 Hz, 50 solver iterations). Devices
+hook into :meth:`SimWorld.step` with pre-step callbacks (the gripper controller) and post-step callbacks
+(the wrist, the sensor sampler); the world keeps the simulated time as an integer step count so long runs
+never drift.
+
+``save()``/``restore()`` wrap pybullet's in-memory ``saveState``/``restoreState`` and also snapshot the
+Python-side state of every device registered with :meth:`SimWorld.register_state`, so a dataset can
+replay grasps from one settled scene.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+import pybullet as p
+from gws.app.config import PhysicsConfig, WorkspaceConfig
+from gws.hal.errors import DeviceConnectionError, HalError
+from pybullet_utils.bullet_client import BulletClient
+
+StepCallback = Callable[[], None]
+
+TABLE_SIZE = (1.4, 1.2, 0.05)
+"""x, y, thickness of the table slab (m); its top is at ``WorkspaceConfig.table_height``."""
+
+TABLE_FRICTION = 0.6
+"""Lateral friction of the table/box floor (cardboard on a wooden top); pybullet multiplies it with the
+object's own coefficient."""
+
+
+class SpawnedLike(Protocol):
+    """What the object slot needs from ``gws.sim_backend.objects.SpawnedObject``."""
+
+    body_id: int
+    rest_z: float
+    height: float
+    radius: float
+
+
+@dataclass
+class PlacedObject:
+    """A body in the world's object slot. ``rest_z`` is the base z at rest, ``height`` the top above the
+    floor, ``radius`` the footprint's bounding radius (all metres). ``spawned`` is the spawner's record."""
+
+    body_id: int
+    rest_z: float
+    height: float
+    radius: float
+    spawned: Any = None
+
+
+@dataclass
+class _StateHook:
+    get: Callable[[], Any]
+    set: Callable[[Any], None]
+
+
+@dataclass(frozen=True)
+class WorldState:
+    """A handle returned by :meth:`SimWorld.save`: the pybullet state id, the step count and the devices'
+    Python-side snapshots."""
+
+    state_id: int
+    step_count: int
+    hooks: tuple[Any, ...] = field(repr=False)
+    object_slot: PlacedObject | None = None
+
+
+class SimWorld:
+    """One simulated scene: a pybullet client, the table, the packaging box, an object slot and the
+    simulated clock.
+
+    ``step(n)`` runs, per physics step, every pre-step callback, ``stepSimulation`` and every post-step
+    callback, in registration order. ``time`` is ``step_count / timestep_hz`` exactly."""
+
+    def __init__(self, physics: PhysicsConfig | None = None, workspace: WorkspaceConfig | None = None, *,
+                 gui: bool = False) -> None:
+        self.physics = physics or PhysicsConfig()
+        self.workspace = workspace or WorkspaceConfig()
+        self.gui = gui
+        try:
+            self.client = BulletClient(connection_mode=p.GUI if gui else p.DIRECT)
+        except Exception as e:  # pybullet raises a bare error when the GUI cannot open
+            raise DeviceConnectionError(f"cannot start pybullet ({e})", device="sim_world") from e
+        self.hz = int(self.physics.timestep_hz)
+        self.dt = 1.0 / self.hz
+        self.step_count = 0
+        self._pre: list[StepCallback] = []
+        self._post: list[StepCallback] = []
+        self._hooks: list[_StateHook] = []
+        self._object: PlacedObject | None = None
+        self._contact_cache: dict[int, tuple[int, tuple]] = {}
+        self.gripper_body: int | None = None
+        """Body id of the gripper, set by whoever loads it (``object_lifted`` needs it)."""
+        self._closed = False
+        self._pid = os.getpid()
+        c = self.client
+        c.resetSimulation()
+        c.setTimeStep(self.dt)
+        c.setPhysicsEngineParameter(numSolverIterations=int(self.physics.solver_iterations),
+                                    deterministicOverlappingPairs=1)
+        c.setGravity(0.0, 0.0, float(self.physics.gravity))
+        if gui:
+            c.configureDebugVisualizer(p.COV_ENABLE_GUI, 0)
+            c.resetDebugVisualizerCamera(0.9, 60.0, -45.0, [*self.workspace.center, self.table_z])
+        self.table_id, self.walls_id = self._build_scene()
+        self.static_bodies: tuple[int, ...] = (self.table_id, self.walls_id)
+
+    # --- scene -----------------------------------------------------------------------------------------
+    @property
+    def table_z(self) -> float:
+        """z of the table top, which is also the box floor."""
+        return float(self.workspace.table_height)
+
+    @property
+    def box_bounds(self) -> tuple[float, float, float, float]:
+        """Inner extent of the packaging box: (x_min, x_max, y_min, y_max)."""
+        (cx, cy), (sx, sy) = self.workspace.center, self.workspace.size
+        return (cx - sx / 2, cx + sx / 2, cy - sy / 2, cy + sy / 2)
+
+    @property
+    def wall_top_z(self) -> float:
+        return self.table_z + float(self.workspace.wall_height)
+
+    def _build_scene(self) -> tuple[int, int]:
+        c, ws = self.client, self.workspace
+        cx, cy = ws.center
+        tx, ty, tt = TABLE_SIZE
+        table_col = c.createCollisionShape(p.GEOM_BOX, halfExtents=[tx / 2, ty / 2, tt / 2])
+        table_vis = c.createVisualShape(p.GEOM_BOX, halfExtents=[tx / 2, ty / 2, tt / 2],
+                                        rgbaColor=[0.55, 0.42, 0.30, 1.0])
+        table = c.createMultiBody(0.0, table_col, table_vis, [cx, cy, self.table_z - tt / 2])
+        c.changeDynamics(table, -1, lateralFriction=TABLE_FRICTION, restitution=0.1)
+
+        sx, sy = ws.size
+        t, h = float(ws.wall_thickness), float(ws.wall_height)
+        walls: list[tuple[list[float], list[float]]] = []  # (half extents, centre offset)
+        if h > 0:
+            walls.append(([sx / 2 + t, t / 2, h / 2], [0.0, sy / 2 + t / 2, h / 2]))
+            walls.append(([sx / 2 + t, t / 2, h / 2], [0.0, -sy / 2 - t / 2, h / 2]))
+            walls.append(([t / 2, sy / 2, h / 2], [sx / 2 + t / 2, 0.0, h / 2]))
+            walls.append(([t / 2, sy / 2, h / 2], [-sx / 2 - t / 2, 0.0, h / 2]))
+        else:  # no walls: a zero-size placeholder keeps ``walls_id`` valid
+            walls.append(([1e-3, 1e-3, 1e-3], [0.0, 0.0, -0.01]))
+        col = c.createCollisionShapeArray([p.GEOM_BOX] * len(walls), halfExtents=[w[0] for w in walls],
+                                          collisionFramePositions=[w[1] for w in walls])
+        vis = c.createVisualShapeArray([p.GEOM_BOX] * len(walls), halfExtents=[w[0] for w in walls],
+                                       visualFramePositions=[w[1] for w in walls],
+                                       rgbaColors=[[0.75, 0.62, 0.42, 1.0]] * len(walls))
+        box = c.createMultiBody(0.0, col, vis, [cx, cy, self.table_z])
+        c.changeDynamics(box, -1, lateralFriction=TABLE_FRICTION, restitution=0.1)
+        return table, box
+
+    # --- time ------------------------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulated seconds since the world was made (``step_count / timestep_hz``)."""
+        return self.step_count / self.hz
+
+    def add_pre_step(self, fn: StepCallback) -> None:
+        """Runs ``fn()`` before every physics step (controllers send their motor commands here)."""
+        self._pre.append(fn)
+
+    def add_post_step(self, fn: StepCallback) -> None:
+        """Runs ``fn()`` after every physics step, with ``time`` already advanced (sensors sample here)."""
+        self._post.append(fn)
+
+    def remove_callback(self, fn: StepCallback) -> None:
+        """Unregisters ``fn`` from both lists (no error if it was not registered)."""
+        self._pre = [f for f in self._pre if f is not fn]
+        self._post = [f for f in self._post if f is not fn]
+
+    def step(self, n: int = 1) -> None:
+        """Advances the world by ``n`` physics steps."""
+        self._require_open()
+        step_sim = self.client.stepSimulation
+        for _ in range(int(n)):
+            for f in self._pre:
+                f()
+            step_sim()
+            self.step_count += 1
+            for f in self._post:
+                f()
+
+    def steps_for(self, seconds: float) -> int:
+        """The number of physics steps closest to ``seconds``."""
+        return max(0, int(round(seconds * self.hz)))
+
+    # --- contacts --------------------------------------------------------------------------------------
+    def contacts(self, body: int) -> tuple:
+        """``getContactPoints(bodyA=body)`` of the current step, computed at most once per step and body
+        (the gripper controller, the sensors and the wrist share one query)."""
+        hit = self._contact_cache.get(body)
+        if hit is not None and hit[0] == self.step_count:
+            return hit[1]
+        pts = self.client.getContactPoints(bodyA=body)
+        self._contact_cache[body] = (self.step_count, pts)
+        return pts
+
+    def invalidate_contacts(self) -> None:
+        """Forgets cached contacts (after a teleport or a restore within the same step)."""
+        self._contact_cache.clear()
+
+    # --- state -----------------------------------------------------------------------------------------
+    def register_state(self, get: Callable[[], Any], set_: Callable[[Any], None]) -> None:
+        """Adds a device's Python-side state to :meth:`save`/:meth:`restore` (controller stage, filter
+        state, ...): ``get()`` returns a snapshot, ``set_(snapshot)`` puts it back."""
+        self._hooks.append(_StateHook(get, set_))
+
+    def save(self) -> WorldState:
+        """Saves the physics state (``saveState``, in memory), the clock and every registered device."""
+        self._require_open()
+        sid = self.client.saveState()
+        return WorldState(sid, self.step_count, tuple(h.get() for h in self._hooks), self._object)
+
+    def restore(self, state: WorldState) -> None:
+        """Puts back a state from :meth:`save`: bodies, joint states, clock and device snapshots.
+
+        The object slot must hold the same body as when saving (pybullet restores bodies, it does not
+        create or delete them)."""
+        self._require_open()
+        self.client.restoreState(stateId=state.state_id)
+        self.step_count = state.step_count
+        self._object = state.object_slot
+        self.invalidate_contacts()
+        for hook, snap in zip(self._hooks, state.hooks, strict=False):
+            hook.set(snap)
+
+    def discard(self, state: WorldState) -> None:
+        """Frees a saved state."""
+        if not self._closed:
+            self.client.removeState(state.state_id)
+
+    # --- the object slot -------------------------------------------------------------------------------
+    @property
+    def object(self) -> PlacedObject | None:
+        return self._object
+
+    def place_object(self, spec: Any, x: float, y: float, yaw: float = 0.0) -> PlacedObject:
+        """Spawns ``spec`` (an ``ObjectSpec``) at rest on the box floor at (x, y, yaw) with
+        ``gws.sim_backend.objects.spawn_object``, replacing any object already there."""
+        self._require_open()
+        from gws.sim_backend.objects import spawn_object  # a colleague's module, imported when needed
+
+        self.remove_object()
+        spawned = spawn_object(self.client, spec, float(x), float(y), float(yaw), self.table_z)
+        return self.adopt_object(spawned)
+
+    def adopt_object(self, spawned: SpawnedLike) -> PlacedObject:
+        """Puts an already created body (anything with ``body_id``, ``rest_z``, ``height``, ``radius``)
+        into the object slot, replacing any object already there."""
+        if self._object is not None and self._object.body_id != spawned.body_id:
+            self.remove_object()
+        self._object = PlacedObject(int(spawned.body_id), float(spawned.rest_z), float(spawned.height),
+                                    float(spawned.radius), spawned)
+        self.invalidate_contacts()
+        return self._object
+
+    def remove_object(self) -> None:
+        """Deletes the object in the slot, if any. Saved states that include it become invalid."""
+        if self._object is not None:
+            if not self._closed:
+                self.client.removeBody(self._object.body_id)
+            self._object = None
+            self.invalidate_contacts()
+
+    def object_pose(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(position (3,), quaternion xyzw (4,)) of the object's base, or None when the slot is empty."""
+        if self._object is None:
+            return None
+        pos, orn = self.client.getBasePositionAndOrientation(self._object.body_id)
+        return np.asarray(pos, dtype=np.float64), np.asarray(orn, dtype=np.float64)
+
+    def object_lifted(self, min_height: float) -> bool:
+        """True when the object rose ``min_height`` or more above its rest height, touches the gripper and
+        touches neither the table nor the box walls. False when the slot is empty."""
+        if self._object is None:
+            return False
+        c = self.client
+        c.performCollisionDetection()
+        self.invalidate_contacts()
+        body = self._object.body_id
+        z = c.getBasePositionAndOrientation(body)[0][2]
+        if z - self._object.rest_z < min_height:
+            return False
+        if self.gripper_body is None or not c.getContactPoints(bodyA=body, bodyB=self.gripper_body):
+            return False
+        return not any(c.getContactPoints(bodyA=body, bodyB=s) for s in self.static_bodies)
+
+    def random_object_pose(self, rng: np.random.Generator, margin: float = 0.0) -> tuple[float, float, float]:
+        """A uniform (x, y, yaw) inside the box, at least ``margin`` metres from every wall."""
+        x0, x1, y0, y1 = self.box_bounds
+        if x1 - x0 <= 2 * margin or y1 - y0 <= 2 * margin:
+            raise HalError(f"margin {margin:.3f} m leaves no room in the box", device="sim_world")
+        x = float(rng.uniform(x0 + margin, x1 - margin))
+        y = float(rng.uniform(y0 + margin, y1 - margin))
+        yaw = float(rng.uniform(-math.pi, math.pi))
+        return x, y, yaw
+
+    # --- lifetime --------------------------------------------------------------------------------------
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def _require_open(self) -> None:
+        if self._closed:
+            raise DeviceConnectionError("the world is closed", device="sim_world")
+
+    def close(self) -> None:
+        """Disconnects the pybullet client; the world cannot be used afterwards."""
+        if not self._closed:
+            self._closed = True
+            try:
+                self.client.disconnect()
+            except p.error:
+                pass
+
+    def __enter__(self) -> SimWorld:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # best effort: a forgotten world should not leak its physics server
+        if getattr(self, "_pid", None) != os.getpid():
+            return  # a forked child does not own the parent's client
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass

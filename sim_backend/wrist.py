@@ -1,0 +1,367 @@
+"""A kinematic wrist: the gripper's palm carried by a fixed constraint, as a stand-in for the arm.
+
+:class:`SimWristArm` conforms to :class:`gws.hal.protocols.Arm`. The palm is held by
+``createConstraint(JOINT_FIXED)`` whose target pose is moved every physics step with ``changeConstraint``
+and a ``maxForce`` (FEASIBILITY.md), so the gripper pushes on what it meets with at most that force.
+
+- ``move_to(pose)`` goes straight up to the transit height (high enough for the fingertips to clear the
+  box walls and the object), across (turning to the new yaw), and down. When a sweep test
+  (``getClosestPoints`` sphere tracing against the table, the walls and the object) shows the whole
+  route clear, the gripper is teleported to the goal instead: free-space transit is not what the
+  simulation is for. Otherwise the route runs dynamically at ``speed``.
+- ``move_linear(x, y, z, speed)`` is always dynamic: a straight line at ``speed`` that stops early when a
+  fingertip pad's force, or the table/walls' push on the gripper, rises by more than
+  ``safety.max_fingertip_force`` over its value at the start (so it works as a touch probe, and a lift
+  does not stop on the grip force itself). A path through a wall is refused up front.
+
+Poses are :class:`~gws.hal.types.GraspPose`: the palm underside's centre and the yaw, fingers down. Every
+target is checked against the box (the palm centre stays inside the inner extent) and the height limits
+of :class:`~gws.app.config.SafetyConfig`; violations raise :class:`~gws.hal.errors.MotionError`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+from gws.app.config import SafetyConfig, SimWristArmConfig
+from gws.hal.errors import MotionError
+from gws.hal.lifecycle import Lifecycle
+from gws.hal.types import GraspPose, wrap_angle
+from gws.sim_backend.gripper_model import FINGER_REACH, PALM_HALF_HEIGHT, GripperBody
+from gws.sim_backend.tactile import pad_forces_world
+from gws.sim_backend.world import SimWorld
+
+TRANSIT_CLEARANCE = 0.02
+"""m the open fingertips keep above the wall tops and the object's top in transit."""
+SWEEP_MARGIN = 0.005
+"""m of clearance the sweep test demands for a teleport."""
+SWEEP_RANGE = 0.10
+"""m: getClosestPoints look-ahead; beyond it the path counts as clear for that distance."""
+GRIPPER_RADIUS = 0.16
+"""m: bound on how far a gripper point lies from the palm axis (turns move points by r * dyaw)."""
+SETTLE_TOLERANCE = 3e-3
+"""m: a motion counts as finished once the palm is this close to its final target, like a trajectory
+controller's goal tolerance (the constraint lags a moving target by about 3 physics steps, 2.3 mm at
+0.2 m/s; it closes the gap within a few steps once the target stops) ..."""
+SETTLE_TIMEOUT = 0.15
+"""... or this many seconds after the target stopped moving (the palm may be blocked)."""
+
+
+@dataclass
+class _Segment:
+    start: np.ndarray  # x, y, z (palm link origin), yaw
+    end: np.ndarray
+    duration: float
+    stop_on_force: bool
+    force_limit: float
+    elapsed: float = 0.0
+    baseline: np.ndarray | None = None
+
+
+def _quat(yaw: float) -> tuple[float, float, float, float]:
+    return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
+
+
+class SimWristArm(Lifecycle):
+    """The simulated arm: a constraint-driven palm with safe routes, force-stopped lines and limits."""
+
+    name = "arm"
+
+    def __init__(self, world: SimWorld, body: GripperBody, cfg: SimWristArmConfig | None = None,
+                 safety: SafetyConfig | None = None, name: str | None = None) -> None:
+        super().__init__(name)
+        self.world = world
+        self.body = body
+        self.cfg = cfg or SimWristArmConfig()
+        self.safety = safety or SafetyConfig()
+        self._bid = body.body_id
+        self._cid: int | None = None
+        self._segments: list[_Segment] = []
+        self._target = np.zeros(4)
+        self._registered = False
+        self._settle_until: float | None = None
+        self.last_stop: str = "none"
+        """Why the last motion ended: ``done``, ``force`` (a force limit), ``stopped`` (``stop()``)."""
+        self.teleports = 0
+        """How many ``move_to`` calls were served by a teleport (for measurements)."""
+        c = world.client
+        self._change = c.changeConstraint
+        self._get_base = c.getBasePositionAndOrientation
+        self._pad_index = {link: i for i, link in enumerate(body.pad_links)}
+
+    # --- lifecycle hooks -------------------------------------------------------------------------------
+    def _on_connect(self) -> None:
+        c = self.world.client
+        pos, orn = self._get_base(self._bid)
+        yaw = c.getEulerFromQuaternion(orn)[2]
+        self._target = np.array([pos[0], pos[1], pos[2], yaw])
+        if self._cid is None:
+            self._cid = c.createConstraint(self._bid, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0],
+                                           list(pos), _quat(yaw))
+        self._apply_target()
+        if not self._registered:
+            self.world.add_pre_step(self._on_step)
+            self.world.register_state(self._snapshot, self._restore)
+            self._registered = True
+
+    def _on_deactivate(self) -> None:
+        self._hold_here("stopped")
+
+    def _on_disconnect(self) -> None:
+        self._segments.clear()
+        if self._registered and not self.world.closed:
+            self.world.remove_callback(self._on_step)
+            self._registered = False
+
+    # --- the Arm Protocol ------------------------------------------------------------------------------
+    def pose(self) -> GraspPose:
+        """The palm's actual pose (palm underside centre, yaw)."""
+        self.require_connected()
+        pos, orn = self._get_base(self._bid)
+        yaw = self.world.client.getEulerFromQuaternion(orn)[2]
+        return GraspPose(float(pos[0]), float(pos[1]), float(pos[2]) - PALM_HALF_HEIGHT, float(yaw))
+
+    def is_moving(self) -> bool:
+        """True while a motion runs, including the short settle onto its final target."""
+        return bool(self._segments) or self._settle_until is not None
+
+    def stop(self) -> None:
+        """Ends the current motion; the palm holds where it is."""
+        self.require_active()
+        self._hold_here("stopped")
+
+    def move_to(self, pose: GraspPose, speed: float | None = None) -> None:
+        """Goes to ``pose`` over the walls: up to the transit height, across, down (or teleports when the
+        sweep test shows the route clear). Raises MotionError when the route, with the fingers as they are,
+        would pass through a box wall (e.g. a pose next to a wall whose fingers overlap it)."""
+        self.require_active()
+        self._check_target(pose.x, pose.y, pose.z)
+        speed = self._speed(speed)
+        goal = np.array([pose.x, pose.y, pose.z + PALM_HALF_HEIGHT, wrap_angle(pose.theta)])
+        cur = self._actual()
+        z_t = max(self.transit_z() + PALM_HALF_HEIGHT, cur[2], goal[2])
+        waypoints = [cur.copy()]
+        if abs(cur[2] - z_t) > 1e-6:
+            waypoints.append(np.array([cur[0], cur[1], z_t, cur[3]]))
+        waypoints.append(np.array([goal[0], goal[1], z_t, goal[3]]))
+        if abs(goal[2] - z_t) > 1e-6:
+            waypoints.append(goal.copy())
+        if not self._route_clear(waypoints, [self.world.walls_id], -1e-3, relative=True):
+            raise MotionError(f"no route to ({pose.x:.3f}, {pose.y:.3f}, {pose.z:.3f}, yaw {pose.theta:.2f}) "
+                              "keeps the gripper out of the box walls", device=self.name)
+        obstacles = list(self.world.static_bodies)
+        if self.world.object is not None:
+            obstacles.append(self.world.object.body_id)
+        if self._route_clear(waypoints, obstacles, SWEEP_MARGIN):
+            self._teleport(goal)
+            self.teleports += 1
+            return
+        self._segments = [self._segment(a, b, speed, False, 0.0) for a, b in zip(waypoints, waypoints[1:],
+                                                                                  strict=False)]
+        self._settle_until = None
+        self.last_stop = "none"
+
+    def move_linear(self, x: float, y: float, z: float, speed: float | None = None, *,
+                    force_limit: float | None = None) -> None:
+        """A straight line to (x, y, z) keeping the yaw, at ``speed`` (m/s), stopping early on force.
+
+        ``force_limit`` (N, default ``safety.max_fingertip_force``, never above it) is the rise of any pad's
+        force over its value at the start that stops the motion."""
+        self.require_active()
+        self._check_target(x, y, z)
+        limit = float(self.safety.max_fingertip_force)
+        if force_limit is not None:
+            limit = min(limit, float(force_limit))
+        start = self._target.copy() if self._segments else self._actual()
+        end = np.array([x, y, z + PALM_HALF_HEIGHT, start[3]])
+        if not self._route_clear([start, end], [self.world.walls_id], -1e-3, relative=True, restore=True):
+            raise MotionError(f"the line to ({x:.3f}, {y:.3f}, {z:.3f}) passes through the box walls",
+                              device=self.name)
+        self._segments = [self._segment(start, end, self._speed(speed), True, limit)]
+        self._settle_until = None
+        self.last_stop = "none"
+
+    # --- extras for the simulation -----------------------------------------------------------------------
+    def transit_z(self) -> float:
+        """The palm-underside height used to cross the box: the configured transit height, raised until the
+        open fingertips clear the walls and the object by ``TRANSIT_CLEARANCE``."""
+        w = self.world
+        z = w.table_z + float(self.cfg.transit_height)
+        z = max(z, w.wall_top_z + FINGER_REACH + TRANSIT_CLEARANCE)
+        if w.object is not None:
+            top = w.table_z + w.object.height
+            pose = w.object_pose()
+            if pose is not None:
+                top = max(top, float(pose[0][2]) + w.object.height)  # lifted or toppled: be generous
+            z = max(z, top + FINGER_REACH + TRANSIT_CLEARANCE)
+        return min(z, w.table_z + float(self.safety.max_palm_height))
+
+    def teleport(self, pose: GraspPose) -> None:
+        """Puts the palm at ``pose`` at once (no dynamics, no checks but the limits): for scene set-up."""
+        self.require_connected()
+        self._check_target(pose.x, pose.y, pose.z)
+        self._teleport(np.array([pose.x, pose.y, pose.z + PALM_HALF_HEIGHT, wrap_angle(pose.theta)]))
+
+    # --- internals -------------------------------------------------------------------------------------
+    def _speed(self, speed: float | None) -> float:
+        v = float(self.cfg.speed if speed is None else speed)
+        if not math.isfinite(v) or v <= 0:
+            raise MotionError(f"speed {speed!r} must be a positive number", device=self.name)
+        return min(v, float(self.safety.max_speed))
+
+    def _check_target(self, x: float, y: float, z: float) -> None:
+        if not all(math.isfinite(v) for v in (x, y, z)):
+            raise MotionError(f"target ({x}, {y}, {z}) is not finite", device=self.name)
+        x0, x1, y0, y1 = self.world.box_bounds
+        if not (x0 <= x <= x1 and y0 <= y <= y1):
+            raise MotionError(f"target x, y = ({x:.3f}, {y:.3f}) is outside the box "
+                              f"[{x0:.3f}, {x1:.3f}] x [{y0:.3f}, {y1:.3f}]", device=self.name)
+        lo = self.world.table_z + float(self.safety.min_palm_height)
+        hi = self.world.table_z + float(self.safety.max_palm_height)
+        if not lo - 1e-9 <= z <= hi + 1e-9:
+            raise MotionError(f"target palm height z = {z:.3f} is outside [{lo:.3f}, {hi:.3f}] "
+                              f"(table top {self.world.table_z:.3f} + safety limits)", device=self.name)
+
+    def _segment(self, a: np.ndarray, b: np.ndarray, speed: float, stop: bool, limit: float) -> _Segment:
+        dist = float(np.linalg.norm(b[:3] - a[:3]))
+        dyaw = abs(wrap_angle(float(b[3] - a[3])))
+        duration = max(dist / speed, dyaw / float(self.safety.max_yaw_rate), self.world.dt)
+        end = b.copy()
+        end[3] = a[3] + wrap_angle(float(b[3] - a[3]))
+        return _Segment(a.copy(), end, duration, stop, limit)
+
+    def _actual(self) -> np.ndarray:
+        pos, orn = self._get_base(self._bid)
+        yaw = self.world.client.getEulerFromQuaternion(orn)[2]
+        return np.array([pos[0], pos[1], pos[2], yaw])
+
+    def _apply_target(self) -> None:
+        t = self._target
+        if self._cid is not None:
+            self._change(self._cid, [t[0], t[1], t[2]], _quat(float(t[3])),
+                         maxForce=float(self.cfg.max_force))
+
+    def _hold_here(self, why: str) -> None:
+        self._segments.clear()
+        self._settle_until = None
+        if self.is_connected:
+            self._target = self._actual()
+            self._apply_target()
+        self.last_stop = why
+
+    def _teleport(self, goal: np.ndarray) -> None:
+        c = self.world.client
+        c.resetBasePositionAndOrientation(self._bid, [goal[0], goal[1], goal[2]], _quat(float(goal[3])))
+        c.resetBaseVelocity(self._bid, [0, 0, 0], [0, 0, 0])
+        for j in self.body.all_finger_joints:
+            c.resetJointState(self._bid, j, c.getJointState(self._bid, j)[0], 0.0)
+        self._segments.clear()
+        self._settle_until = None
+        self._target = goal.copy()
+        self._apply_target()
+        self.world.invalidate_contacts()
+        self.last_stop = "done"
+
+    def _route_clear(self, waypoints: list[np.ndarray], obstacles: list[int], margin: float, *,
+                     relative: bool = False, restore: bool = True) -> bool:
+        """Sphere-traces the gripper (current finger posture) along the waypoints; True when it stays
+        ``margin`` away from every obstacle. With ``relative`` the bound is ``min(margin, d_start)`` so a
+        gripper already touching may move as long as it does not go deeper. The base pose is put back."""
+        c = self.world.client
+        pos0, orn0 = self._get_base(self._bid)
+        closest = c.getClosestPoints
+        bid = self._bid
+
+        def clearance(x: np.ndarray) -> float:
+            c.resetBasePositionAndOrientation(bid, [x[0], x[1], x[2]], _quat(float(x[3])))
+            d = SWEEP_RANGE
+            for o in obstacles:
+                for pt in closest(bid, o, SWEEP_RANGE):
+                    if pt[8] < d:
+                        d = pt[8]
+            return d
+
+        ok = True
+        try:
+            bound = margin
+            first = True
+            for a, b in zip(waypoints, waypoints[1:], strict=False):
+                delta = b - a
+                delta[3] = wrap_angle(float(delta[3]))
+                length = float(np.linalg.norm(delta[:3]) + GRIPPER_RADIUS * abs(delta[3]))
+                s = 0.0
+                while True:
+                    x = a + min(s, 1.0) * delta if length > 0 else a
+                    d = clearance(x)
+                    if first:
+                        if relative:
+                            bound = min(margin, d + margin)
+                        first = False
+                    if d < bound:
+                        ok = False
+                        break
+                    if s >= 1.0 or length == 0:
+                        break
+                    s += max(d - bound, 0.002) / length
+                if not ok:
+                    break
+        finally:
+            if restore:
+                c.resetBasePositionAndOrientation(bid, pos0, orn0)
+        return ok
+
+    def _on_step(self) -> None:
+        """Pre-step: force checks on the last step's contacts, then the next constraint target."""
+        if not self._segments:
+            if self._settle_until is not None:
+                pos = self._get_base(self._bid)[0]
+                t = self._target
+                err = math.sqrt((pos[0] - t[0]) ** 2 + (pos[1] - t[1]) ** 2 + (pos[2] - t[2]) ** 2)
+                if err < SETTLE_TOLERANCE or self.world.time >= self._settle_until:
+                    self._settle_until = None
+            return
+        seg = self._segments[0]
+        if seg.stop_on_force:
+            forces = self._forces()
+            if seg.baseline is None:
+                seg.baseline = forces
+            elif (forces - seg.baseline).max() > seg.force_limit:
+                self._hold_here("force")
+                return
+        seg.elapsed += self.world.dt
+        a = min(seg.elapsed / seg.duration, 1.0)
+        self._target = seg.start + a * (seg.end - seg.start)
+        self._apply_target()
+        if a >= 1.0:
+            self._segments.pop(0)
+            if not self._segments:
+                self.last_stop = "done"
+                self._settle_until = self.world.time + SETTLE_TIMEOUT
+
+    def _forces(self) -> np.ndarray:
+        """Pad force magnitudes A, B, C and the total normal force of the table/walls on the gripper (4,)."""
+        contacts = self.world.contacts(self._bid)
+        out = np.zeros(4)
+        fw = pad_forces_world(contacts, self._bid, self._pad_index)
+        if fw is not None:
+            out[:3] = [math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) for f in fw]
+        statics = self.world.static_bodies
+        out[3] = sum(c[9] for c in contacts if c[2] in statics)
+        return out
+
+    def _snapshot(self) -> tuple:
+        return ([(_Segment(s.start.copy(), s.end.copy(), s.duration, s.stop_on_force, s.force_limit,
+                           s.elapsed, None if s.baseline is None else s.baseline.copy()))
+                 for s in self._segments], self._target.copy(), self.last_stop, self._settle_until)
+
+    def _restore(self, snap: tuple) -> None:
+        segs, target, last, self._settle_until = snap
+        self._segments = [_Segment(s.start.copy(), s.end.copy(), s.duration, s.stop_on_force,
+                                   s.force_limit, s.elapsed,
+                                   None if s.baseline is None else s.baseline.copy()) for s in segs]
+        self._target = target.copy()
+        self.last_stop = last
+        self._apply_target()

@@ -1,0 +1,151 @@
+"""GraspInteraction / run_grasp over the simulator and over the in-memory fakes; the random policy."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from gws.app.config import GraspConfig, load_config
+from gws.hal.fake import fake_robot
+from gws.hal.interaction import PHASES, GraspInteraction, run_grasp
+from gws.hal.types import GRASP_MODES, GraspPose, GripperMode
+from gws.planners.grasp_sampler import REGRASP_LIMITS, RandomGraspPolicy, random_regrasp
+from gws.sim_backend.gripper_model import FINGER_REACH
+from gws.sim_backend.objects import ObjectSpec
+from gws.sim_backend.robot import make_sim_robot
+
+BOX = ObjectSpec(name="box-5x6x8", urdf=None, primitive={"shape": "box", "size": [0.05, 0.06, 0.08]},
+                 scale=1.0, material="wood", mass=0.2)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    """A robot, activated, with the box at the box centre; ``state`` is the saved settled scene."""
+    cfg = load_config()
+    r = make_sim_robot(cfg, seed=1)
+    r.connect()
+    r.activate()
+    r.clock.sleep(0.3)
+    w = r.extras["world"]
+    cx, cy = w.workspace.center
+    w.place_object(BOX, cx, cy, 0.2)
+    r.clock.sleep(0.3)
+    state = w.save()
+    yield r, cfg, state
+    r.safe_stop()
+    w.close()
+
+
+def _nominal(w) -> float:
+    return w.table_z + FINGER_REACH + 0.018
+
+
+def test_a_grasp_on_the_box_succeeds_and_records_everything(scene) -> None:
+    r, cfg, state = scene
+    w = r.extras["world"]
+    w.restore(state)
+    cx, cy = w.workspace.center
+    events: list[str] = []
+    rec = run_grasp(r, GraspPose(cx, cy, _nominal(w), 0.2 + math.pi / 2), GripperMode.BASIC, cfg.grasp,
+                    lambda: w.object_lifted(cfg.grasp.success_height), on_event=events.append)
+    assert rec.success
+    assert events == ["before", "during", "after"]
+    g = cfg.grasp
+    total = g.approach_s + g.close_s + g.lift_s + g.hold_s
+    n = rec.n_samples
+    assert 0 <= n - total * 100 <= 15  # plus a period per phase change and the lift settling
+    assert rec.t.shape == (n,) and rec.haptics.shape == (n, 12) and rec.controls.shape == (n, 4)
+    assert rec.haptics.dtype == np.float32 and rec.controls.dtype == np.float32
+    assert np.allclose(np.diff(rec.t), 0.01, atol=1e-9)
+    for name in PHASES:
+        assert name in rec.events
+    times = [rec.events[name] for name in PHASES]
+    assert times == sorted(times) and times[0] == 0.0
+    assert rec.events["close"] == pytest.approx(g.approach_s, abs=0.02)
+    assert rec.events["end"] == pytest.approx(total, abs=0.12)
+    assert np.all(rec.controls[:, 0] == GRASP_MODES.index(GripperMode.BASIC))
+    closing = rec.t > rec.events["lift"]
+    assert rec.controls[closing, 1:].max() > 20  # the fingers closed
+    assert rec.haptics[closing][:, 0::4].max() > 2.0  # and some pad felt it
+
+
+def test_a_grasp_on_an_empty_spot_fails(scene) -> None:
+    r, cfg, state = scene
+    w = r.extras["world"]
+    w.restore(state)
+    x0, _, y0, _ = w.box_bounds
+    rec = run_grasp(r, GraspPose(x0 + 0.11, y0 + 0.07, _nominal(w), math.pi / 2), GripperMode.PINCH,
+                    cfg.grasp, lambda: w.object_lifted(cfg.grasp.success_height))
+    assert not rec.success
+    assert rec.controls[-1, 1:].min() >= 250  # closed on nothing: the maximum
+    assert np.abs(rec.haptics[:, 0::4]).max() < 2.0  # noise only
+
+
+def test_update_does_not_advance_time(scene) -> None:
+    r, cfg, state = scene
+    w = r.extras["world"]
+    w.restore(state)
+    cx, cy = w.workspace.center
+    ia = GraspInteraction(r, GraspPose(cx, cy, _nominal(w), 0.0), "wide", cfg.grasp, lambda: False)
+    ia.start()
+    ticks = 0
+    while True:
+        t = r.clock.now()
+        finished = ia.update()
+        assert r.clock.now() == t
+        if finished:
+            break
+        r.clock.sleep(ia.period)
+        ticks += 1
+        assert ticks < 1000
+    assert ia.result.mode is GripperMode.WIDE and not ia.result.success
+
+
+def test_outcome_is_repeatable_under_1mm_1deg_jitter(scene) -> None:
+    r, cfg, state = scene
+    w = r.extras["world"]
+    cx, cy = w.workspace.center
+    rng = np.random.default_rng(11)
+    base = GraspPose(cx + 0.01, cy - 0.012, _nominal(w) + 0.01, 0.7)
+    outcomes = []
+    for _ in range(10):
+        w.restore(state)
+        d = rng.uniform(-1, 1, 4) * np.array([0.001, 0.001, 0.001, math.radians(1)])
+        rec = run_grasp(r, base.offset(*d), GripperMode.BASIC, cfg.grasp,
+                        lambda: w.object_lifted(cfg.grasp.success_height), release=False)
+        outcomes.append(rec.success)
+    flips = sum(o != outcomes[0] for o in outcomes)
+    assert flips <= 1, outcomes
+
+
+def test_the_interaction_runs_over_the_fakes() -> None:
+    r = fake_robot()
+    r.connect()
+    r.activate()
+    rec = run_grasp(r, GraspPose(0.7, 0.0, 0.85, 0.3), GripperMode.PINCH, GraspConfig(), lambda: True)
+    assert rec.success and rec.mode is GripperMode.PINCH
+    assert rec.haptics.shape[1] == 12 and abs(rec.n_samples - 330) <= 15
+    assert np.all(rec.controls[:, 0] == GRASP_MODES.index(GripperMode.PINCH))
+
+
+def test_random_policy_is_seeded_and_within_its_ranges() -> None:
+    a = RandomGraspPolicy(0.72, seed=3)
+    b = RandomGraspPolicy(0.72, seed=3)
+    samples = [a.sample(0.7, 0.0) for _ in range(300)]
+    assert samples[:5] == [b.sample(0.7, 0.0) for _ in range(5)]
+    offs = np.array([s.offsets for s in samples])
+    assert np.abs(offs[:, :2]).max() <= 0.025
+    lo, hi = a.dz_range
+    assert offs[:, 2].min() >= lo and offs[:, 2].max() <= hi
+    assert {s.mode for s in samples} == set(GRASP_MODES)
+    z = np.array([s.pose.z for s in samples])
+    assert np.allclose(z, a.nominal_z() + offs[:, 2])
+    assert a.nominal_z() == pytest.approx(0.72 + 0.117 + 0.018)
+    assert a.nominal_z(object_height=0.2) == pytest.approx(0.72 + 0.205)
+    rng = np.random.default_rng(0)
+    pose = GraspPose(0.7, 0.0, 0.85, 0.0)
+    for _ in range(200):
+        new, d = random_regrasp(pose, rng)
+        assert np.all(np.abs(d) <= REGRASP_LIMITS)
+        assert new == pose.offset(*d)

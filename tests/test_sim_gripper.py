@@ -1,0 +1,148 @@
+"""SimGripper: lifecycle guards, activation and mode-change timing, scissor geometry, 0..255 mapping."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from gws.app.config import load_config
+from gws.hal.errors import NotActivated
+from gws.hal.types import GraspPose, GripperMode, InitStatus, MotionStatus, ObjectStatus
+from gws.sim_backend.gripper import TRAVEL, free_configuration, progress, progress_to_position
+from gws.sim_backend.objects import ObjectSpec
+from gws.sim_backend.robot import make_sim_robot
+
+BOX5 = ObjectSpec(name="box-5cm", urdf=None, primitive={"shape": "box", "size": [0.05, 0.05, 0.08]},
+                  scale=1.0, material="wood", mass=0.2)
+
+
+def _robot(**safety):
+    cfg = load_config()
+    if safety:
+        cfg = cfg.with_overrides(safety=safety)
+    r = make_sim_robot(cfg)
+    r.connect()
+    return r
+
+
+@pytest.fixture
+def robot():
+    r = _robot()
+    yield r
+    r.extras["world"].close()
+
+
+def _wait(robot, done, timeout=3.0):
+    t_end = robot.clock.now() + timeout
+    while not done():
+        assert robot.clock.now() < t_end, "timed out"
+        robot.clock.sleep(0.01)
+
+
+def _pad_positions(robot) -> np.ndarray:
+    w = robot.extras["world"]
+    body = robot.extras["gripper_body"]
+    return np.array([w.client.getLinkState(body.body_id, link)[4] for link in body.pad_links])
+
+
+def test_commands_before_activate_raise(robot) -> None:
+    g = robot.gripper
+    with pytest.raises(NotActivated):
+        g.go_to(255)
+    with pytest.raises(NotActivated):
+        g.set_mode(GripperMode.PINCH)
+    with pytest.raises(NotActivated):
+        g.stop()
+    assert g.status().init is InitStatus.RESET and not g.status().activated
+
+
+def test_activation_and_mode_change_take_their_time(robot) -> None:
+    g, clock = robot.gripper, robot.clock
+    act = robot.gripper.cfg.activation_s
+    g.activate()
+    t0 = clock.now()
+    assert g.status().init is InitStatus.ACTIVATING
+    clock.sleep(act - 0.02)
+    assert g.status().init is InitStatus.ACTIVATING
+    _wait(robot, lambda: g.status().ready)
+    assert clock.now() - t0 == pytest.approx(act, abs=0.015)
+    g.set_mode(GripperMode.PINCH)
+    t1 = clock.now()
+    assert g.status().init is InitStatus.MODE_CHANGE
+    _wait(robot, lambda: g.status().ready)
+    assert clock.now() - t1 == pytest.approx(robot.gripper.cfg.mode_change_s, abs=0.015)
+    assert g.status().mode is GripperMode.PINCH
+
+
+def test_modes_change_the_spread_of_b_and_c(robot) -> None:
+    g, clock = robot.gripper, robot.clock
+    g.activate()
+    _wait(robot, lambda: g.status().ready)
+    spread = {}
+    for mode in (GripperMode.BASIC, GripperMode.PINCH, GripperMode.WIDE):
+        g.set_mode(mode)
+        # half closed on nothing: the fingertips point inwards, where the scissor angle shows most
+        g.go_to(120, speed=255, force=100)
+        _wait(robot, lambda: g.status().ready and not g.status().moving)
+        st = g.status()
+        assert st.motion is MotionStatus.AT_REQUEST
+        assert all(abs(p - 120) <= 4 for p in st.positions)
+        clock.sleep(0.1)
+        pads = _pad_positions(robot)
+        spread[mode] = float(np.linalg.norm(pads[1] - pads[2]))
+        g.go_to(0)
+        _wait(robot, lambda: not g.status().moving)
+    assert spread[GripperMode.PINCH] < spread[GripperMode.BASIC] - 0.01
+    assert spread[GripperMode.WIDE] > spread[GripperMode.BASIC] + 0.01
+
+
+def test_position_mapping_is_consistent() -> None:
+    assert progress(*free_configuration(0.0)) == pytest.approx(0.0)
+    assert progress_to_position(progress(*free_configuration(TRAVEL))) == 255
+    for u in np.linspace(0, TRAVEL, 11):
+        assert progress(*free_configuration(float(u))) == pytest.approx(float(u))
+
+
+def test_closing_on_nothing_reads_255_and_opening_reads_0(robot) -> None:
+    g = robot.gripper
+    g.activate()
+    _wait(robot, lambda: g.status().ready)
+    g.go_to(255, speed=255, force=150)
+    assert g.status().motion is MotionStatus.MOVING
+    _wait(robot, lambda: not g.status().moving)
+    st = g.status()
+    assert st.motion is MotionStatus.AT_REQUEST
+    assert min(st.positions) >= 250
+    assert all(f.object is ObjectStatus.AT_REQUEST for f in st.fingers)
+    g.go_to(0)
+    _wait(robot, lambda: not g.status().moving)
+    assert max(g.status().positions) <= 5
+
+
+def test_closing_on_a_box_stops_early_and_flags_contacts(robot) -> None:
+    g, arm, clock = robot.gripper, robot.arm, robot.clock
+    w = robot.extras["world"]
+    robot.activate()
+    _wait(robot, lambda: g.status().ready)
+    cx, cy = w.workspace.center
+    w.place_object(BOX5, cx, cy, 0.0)
+    clock.sleep(0.2)
+    arm.move_to(GraspPose(cx, cy, w.table_z + 0.135, 0.0))
+    _wait(robot, lambda: not arm.is_moving())
+    g.go_to(255, speed=255, force=150)
+    clock.sleep(1.5)
+    st = g.status()
+    assert st.motion in (MotionStatus.ALL_STOPPED_EARLY, MotionStatus.SOME_STOPPED_EARLY)
+    assert sum(f.object is ObjectStatus.CONTACT_CLOSING for f in st.fingers) >= 2
+    assert max(st.positions) < 200
+    assert robot.sensors.latest().magnitudes.max() > 2.0
+
+
+def test_force_command_is_capped_by_safety() -> None:
+    r = _robot(max_grip_force=100)
+    try:
+        r.gripper.activate()
+        _wait(r, lambda: r.gripper.status().ready)
+        r.gripper.go_to(255, speed=200, force=255)
+        assert r.gripper.command == (255, 200, 100)
+    finally:
+        r.extras["world"].close()
