@@ -57,7 +57,7 @@ scan:
   speed: 0.1                # m/s
   force_threshold: 1.0      # N on the probe fingertip = contact (5x the 0.2 N sensor noise)
   probe_height: 0.02        # m above the box floor
-  margin: 0.015             # m kept from the walls
+  margin: 0.005             # m from the walls to the lines, besides the hand's half width (5.5 cm) at the sides
   fixed_axis: x             # lines along the 0.4 m side, 3.4 cm apart
   object_radius: 0.03       # info_gain's prior object radius
 

@@ -121,7 +121,7 @@ class ScanSection:
     speed: float = spec(0.1, lo=0.005, hi=1.0, doc="m/s along the line")
     force_threshold: float = spec(1.0, lo=0.05, hi=50.0, doc="N on the probe: contact")
     probe_height: float = spec(0.02, lo=0.0, hi=0.3, doc="m above the box floor")
-    margin: float = spec(0.015, lo=0.0, hi=0.1, doc="m kept from the walls")
+    margin: float = spec(0.005, lo=0.0, hi=0.2, doc="m from the walls to the scan lines (plus the hand's half width at the sides)")
     fixed_axis: str = spec("x", choices=("x", "y"), doc="fixed pattern: lines run along this axis")
     object_radius: float = spec(0.03, lo=0.0, hi=0.2, doc="info_gain: prior object radius")
 

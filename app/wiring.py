@@ -26,16 +26,27 @@ SIM_TYPES = {"arm": ("sim_wrist",), "gripper": ("sim",), "sensors": ("sim",), "c
 
 
 # --- the gripper's geometry, as the tree needs it ---------------------------------------------------------
-# The 3F's finger A (the thumb) hangs at +55 mm along the palm's y axis; its open fingertip reaches
-# 117 mm below the palm's underside (phalanges 57 + 38 + 22 mm; sim_backend.gripper_model uses the same).
-THUMB_Y = 0.055
-FINGER_REACH = 0.117
+# The 3F at position 15 in basic mode, fingers hanging vertical (open, position 0, splays them 0.3 rad),
+# in the palm frame: finger A's sensor shell on the back of its distal leads at y = +73 mm, 118 mm below
+# the palm's underside; the pads of B and C face forward at y = -43 mm, x = +-33 mm; the hand ends at
+# y = -75 mm and is 110 mm wide. With the fingers vertical, the 4 mm shell and the 6 mm pads stand proud
+# of the phalanges, so a scan touches sensors first. Measured on sim_backend.gripper_model.
+PROBE_POSITION = 15
+PROBE_LEAD = 0.073
+PROBE_REACH = 0.118
+HAND_REAR = 0.150
+HAND_HALF_WIDTH = 0.055
+TOUCH_POINTS = ((0.0, PROBE_LEAD), (0.033, -0.043), (-0.033, -0.043))
+"""Where each finger's sensor is touched during a scan: A on its back shell, B and C on their pads, which
+face forward (towards A) and sweep the bands beside the probe."""
 
 
 def probe_geometry() -> ProbeGeometry:
-    """Finger A is the probe: gripper open in basic mode, the palm yawed so that A leads the scan."""
-    return ProbeGeometry(offset=(0.0, THUMB_Y, FINGER_REACH), lead=math.pi / 2, mode=GripperMode.BASIC,
-                         position=0)
+    """Finger A is the probe: fingers vertical in basic mode, the palm yawed so that A leads the scan with
+    the sensor shell on its back; B and C trail it, pads forward."""
+    return ProbeGeometry(offset=(0.0, PROBE_LEAD, PROBE_REACH), lead=math.pi / 2, mode=GripperMode.BASIC,
+                         position=PROBE_POSITION, rear=HAND_REAR, half_width=HAND_HALF_WIDTH,
+                         touch_points=TOUCH_POINTS)
 
 
 def pose_limits(cfg: Config):  # noqa: ANN201 - returns a clipping function
@@ -75,7 +86,7 @@ def filter_factory(cfg: Config):  # noqa: ANN201
 def initial_policy(cfg: Config) -> Any:
     from gws.planners.grasp_sampler import RandomGraspPolicy
 
-    return RandomGraspPolicy(table_z=cfg.workspace.table_height)
+    return RandomGraspPolicy(cfg.workspace.table_height)
 
 
 def tree_parts(cfg: Config) -> TreeParts:

@@ -14,8 +14,13 @@ from py_trees.common import Status
 
 from gws.app.config import GraspConfig
 from gws.behaviors.base import HardwareBehaviour
+from gws.hal.errors import MotionError
+from gws.hal.interaction import GraspInteraction
 from gws.hal.types import GraspPose, GripperMode
 from gws.planners.policies import RegraspPolicy
+
+MAX_ATTEMPTS = 25
+"""Poses drawn for one trial before giving up when the arm refuses them (fingers into a wall)."""
 
 TRIAL_KEYS = ("grasp", "mode", "trial", "record", "records", "evaluated", "holding", "adjustment")
 
@@ -55,7 +60,7 @@ class GraspBehaviour(HardwareBehaviour):
         super().__init__(name)
         self.cfg = grasp_cfg
         self.keys(read=("estimate",), write=TRIAL_KEYS)
-        self.interaction: Any = None
+        self.interaction: GraspInteraction | None = None
         self.judge: Callable[[], bool] | None = None
         self.rng: np.random.Generator | None = None
         self.on_event: Callable[[str], None] | None = None
@@ -70,11 +75,10 @@ class GraspBehaviour(HardwareBehaviour):
 
     def initialise(self) -> None:
         self.interaction = None
+        self.attempts = 0
         self.feedback_message = ""
 
     def start(self, pose: GraspPose, mode: GripperMode, adjustment: np.ndarray | None) -> None:
-        from gws.hal.interaction import GraspInteraction  # TODO(lead): top-level once it lands
-
         assert self.robot is not None and self.judge is not None
         self.pose, self.mode, self.adjust = pose, mode, adjustment
         self.interaction = GraspInteraction(self.robot, pose, mode, self.cfg, self.judge,
@@ -83,11 +87,23 @@ class GraspBehaviour(HardwareBehaviour):
         self.feedback_message = (f"g=({pose.x:.3f}, {pose.y:.3f}, {pose.z:.3f}, {np.degrees(pose.theta):.0f}°) "
                                  f"{mode.label}")
 
+    def next_candidate(self) -> tuple[GraspPose, GripperMode, np.ndarray | None]:
+        """The next pose to try for this trial (subclasses draw from their policy)."""
+        raise NotImplementedError
+
     def run_interaction(self) -> Status:
+        """Advances the interaction; an unreachable pose is replaced by a fresh candidate."""
         assert self.interaction is not None
         if not self.interaction.update():
             return Status.RUNNING
         record = self.interaction.result
+        if not record.reachable:
+            self.attempts += 1
+            if self.attempts >= MAX_ATTEMPTS:
+                raise MotionError(f"no reachable grasp in {MAX_ATTEMPTS} draws (last: {record.note})",
+                                  device="arm")
+            self.start(*self.next_candidate())
+            return Status.RUNNING
         records = list(self.get("records", []) or [])
         records.append(record)
         self.bb.records = records
@@ -116,12 +132,15 @@ class InitialGrasp(GraspBehaviour):
         super().__init__(name, grasp_cfg)
         self.policy = policy
 
+    def next_candidate(self) -> tuple[GraspPose, GripperMode, np.ndarray | None]:
+        x, y = self.bb.estimate
+        pose, mode = self.policy(float(x), float(y), rng=self.rng)
+        return pose, mode, None
+
     def step(self) -> Status:
         if self.interaction is None:
             self.bb.records = []
-            x, y = self.bb.estimate
-            pose, mode = self.policy.sample((x, y), self.rng)
-            self.start(pose, mode, None)
+            self.start(*self.next_candidate())
         return self.run_interaction()
 
 
@@ -151,10 +170,12 @@ class Adjust(GraspBehaviour):
             if self.release is not None and not self.release.update():
                 return Status.RUNNING
             self.bb.holding = False
-            delta = np.asarray(self.policy.adjustment(self.get("features"), self.bb.record, self.rng), float)
-            pose = self.limits(self.bb.grasp.offset(*delta))
-            self.start(pose, self.bb.mode, delta)
+            self.start(*self.next_candidate())
         return self.run_interaction()
+
+    def next_candidate(self) -> tuple[GraspPose, GripperMode, np.ndarray | None]:
+        delta = np.asarray(self.policy.adjustment(self.get("features"), self.bb.record, self.rng), float)
+        return self.limits(self.bb.grasp.offset(*delta)), self.bb.mode, delta
 
 
 class LiftAndVerify(GraspBehaviour):

@@ -14,7 +14,7 @@ from py_trees.common import Access, Status
 
 from gws.behaviors.base import NAMESPACE, HardwareBehaviour
 from gws.hal.types import GraspPose, GripperMode
-from gws.planners.particle_filter import ParticleFilter
+from gws.planners.particle_filter import ParticleFilter, ScanResult
 from gws.planners.scan import ScanConfig, ScanLine, ScanPlanner
 
 
@@ -30,6 +30,13 @@ class ProbeGeometry:
     lead: float
     mode: GripperMode = GripperMode.PINCH
     position: int = 0
+    rear: float = 0.0
+    """m from the probe's leading surface back to the rearmost part of the hand, along the scan."""
+    half_width: float = 0.0
+    """m from the scan line to the hand's side, across the scan."""
+    touch_points: tuple[tuple[float, float], ...] = ()
+    """Per finger A, B, C: where (forward, left) in the palm frame a touch felt by its sensor is, for the
+    fingers beside and behind the probe; empty = only the probe finger locates contacts."""
 
     def palm_yaw(self, direction: tuple[float, float]) -> float:
         return math.atan2(direction[1], direction[0]) - self.lead
@@ -40,16 +47,52 @@ class ProbeGeometry:
         c, s = math.cos(yaw), math.sin(yaw)
         return GraspPose(x - (c * fx - s * fy), y - (s * fx + c * fy), z + down, yaw)
 
-    def tip_of(self, palm: GraspPose) -> tuple[float, float]:
-        fx, fy, _ = self.offset
+    def tip_of(self, palm: GraspPose, finger: int | None = None) -> tuple[float, float]:
+        """World (x, y) of the probe tip, or of where finger ``finger``'s sensor touches."""
+        fx, fy = self.offset[:2] if finger is None or not self.touch_points else self.touch_points[finger]
         c, s = math.cos(palm.theta), math.sin(palm.theta)
         return (palm.x + c * fx - s * fy, palm.y + s * fx + c * fy)
+
+
+def clip_line(line: ScanLine, lo: tuple[float, float], hi: tuple[float, float], probe: ProbeGeometry,
+              clearance: float = 0.005) -> ScanLine | None:
+    """The part of ``line`` the probe can sweep with the whole hand inside the box ``lo``..``hi``
+    (shrunk by ``clearance``): the hand's footprint trails the probe by ``probe.rear`` and spans
+    ``probe.half_width`` to each side. None when no part of it is reachable."""
+    (sx, sy), (ex, ey) = line.start, line.end
+    length = math.hypot(ex - sx, ey - sy)
+    if length <= 0:
+        return None
+    ux, uy = (ex - sx) / length, (ey - sy) / length
+    t_lo, t_hi = 0.0, length
+    corners = [(-probe.rear, -probe.half_width), (-probe.rear, probe.half_width),
+               (0.0, -probe.half_width), (0.0, probe.half_width)]
+    for back, side in corners:
+        # corner(t) = start + t u + back u + side n, with n = (-uy, ux); keep it inside on both axes
+        for axis, (p0, u, n) in enumerate(((sx, ux, -uy), (sy, uy, ux))):
+            c0 = p0 + back * u + side * n
+            lo_a, hi_a = lo[axis] + clearance, hi[axis] - clearance
+            if abs(u) < 1e-12:
+                if not lo_a <= c0 <= hi_a:
+                    return None
+                continue
+            a, b = (lo_a - c0) / u, (hi_a - c0) / u
+            t_lo, t_hi = max(t_lo, min(a, b)), min(t_hi, max(a, b))
+    if t_hi - t_lo < 1e-3:
+        return None
+    return ScanLine((sx + t_lo * ux, sy + t_lo * uy), (sx + t_hi * ux, sy + t_hi * uy), line.z)
 
 
 class ScanWorkspace(HardwareBehaviour):
     """Scan: line scans of the scan plane until contact (fingertip force above the threshold) or the end
     of the line, each folded into the particle filter. The next line comes from the planner (the paper's
     fixed pattern, or the most informative line for the current belief).
+
+    Each line: move_to above its start at ``hover_height`` (probe tip above the floor), tare the sensors,
+    a guarded descent (a touch there skips the line), the sweep until a touch or the line's end, then
+    straight up. A touch felt by the probe finger is a contact at the probe tip, one felt by another
+    finger a contact where that finger's sensor is (``ProbeGeometry.touch_points``; without them, the
+    line ends as free up to that point).
 
     HAL: gripper.set_mode/go_to (probe posture), arm.move_to / move_linear / stop / pose,
     sensors.tare / read.
@@ -58,11 +101,13 @@ class ScanWorkspace(HardwareBehaviour):
 
     def __init__(self, scan_cfg: ScanConfig, make_filter: Callable[[np.random.Generator], ParticleFilter],
                  box_center: tuple[float, float], box_size: tuple[float, float], floor_z: float,
-                 probe: ProbeGeometry, retreat: float = 0.02, name: str = "Scan") -> None:
+                 probe: ProbeGeometry, hover_height: float = 0.15, descent_speed: float = 0.2,
+                 name: str = "Scan") -> None:
         super().__init__(name)
         self.cfg, self.make_filter, self.probe = scan_cfg, make_filter, probe
         self.box_center, self.box_size, self.floor_z = box_center, box_size, floor_z
-        self.retreat = retreat
+        self.hover_height, self.descent_speed = hover_height, descent_speed
+        self.probe_index = "ABC".index(scan_cfg.probe_finger)
         self.keys(write=("belief", "probes", "beliefs", "estimate", "spread"))
         self.rng: np.random.Generator | None = None
 
@@ -75,9 +120,20 @@ class ScanWorkspace(HardwareBehaviour):
     def initialise(self) -> None:
         assert self.rng is not None
         self.pf = self.make_filter(self.rng)
-        self.planner = ScanPlanner(self.cfg, self.box_center, self.box_size, floor_z=self.floor_z, rng=self.rng)
+        # lines run at least the hand's half width from the side walls; clip_line shortens them lengthwise
+        lateral = 1 if self.cfg.fixed_axis == "x" else 0
+        size = list(self.box_size)
+        size[lateral] = max(size[lateral] - 2 * self.probe.half_width, 1e-3)
+        self.planner = ScanPlanner(self.cfg, self.box_center, (size[0], size[1]), floor_z=self.floor_z,
+                                   rng=self.rng)
         self.bb.belief = self.pf
         self.bb.probes, self.bb.beliefs = [], []
+        self.skipped = 0
+        self.pending: ScanLine | None = None
+        self.reversed = False
+        half = np.asarray(self.box_size) / 2
+        self.box_lo = (self.box_center[0] - half[0], self.box_center[1] - half[1])
+        self.box_hi = (self.box_center[0] + half[0], self.box_center[1] + half[1])
         self.phase = "posture"
         self.line: ScanLine | None = None
         self.feedback_message = ""
@@ -88,73 +144,117 @@ class ScanWorkspace(HardwareBehaviour):
         arm, gripper, sensors = self.robot.arm, self.robot.gripper, self.robot.sensors
         if self.phase == "posture":
             gripper.set_mode(self.probe.mode)
-            gripper.go_to(self.probe.position)
-            self.phase = "posture-wait"
+            self.phase = "posture-mode"
+        elif self.phase == "posture-mode":
+            status = gripper.status()
+            if status.ready and status.mode is self.probe.mode:
+                gripper.go_to(self.probe.position)
+                self.phase = "posture-wait"
         elif self.phase == "posture-wait":
             status = gripper.status()
             if status.ready and not status.moving:
                 self.phase = "next"
         elif self.phase == "next":
-            self.line = self.planner.next_line(self.pf.particles, self.pf.weights)
-            if self.line is None:
-                return self._finish()
+            if self.pending is not None:  # the reverse of a line whose start was blocked
+                self.line, self.pending, self.reversed = self.pending, None, True
+            else:
+                planned = self.planner.next_line(self.pf.particles, self.pf.weights)
+                if planned is None:
+                    return self._finish()
+                self.planned = planned
+                self.line = clip_line(planned, self.box_lo, self.box_hi, self.probe)
+                self.reversed = False
+                if self.line is None:
+                    self.skipped += 1
+                    return Status.RUNNING
             self.yaw = self.probe.palm_yaw(self.line.direction)
-            arm.move_to(self.probe.palm_for_tip(*self.line.start, self.line.z, self.yaw))
-            self.phase = "approach"
-        elif self.phase == "approach":
+            self.hover = self.probe.palm_for_tip(*self.line.start, self.floor_z + self.hover_height, self.yaw)
+            arm.move_to(self.hover)
+            self.phase = "hover"
+        elif self.phase == "hover":
             if not arm.is_moving():
-                sensors.tare()
+                sensors.tare()  # in the air: zero the sensors before any touch
                 sensors.read()
+                arm.move_linear(*self._palm_xyz(*self.line.start), speed=self.descent_speed)
+                self.phase = "descend"
+        elif self.phase == "descend":
+            if self._touch() is not None:  # something under the hand: sweep this line the other way
+                arm.stop()
+                if not self.reversed:
+                    p = self.planned
+                    self.pending = clip_line(ScanLine(p.end, p.start, p.z), self.box_lo, self.box_hi, self.probe)
+                self.skipped += self.pending is None
+                self._rise()
+            elif not arm.is_moving():
                 self.path = [self._tip()]
-                x, y = self.line.end
-                arm.move_linear(*self._palm_xyz(x, y), speed=self.cfg.speed)
+                arm.move_linear(*self._palm_xyz(*self.line.end), speed=self.cfg.speed)
                 self.phase = "probe"
         elif self.phase == "probe":
-            forces = [s.values[0::4].max() for s in sensors.read()]
+            finger = self._touch()
             tip = self._tip()
             self.path.append(tip)
-            if forces and max(forces) > self.cfg.force_threshold:
+            if finger is not None:
                 arm.stop()
-                self._book(tip)
+                if finger == self.probe_index or self.probe.touch_points:
+                    where = self.probe.tip_of(self.robot.arm.pose(), finger)
+                    self._book(where, stop=tip)
+                else:  # the hand ran into the object beside the probe: free up to here, location unknown
+                    self._book(None, stop=tip)
             elif not arm.is_moving():
-                self._book(None)
+                self._book(None, stop=None)
         elif self.phase == "retreat":
             if not arm.is_moving():
                 self.phase = "next"
         return Status.RUNNING
 
+    def _touch(self) -> int | None:
+        """The finger whose force magnitude exceeds the threshold in the samples since the last call."""
+        assert self.robot is not None
+        samples = self.robot.sensors.read()
+        if not samples:
+            return None
+        mags = np.stack([s.values[0::4] for s in samples]).max(axis=0)
+        finger = int(np.argmax(mags))
+        return finger if mags[finger] > self.cfg.force_threshold else None
+
     def _tip(self) -> tuple[float, float]:
         assert self.robot is not None
         return self.probe.tip_of(self.robot.arm.pose())
 
-    def _palm_xyz(self, x: float, y: float) -> tuple[float, float, float]:
+    def _palm_xyz(self, x: float, y: float, z: float | None = None) -> tuple[float, float, float]:
         assert self.line is not None
-        p = self.probe.palm_for_tip(x, y, self.line.z, self.yaw)
+        p = self.probe.palm_for_tip(x, y, self.line.z if z is None else z, self.yaw)
         return (p.x, p.y, p.z)
 
-    def _book(self, contact: tuple[float, float] | None) -> None:
+    def _rise(self) -> None:
+        """Straight up to the hover height: off the object and clear of the walls."""
+        assert self.robot is not None
+        here = self.robot.arm.pose()
+        self.robot.arm.move_linear(here.x, here.y, self.hover.z, speed=self.descent_speed)
+        self.phase = "retreat"
+
+    def _book(self, contact: tuple[float, float] | None, stop: tuple[float, float] | None) -> None:
         assert self.robot is not None and self.line is not None
-        result = self.line.result(contact)
+        end = self.line.end if stop is None or contact is not None else stop
+        result = ScanResult(self.line.start, end, contact)
         self.pf.update(result)
         snap = self.pf.snapshot()
-        self.bb.probes = [*self.bb.probes, {"start": self.line.start, "end": self.line.end, "z": self.line.z,
+        self.bb.probes = [*self.bb.probes, {"start": self.line.start, "end": end, "z": self.line.z,
                                             "contact": contact, "path": np.asarray(self.path, np.float32)}]
         self.bb.beliefs = [*self.bb.beliefs, snap]
         self.bb.estimate, self.bb.spread = snap.estimate, snap.spread
         n = len(self.bb.probes)
-        self.feedback_message = (f"scan {n}/{self.cfg.n_scans}: {'contact' if contact else 'free'}, "
-                                 f"spread {100 * snap.spread:.1f} cm")
-        ux, uy = self.line.direction
-        here = contact if contact is not None else self.line.end
-        back = (here[0] - ux * self.retreat, here[1] - uy * self.retreat) if contact else here
-        self.robot.arm.move_linear(*self._palm_xyz(*back), speed=self.cfg.speed)
-        self.phase = "retreat"
+        what = "contact" if contact else ("stopped by B/C" if stop is not None else "free")
+        self.feedback_message = f"scan {n}/{self.cfg.n_scans}: {what}, spread {100 * snap.spread:.1f} cm"
+        self._rise()
 
     def _finish(self) -> Status:
         snap = self.pf.snapshot()
         self.bb.estimate, self.bb.spread = snap.estimate, snap.spread
         hits = sum(p["contact"] is not None for p in self.bb.probes)
-        self.feedback_message = f"{len(self.bb.probes)} scans, {hits} contacts, spread {100 * snap.spread:.1f} cm"
+        skipped = f", {self.skipped} out of reach" if self.skipped else ""
+        self.feedback_message = (f"{len(self.bb.probes)} scans, {hits} contacts{skipped}, "
+                                 f"spread {100 * snap.spread:.1f} cm")
         return Status.SUCCESS
 
 

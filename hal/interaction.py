@@ -29,7 +29,7 @@ from enum import Enum
 from typing import TYPE_CHECKING
 
 import numpy as np
-from gws.hal.errors import DeviceTimeout, HalError
+from gws.hal.errors import DeviceTimeout, HalError, MotionError
 from gws.hal.robot import Robot
 from gws.hal.types import GRASP_MODES, GraspPose, GripperMode
 
@@ -55,7 +55,8 @@ class GraspRecord:
     :data:`~gws.hal.types.TACTILE_CHANNELS` order; ``controls`` (N, 4) float32 [mode index, fA, fB, fC];
     ``events`` name -> time (same time base) with at least approach, close, lift, hold, end (plus
     ``during`` and ``after``); ``t0`` the robot-clock time of the approach event; ``success`` the judge's
-    label."""
+    label. ``reachable`` is False when the arm refused the pose (e.g. fingers into a box wall): nothing
+    was recorded, ``success`` is False and ``note`` says why; callers sample another pose."""
 
     pose: GraspPose
     mode: GripperMode
@@ -65,6 +66,8 @@ class GraspRecord:
     events: dict[str, float]
     success: bool
     t0: float = 0.0
+    reachable: bool = True
+    note: str = ""
 
     @property
     def n_samples(self) -> int:
@@ -160,7 +163,10 @@ class GraspInteraction:
             st = r.gripper.status()
             gripper_ready = st.ready and not st.moving and st.mode is self.mode
             if gripper_ready and not self._moved:
-                r.arm.move_to(self.pose.offset(dz=float(self.cfg.approach_height)))
+                try:
+                    r.arm.move_to(self.pose.offset(dz=float(self.cfg.approach_height)))
+                except MotionError as e:
+                    return self._unreachable(str(e))
                 self._moved = True
             if gripper_ready and self._moved and not r.arm.is_moving():
                 self._emit("before")
@@ -170,7 +176,10 @@ class GraspInteraction:
                 self._event("approach", now)
                 p = self.pose
                 speed = max(float(cfg.approach_height) / max(float(cfg.approach_s), 1e-3), 1e-3)
-                r.arm.move_linear(p.x, p.y, p.z, speed=speed)
+                try:
+                    r.arm.move_linear(p.x, p.y, p.z, speed=speed)
+                except MotionError as e:
+                    return self._unreachable(str(e))
                 self._enter(_Phase.APPROACH)
             elif elapsed > PREPARE_TIMEOUT_S:
                 raise DeviceTimeout(f"grasp preparation did not finish within {PREPARE_TIMEOUT_S:.1f} s")
@@ -209,6 +218,15 @@ class GraspInteraction:
         return False
 
     # --- internals -------------------------------------------------------------------------------------
+    def _unreachable(self, why: str) -> bool:
+        """The arm refused the pose before anything touched: a record with no samples, not a fault."""
+        empty = np.zeros((0,), np.float64)
+        self._result = GraspRecord(pose=self.pose, mode=self.mode, t=empty, haptics=np.zeros((0, 12), np.float32),
+                                   controls=np.zeros((0, 4), np.float32), events={}, success=False,
+                                   t0=self.robot.clock.now(), reachable=False, note=why)
+        self._phase = _Phase.DONE
+        return True
+
     def _enter(self, phase: _Phase) -> None:
         self._phase = phase
         self._phase_t = self.robot.clock.now()

@@ -78,9 +78,10 @@ class RandomGraspPolicy:
             z = max(z, self.table_height + float(object_height) + 0.005)
         return z
 
-    def sample(self, x: float, y: float, object_height: float | None = None) -> GraspSample:
-        """A random grasp around (x, y)."""
-        rng = self.rng
+    def sample(self, x: float, y: float, object_height: float | None = None, *,
+               rng: np.random.Generator | None = None) -> GraspSample:
+        """A random grasp around (x, y), drawn from ``rng`` (default: the policy's own Generator)."""
+        rng = self.rng if rng is None else rng
         dx, dy = rng.uniform(-self.dxy, self.dxy, 2)
         dz = rng.uniform(*self.dz_range)
         theta = rng.uniform(-math.pi, math.pi)
@@ -91,9 +92,9 @@ class RandomGraspPolicy:
         pose = GraspPose(float(x + dx), float(y + dy), float(z), wrap_angle(float(theta)))
         return GraspSample(pose, mode, (float(dx), float(dy), float(dz)))
 
-    def __call__(self, x: float, y: float,
-                 object_height: float | None = None) -> tuple[GraspPose, GripperMode]:
-        s = self.sample(x, y, object_height)
+    def __call__(self, x: float, y: float, object_height: float | None = None, *,
+                 rng: np.random.Generator | None = None) -> tuple[GraspPose, GripperMode]:
+        s = self.sample(x, y, object_height, rng=rng)
         return s.pose, s.mode
 
 

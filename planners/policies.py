@@ -21,6 +21,13 @@ ADJUST_HIGH = -ADJUST_LOW
 
 
 @runtime_checkable
+class InitialGraspPolicy(Protocol):
+    """g1 around the location estimate (x, y): the paper's random policy, or a vision policy."""
+
+    def __call__(self, x: float, y: float, *, rng: np.random.Generator) -> tuple[Any, Any]: ...
+
+
+@runtime_checkable
 class HapticEncoder(Protocol):
     """Features H of one grasp interaction's haptics (and controls); ``None`` if the policy needs none."""
 

@@ -42,6 +42,9 @@ PHALANX_THICKNESS = 0.020
 KNUCKLE_MASS = 0.1
 PAD_SIZE = (0.026, 0.022, 0.006)  # across the finger, along the finger, thickness
 PAD_MASS = 0.05
+CAP_THICKNESS = 0.004
+"""The sensor also covers the distal's back (outer) face with a 4 mm shell, as a fingertip-mounted
+OptoForce dome is loaded by a touch from behind: the finger used as a scanning probe leads with it."""
 
 FINGER_REACH = sum(PHALANX_LENGTHS)
 """How far the open fingertips reach below the palm's underside (m)."""
@@ -112,6 +115,17 @@ def _joint(name: str, kind: str, parent: str, child: str, xyz: tuple[float, floa
             f'{rpy[2]:.6f}"/>{ax}{lim}<dynamics damping="0.0" friction="0.0"/></joint>')
 
 
+def _pad_link(name: str) -> str:
+    """The sensor link: the pad on the distal's inner face and a thin shell on its back face. In the pad
+    frame (z out of the inner face) the back face of the distal lies at z = -(pad/2 + phalanx thickness)."""
+    back_z = -(PAD_SIZE[2] / 2 + PHALANX_THICKNESS + CAP_THICKNESS / 2)
+    cap = (PAD_SIZE[0], PAD_SIZE[1], CAP_THICKNESS)
+    body = _inertial(PAD_MASS, PAD_SIZE, (0.0, 0.0, 0.0))
+    for xyz, size in (((0.0, 0.0, 0.0), PAD_SIZE), ((0.0, 0.0, back_z), cap)):
+        body += _box_geom("visual", size, xyz, "0.1 0.1 0.1 1") + _box_geom("collision", size, xyz)
+    return f'<link name="{name}">{body}</link>'
+
+
 def gripper_urdf() -> str:
     """The URDF text of the gripper (deterministic: the same text on every call)."""
     parts = ['<?xml version="1.0"?>', '<robot name="gws_robotiq_3f">']
@@ -135,7 +149,7 @@ def gripper_urdf() -> str:
             parent, origin = link, (0.0, 0.0, -length)
         # pad on the distal's inner (+y) face, flush with the tip; pad z = distal +y, pad y = distal -z
         pad_xyz = (0.0, PHALANX_THICKNESS / 2 + PAD_SIZE[2] / 2, -PHALANX_LENGTHS[2] + PAD_SIZE[1] / 2)
-        parts.append(_link(f"{f}_pad", PAD_MASS, PAD_SIZE, (0.0, 0.0, 0.0), "0.1 0.1 0.1 1"))
+        parts.append(_pad_link(f"{f}_pad"))
         parts.append(_joint(f"{f}_pad_joint", "fixed", parent, f"{f}_pad", pad_xyz, (-math.pi / 2, 0.0, 0.0)))
     parts.append("</robot>")
     return "\n".join(parts)

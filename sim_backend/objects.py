@@ -541,16 +541,15 @@ def _body_aabb(client: BulletClient, body: int) -> tuple[np.ndarray, np.ndarray]
     return lo, hi
 
 
-_PLANES: dict[int, tuple[int, int]] = {}
-"""Per physics client: the up- and down-facing plane shapes used to find a body's lowest/highest point."""
-
-
 def _plane_shapes(client: BulletClient, fresh: bool = False) -> tuple[int, int]:
-    key = int(getattr(client, "_client", id(client)))
-    if fresh or key not in _PLANES:
-        _PLANES[key] = (client.createCollisionShape(pybullet.GEOM_PLANE, planeNormal=[0, 0, 1]),
-                        client.createCollisionShape(pybullet.GEOM_PLANE, planeNormal=[0, 0, -1]))
-    return _PLANES[key]
+    """The up- and down-facing plane shapes used to find a body's lowest/highest point, cached on the
+    client object itself (physics client ids are reused after a disconnect, client objects are not)."""
+    planes = getattr(client, "_gws_planes", None)
+    if fresh or planes is None:
+        planes = (client.createCollisionShape(pybullet.GEOM_PLANE, planeNormal=[0, 0, 1]),
+                  client.createCollisionShape(pybullet.GEOM_PLANE, planeNormal=[0, 0, -1]))
+        client._gws_planes = planes
+    return planes
 
 
 def _vertical_bounds(client: BulletClient, body: int, aabb_lo: float, aabb_hi: float) -> tuple[float, float]:

@@ -14,9 +14,11 @@ replay grasps from one settled scene.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
-from collections.abc import Callable
+import sys
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -34,6 +36,25 @@ TABLE_SIZE = (1.4, 1.2, 0.05)
 TABLE_FRICTION = 0.6
 """Lateral friction of the table/box floor (cardboard on a wooden top); pybullet multiplies it with the
 object's own coefficient."""
+
+
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Silences what C code writes to file descriptor 1 (pybullet's banner) for the duration."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # no real stdout (captured): nothing to silence
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), fd)
+            yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
 
 
 class SpawnedLike(Protocol):
@@ -87,7 +108,8 @@ class SimWorld:
         self.workspace = workspace or WorkspaceConfig()
         self.gui = gui
         try:
-            self.client = BulletClient(connection_mode=p.GUI if gui else p.DIRECT)
+            with _quiet_stdout():  # pybullet prints "argv[0]=" on connect
+                self.client = BulletClient(connection_mode=p.GUI if gui else p.DIRECT)
         except Exception as e:  # pybullet raises a bare error when the GUI cannot open
             raise DeviceConnectionError(f"cannot start pybullet ({e})", device="sim_world") from e
         self.hz = int(self.physics.timestep_hz)

@@ -342,14 +342,19 @@ class SimWristArm(Lifecycle):
                 self._settle_until = self.world.time + SETTLE_TIMEOUT
 
     def _forces(self) -> np.ndarray:
-        """Pad force magnitudes A, B, C and the total normal force of the table/walls on the gripper (4,)."""
+        """Pad force magnitudes A, B, C, the total normal force of the table/walls on the gripper, and that
+        of the object on the links without a sensor (5,): the last two stand for the arm's own effort
+        monitoring, so a hand jammed on the object or a wall stops instead of crushing it."""
         contacts = self.world.contacts(self._bid)
-        out = np.zeros(4)
+        out = np.zeros(5)
         fw = pad_forces_world(contacts, self._bid, self._pad_index)
         if fw is not None:
             out[:3] = [math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) for f in fw]
         statics = self.world.static_bodies
         out[3] = sum(c[9] for c in contacts if c[2] in statics)
+        obj = self.world.object
+        if obj is not None:
+            out[4] = sum(c[9] for c in contacts if c[2] == obj.body_id and c[3] not in self._pad_index)
         return out
 
     def _snapshot(self) -> tuple:

@@ -74,8 +74,9 @@ def test_a_grasp_on_an_empty_spot_fails(scene) -> None:
     r, cfg, state = scene
     w = r.extras["world"]
     w.restore(state)
-    x0, _, y0, _ = w.box_bounds
-    rec = run_grasp(r, GraspPose(x0 + 0.11, y0 + 0.07, _nominal(w), math.pi / 2), GripperMode.PINCH,
+    x0, _, _, _ = w.box_bounds
+    # 10 cm from the wall and 7 cm beside the box: nothing within reach of the pads or their back shells
+    rec = run_grasp(r, GraspPose(x0 + 0.10, w.workspace.center[1], _nominal(w), 0.0), GripperMode.PINCH,
                     cfg.grasp, lambda: w.object_lifted(cfg.grasp.success_height))
     assert not rec.success
     assert rec.controls[-1, 1:].min() >= 250  # closed on nothing: the maximum

@@ -24,24 +24,23 @@ objects:
     mass: 0.06
     set: A
     note: "light hollow glass sphere r3 cm: slippery, rolls"
-  - name: metal-rod
-    primitive: {shape: cylinder, radius: 0.01, height: 0.13}
+  - name: metal-bar
+    primitive: {shape: box, size: [0.12, 0.025, 0.03]}
     material: metal
-    rpy: [1.5708, 0.0, 0.0]
     set: A
-    note: "long thin rod r1 x 13 cm lying: low and narrow"
-  - name: plastic-straw
-    primitive: {shape: cylinder, radius: 0.008, height: 0.12}
+    note: "elongated heavy bar 12x2.5x3 cm (0.24 kg): low, slips out along its axis"
+  - name: slim-bottle
+    primitive: {shape: cylinder, radius: 0.018, height: 0.14}
     material: hard_plastic
-    mass: 0.05
-    rpy: [1.5708, 0.0, 0.0]
+    mass: 0.07
     set: A
-    note: "thin tube r0.8 x 12 cm lying: very light"
-  - name: ceramic-tile
-    primitive: {shape: box, size: [0.09, 0.06, 0.01]}
+    note: "tall slim light bottle r1.8 x 14 cm: topples when a finger pushes it"
+  - name: ceramic-slab
+    primitive: {shape: box, size: [0.10, 0.07, 0.03]}
     material: ceramic
+    mass: 0.45
     set: A
-    note: "flat tile 9x6x1 cm: almost nothing to pinch"
+    note: "flat heavy slab 10x7x3 cm: little to pinch, heavy for its height"
   - name: random-000
     urdf: pybullet_data:random_urdfs/000/000.urdf
     scale: 0.8

@@ -1,0 +1,327 @@
+"""``gws-sim``: tools on the simulated robot.
+
+``gws-sim grasps --objects SET -n N`` runs N random grasps per object of an object set (the paper's
+random policy around the object's true centre: random yaw and mode, offsets within +-2.5 cm) and prints
+per-object and set-level success. ``--flips K`` re-runs K of each object's grasps from the same settled
+scene with 1 mm / 1 degree of jitter and reports how often the outcome flips (repeatability).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from gws.app.config import Config, ConfigError, load_config
+
+JITTER_XYZ = 0.001
+JITTER_YAW = np.radians(1.0)
+MAX_DRAWS = 50
+PLACE_MARGIN = 0.005
+"""m kept between an object's footprint circle and the walls when it is placed."""
+
+
+@dataclass
+class ObjectResult:
+    name: str
+    group: str
+    material: str
+    grasps: int
+    successes: int
+    flip_trials: int = 0
+    flips: int = 0
+    sim_time_s: float = 0.0
+    wall_time_s: float = 0.0
+    outcomes: list[bool] = field(default_factory=list)
+
+    @property
+    def success_rate(self) -> float:
+        return self.successes / self.grasps if self.grasps else float("nan")
+
+    @property
+    def flip_rate(self) -> float:
+        return self.flips / self.flip_trials if self.flip_trials else float("nan")
+
+
+class GraspBench:
+    """A simulated robot that runs random grasps on one object after another (one world, reused)."""
+
+    def __init__(self, cfg: Config, *, gui: bool = False, seed: int = 0) -> None:
+        from gws.planners.grasp_sampler import RandomGraspPolicy
+        from gws.sim_backend.robot import make_sim_robot
+
+        self.cfg = cfg
+        self.robot = make_sim_robot(cfg, gui=gui, seed=seed)
+        self.world = self.robot.extras["world"]
+        self.robot.connect()
+        self.robot.activate()
+        self.policy = RandomGraspPolicy(cfg.workspace.table_height)
+        self._radius: dict[str, float] = {}
+
+    def place(self, spec: Any, rng: np.random.Generator) -> None:
+        """The object at rest at a random pose inside the box, clear of the walls."""
+        if spec.name not in self._radius:
+            cx, cy = self.world.workspace.center
+            self._radius[spec.name] = self.world.place_object(spec, cx, cy, 0.0).radius
+        x, y, yaw = self.world.random_object_pose(rng, margin=self._radius[spec.name] + PLACE_MARGIN)
+        self.world.place_object(spec, x, y, yaw)
+        self.robot.clock.sleep(0.25)
+
+    def grasp(self, pose: Any, mode: Any) -> Any:
+        from gws.hal.interaction import run_grasp
+
+        return run_grasp(self.robot, pose, mode, self.cfg.grasp,
+                         lambda: self.world.object_lifted(self.cfg.grasp.success_height))
+
+    def random_grasp(self, x: float, y: float, rng: np.random.Generator) -> Any:
+        """A random grasp around (x, y), redrawn while the arm refuses the pose (fingers into a wall)."""
+        for _ in range(MAX_DRAWS):
+            pose, mode = self.policy(x, y, rng=rng)
+            record = self.grasp(pose, mode)
+            if record.reachable:
+                return record
+        raise RuntimeError(f"no reachable random grasp around ({x:.3f}, {y:.3f}) in {MAX_DRAWS} draws")
+
+    def run_object(self, spec: Any, n: int, flips: int, rng: np.random.Generator,
+                   tick: Callable[[int], None] | None = None) -> ObjectResult:
+        res = ObjectResult(spec.name, str(spec.set or ""), spec.material, 0, 0)
+        t_sim, t_wall = self.robot.clock.now(), time.perf_counter()
+        for k in range(n):
+            self.place(spec, rng)
+            state = self.world.save() if k < flips else None
+            pos = self.world.object_pose()[0]
+            record = self.random_grasp(float(pos[0]), float(pos[1]), rng)
+            ok, pose, mode = bool(record.success), record.pose, record.mode
+            res.grasps += 1
+            res.successes += ok
+            res.outcomes.append(ok)
+            if state is not None:
+                self.world.restore(state)
+                j = rng.uniform(-1, 1, 4) * np.array([JITTER_XYZ, JITTER_XYZ, JITTER_XYZ, JITTER_YAW])
+                again = self.grasp(pose.offset(*j), mode)
+                self.world.discard(state)
+                if again.reachable:
+                    res.flip_trials += 1
+                    res.flips += bool(again.success) != ok
+            if tick is not None:
+                tick(1 + (state is not None))
+        res.sim_time_s = self.robot.clock.now() - t_sim
+        res.wall_time_s = time.perf_counter() - t_wall
+        return res
+
+    def close(self) -> None:
+        self.robot.safe_stop()
+        self.world.close()
+
+
+def _object_seed(seed: int, index: int) -> np.random.Generator:
+    return np.random.default_rng([seed, index])
+
+
+def _worker(cfg_path: str | None, set_name: str, index: int, n: int, flips: int, seed: int) -> ObjectResult:
+    from gws.sim_backend.objects import load_object_set
+
+    cfg = load_config(cfg_path)
+    spec = load_object_set(set_name).objects[index]
+    bench = GraspBench(cfg, seed=seed)
+    try:
+        return bench.run_object(spec, n, flips, _object_seed(seed, index))
+    finally:
+        bench.close()
+
+
+def summarize(results: list[ObjectResult]) -> dict[str, Any]:
+    def agg(rs: list[ObjectResult]) -> dict[str, Any]:
+        g = sum(r.grasps for r in rs)
+        s = sum(r.successes for r in rs)
+        ft = sum(r.flip_trials for r in rs)
+        fl = sum(r.flips for r in rs)
+        return {"objects": len(rs), "grasps": g, "successes": s, "success_rate": s / g if g else None,
+                "flip_trials": ft, "flips": fl, "flip_rate": fl / ft if ft else None}
+
+    groups = sorted({r.group for r in results if r.group})
+    return {"all": agg(results), **{f"set {g}": agg([r for r in results if r.group == g]) for g in groups}}
+
+
+def grasps_main(args: argparse.Namespace, console: Console) -> int:
+    from gws.sim_backend.objects import load_object_set
+
+    cfg = load_config(args.config)
+    objects = load_object_set(args.objects or cfg.sim.objects)
+    specs = list(objects.objects)
+    if args.only:
+        wanted = set(args.only.split(","))
+        unknown = wanted - {s.name for s in specs}
+        if unknown:
+            raise ValueError(f"--only: no object named {', '.join(sorted(unknown))} in set {objects.name}")
+        specs = [s for s in specs if s.name in wanted]
+    seed = cfg.sim.seed if args.seed is None else args.seed
+    per_object = args.n + min(args.flips, args.n)
+    results: list[ObjectResult] = []
+    t0 = time.perf_counter()
+    with Progress(*_columns("grasps"), console=console, transient=False) as progress:
+        task = progress.add_task(f"{objects.name}", total=per_object * len(specs))
+        if args.jobs > 1 and not args.gui:
+            index = {s.name: i for i, s in enumerate(objects.objects)}
+            with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+                futures = [pool.submit(_worker, None if args.config is None else str(args.config),
+                                       str(objects.path), index[s.name], args.n, args.flips, seed)
+                           for s in specs]
+                for fut in as_completed(futures):
+                    results.append(fut.result())
+                    progress.advance(task, per_object)
+            order = {s.name: i for i, s in enumerate(specs)}
+            results.sort(key=lambda r: order[r.name])
+        else:
+            bench = GraspBench(cfg, gui=args.gui, seed=seed)
+            try:
+                index = {s.name: i for i, s in enumerate(objects.objects)}
+                for spec in specs:
+                    progress.update(task, description=f"{objects.name}: {spec.name}")
+                    results.append(bench.run_object(spec, args.n, args.flips, _object_seed(seed, index[spec.name]),
+                                                    tick=lambda k: progress.advance(task, k)))
+            finally:
+                bench.close()
+    wall = time.perf_counter() - t0
+    table = Table(title=f"random grasps on {objects.name} ({args.n} per object, seed {seed})")
+    for col in ("object", "set", "material", "success", "flip"):
+        table.add_column(col)
+    for r in results:
+        flip = f"{r.flips}/{r.flip_trials}" if r.flip_trials else "-"
+        table.add_row(r.name, r.group or "-", r.material, f"{r.successes}/{r.grasps} ({100 * r.success_rate:.0f} %)",
+                      flip)
+    console.print(table)
+    summary = summarize(results)
+    for name, s in summary.items():
+        flip = f", flip rate {100 * s['flip_rate']:.1f} % ({s['flips']}/{s['flip_trials']})" if s["flip_trials"] else ""
+        console.print(f"{name}: success {100 * s['success_rate']:.1f} % ({s['successes']}/{s['grasps']}){flip}")
+    n_int = sum(r.grasps + r.flip_trials for r in results)
+    console.print(f"{n_int} grasp interactions in {wall:.1f} s wall ({n_int / wall:.2f}/s)")
+    if args.report:
+        report = {"objects": str(objects.path), "set": objects.name, "n": args.n, "flips": args.flips, "seed": seed,
+                  "config": cfg.source, "wall_time_s": wall, "summary": summary,
+                  "per_object": [{**asdict(r), "success_rate": r.success_rate,
+                                  "flip_rate": r.flip_rate if r.flip_trials else None} for r in results]}
+        tmp = args.report.with_suffix(args.report.suffix + ".part")
+        tmp.write_text(json.dumps(report, indent=2))
+        os.replace(tmp, args.report)
+    return 0
+
+
+def localize_main(args: argparse.Namespace, console: Console) -> int:
+    """Touch localization alone (the tree's Scan stage) on objects at random poses: the error per episode."""
+    import py_trees
+
+    from gws.app.wiring import SimSession, tree_parts
+    from gws.behaviors.scan import ScanWorkspace
+
+    cfg = load_config(args.config)
+    seed = cfg.sim.seed if args.seed is None else args.seed
+    session = SimSession(cfg, gui=args.gui, seed=seed, objects=args.objects)
+    session.start()
+    rng = np.random.default_rng(seed)
+    rows = []
+    try:
+        with Progress(*_columns("episodes"), console=console) as progress:
+            task = progress.add_task("localize", total=args.episodes)
+            for i in range(args.episodes):
+                py_trees.blackboard.Blackboard.clear()
+                truth = session.begin_episode(i, rng)
+                parts = tree_parts(cfg)
+                scan = ScanWorkspace(parts.scan, parts.make_filter, parts.box_center, parts.box_size,
+                                     parts.floor_z, parts.probe)
+                scan.setup(robot=session.robot, rng=rng)
+                t0 = session.robot.clock.now()
+                while True:
+                    scan.tick_once()
+                    if scan.status is not py_trees.common.Status.RUNNING:
+                        break
+                    session.robot.clock.sleep(1.0 / cfg.run.tick_hz)
+                if scan.status is not py_trees.common.Status.SUCCESS:
+                    raise RuntimeError(f"episode {i}: the scan failed: {scan.feedback_message}")
+                ex, ey = scan.bb.estimate
+                now = session.world.object_pose()[0]
+                err = float(np.hypot(ex - now[0], ey - now[1]))  # where the object is when the grasp comes
+                moved = float(np.hypot(now[0] - truth.xy[0], now[1] - truth.xy[1]))
+                hits = sum(p["contact"] is not None for p in scan.bb.probes)
+                rows.append({"episode": i, "object": truth.name, "group": truth.group, "error_m": err, "pushed_m": moved,
+                             "spread_m": float(scan.bb.spread), "scans": len(scan.bb.probes), "contacts": hits,
+                             "skipped": scan.skipped, "sim_time_s": session.robot.clock.now() - t0})
+                progress.advance(task)
+    finally:
+        session.close()
+    table = Table(title=f"touch localization ({cfg.scan.pattern}, {cfg.scan.n_scans} scans, seed {seed})")
+    for col in ("#", "object", "error", "spread", "pushed", "contacts", "skipped"):
+        table.add_column(col)
+    for r in rows:
+        table.add_row(str(r["episode"]), r["object"], f"{100 * r['error_m']:.1f} cm", f"{100 * r['spread_m']:.1f} cm",
+                      f"{100 * r['pushed_m']:.1f} cm", f"{r['contacts']}/{r['scans']}", str(r["skipped"]))
+    console.print(table)
+    errs = np.array([r["error_m"] for r in rows])
+    console.print(f"mean error {100 * errs.mean():.2f} cm, median {100 * np.median(errs):.2f} cm, "
+                  f"90th percentile {100 * np.percentile(errs, 90):.2f} cm over {len(rows)} episodes")
+    if args.report:
+        summary = {"mean_error_m": float(errs.mean()), "median_error_m": float(np.median(errs)),
+                   "p90_error_m": float(np.percentile(errs, 90))}
+        tmp = args.report.with_suffix(args.report.suffix + ".part")
+        tmp.write_text(json.dumps({"config": cfg.source, "seed": seed, "pattern": cfg.scan.pattern,
+                                   "n_scans": cfg.scan.n_scans, "summary": summary, "episodes": rows}, indent=2))
+        os.replace(tmp, args.report)
+    return 0
+
+
+def _columns(unit: str) -> list:
+    return [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn(unit),
+            TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn()]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="gws-sim", description="Tools on the simulated robot.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    g = sub.add_parser("grasps", help="random grasps per object of an object set: success and flip rates")
+    g.add_argument("--objects", help="object set: shipped name (train, test, set_a, set_b) or a YAML file")
+    g.add_argument("-n", type=int, default=20, help="random grasps per object (default 20)")
+    g.add_argument("--flips", type=int, default=0,
+                   help="re-run this many of each object's grasps with 1 mm / 1 deg jitter (flip rate)")
+    g.add_argument("--only", help="comma-separated object names of the set to run")
+    g.add_argument("--seed", type=int, help="seed (default: sim.seed of the config)")
+    g.add_argument("--jobs", type=int, default=1, help="worker processes, one object each (default 1)")
+    g.add_argument("--gui", action="store_true", help="watch in the pybullet GUI (forces --jobs 1)")
+    g.add_argument("--config", type=Path, help="a YAML file laid over the default config.yaml")
+    g.add_argument("--report", type=Path, help="write the figures as JSON to this file")
+    loc = sub.add_parser("localize", help="touch localization alone: error of the estimate per episode")
+    loc.add_argument("--objects", help="object set: shipped name or a YAML file")
+    loc.add_argument("--episodes", type=int, default=20)
+    loc.add_argument("--seed", type=int, help="seed (default: sim.seed of the config)")
+    loc.add_argument("--gui", action="store_true", help="watch in the pybullet GUI")
+    loc.add_argument("--config", type=Path, help="a YAML file laid over the default config.yaml")
+    loc.add_argument("--report", type=Path, help="write the figures as JSON to this file")
+    args = ap.parse_args(argv)
+    console = Console()
+    try:
+        if args.command == "localize":
+            if args.episodes < 1:
+                ap.error("--episodes must be >= 1")
+            return localize_main(args, console)
+        if args.n < 1 or args.flips < 0 or args.jobs < 1:
+            ap.error("-n and --jobs must be >= 1 and --flips >= 0")
+        return grasps_main(args, console)
+    except (ConfigError, ValueError) as e:
+        Console(stderr=True).print(f"gws-sim: {e}", markup=False, highlight=False)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

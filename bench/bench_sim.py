@@ -1,0 +1,128 @@
+"""Benchmark of the simulated robot (``python bench/bench_sim.py``).
+
+Runs random grasp interactions (the ``gws-sim grasps`` loop: place the object, one random grasp around
+it) on a few objects, timing every ``stepSimulation`` call separately from the rest. It prints, per
+object and in all:
+
+* physics steps per second of wall time of the whole loop, and of ``stepSimulation`` alone (the raw rate
+  of the same scene, measured in the same run), and their ratio;
+* grasp interactions per second on this one process (= per core), target >= 5;
+* the overhead of everything that is not ``stepSimulation`` (controllers, sensors, HAL, recording,
+  object placement), as a fraction of the raw stepping time, target < 20 %.
+
+With ``--workers 2`` it also runs the loop in 2 processes at once and prints the scaling ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from gws.app.config import load_config
+from gws.app.sim_cli import GraspBench
+from gws.sim_backend.objects import load_object_set
+
+OBJECTS = ("duck", "wood-box", "metal-can", "mug", "teddy")
+TARGET_RATE = 5.0
+TARGET_OVERHEAD = 0.20
+
+
+@dataclass
+class Timing:
+    name: str
+    grasps: int
+    steps: int
+    wall_s: float
+    step_s: float
+
+    @property
+    def raw_steps_per_s(self) -> float:
+        return self.steps / self.step_s
+
+    @property
+    def steps_per_s(self) -> float:
+        return self.steps / self.wall_s
+
+    @property
+    def grasps_per_s(self) -> float:
+        return self.grasps / self.wall_s
+
+    @property
+    def overhead(self) -> float:
+        return (self.wall_s - self.step_s) / self.step_s
+
+
+def measure(names: tuple[str, ...], n: int, seed: int) -> list[Timing]:
+    cfg = load_config()
+    specs = {s.name: s for s in load_object_set("test").objects}
+    bench = GraspBench(cfg, seed=seed)
+    world = bench.world
+    spent = [0.0]
+    raw = world.client.stepSimulation
+
+    def timed_step() -> None:
+        t = time.perf_counter()
+        raw()
+        spent[0] += time.perf_counter() - t
+
+    world.client.stepSimulation = timed_step  # instance attribute: world.step() picks it up
+    out = []
+    try:
+        for name in names:
+            rng = np.random.default_rng([seed, len(out)])
+            bench.run_object(specs[name], 2, 0, rng)  # warm-up: caches, first spawn
+            spent[0], s0, t0 = 0.0, world.step_count, time.perf_counter()
+            res = bench.run_object(specs[name], n, 0, rng)
+            out.append(Timing(name, res.grasps, world.step_count - s0, time.perf_counter() - t0, spent[0]))
+    finally:
+        bench.close()
+    return out
+
+
+def _job(args: tuple[tuple[str, ...], int, int]) -> list[Timing]:
+    return measure(*args)
+
+
+def report(rows: list[Timing], title: str) -> Timing:
+    print(f"\n{title}")
+    print(f"{'object':<12} {'grasps':>6} {'steps/s':>9} {'raw steps/s':>12} {'ratio':>6} {'grasps/s':>9} "
+          f"{'overhead':>9}")
+    for r in rows:
+        print(f"{r.name:<12} {r.grasps:>6} {r.steps_per_s:>9.0f} {r.raw_steps_per_s:>12.0f} "
+              f"{r.steps_per_s / r.raw_steps_per_s:>6.2f} {r.grasps_per_s:>9.2f} {100 * r.overhead:>8.1f}%")
+    tot = Timing("all", sum(r.grasps for r in rows), sum(r.steps for r in rows), sum(r.wall_s for r in rows),
+                 sum(r.step_s for r in rows))
+    print(f"{'all':<12} {tot.grasps:>6} {tot.steps_per_s:>9.0f} {tot.raw_steps_per_s:>12.0f} "
+          f"{tot.steps_per_s / tot.raw_steps_per_s:>6.2f} {tot.grasps_per_s:>9.2f} {100 * tot.overhead:>8.1f}%")
+    return tot
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("-n", type=int, default=20, help="timed grasps per object")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workers", type=int, default=1, help="also run this many processes at once")
+    args = ap.parse_args()
+    tot = report(measure(OBJECTS, args.n, args.seed), "one process (one core)")
+    ok_rate = tot.grasps_per_s >= TARGET_RATE
+    ok_over = tot.overhead < TARGET_OVERHEAD
+    print(f"\ninteractions/s per core: {tot.grasps_per_s:.2f} (target >= {TARGET_RATE}): "
+          f"{'PASS' if ok_rate else 'FAIL'}")
+    print(f"overhead above raw stepSimulation: {100 * tot.overhead:.1f} % (target < {100 * TARGET_OVERHEAD:.0f} %): "
+          f"{'PASS' if ok_over else 'FAIL'}")
+    if args.workers > 1:
+        t0 = time.perf_counter()
+        with ProcessPoolExecutor(args.workers) as pool:
+            parts = list(pool.map(_job, [(OBJECTS, args.n, args.seed + 1 + w) for w in range(args.workers)]))
+        wall = time.perf_counter() - t0
+        grasps = sum(r.grasps for p in parts for r in p)
+        print(f"\n{args.workers} processes: {grasps / wall:.2f} interactions/s in all (including start-up), "
+              f"scaling x{grasps / wall / tot.grasps_per_s:.2f} over one process")
+
+
+if __name__ == "__main__":
+    main()
