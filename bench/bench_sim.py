@@ -26,7 +26,9 @@ from gws.app.config import load_config
 from gws.app.sim_cli import GraspBench
 from gws.sim_backend.objects import load_object_set
 
-OBJECTS = ("duck", "wood-box", "metal-can", "mug", "teddy")
+OBJECTS = tuple(s.name for s in load_object_set("test").objects)
+"""The shipped test set: 10 harder and 10 easier objects, so the mix of cheap misses and costly holds is
+the one every command sees."""
 TARGET_RATE = 5.0
 TARGET_OVERHEAD = 0.20
 
@@ -74,7 +76,7 @@ def measure(names: tuple[str, ...], n: int, seed: int) -> list[Timing]:
     try:
         for name in names:
             rng = np.random.default_rng([seed, len(out)])
-            bench.run_object(specs[name], 2, 0, rng)  # warm-up: caches, first spawn
+            bench.run_object(specs[name], 1, 0, rng)  # warm-up: caches, first spawn
             spent[0], s0, t0 = 0.0, world.step_count, time.perf_counter()
             res = bench.run_object(specs[name], n, 0, rng)
             out.append(Timing(name, res.grasps, world.step_count - s0, time.perf_counter() - t0, spent[0]))
@@ -103,7 +105,7 @@ def report(rows: list[Timing], title: str) -> Timing:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("-n", type=int, default=20, help="timed grasps per object")
+    ap.add_argument("-n", type=int, default=5, help="timed grasps per object")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=1, help="also run this many processes at once")
     args = ap.parse_args()

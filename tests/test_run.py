@@ -1,0 +1,108 @@
+"""gws-run end to end on the simulated robot (short settings), its safe stop on Ctrl-C, its outputs."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+from pathlib import Path
+
+import pytest
+
+from gws.app.run import main
+from gws.data.records import read_episodes
+
+BOX_SET = """name: one-box
+objects:
+  - name: box
+    primitive: {shape: box, size: [0.05, 0.06, 0.08]}
+    material: wood
+    mass: 0.2
+    set: B
+"""
+
+SHORT = """scan:
+  n_scans: 3
+localization:
+  n_particles: 1000
+policy:
+  max_trials: 2
+"""
+
+
+@pytest.fixture
+def short(tmp_path: Path) -> tuple[Path, Path]:
+    (tmp_path / "objects.yaml").write_text(BOX_SET)
+    (tmp_path / "short.yaml").write_text(SHORT)
+    return tmp_path / "objects.yaml", tmp_path / "short.yaml"
+
+
+def run(tmp_path: Path, objects: Path, cfg: Path, *extra: str) -> tuple[int, dict]:
+    report = tmp_path / "r.json"
+    code = main(["--sim", "--plain", "--config", str(cfg), "--objects", str(objects), "--seed", "2",
+                 "--record-dir", str(tmp_path / "runs"), "--report", str(report), *extra])
+    return code, json.loads(report.read_text())
+
+
+def test_an_episode_runs_end_to_end_and_is_recorded(tmp_path: Path, short, capsys) -> None:
+    objects, cfg = short
+    code, report = run(tmp_path, objects, cfg, "--plots", str(tmp_path / "plots"))
+    out = capsys.readouterr().out
+    assert code == 0, out
+    (ep,) = report["episodes"]
+    assert ep["outcome"] in ("success", "failure") and ep["object"] == "box"
+    assert 1 <= ep["trials"] <= 2
+    assert ep["localization_error_m"] is not None and ep["localization_error_m"] < 0.25
+    assert report["totals"]["episodes"] == 1
+    assert "Scan: INVALID -> RUNNING" in out and "Episode: RUNNING -> SUCCESS" in out
+    assert "success rate" in out
+    (record,) = list(read_episodes(Path(report["run_dir"]) / "episodes.h5"))
+    assert record["n_trials"] == ep["trials"] and record["outcome"] == ep["outcome"]
+    assert record["probes"]["start"].shape[0] + 0 <= 3 and record["beliefs"]["particles"].shape[1:] == (1000, 2)
+    first = record["interactions"][0]
+    assert first["kind"] == "initial" and first["haptics"].shape[1] == 12 and first["haptics"].shape[0] > 300
+    assert (Path(report["run_dir"]) / "run.log").read_text().count("episode 0") == 1
+    assert (tmp_path / "plots" / "episode_0000_belief.png").stat().st_size > 1000
+
+
+def test_ctrl_c_mid_episode_ends_in_the_safe_stop_and_keeps_the_log(tmp_path: Path, short, capsys) -> None:
+    objects, cfg = short
+    timer = threading.Timer(1.5, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        code, report = run(tmp_path, objects, cfg, "--episodes", "20")
+    finally:
+        timer.cancel()
+    err = capsys.readouterr().err
+    assert code == 130
+    assert report["reason"] == "interrupted (Ctrl-C)"
+    assert report["episodes"][-1]["outcome"] == "safe_stop"
+    assert len(report["episodes"]) < 20
+    assert "gws-run: safe stop: interrupted (Ctrl-C)" in " ".join(err.split())
+    log = (Path(report["run_dir"]) / "run.log").read_text()
+    assert "stopped: interrupted (Ctrl-C)" in log
+    records = list(read_episodes(Path(report["run_dir"]) / "episodes.h5"))
+    assert records[-1]["outcome"] == "safe_stop" and records[-1]["fault"] == "interrupted (Ctrl-C)"
+
+
+def test_render_tree_prints_the_structure_without_running(capsys) -> None:
+    assert main(["--sim", "--render-tree"]) == 0
+    out = capsys.readouterr().out
+    for name in ("Episode", "No fault?", "Pipeline", "Scan", "Localize", "InitialGrasp", "Re-grasp loop",
+                 "Fresh grasp?", "Adjust", "Encode", "Stability?", "LiftAndVerify", "SafeStop", "Up to 4 trials"):
+        assert name in out, name
+
+
+def test_a_bad_config_is_one_line_and_exit_2(tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("policy:\n  max_trials: 0\n")
+    assert main(["--sim", "--config", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "policy.max_trials = 0" in err and str(bad) in " ".join(err.split())
+
+
+def test_without_sim_the_simulated_devices_are_refused(capsys) -> None:
+    assert main(["--episodes", "1", "--record-dir", "/tmp/gws-test-runs"]) == 2
+    err = " ".join(capsys.readouterr().err.split())
+    assert "needs real device types" in err and "--sim" in err
