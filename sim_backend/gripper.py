@@ -62,6 +62,10 @@ LIMIT_EPS = 0.01
 CONTACT_FORCE = 0.05
 """N of normal force that counts as touching."""
 AT_TARGET_RAD = 0.03
+OPEN_PROGRESS_RAD = 0.005
+OPEN_STUCK_STEPS = 60
+"""An opening finger that gets no closer to its goal (by OPEN_PROGRESS_RAD) for this many steps (0.25 s)
+is stopped by contact while opening (gDTx = 1), as the 3F reports it, even if it jitters."""
 """Opening is complete when every joint is within this of its target."""
 
 L1, Q1, Q2, Q3_HI = J1_LIMITS[0], J1_LIMITS[1], J2_LIMITS[1], J3_LIMITS[1]
@@ -120,6 +124,10 @@ class _Finger:
     still_steps: int = 0
     status: ObjectStatus = ObjectStatus.AT_REQUEST
     open_goal: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    best_err: float = float("inf")
+    """Opening: the smallest distance (rad, worst joint) to the open goal so far ..."""
+    stuck_steps: int = 0
+    """... and the steps since it last improved (a finger jammed against a wall jitters but gains nothing)."""
 
 
 @dataclass
@@ -366,6 +374,7 @@ class SimGripper(Lifecycle):
         fs.open_goal = free_configuration(position_to_progress(position))
         fs.hold = list(self._joint_positions()[fi])
         fs.still_steps = fs.active_steps = 0
+        fs.best_err, fs.stuck_steps = float("inf"), 0
         fs.status = ObjectStatus.MOVING
 
     def _hold_all(self, q: list[list[float]]) -> None:
@@ -516,8 +525,14 @@ class SimGripper(Lifecycle):
         fs.active_steps += 1
         moving = any(abs(v) > STALL_RATE for v in dq)
         fs.still_steps = 0 if moving else fs.still_steps + 1
+        err = max(abs(q[i] - fs.open_goal[i]) for i in range(3))
+        if err < fs.best_err - OPEN_PROGRESS_RAD:
+            fs.best_err, fs.stuck_steps = err, 0
+        else:
+            fs.stuck_steps += 1
         ramp_done = all(fs.hold[i] == fs.open_goal[i] for i in range(3))
-        if ramp_done and fs.active_steps > MIN_ACTIVE_STEPS and fs.still_steps >= 3 * STALL_STEPS:
+        stalled = fs.active_steps > MIN_ACTIVE_STEPS and fs.still_steps >= 3 * STALL_STEPS
+        if ramp_done and (stalled or fs.stuck_steps >= OPEN_STUCK_STEPS):
             fs.opening = False
             fs.status = ObjectStatus.CONTACT_OPENING
 

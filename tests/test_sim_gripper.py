@@ -146,3 +146,26 @@ def test_force_command_is_capped_by_safety() -> None:
         assert r.gripper.command == (255, 200, 100)
     finally:
         r.extras["world"].close()
+
+
+def test_a_finger_blocked_while_opening_reports_contact_opening(robot) -> None:
+    """A finger jammed against an obstacle while opening stops with gDTx = 1 instead of moving forever."""
+    import pybullet as p
+
+    g = robot.gripper
+    w = robot.extras["world"]
+    g.activate()
+    _wait(robot, lambda: g.status().ready)
+    g.go_to(255)
+    _wait(robot, lambda: not g.status().moving)
+    palm = robot.arm.pose()
+    c = w.client
+    wall = c.createCollisionShape(p.GEOM_BOX, halfExtents=[0.02, 0.005, 0.04])
+    c.createMultiBody(baseMass=0, baseCollisionShapeIndex=wall,
+                      basePosition=[palm.x + 0.033, palm.y - 0.085, palm.z - 0.08])  # in B's opening path
+    g.go_to(0)
+    _wait(robot, lambda: not g.status().moving, timeout=2.0)
+    a, b, cc = g.status().fingers
+    assert b.object is ObjectStatus.CONTACT_OPENING and b.position > 10
+    assert a.object is ObjectStatus.AT_REQUEST and cc.object is ObjectStatus.AT_REQUEST
+    assert a.position <= 5 and cc.position <= 5
