@@ -65,6 +65,7 @@ class FakeArm(Lifecycle, Faulty):
         Lifecycle.__init__(self, "arm")
         Faulty.__init__(self)
         self.speed = speed
+        self._move_speed = speed
         self._pose = start or GraspPose(0.7, 0.0, 1.0, 0.0)
         self._target: GraspPose | None = None
         self._t = clock.now()
@@ -78,7 +79,7 @@ class FakeArm(Lifecycle, Faulty):
             return
         p, q = self._pose.as_array(), self._target.as_array()
         d = float(np.linalg.norm(q[:3] - p[:3]))
-        step = self.speed * dt
+        step = self._move_speed * dt
         if d <= step:
             self._pose, self._target = self._target, None
         else:
@@ -90,6 +91,7 @@ class FakeArm(Lifecycle, Faulty):
         self._call("move_to")
         if pose.z < self.blocked_below:
             raise MotionError(f"target z {pose.z:.3f} below the table", device=self.name)
+        self._move_speed = self.speed if speed is None else speed
         self._target = pose
 
     def move_linear(self, x: float, y: float, z: float, speed: float | None = None) -> None:
