@@ -29,6 +29,7 @@ from enum import Enum
 from typing import TYPE_CHECKING
 
 import numpy as np
+
 from gws.hal.errors import DeviceTimeout, HalError, MotionError
 from gws.hal.robot import Robot
 from gws.hal.types import GRASP_MODES, GraspPose, GripperMode

@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
 from gws.hal.types import GRASP_MODES, GraspPose, GripperMode, wrap_angle
 
 REGRASP_LIMITS = np.array([0.025, 0.025, 0.025, math.pi / 4])

@@ -21,12 +21,13 @@ from collections.abc import Sequence
 
 import numpy as np
 import pybullet
+from pybullet_utils.bullet_client import BulletClient
+
 from gws.app.config import SimCameraConfig
 from gws.hal.errors import DeviceConnectionError
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.protocols import Clock
 from gws.hal.types import CameraFrame
-from pybullet_utils.bullet_client import BulletClient
 
 _GL_TO_CV = np.diag([1.0, -1.0, -1.0, 1.0])
 """OpenGL camera axes (x right, y up, z backward) to OpenCV axes (x right, y down, z forward)."""

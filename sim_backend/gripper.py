@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as p
+
 from gws.app.config import SafetyConfig, SimGripperConfig
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.types import (

@@ -28,8 +28,9 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from gws.hal.types import FINGERS, GripperMode
 from pybullet_utils.bullet_client import BulletClient
+
+from gws.hal.types import FINGERS, GripperMode
 
 # --- dimensions (m, kg) --------------------------------------------------------------------------------
 PALM_SIZE = (0.11, 0.14, 0.05)

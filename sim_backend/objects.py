@@ -41,9 +41,10 @@ from typing import Any
 import numpy as np
 import pybullet
 import pybullet_data
+from pybullet_utils.bullet_client import BulletClient
+
 from gws.app.config import ConfigError, read_yaml
 from gws.sim_backend.materials import MATERIAL_NAMES, MATERIALS, apply_material
-from pybullet_utils.bullet_client import BulletClient
 
 SHIPPED_DIR = Path(__file__).resolve().parent / "objects"
 """Folder of the shipped object sets; a bare set name resolves here."""

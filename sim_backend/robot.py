@@ -7,6 +7,7 @@ import logging
 from typing import Any
 
 import numpy as np
+
 from gws.app.config import Config, SimGripperConfig, SimSensorsConfig, SimWristArmConfig
 from gws.hal.robot import Robot
 from gws.hal.types import GraspPose

@@ -20,6 +20,7 @@ import math
 from collections import deque
 
 import numpy as np
+
 from gws.app.config import SimSensorsConfig
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.types import TactileSample

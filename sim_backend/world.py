@@ -24,9 +24,10 @@ from typing import Any, Protocol
 
 import numpy as np
 import pybullet as p
+from pybullet_utils.bullet_client import BulletClient
+
 from gws.app.config import PhysicsConfig, WorkspaceConfig
 from gws.hal.errors import DeviceConnectionError, HalError
-from pybullet_utils.bullet_client import BulletClient
 
 StepCallback = Callable[[], None]
 

@@ -7,6 +7,8 @@ import dataclasses
 import numpy as np
 import pybullet
 import pytest
+from pybullet_utils.bullet_client import BulletClient
+
 from gws.app.config import SimCameraConfig
 from gws.hal.errors import NotConnected
 from gws.hal.protocols import Camera
@@ -18,7 +20,6 @@ from gws.sim_backend.camera import (
     world_to_pixel,
 )
 from gws.sim_backend.objects import load_object_set, spawn_object
-from pybullet_utils.bullet_client import BulletClient
 
 FLOOR_Z = 0.72
 

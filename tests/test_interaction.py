@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from gws.app.config import GraspConfig, load_config
 from gws.hal.fake import fake_robot
 from gws.hal.interaction import PHASES, GraspInteraction, run_grasp

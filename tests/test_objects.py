@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import pybullet
 import pytest
+from pybullet_utils.bullet_client import BulletClient
+
 from gws.app.config import ConfigError
 from gws.sim_backend.materials import MATERIAL_NAMES, MATERIALS, Material, apply_material
 from gws.sim_backend.objects import (
@@ -23,7 +25,6 @@ from gws.sim_backend.objects import (
     shipped_sets,
     spawn_object,
 )
-from pybullet_utils.bullet_client import BulletClient
 
 FLOOR_Z = 0.72
 BOX = (0.40, 0.30)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from gws.app.config import load_config
 from gws.hal.errors import NotActivated
 from gws.hal.types import GraspPose, GripperMode, InitStatus, MotionStatus, ObjectStatus

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from gws.app.config import PhysicsConfig, WorkspaceConfig, load_config
 from gws.hal.errors import DeviceConnectionError, MotionError
 from gws.hal.types import GraspPose

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 import pytest
+
 from gws.app.config import load_config
 from gws.sim_backend.robot import make_sim_robot
 
