@@ -54,12 +54,20 @@ localization:              # touch-localization particle filter (SPEC section 1)
 scan:
   pattern: fixed            # fixed (the paper's parallel sweeps) or info_gain (next line by expected information)
   n_scans: 8
-  speed: 0.1                # m/s
+  speed: 0.07               # m/s along the line: a light object slides ahead on less than the threshold, so slower pushes it less
   force_threshold: 1.0      # N on the probe fingertip = contact (5x the 0.2 N sensor noise)
   probe_height: 0.02        # m above the box floor
   margin: 0.005             # m from the walls to the lines, besides the hand's half width (5.5 cm) at the sides
   fixed_axis: x             # lines along the 0.4 m side, 3.4 cm apart
   object_radius: 0.03       # info_gain's prior object radius
+  hover_height: 0.15        # m, probe tip above the floor where each line's descent starts (tallest object 14 cm)
+  descent_speed: 0.05       # m/s: the fingertips' undersides have no sensor, so the descent is slow and guarded
+  rise_speed: 0.2           # m/s back up to the hover height
+  backoff: 0.01             # m back along the line after a touch, so the rise does not drag the object up
+  stop_force: 5.0           # N: the scan's guarded moves stop on this rise of a pad's force or the arm's effort
+  light_threshold: 0.35     # N: also a touch, the mean force over light_window samples: a 50-80 g object slides on 0.2-0.5 N
+  light_window: 15          # samples (0.15 s at 100 Hz): 0.05 N of noise left in that mean
+  rest_s: 0.2               # s resting at the hover after the tare: the mean there is the sensors' rest reading
 
 policy:                     # the paper's baselines until learned models are configured
   initial: random

@@ -118,12 +118,20 @@ class ScanSection:
 
     pattern: str = spec("fixed", choices=("fixed", "info_gain"), doc="the paper's sweeps, or by information")
     n_scans: int = spec(8, lo=1, hi=200)
-    speed: float = spec(0.1, lo=0.005, hi=1.0, doc="m/s along the line")
+    speed: float = spec(0.07, lo=0.005, hi=1.0, doc="m/s along the line")
     force_threshold: float = spec(1.0, lo=0.05, hi=50.0, doc="N on the probe: contact")
     probe_height: float = spec(0.02, lo=0.0, hi=0.3, doc="m above the box floor")
     margin: float = spec(0.005, lo=0.0, hi=0.2, doc="m from the walls to the scan lines (plus the hand's half width at the sides)")
     fixed_axis: str = spec("x", choices=("x", "y"), doc="fixed pattern: lines run along this axis")
     object_radius: float = spec(0.03, lo=0.0, hi=0.2, doc="info_gain: prior object radius")
+    hover_height: float = spec(0.15, lo=0.0, hi=0.4, doc="m, probe tip above the floor at a descent's start")
+    descent_speed: float = spec(0.05, lo=0.005, hi=1.0, doc="m/s of the guarded descent to the scan plane")
+    rise_speed: float = spec(0.2, lo=0.005, hi=1.0, doc="m/s of the rise after a line")
+    backoff: float = spec(0.01, lo=0.0, hi=0.1, doc="m back along the line after a touch, before the rise")
+    stop_force: float = spec(5.0, lo=0.1, hi=60.0, doc="N: guarded moves stop on this rise of pad force or effort")
+    light_threshold: float = spec(0.35, lo=0.01, hi=50.0, doc="N: a touch, as the mean over light_window samples")
+    light_window: int = spec(15, lo=1, hi=1000, doc="samples of that mean")
+    rest_s: float = spec(0.2, lo=0.0, hi=5.0, doc="s at the hover after the tare: the sensors' rest reading")
 
 
 @dataclass(frozen=True)

@@ -41,12 +41,19 @@ TOUCH_POINTS = ((0.0, PROBE_LEAD), (0.033, -0.043), (-0.033, -0.043))
 face forward (towards A) and sweep the bands beside the probe."""
 
 
-def probe_geometry() -> ProbeGeometry:
+def probe_geometry(cfg: Config | None = None) -> ProbeGeometry:
     """Finger A is the probe: fingers vertical in basic mode, the palm yawed so that A leads the scan with
-    the sensor shell on its back; B and C trail it, pads forward."""
+    the sensor shell on its back; B and C trail it, pads forward. The probe's motions (hover height,
+    descent and rise speeds, back-off, guarded-move force) come from ``cfg.scan`` (else the defaults)."""
+    motion = {}
+    if cfg is not None:
+        s = cfg.scan
+        motion = dict(hover_height=s.hover_height, descent_speed=s.descent_speed, rise_speed=s.rise_speed,
+                      backoff=s.backoff, stop_force=s.stop_force, light_threshold=s.light_threshold,
+                      light_window=s.light_window, rest_s=s.rest_s)
     return ProbeGeometry(offset=(0.0, PROBE_LEAD, PROBE_REACH), lead=math.pi / 2, mode=GripperMode.BASIC,
                          position=PROBE_POSITION, rear=HAND_REAR, half_width=HAND_HALF_WIDTH,
-                         touch_points=TOUCH_POINTS)
+                         touch_points=TOUCH_POINTS, **motion)
 
 
 def pose_limits(cfg: Config):  # noqa: ANN201 - returns a clipping function
@@ -93,7 +100,7 @@ def tree_parts(cfg: Config) -> TreeParts:
     """Everything :func:`gws.app.tree.create_root` needs, from the configuration (no hardware)."""
     return TreeParts(
         scan=scan_config(cfg), make_filter=filter_factory(cfg), box_center=tuple(cfg.workspace.center),
-        box_size=tuple(cfg.workspace.size), floor_z=cfg.workspace.table_height, probe=probe_geometry(),
+        box_size=tuple(cfg.workspace.size), floor_z=cfg.workspace.table_height, probe=probe_geometry(cfg),
         grasp=cfg.grasp, initial_policy=initial_policy(cfg), encoder=NoEncoder(), stability=LiftTest(),
         regrasp=RandomRegrasp(), limits=pose_limits(cfg), p_threshold=cfg.policy.p_threshold,
         max_trials=cfg.policy.max_trials, scan_timeout_s=cfg.run.scan_timeout_s,
@@ -138,6 +145,10 @@ class Session:
         return self.robot.safe_stop()
 
 
+PLACE_MARGIN = 0.005
+"""m kept between an object's footprint circle and the box walls when it is placed."""
+
+
 class SimSession(Session):
     """The simulated robot; episode i grasps object i mod n of the set at a random pose and yaw."""
 
@@ -151,11 +162,25 @@ class SimSession(Session):
         super().__init__(make_sim_robot(cfg, gui=gui, seed=seed))
         self.cfg, self.seed = cfg, seed
         self.world = self.robot.extras["world"]
+        self._radius: dict[str, float] = {}
+
+    def _clear_the_box(self) -> None:
+        """The hand up out of the way (as high as the safety band allows) before the next object appears."""
+        arm = self.robot.arm
+        if arm.is_active:
+            home = arm.pose()
+            top = self.cfg.workspace.table_height + self.cfg.safety.max_palm_height - 0.01
+            cx, cy = self.cfg.workspace.center
+            arm.teleport(GraspPose(float(cx), float(cy), top, home.theta))
 
     def begin_episode(self, index: int, rng: np.random.Generator) -> Truth:
         spec = self.object_set.objects[index % len(self.object_set.objects)]
         self.world.remove_object()
-        x, y, yaw = self.world.random_object_pose(rng, margin=0.0)
+        self._clear_the_box()
+        if spec.name not in self._radius:  # the footprint radius, to keep the whole object off the walls
+            cx, cy = self.world.workspace.center
+            self._radius[spec.name] = self.world.place_object(spec, cx, cy, 0.0).radius
+        x, y, yaw = self.world.random_object_pose(rng, margin=self._radius[spec.name] + PLACE_MARGIN)
         placed = self.world.place_object(spec, x, y, yaw)
         self.robot.clock.sleep(self.SETTLE_S)
         pos, orn = self.world.object_pose()

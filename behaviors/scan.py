@@ -4,6 +4,7 @@ belief out. The particle filter and the scan planner come from :mod:`gws.planner
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -37,6 +38,27 @@ class ProbeGeometry:
     touch_points: tuple[tuple[float, float], ...] = ()
     """Per finger A, B, C: where (forward, left) in the palm frame a touch felt by its sensor is, for the
     fingers beside and behind the probe; empty = only the probe finger locates contacts."""
+    hover_height: float = 0.15
+    """m of the probe tip above the floor where each line's descent starts (above the tallest object)."""
+    descent_speed: float = 0.05
+    """m/s of the guarded descent to the scan plane: slow, as the fingertips' undersides have no sensor
+    and the hand's momentum is what hits an object under it."""
+    rise_speed: float = 0.2
+    """m/s of the rise back to the hover height after a line."""
+    backoff: float = 0.01
+    """m the hand backs off along the line after a touch (or a block) before it rises, so it does not
+    drag the object up with it."""
+    stop_force: float = 5.0
+    """N: the guarded moves of the scan stop when a pad's force or the arm's effort on the links without
+    a sensor rises by this much (the arm's own contact monitoring, behind the fingertip threshold)."""
+    light_threshold: float = 0.35
+    """N: a touch is also a mean force (vector) above this over the last ``light_window`` samples, against
+    the sensors' rest reading at the hover: a light object slides ahead of the probe on a push of its
+    friction (0.2-0.5 N for 50-80 g), below the one-sample ``force_threshold``."""
+    light_window: int = 15
+    """Samples of that mean (at 100 Hz, 0.15 s); with the 0.2 N sensor noise it has 0.05 N of noise."""
+    rest_s: float = 0.2
+    """s the hand rests at the hover after the tare: the mean of those samples is the rest reading."""
 
     def palm_yaw(self, direction: tuple[float, float]) -> float:
         return math.atan2(direction[1], direction[0]) - self.lead
@@ -89,10 +111,13 @@ class ScanWorkspace(HardwareBehaviour):
     fixed pattern, or the most informative line for the current belief).
 
     Each line: move_to above its start at ``hover_height`` (probe tip above the floor), tare the sensors,
-    a guarded descent (a touch there skips the line), the sweep until a touch or the line's end, then
-    straight up. A touch felt by the probe finger is a contact at the probe tip, one felt by another
-    finger a contact where that finger's sensor is (``ProbeGeometry.touch_points``; without them, the
-    line ends as free up to that point).
+    a slow guarded descent, the sweep until a touch or the line's end, a short back-off along the line,
+    then straight up. A descent that meets something (a touch, or the arm stopped short by its force
+    limit) rises and sweeps the line the other way instead. A touch felt by the probe finger is a contact
+    at the probe tip, one felt by another finger a contact where that finger's sensor is
+    (``ProbeGeometry.touch_points``; without them, the line ends as free up to that point); a sweep the
+    arm stopped short without a touch (a phalanx or the palm met the object) is free up to there.
+    Guarded moves pass ``force_limit=probe.stop_force`` to the arm's ``move_linear``.
 
     HAL: gripper.set_mode/go_to (probe posture), arm.move_to / move_linear / stop / pose,
     sensors.tare / read.
@@ -101,12 +126,13 @@ class ScanWorkspace(HardwareBehaviour):
 
     def __init__(self, scan_cfg: ScanConfig, make_filter: Callable[[np.random.Generator], ParticleFilter],
                  box_center: tuple[float, float], box_size: tuple[float, float], floor_z: float,
-                 probe: ProbeGeometry, hover_height: float = 0.15, descent_speed: float = 0.2,
+                 probe: ProbeGeometry, hover_height: float | None = None, descent_speed: float | None = None,
                  name: str = "Scan") -> None:
         super().__init__(name)
         self.cfg, self.make_filter, self.probe = scan_cfg, make_filter, probe
         self.box_center, self.box_size, self.floor_z = box_center, box_size, floor_z
-        self.hover_height, self.descent_speed = hover_height, descent_speed
+        self.hover_height = probe.hover_height if hover_height is None else hover_height
+        self.descent_speed = probe.descent_speed if descent_speed is None else descent_speed
         self.probe_index = "ABC".index(scan_cfg.probe_finger)
         self.keys(write=("belief", "probes", "beliefs", "estimate", "spread"))
         self.rng: np.random.Generator | None = None
@@ -175,10 +201,21 @@ class ScanWorkspace(HardwareBehaviour):
             if not arm.is_moving():
                 sensors.tare()  # in the air: zero the sensors before any touch
                 sensors.read()
-                arm.move_linear(*self._palm_xyz(*self.line.start), speed=self.descent_speed)
+                self.rest: list[np.ndarray] = []
+                self.rest_until = self.robot.clock.now() + self.probe.rest_s
+                self.phase = "rest"
+        elif self.phase == "rest":  # the rest reading: what the sensors read with nothing touching
+            self.rest += [smp.values.reshape(3, 4)[:, 1:] for smp in sensors.read()]
+            if self.robot.clock.now() >= self.rest_until:
+                self.baseline = np.mean(self.rest, axis=0) if self.rest else np.zeros((3, 3))
+                self.window: deque[np.ndarray] = deque(maxlen=max(1, self.probe.light_window))
+                self.goal = self._palm_xyz(*self.line.start)
+                self._move(self.goal, self.descent_speed)
                 self.phase = "descend"
         elif self.phase == "descend":
-            if self._touch() is not None:  # something under the hand: sweep this line the other way
+            touched = self._touch() is not None
+            if touched or (not arm.is_moving() and not self._reached()):
+                # something under the hand: sweep this line the other way
                 arm.stop()
                 if not self.reversed:
                     p = self.planned
@@ -187,7 +224,8 @@ class ScanWorkspace(HardwareBehaviour):
                 self._rise()
             elif not arm.is_moving():
                 self.path = [self._tip()]
-                arm.move_linear(*self._palm_xyz(*self.line.end), speed=self.cfg.speed)
+                self.goal = self._palm_xyz(*self.line.end)
+                self._move(self.goal, self.cfg.speed)
                 self.phase = "probe"
         elif self.phase == "probe":
             finger = self._touch()
@@ -201,21 +239,49 @@ class ScanWorkspace(HardwareBehaviour):
                 else:  # the hand ran into the object beside the probe: free up to here, location unknown
                     self._book(None, stop=tip)
             elif not arm.is_moving():
-                self._book(None, stop=None)
+                # at the end: free; stopped short by the arm's force limit: free up to here
+                self._book(None, stop=None if self._reached() else tip)
+        elif self.phase == "backoff":
+            if not arm.is_moving():
+                self._rise()
         elif self.phase == "retreat":
             if not arm.is_moving():
                 self.phase = "next"
         return Status.RUNNING
 
+    def _move(self, xyz: tuple[float, float, float], speed: float) -> None:
+        """A guarded straight line: stops on ``probe.stop_force`` where the arm supports a force limit."""
+        assert self.robot is not None
+        self.robot.arm.move_linear(*xyz, speed=speed, force_limit=self.probe.stop_force)
+
+    def _reached(self, tol: float = 0.004) -> bool:
+        """Whether the palm is within ``tol`` of the current motion's goal (else it was stopped short)."""
+        assert self.robot is not None
+        p = self.robot.arm.pose()
+        gx, gy, gz = self.goal
+        return math.sqrt((p.x - gx) ** 2 + (p.y - gy) ** 2 + (p.z - gz) ** 2) < tol
+
     def _touch(self) -> int | None:
-        """The finger whose force magnitude exceeds the threshold in the samples since the last call."""
+        """The finger touched in the samples since the last call: one sample's force magnitude above
+        ``force_threshold``, or the mean force over the last ``light_window`` samples (less the rest
+        reading) above ``light_threshold``; the finger with the larger force when several are."""
         assert self.robot is not None
         samples = self.robot.sensors.read()
         if not samples:
             return None
         mags = np.stack([s.values[0::4] for s in samples]).max(axis=0)
         finger = int(np.argmax(mags))
-        return finger if mags[finger] > self.cfg.force_threshold else None
+        if mags[finger] > self.cfg.force_threshold:
+            return finger
+        k = self.window.maxlen or 1
+        for smp in samples:
+            self.window.append(smp.values.reshape(3, 4)[:, 1:] - self.baseline)
+            if len(self.window) >= k:
+                mean = np.linalg.norm(np.mean(self.window, axis=0), axis=1)
+                finger = int(np.argmax(mean))
+                if mean[finger] > self.probe.light_threshold:
+                    return finger
+        return None
 
     def _tip(self) -> tuple[float, float]:
         assert self.robot is not None
@@ -230,8 +296,22 @@ class ScanWorkspace(HardwareBehaviour):
         """Straight up to the hover height: off the object and clear of the walls."""
         assert self.robot is not None
         here = self.robot.arm.pose()
-        self.robot.arm.move_linear(here.x, here.y, self.hover.z, speed=self.descent_speed)
+        self.robot.arm.move_linear(here.x, here.y, self.hover.z, speed=self.probe.rise_speed)
         self.phase = "retreat"
+
+    def _back_off(self) -> None:
+        """Back along the line by ``probe.backoff`` (the swept, free side), then rise: the hand leaves a
+        touch without dragging the object up."""
+        assert self.robot is not None and self.line is not None
+        here = self.robot.arm.pose()
+        ux, uy = self.line.direction
+        sx, sy = self._palm_xyz(*self.line.start)[:2]
+        back = min(self.probe.backoff, max(0.0, (here.x - sx) * ux + (here.y - sy) * uy))
+        if back < 1e-3:
+            self._rise()
+            return
+        self.robot.arm.move_linear(here.x - back * ux, here.y - back * uy, here.z, speed=self.descent_speed)
+        self.phase = "backoff"
 
     def _book(self, contact: tuple[float, float] | None, stop: tuple[float, float] | None) -> None:
         assert self.robot is not None and self.line is not None
@@ -244,9 +324,12 @@ class ScanWorkspace(HardwareBehaviour):
         self.bb.beliefs = [*self.bb.beliefs, snap]
         self.bb.estimate, self.bb.spread = snap.estimate, snap.spread
         n = len(self.bb.probes)
-        what = "contact" if contact else ("stopped by B/C" if stop is not None else "free")
+        what = "contact" if contact else ("stopped short" if stop is not None else "free")
         self.feedback_message = f"scan {n}/{self.cfg.n_scans}: {what}, spread {100 * snap.spread:.1f} cm"
-        self._rise()
+        if stop is None:
+            self._rise()
+        else:
+            self._back_off()
 
     def _finish(self) -> Status:
         snap = self.pf.snapshot()

@@ -71,6 +71,7 @@ class FakeArm(Lifecycle, Faulty):
         self._t = clock.now()
         self.blocked_below = blocked_below
         self.stops = 0
+        self.force_limits: list[float | None] = []
         clock.listeners.append(self._advance)
 
     def _advance(self, t: float) -> None:
@@ -94,7 +95,10 @@ class FakeArm(Lifecycle, Faulty):
         self._move_speed = self.speed if speed is None else speed
         self._target = pose
 
-    def move_linear(self, x: float, y: float, z: float, speed: float | None = None) -> None:
+    def move_linear(self, x: float, y: float, z: float, speed: float | None = None, *,
+                    force_limit: float | None = None) -> None:
+        """A straight line; the fake feels no force, so ``force_limit`` is only recorded."""
+        self.force_limits.append(force_limit)
         self.move_to(GraspPose(x, y, z, self._pose.theta), speed)
 
     def stop(self) -> None:

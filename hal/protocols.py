@@ -52,13 +52,15 @@ class Arm(Device, Protocol):
     """Moves the gripper in planar top-down poses and along straight Cartesian lines.
 
     ``move_to`` reaches a grasp pose by a collision-free route (over the box walls); ``move_linear``
-    moves the palm in a straight line at ``speed`` (m/s) keeping the yaw, and stops early when the
-    configured contact-force limit is exceeded. Both raise :class:`~gws.hal.errors.MotionError` for
-    targets outside the workspace or the safety limits."""
+    moves the palm in a straight line at ``speed`` (m/s) keeping the yaw, and stops early when a contact
+    force rises above ``force_limit`` (N; default and ceiling: the safety limit), which makes it a
+    guarded move. Both raise :class:`~gws.hal.errors.MotionError` for targets outside the workspace or
+    the safety limits."""
 
     def move_to(self, pose: GraspPose, speed: float | None = None) -> None: ...
 
-    def move_linear(self, x: float, y: float, z: float, speed: float | None = None) -> None: ...
+    def move_linear(self, x: float, y: float, z: float, speed: float | None = None, *,
+                    force_limit: float | None = None) -> None: ...
 
     def stop(self) -> None: ...
 

@@ -10,9 +10,11 @@ and a ``maxForce`` (FEASIBILITY.md), so the gripper pushes on what it meets with
   route clear, the gripper is teleported to the goal instead: free-space transit is not what the
   simulation is for. Otherwise the route runs dynamically at ``speed``.
 - ``move_linear(x, y, z, speed)`` is always dynamic: a straight line at ``speed`` that stops early when a
-  fingertip pad's force, or the table/walls' push on the gripper, rises by more than
-  ``safety.max_fingertip_force`` over its value at the start (so it works as a touch probe, and a lift
-  does not stop on the grip force itself). A path through a wall is refused up front.
+  fingertip pad's force, the table/walls' push on the gripper or the object's push on a link without a
+  sensor (the arm's own effort monitoring) rises by more than ``safety.max_fingertip_force`` over its
+  value at the start (so a lift does not stop on the grip force itself), or by more than
+  ``force_limit`` when the caller gives one: a guarded move, as the touch probe moves, that stops on a
+  light push of the phalanges or the palm too. A path through a wall is refused up front.
 
 Poses are :class:`~gws.hal.types.GraspPose`: the palm underside's centre and the yaw, fingers down. Every
 target is checked against the box (the palm centre stays inside the inner extent) and the height limits
@@ -168,8 +170,9 @@ class SimWristArm(Lifecycle):
                     force_limit: float | None = None) -> None:
         """A straight line to (x, y, z) keeping the yaw, at ``speed`` (m/s), stopping early on force.
 
-        ``force_limit`` (N, default ``safety.max_fingertip_force``, never above it) is the rise of any pad's
-        force over its value at the start that stops the motion."""
+        ``force_limit`` (N, default ``safety.max_fingertip_force``, never above it) is the rise over its value
+        at the start, of any pad's force or of the push of the table/walls or of the object on the links
+        without a sensor, that stops the motion (see ``_forces``)."""
         self.require_active()
         self._check_target(x, y, z)
         limit = float(self.safety.max_fingertip_force)
