@@ -68,6 +68,8 @@ scan:
   light_threshold: 0.35     # N: also a touch, the mean force over light_window samples: a 50-80 g object slides on 0.2-0.5 N
   light_window: 15          # samples (0.15 s at 100 Hz): 0.05 N of noise left in that mean
   rest_s: 0.2               # s resting at the hover after the tare: the mean there is the sensors' rest reading
+  target_spread: 0.03       # m: after the n_scans lines, scan on (most informative line) while the belief is wider
+  max_scans: 14             # lines of one localization at most, those extra ones included
 
 policy:                     # the paper's baselines until learned models are configured
   initial: random

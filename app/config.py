@@ -121,7 +121,8 @@ class ScanSection:
     speed: float = spec(0.07, lo=0.005, hi=1.0, doc="m/s along the line")
     force_threshold: float = spec(1.0, lo=0.05, hi=50.0, doc="N on the probe: contact")
     probe_height: float = spec(0.02, lo=0.0, hi=0.3, doc="m above the box floor")
-    margin: float = spec(0.005, lo=0.0, hi=0.2, doc="m from the walls to the scan lines (plus the hand's half width at the sides)")
+    margin: float = spec(0.005, lo=0.0, hi=0.2,
+                         doc="m from the walls to the scan lines (plus the hand's half width at the sides)")
     fixed_axis: str = spec("x", choices=("x", "y"), doc="fixed pattern: lines run along this axis")
     object_radius: float = spec(0.03, lo=0.0, hi=0.2, doc="info_gain: prior object radius")
     hover_height: float = spec(0.15, lo=0.0, hi=0.4, doc="m, probe tip above the floor at a descent's start")
@@ -132,6 +133,8 @@ class ScanSection:
     light_threshold: float = spec(0.35, lo=0.01, hi=50.0, doc="N: a touch, as the mean over light_window samples")
     light_window: int = spec(15, lo=1, hi=1000, doc="samples of that mean")
     rest_s: float = spec(0.2, lo=0.0, hi=5.0, doc="s at the hover after the tare: the sensors' rest reading")
+    target_spread: float = spec(0.03, lo=0.0, hi=1.0, doc="m: scan on (by information) while the belief is wider")
+    max_scans: int = spec(14, lo=1, hi=500, doc="lines of one localization at most, extra ones included")
 
 
 @dataclass(frozen=True)

@@ -52,7 +52,10 @@ class EpisodeSummary:
     success: bool
     trials: int
     localization_error_m: float | None
+    """Estimate vs where the object is when localization ends (the scans may have pushed it)."""
     spread_m: float | None
+    pushed_m: float | None
+    """How far the scans moved the object (simulation only)."""
     sim_time_s: float
     wall_time_s: float
     reason: str = ""
@@ -113,6 +116,8 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
     clock, period = robot.clock, 1.0 / cfg.run.tick_hz
     t0_sim, t0_wall = clock.now(), time.monotonic()
     deadline = t0_wall + cfg.run.episode_timeout_s
+    localize = next(n for n in root.iterate() if n.name == "Localize")
+    located: tuple[float, float] | None = None  # where the object is when localization ends
     with TreeView(root, blackboard_values, live=view_live, stream=stream, clock=clock.now) as view:
         while True:
             if interrupt.count and _bb("fault") is None:
@@ -121,6 +126,8 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
                 py_trees.blackboard.Blackboard.set(
                     f"{NAMESPACE}/fault", f"episode timed out after {cfg.run.episode_timeout_s:g} s")
             tree.tick()
+            if located is None and localize.status is Status.SUCCESS:
+                located = session.object_xy()
             view.update(force=root.status is not Status.RUNNING)
             if root.status is not Status.RUNNING:
                 break
@@ -130,12 +137,14 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
     success = bool(_bb("success", False)) and root.status is Status.SUCCESS
     outcome = "safe_stop" if root.status is not Status.SUCCESS else ("success" if success else "failure")
     estimate = _bb("estimate")
-    err = None
-    if truth.xy is not None and estimate is not None:
-        err = float(np.hypot(estimate[0] - truth.xy[0], estimate[1] - truth.xy[1]))
+    err = pushed = None
+    if located is not None and estimate is not None:
+        err = float(np.hypot(estimate[0] - located[0], estimate[1] - located[1]))
+        if truth.xy is not None:
+            pushed = float(np.hypot(located[0] - truth.xy[0], located[1] - truth.xy[1]))
     records = _bb("records", []) or []
     summary = EpisodeSummary(index, truth.name, truth.group, outcome, success, len(records), err,
-                             _bb("spread"), clock.now() - t0_sim, time.monotonic() - t0_wall, fault or "")
+                             _bb("spread"), pushed, clock.now() - t0_sim, time.monotonic() - t0_wall, fault or "")
     entry = EpisodeEntry(
         id=f"{index:04d}", seed=int(session.seed), outcome=outcome, success=success,
         interactions=[_interaction(r, j) for j, r in enumerate(records)],
@@ -157,11 +166,12 @@ def _interaction(record: Any, j: int) -> InteractionEntry:
 
 def print_summary(console: Console, summaries: list[EpisodeSummary]) -> None:
     table = Table(title="gws-run episodes")
-    for col in ("#", "object", "set", "outcome", "trials", "loc. error", "time (sim / wall)"):
+    for col in ("#", "object", "set", "outcome", "trials", "loc. error", "pushed", "time (sim / wall)"):
         table.add_column(col)
     for s in summaries:
         err = "-" if s.localization_error_m is None else f"{100 * s.localization_error_m:.1f} cm"
-        table.add_row(str(s.episode), s.object, s.group or "-", s.outcome, str(s.trials), err,
+        pushed = "-" if s.pushed_m is None else f"{100 * s.pushed_m:.1f} cm"
+        table.add_row(str(s.episode), s.object, s.group or "-", s.outcome, str(s.trials), err, pushed,
                       f"{s.sim_time_s:.1f} s / {s.wall_time_s:.1f} s")
     console.print(table)
     console.print(totals_line(summaries))

@@ -248,7 +248,7 @@ def localize_main(args: argparse.Namespace, console: Console) -> int:
                 truth = session.begin_episode(i, rng)
                 parts = tree_parts(cfg)
                 scan = ScanWorkspace(parts.scan, parts.make_filter, parts.box_center, parts.box_size,
-                                     parts.floor_z, parts.probe)
+                                     parts.floor_z, parts.probe, parts.probe_motion)
                 scan.setup(robot=session.robot, rng=rng)
                 t0 = session.robot.clock.now()
                 while True:

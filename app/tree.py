@@ -35,7 +35,7 @@ from gws.app.config import GraspConfig
 from gws.behaviors.decide import Encode, FreshGrasp, Stability
 from gws.behaviors.grasp import Adjust, InitialGrasp, LiftAndVerify
 from gws.behaviors.safety import SafeStop, StageTimeout, fault_guard
-from gws.behaviors.scan import Localize, ProbeGeometry, ScanWorkspace
+from gws.behaviors.scan import Localize, ProbeGeometry, ProbeMotion, ScanWorkspace
 from gws.hal.types import GraspPose
 from gws.planners.particle_filter import ParticleFilter
 from gws.planners.policies import HapticEncoder, RegraspPolicy, StabilityEstimator
@@ -52,6 +52,7 @@ class TreeParts:
     box_size: tuple[float, float]
     floor_z: float
     probe: ProbeGeometry
+    probe_motion: ProbeMotion
     grasp: GraspConfig
     initial_policy: object
     encoder: HapticEncoder
@@ -106,7 +107,7 @@ def create_root(parts: TreeParts) -> py_trees.behaviour.Behaviour:
     g = parts.grasp
     leaves = Leaves(
         scan=ScanWorkspace(parts.scan, parts.make_filter, parts.box_center, parts.box_size, parts.floor_z,
-                           parts.probe),
+                           parts.probe, parts.probe_motion),
         localize=Localize(),
         initial=InitialGrasp(parts.initial_policy, g),
         fresh=FreshGrasp(),

@@ -15,7 +15,7 @@ import numpy as np
 
 from gws.app.config import Config
 from gws.app.tree import TreeParts
-from gws.behaviors.scan import ProbeGeometry
+from gws.behaviors.scan import ProbeGeometry, ProbeMotion
 from gws.hal.robot import Robot
 from gws.hal.types import GraspPose, GripperMode
 from gws.planners.particle_filter import MeasurementModel, ParticleFilter
@@ -41,19 +41,21 @@ TOUCH_POINTS = ((0.0, PROBE_LEAD), (0.033, -0.043), (-0.033, -0.043))
 face forward (towards A) and sweep the bands beside the probe."""
 
 
-def probe_geometry(cfg: Config | None = None) -> ProbeGeometry:
+def probe_geometry() -> ProbeGeometry:
     """Finger A is the probe: fingers vertical in basic mode, the palm yawed so that A leads the scan with
-    the sensor shell on its back; B and C trail it, pads forward. The probe's motions (hover height,
-    descent and rise speeds, back-off, guarded-move force) come from ``cfg.scan`` (else the defaults)."""
-    motion = {}
-    if cfg is not None:
-        s = cfg.scan
-        motion = dict(hover_height=s.hover_height, descent_speed=s.descent_speed, rise_speed=s.rise_speed,
-                      backoff=s.backoff, stop_force=s.stop_force, light_threshold=s.light_threshold,
-                      light_window=s.light_window, rest_s=s.rest_s)
+    the sensor shell on its back; B and C trail it, pads forward."""
     return ProbeGeometry(offset=(0.0, PROBE_LEAD, PROBE_REACH), lead=math.pi / 2, mode=GripperMode.BASIC,
                          position=PROBE_POSITION, rear=HAND_REAR, half_width=HAND_HALF_WIDTH,
-                         touch_points=TOUCH_POINTS, **motion)
+                         touch_points=TOUCH_POINTS)
+
+
+def probe_motion(cfg: Config) -> ProbeMotion:
+    """How the probe moves and when a touch counts, from ``cfg.scan``."""
+    s = cfg.scan
+    return ProbeMotion(hover_height=s.hover_height, descent_speed=s.descent_speed, rise_speed=s.rise_speed,
+                       backoff=s.backoff, stop_force=s.stop_force, light_threshold=s.light_threshold,
+                       light_window=s.light_window, rest_s=s.rest_s, target_spread=s.target_spread,
+                       max_scans=s.max_scans)
 
 
 def pose_limits(cfg: Config):  # noqa: ANN201 - returns a clipping function
@@ -100,7 +102,7 @@ def tree_parts(cfg: Config) -> TreeParts:
     """Everything :func:`gws.app.tree.create_root` needs, from the configuration (no hardware)."""
     return TreeParts(
         scan=scan_config(cfg), make_filter=filter_factory(cfg), box_center=tuple(cfg.workspace.center),
-        box_size=tuple(cfg.workspace.size), floor_z=cfg.workspace.table_height, probe=probe_geometry(cfg),
+        box_size=tuple(cfg.workspace.size), floor_z=cfg.workspace.table_height, probe=probe_geometry(), probe_motion=probe_motion(cfg),
         grasp=cfg.grasp, initial_policy=initial_policy(cfg), encoder=NoEncoder(), stability=LiftTest(),
         regrasp=RandomRegrasp(), limits=pose_limits(cfg), p_threshold=cfg.policy.p_threshold,
         max_trials=cfg.policy.max_trials, scan_timeout_s=cfg.run.scan_timeout_s,
@@ -135,6 +137,10 @@ class Session:
 
     def begin_episode(self, index: int, rng: np.random.Generator) -> Truth:
         return Truth()
+
+    def object_xy(self) -> tuple[float, float] | None:
+        """Where the object is now, if the backend knows (the simulator does; the robot does not)."""
+        return None
 
     def judge(self) -> bool:
         """On the robot: held = every finger stopped by contact while closing (gDTx = 2) short of 255."""
@@ -188,6 +194,10 @@ class SimSession(Session):
         return Truth(name=spec.name, group=str(getattr(spec, "set", "") or ""), material=spec.material,
                      set_name=self.object_set.name, xy=(float(pos[0]), float(pos[1])),
                      pose=(float(pos[0]), float(pos[1]), float(pos[2]), yaw_now)) if placed else Truth()
+
+    def object_xy(self) -> tuple[float, float] | None:
+        pose = self.world.object_pose()
+        return None if pose is None else (float(pose[0][0]), float(pose[0][1]))
 
     def judge(self) -> bool:
         return bool(self.world.object_lifted(self.cfg.grasp.success_height))

@@ -3,6 +3,7 @@ belief out. The particle filter and the scan planner come from :mod:`gws.planner
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from collections.abc import Callable
@@ -38,6 +39,27 @@ class ProbeGeometry:
     touch_points: tuple[tuple[float, float], ...] = ()
     """Per finger A, B, C: where (forward, left) in the palm frame a touch felt by its sensor is, for the
     fingers beside and behind the probe; empty = only the probe finger locates contacts."""
+
+    def palm_yaw(self, direction: tuple[float, float]) -> float:
+        return math.atan2(direction[1], direction[0]) - self.lead
+
+    def palm_for_tip(self, x: float, y: float, z: float, yaw: float) -> GraspPose:
+        """The palm pose that puts the probe tip at (x, y, z) with palm yaw ``yaw``."""
+        fx, fy, down = self.offset
+        c, s = math.cos(yaw), math.sin(yaw)
+        return GraspPose(x - (c * fx - s * fy), y - (s * fx + c * fy), z + down, yaw)
+
+    def tip_of(self, palm: GraspPose, finger: int | None = None) -> tuple[float, float]:
+        """World (x, y) of the probe tip, or of where finger ``finger``'s sensor touches."""
+        fx, fy = self.offset[:2] if finger is None or not self.touch_points else self.touch_points[finger]
+        c, s = math.cos(palm.theta), math.sin(palm.theta)
+        return (palm.x + c * fx - s * fy, palm.y + s * fx + c * fy)
+
+
+@dataclass(frozen=True)
+class ProbeMotion:
+    """How the probe moves and what counts as a touch (``scan:`` in config), and when to stop scanning."""
+
     hover_height: float = 0.15
     """m of the probe tip above the floor where each line's descent starts (above the tallest object)."""
     descent_speed: float = 0.05
@@ -59,21 +81,11 @@ class ProbeGeometry:
     """Samples of that mean (at 100 Hz, 0.15 s); with the 0.2 N sensor noise it has 0.05 N of noise."""
     rest_s: float = 0.2
     """s the hand rests at the hover after the tare: the mean of those samples is the rest reading."""
-
-    def palm_yaw(self, direction: tuple[float, float]) -> float:
-        return math.atan2(direction[1], direction[0]) - self.lead
-
-    def palm_for_tip(self, x: float, y: float, z: float, yaw: float) -> GraspPose:
-        """The palm pose that puts the probe tip at (x, y, z) with palm yaw ``yaw``."""
-        fx, fy, down = self.offset
-        c, s = math.cos(yaw), math.sin(yaw)
-        return GraspPose(x - (c * fx - s * fy), y - (s * fx + c * fy), z + down, yaw)
-
-    def tip_of(self, palm: GraspPose, finger: int | None = None) -> tuple[float, float]:
-        """World (x, y) of the probe tip, or of where finger ``finger``'s sensor touches."""
-        fx, fy = self.offset[:2] if finger is None or not self.touch_points else self.touch_points[finger]
-        c, s = math.cos(palm.theta), math.sin(palm.theta)
-        return (palm.x + c * fx - s * fy, palm.y + s * fx + c * fy)
+    target_spread: float = 0.0
+    """m: after the planned lines, keep scanning (the most informative line each time) while the belief's
+    spread is above this, e.g. when the object rolled away after a touch; 0 = never."""
+    max_scans: int = 0
+    """The most lines of a localization, the extra ones included."""
 
 
 def clip_line(line: ScanLine, lo: tuple[float, float], hi: tuple[float, float], probe: ProbeGeometry,
@@ -117,7 +129,7 @@ class ScanWorkspace(HardwareBehaviour):
     at the probe tip, one felt by another finger a contact where that finger's sensor is
     (``ProbeGeometry.touch_points``; without them, the line ends as free up to that point); a sweep the
     arm stopped short without a touch (a phalanx or the palm met the object) is free up to there.
-    Guarded moves pass ``force_limit=probe.stop_force`` to the arm's ``move_linear``.
+    Guarded moves pass ``force_limit=motion.stop_force`` to the arm's ``move_linear``.
 
     HAL: gripper.set_mode/go_to (probe posture), arm.move_to / move_linear / stop / pose,
     sensors.tare / read.
@@ -126,13 +138,11 @@ class ScanWorkspace(HardwareBehaviour):
 
     def __init__(self, scan_cfg: ScanConfig, make_filter: Callable[[np.random.Generator], ParticleFilter],
                  box_center: tuple[float, float], box_size: tuple[float, float], floor_z: float,
-                 probe: ProbeGeometry, hover_height: float | None = None, descent_speed: float | None = None,
-                 name: str = "Scan") -> None:
+                 probe: ProbeGeometry, motion: ProbeMotion | None = None, name: str = "Scan") -> None:
         super().__init__(name)
         self.cfg, self.make_filter, self.probe = scan_cfg, make_filter, probe
+        self.motion = motion or ProbeMotion()
         self.box_center, self.box_size, self.floor_z = box_center, box_size, floor_z
-        self.hover_height = probe.hover_height if hover_height is None else hover_height
-        self.descent_speed = probe.descent_speed if descent_speed is None else descent_speed
         self.probe_index = "ABC".index(scan_cfg.probe_finger)
         self.keys(write=("belief", "probes", "beliefs", "estimate", "spread"))
         self.rng: np.random.Generator | None = None
@@ -152,6 +162,9 @@ class ScanWorkspace(HardwareBehaviour):
         size[lateral] = max(size[lateral] - 2 * self.probe.half_width, 1e-3)
         self.planner = ScanPlanner(self.cfg, self.box_center, (size[0], size[1]), floor_z=self.floor_z,
                                    rng=self.rng)
+        self.extra = ScanPlanner(dataclasses.replace(self.cfg, pattern="info_gain", allow_repeats=True),
+                                 self.box_center, (size[0], size[1]), floor_z=self.floor_z, rng=self.rng)
+        self.extra_scans = 0
         self.bb.belief = self.pf
         self.bb.probes, self.bb.beliefs = [], []
         self.skipped = 0
@@ -185,6 +198,9 @@ class ScanWorkspace(HardwareBehaviour):
                 self.line, self.pending, self.reversed = self.pending, None, True
             else:
                 planned = self.planner.next_line(self.pf.particles, self.pf.weights)
+                if planned is None and self._more_needed():
+                    planned = self.extra.best_line(self.pf.particles, self.pf.weights)
+                    self.extra_scans += 1
                 if planned is None:
                     return self._finish()
                 self.planned = planned
@@ -194,7 +210,7 @@ class ScanWorkspace(HardwareBehaviour):
                     self.skipped += 1
                     return Status.RUNNING
             self.yaw = self.probe.palm_yaw(self.line.direction)
-            self.hover = self.probe.palm_for_tip(*self.line.start, self.floor_z + self.hover_height, self.yaw)
+            self.hover = self.probe.palm_for_tip(*self.line.start, self.floor_z + self.motion.hover_height, self.yaw)
             arm.move_to(self.hover)
             self.phase = "hover"
         elif self.phase == "hover":
@@ -202,15 +218,15 @@ class ScanWorkspace(HardwareBehaviour):
                 sensors.tare()  # in the air: zero the sensors before any touch
                 sensors.read()
                 self.rest: list[np.ndarray] = []
-                self.rest_until = self.robot.clock.now() + self.probe.rest_s
+                self.rest_until = self.robot.clock.now() + self.motion.rest_s
                 self.phase = "rest"
         elif self.phase == "rest":  # the rest reading: what the sensors read with nothing touching
             self.rest += [smp.values.reshape(3, 4)[:, 1:] for smp in sensors.read()]
             if self.robot.clock.now() >= self.rest_until:
                 self.baseline = np.mean(self.rest, axis=0) if self.rest else np.zeros((3, 3))
-                self.window: deque[np.ndarray] = deque(maxlen=max(1, self.probe.light_window))
+                self.window: deque[np.ndarray] = deque(maxlen=max(1, self.motion.light_window))
                 self.goal = self._palm_xyz(*self.line.start)
-                self._move(self.goal, self.descent_speed)
+                self._move(self.goal, self.motion.descent_speed)
                 self.phase = "descend"
         elif self.phase == "descend":
             touched = self._touch() is not None
@@ -252,7 +268,7 @@ class ScanWorkspace(HardwareBehaviour):
     def _move(self, xyz: tuple[float, float, float], speed: float) -> None:
         """A guarded straight line: stops on ``probe.stop_force`` where the arm supports a force limit."""
         assert self.robot is not None
-        self.robot.arm.move_linear(*xyz, speed=speed, force_limit=self.probe.stop_force)
+        self.robot.arm.move_linear(*xyz, speed=speed, force_limit=self.motion.stop_force)
 
     def _reached(self, tol: float = 0.004) -> bool:
         """Whether the palm is within ``tol`` of the current motion's goal (else it was stopped short)."""
@@ -260,6 +276,12 @@ class ScanWorkspace(HardwareBehaviour):
         p = self.robot.arm.pose()
         gx, gy, gz = self.goal
         return math.sqrt((p.x - gx) ** 2 + (p.y - gy) ** 2 + (p.z - gz) ** 2) < tol
+
+    def _more_needed(self) -> bool:
+        """Past the planned lines: another one while the belief is still wide and lines are left."""
+        m = self.motion
+        lines = self.planner.n_planned + self.extra_scans
+        return m.target_spread > 0 and self.pf.spread > m.target_spread and lines < m.max_scans
 
     def _touch(self) -> int | None:
         """The finger touched in the samples since the last call: one sample's force magnitude above
@@ -279,7 +301,7 @@ class ScanWorkspace(HardwareBehaviour):
             if len(self.window) >= k:
                 mean = np.linalg.norm(np.mean(self.window, axis=0), axis=1)
                 finger = int(np.argmax(mean))
-                if mean[finger] > self.probe.light_threshold:
+                if mean[finger] > self.motion.light_threshold:
                     return finger
         return None
 
@@ -296,7 +318,7 @@ class ScanWorkspace(HardwareBehaviour):
         """Straight up to the hover height: off the object and clear of the walls."""
         assert self.robot is not None
         here = self.robot.arm.pose()
-        self.robot.arm.move_linear(here.x, here.y, self.hover.z, speed=self.probe.rise_speed)
+        self.robot.arm.move_linear(here.x, here.y, self.hover.z, speed=self.motion.rise_speed)
         self.phase = "retreat"
 
     def _back_off(self) -> None:
@@ -306,11 +328,11 @@ class ScanWorkspace(HardwareBehaviour):
         here = self.robot.arm.pose()
         ux, uy = self.line.direction
         sx, sy = self._palm_xyz(*self.line.start)[:2]
-        back = min(self.probe.backoff, max(0.0, (here.x - sx) * ux + (here.y - sy) * uy))
+        back = min(self.motion.backoff, max(0.0, (here.x - sx) * ux + (here.y - sy) * uy))
         if back < 1e-3:
             self._rise()
             return
-        self.robot.arm.move_linear(here.x - back * ux, here.y - back * uy, here.z, speed=self.descent_speed)
+        self.robot.arm.move_linear(here.x - back * ux, here.y - back * uy, here.z, speed=self.motion.descent_speed)
         self.phase = "backoff"
 
     def _book(self, contact: tuple[float, float] | None, stop: tuple[float, float] | None) -> None:

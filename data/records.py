@@ -8,7 +8,8 @@ place, so a crash never leaves a half-written record. Layout (schema version 1):
     /episodes/<id>/             attrs: id, seed, object_name, object_material, object_set, object_group,
                                        true_pose [x, y, z, yaw] (NaN when unknown, e.g. on the robot),
                                        outcome ("success" | "failure" | "safe_stop"), success, fault,
-                                       estimate [x, y], localization_error (m, NaN when unknown),
+                                       estimate [x, y], localization_error (m, vs the object's
+                                       position when localization ended; NaN when unknown),
                                        n_trials, sim_time_s, wall_time_s
         probes/                 start (K, 2), end (K, 2), z (K,), contact (K, 2) (NaN = free scan),
                                 path (M, 2) fingertip path of all scans, path_index (K + 1,) into it

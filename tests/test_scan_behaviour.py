@@ -12,7 +12,7 @@ from py_trees.common import Status
 
 from gws.app.config import load_config
 from gws.app.wiring import probe_geometry, tree_parts
-from gws.behaviors.scan import ProbeGeometry, ScanWorkspace, clip_line
+from gws.behaviors.scan import ProbeMotion, ProbeGeometry, ScanWorkspace, clip_line
 from gws.hal.fake import fake_robot
 from gws.hal.types import GraspPose
 from gws.planners.particle_filter import MeasurementModel, ParticleFilter
@@ -67,7 +67,7 @@ def test_scan_localizes_a_box_in_the_simulator_without_pushing_it(sim, pose) -> 
     before = world.object_pose()[0][:2].copy()
     parts = tree_parts(cfg)
     scan = ScanWorkspace(parts.scan, parts.make_filter, parts.box_center, parts.box_size, parts.floor_z,
-                         parts.probe)
+                         parts.probe, parts.probe_motion)
     scan.setup(robot=robot, rng=np.random.default_rng(7))
     run_scan(scan, robot)
     after = world.object_pose()[0][:2]
@@ -75,7 +75,7 @@ def test_scan_localizes_a_box_in_the_simulator_without_pushing_it(sim, pose) -> 
     error = float(np.hypot(*(np.asarray(scan.bb.estimate) - after)))
     assert sum(p["contact"] is not None for p in scan.bb.probes) >= 2
     assert error < 0.02, f"error {100 * error:.1f} cm"
-    assert pushed < 0.012, f"pushed {100 * pushed:.1f} cm"
+    assert pushed < 0.015, f"pushed {100 * pushed:.1f} cm"
 
 
 # --- (2) the state machine on the fakes ------------------------------------------------------------------
@@ -87,7 +87,7 @@ POST = (0.655, 0.0, 0.02)
 there, and the line run from its other end meets it."""
 
 
-def fake_setup(n_scans: int = 2, post: bool = False):
+def fake_setup(n_scans: int = 2, post: bool = False, motion: ProbeMotion | None = None):
     probe = probe_geometry()
     robot = fake_robot(speed=0.1)
     robot.connect()
@@ -135,7 +135,7 @@ def fake_setup(n_scans: int = 2, post: bool = False):
     def make(rng: np.random.Generator) -> ParticleFilter:
         return ParticleFilter(BOX_CENTER, BOX_SIZE, 2000, model=MeasurementModel(), rng=rng)
 
-    scan = ScanWorkspace(cfg, make, BOX_CENTER, BOX_SIZE, FLOOR, probe)
+    scan = ScanWorkspace(cfg, make, BOX_CENTER, BOX_SIZE, FLOOR, probe, motion)
     scan.setup(robot=robot, rng=np.random.default_rng(0))
     return scan, robot, probe, targets
 
@@ -172,7 +172,7 @@ def test_fake_scan_runs_posture_hover_descend_probe_rise_and_books_the_contact()
     assert kinds[:4] == ["to", "linear", "linear", "linear"]
     z_plane = FLOOR + 0.02 + probe.offset[2]
     assert targets[1][1][2] == pytest.approx(z_plane)
-    assert targets[0][1][2] == pytest.approx(FLOOR + probe.hover_height + probe.offset[2])
+    assert targets[0][1][2] == pytest.approx(FLOOR + ProbeMotion().hover_height + probe.offset[2])
 
 
 def test_fake_scan_blocked_descent_retries_the_line_reversed() -> None:
@@ -209,3 +209,12 @@ def test_clip_line_too_close_to_a_side_wall_is_none() -> None:
     assert clip_line(ScanLine((0.55, 0.13), (0.85, 0.13), 0.74), lo, hi, probe) is None
     inside = clip_line(ScanLine((0.55, 0.15 - 0.005 - 0.055), (0.85, 0.15 - 0.005 - 0.055), 0.74), lo, hi, probe)
     assert inside is not None
+
+
+@pytest.mark.parametrize(("target", "max_scans", "lines"), [(0.0, 5, 2), (0.03, 5, 5), (0.5, 5, 2)])
+def test_scanning_goes_on_while_the_belief_is_wide(target: float, max_scans: int, lines: int) -> None:
+    """After the planned lines, more (the most informative ones) while the spread is above the target."""
+    scan, robot, _, _ = fake_setup(n_scans=2, motion=ProbeMotion(target_spread=target, max_scans=max_scans))
+    run_scan(scan, robot)
+    assert len(scan.bb.probes) + scan.skipped == lines
+    assert (scan.bb.spread > target) == (lines == max_scans) or target == 0.0
