@@ -26,12 +26,19 @@ TRIAL_KEYS = ("grasp", "mode", "trial", "record", "records", "evaluated", "holdi
 
 
 class _Release:
-    """Puts a held object back down: lower to the grasp height, open, rise to the approach height."""
+    """Puts a held object back down: straight down to the grasp height, open, rise to the approach height.
+    Where the arm refuses the way down (a wall beside the closed hand) it opens where it is."""
 
     def __init__(self, robot: Any, pose: GraspPose, cfg: GraspConfig) -> None:
         self.robot, self.pose, self.cfg = robot, pose, cfg
         self.phase = "lower"
-        robot.arm.move_linear(pose.x, pose.y, pose.z + 0.01)
+        here = robot.arm.pose()
+        try:
+            robot.arm.move_linear(here.x, here.y, pose.z + 0.01)
+        except MotionError:  # the way down is refused (a wall beside the closed hand): let go from here
+            self.lowered = False
+        else:
+            self.lowered = True
 
     def update(self) -> bool:
         arm, gripper = self.robot.arm, self.robot.gripper
@@ -41,7 +48,11 @@ class _Release:
         elif self.phase == "open":
             done = not gripper.status().moving or self.robot.clock.now() - self.t_open > self.cfg.close_s
             if done:
-                arm.move_linear(self.pose.x, self.pose.y, self.pose.z + self.cfg.approach_height)
+                here = arm.pose()
+                try:
+                    arm.move_linear(here.x, here.y, max(here.z, self.pose.z + self.cfg.approach_height))
+                except MotionError:
+                    return True  # already as high as allowed
                 self.phase = "rise"
         elif self.phase == "rise" and not arm.is_moving():
             return True
