@@ -13,6 +13,7 @@ dataclass in :data:`DEVICE_TYPES`, which the real-hardware backends extend with
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import types
 import typing
@@ -40,7 +41,7 @@ def spec(default: Any = dataclasses.MISSING, *, lo: float | None = None, hi: flo
     """A schema field: its default, the allowed range or choices, a fixed list length, a description."""
     meta = {"lo": lo, "hi": hi, "choices": choices, "length": length, "doc": doc}
     if isinstance(default, list):
-        return field(default_factory=lambda d=default: list(d), metadata=meta)
+        return field(default_factory=functools.partial(list, default), metadata=meta)
     return field(default=default, metadata=meta)
 
 
@@ -372,7 +373,7 @@ def _check(value: Any, hint: Any, meta: Any, key: str, file: str) -> Any:
     if dataclasses.is_dataclass(hint):
         if not isinstance(value, dict):
             raise ConfigError(file, key, value, "a mapping", "is not a mapping")
-        return build_dataclass(hint, value, key, file)
+        return build_dataclass(typing.cast(type, hint), value, key, file)
     if origin is list:
         (item,) = typing.get_args(hint)
         n = meta.get("length")

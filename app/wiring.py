@@ -102,7 +102,8 @@ def tree_parts(cfg: Config) -> TreeParts:
     """Everything :func:`gws.app.tree.create_root` needs, from the configuration (no hardware)."""
     return TreeParts(
         scan=scan_config(cfg), make_filter=filter_factory(cfg), box_center=tuple(cfg.workspace.center),
-        box_size=tuple(cfg.workspace.size), floor_z=cfg.workspace.table_height, probe=probe_geometry(), probe_motion=probe_motion(cfg),
+        box_size=tuple(cfg.workspace.size), floor_z=cfg.workspace.table_height, probe=probe_geometry(),
+        probe_motion=probe_motion(cfg),
         grasp=cfg.grasp, initial_policy=initial_policy(cfg), encoder=NoEncoder(), stability=LiftTest(),
         regrasp=RandomRegrasp(), limits=pose_limits(cfg), p_threshold=cfg.policy.p_threshold,
         max_trials=cfg.policy.max_trials, scan_timeout_s=cfg.run.scan_timeout_s,

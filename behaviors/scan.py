@@ -210,7 +210,8 @@ class ScanWorkspace(HardwareBehaviour):
                     self.skipped += 1
                     return Status.RUNNING
             self.yaw = self.probe.palm_yaw(self.line.direction)
-            self.hover = self.probe.palm_for_tip(*self.line.start, self.floor_z + self.motion.hover_height, self.yaw)
+            sx, sy = self.line.start
+            self.hover = self.probe.palm_for_tip(sx, sy, self.floor_z + self.motion.hover_height, self.yaw)
             arm.move_to(self.hover)
             self.phase = "hover"
         elif self.phase == "hover":
@@ -225,6 +226,7 @@ class ScanWorkspace(HardwareBehaviour):
             if self.robot.clock.now() >= self.rest_until:
                 self.baseline = np.mean(self.rest, axis=0) if self.rest else np.zeros((3, 3))
                 self.window: deque[np.ndarray] = deque(maxlen=max(1, self.motion.light_window))
+                assert self.line is not None
                 self.goal = self._palm_xyz(*self.line.start)
                 self._move(self.goal, self.motion.descent_speed)
                 self.phase = "descend"
@@ -239,6 +241,7 @@ class ScanWorkspace(HardwareBehaviour):
                 self.skipped += self.pending is None
                 self._rise()
             elif not arm.is_moving():
+                assert self.line is not None
                 self.path = [self._tip()]
                 self.goal = self._palm_xyz(*self.line.end)
                 self._move(self.goal, self.cfg.speed)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -210,7 +211,7 @@ class FakeSensors(Lifecycle, Faulty):
         self.require_connected()
 
 
-def fake_robot(**kwargs: object) -> Robot:
+def fake_robot(**kwargs: Any) -> Robot:
     """A Robot of fakes sharing one ManualClock."""
     clock = ManualClock()
     return Robot(arm=FakeArm(clock, **kwargs), gripper=FakeGripper(clock), sensors=FakeSensors(clock),

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
+
 from gws.app.config import SafetyConfig, SimWristArmConfig
 from gws.hal.errors import MotionError
 from gws.hal.lifecycle import Lifecycle

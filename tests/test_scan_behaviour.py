@@ -12,7 +12,7 @@ from py_trees.common import Status
 
 from gws.app.config import load_config
 from gws.app.wiring import probe_geometry, tree_parts
-from gws.behaviors.scan import ProbeMotion, ProbeGeometry, ScanWorkspace, clip_line
+from gws.behaviors.scan import ProbeGeometry, ProbeMotion, ScanWorkspace, clip_line
 from gws.hal.fake import fake_robot
 from gws.hal.types import GraspPose
 from gws.planners.particle_filter import MeasurementModel, ParticleFilter
