@@ -254,6 +254,7 @@ class ParticleFilter:
         n_particles: int = 5000,
         *,
         motion_sigma: float = 0.005,
+        touched_sigma: float | None = None,
         model: MeasurementModel | None = None,
         rng: np.random.Generator | int | None = None,
     ) -> None:
@@ -269,6 +270,7 @@ class ParticleFilter:
         self.box_size = size
         self.n_particles = int(n_particles)
         self.motion_sigma = float(motion_sigma)
+        self.touched_sigma = None if touched_sigma is None else float(touched_sigma)
         self.model = model if model is not None else MeasurementModel()
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         half = np.asarray(size, dtype=np.float32) / 2
@@ -375,12 +377,13 @@ class ParticleFilter:
         self.n_particles = p.shape[0]
         self._xy, self._weights = np.ascontiguousarray(p.T), w
 
-    def predict(self) -> None:
-        """Motion model: x_t ~ N(x_{t-1}, sigma^2 I), reflected at the box walls."""
-        if self.motion_sigma == 0.0:
+    def predict(self, sigma: float | None = None) -> None:
+        """Motion model: x_t ~ N(x_{t-1}, sigma^2 I) (default ``motion_sigma``), reflected at the walls."""
+        sigma = self.motion_sigma if sigma is None else float(sigma)
+        if sigma == 0.0:
             return
         noise = self.rng.standard_normal((2, self.n_particles), dtype=np.float32)
-        noise *= np.float32(self.motion_sigma)
+        noise *= np.float32(sigma)
         noise += self._xy
         reflect_into_box(noise.T, self._lo, self._hi)
         self._xy = noise
@@ -408,8 +411,10 @@ class ParticleFilter:
         self._weights = np.full(self.n_particles, 1.0 / self.n_particles, dtype=np.float32)
 
     def update(self, scan: ScanResult) -> None:
-        """One step of Algorithm 1: motion model, measurement model, resampling."""
-        self.predict()
+        """One step of Algorithm 1: motion model, measurement model, resampling. After a scan that touched
+        the object the motion model uses ``touched_sigma``: the touch may have pushed it."""
+        touched = bool(self.history) and self.history[-1].hit
+        self.predict(self.touched_sigma if touched and self.touched_sigma is not None else None)
         self.weigh(scan)
         self.resample()
         self.n_scans += 1

@@ -212,3 +212,20 @@ def test_mean_error_over_many_objects_and_seeds(pattern: str, bound: float) -> N
     print(f"\n{pattern}: 8 scans, {len(errs)} objects: mean {100 * errs.mean():.2f} cm, "
           f"median {100 * np.median(errs):.2f} cm, max {100 * errs.max():.2f} cm")
     assert errs.mean() < bound
+
+
+def test_the_scan_after_a_touch_uses_the_touched_motion_noise() -> None:
+    """touched_sigma widens the motion model only for the update that follows a scan with a contact."""
+
+    def spread_after(touched_sigma: float | None, first_hit: bool) -> float:
+        pf = ParticleFilter((0.7, 0.0), (0.4, 0.3), 4000, motion_sigma=0.0, touched_sigma=touched_sigma, rng=3)
+        pf.set_belief(np.tile(np.array([[0.7, 0.0]], np.float32), (4000, 1)))
+        contact = (0.65, 0.0) if first_hit else None
+        pf.update(ScanResult((0.55, 0.1), (0.6, 0.1), contact))  # far from the particles: weights unchanged
+        before = pf.particles.std(axis=0).mean()
+        pf.update(ScanResult((0.55, 0.12), (0.6, 0.12), None))
+        return float(pf.particles.std(axis=0).mean() - before)
+
+    assert spread_after(0.02, first_hit=True) == pytest.approx(0.02, rel=0.1)
+    assert spread_after(0.02, first_hit=False) == pytest.approx(0.0, abs=1e-6)
+    assert spread_after(None, first_hit=True) == pytest.approx(0.0, abs=1e-6)
