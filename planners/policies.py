@@ -9,15 +9,12 @@ p > threshold, else g <- g + regrasp(H).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-ADJUST_LOW = np.array([-0.025, -0.025, -0.025, -math.pi / 4])
-"""Lower bounds of a re-grasp adjustment (dx, dy, dz in m, dtheta in rad), SPEC section 4."""
-ADJUST_HIGH = -ADJUST_LOW
+from gws.planners.grasp_sampler import REGRASP_LIMITS, sample_adjustment
 
 
 @runtime_checkable
@@ -76,11 +73,10 @@ class LiftTest:
 
 @dataclass(frozen=True)
 class RandomRegrasp:
-    """Baseline re-grasp: an adjustment drawn uniformly within the SPEC ranges."""
+    """Baseline re-grasp: an adjustment drawn uniformly within the SPEC ranges (+-``limits``)."""
 
-    low: tuple[float, float, float, float] = tuple(ADJUST_LOW)  # type: ignore[assignment]
-    high: tuple[float, float, float, float] = tuple(ADJUST_HIGH)  # type: ignore[assignment]
+    limits: tuple[float, float, float, float] = tuple(REGRASP_LIMITS)  # type: ignore[assignment]
     name: str = "random re-grasp (baseline)"
 
     def adjustment(self, features: np.ndarray | None, record: Any, rng: np.random.Generator) -> np.ndarray:
-        return rng.uniform(np.asarray(self.low), np.asarray(self.high))
+        return sample_adjustment(rng, np.asarray(self.limits))
