@@ -311,6 +311,31 @@ class ParticleFilter:
         m = self._xy.astype(np.float64) @ w / w.sum()
         return (float(m[0]), float(m[1]))
 
+    def mode_estimate(self, radius: float = 0.03, cell: float = 0.01) -> Point:
+        """Beyond the paper: the weighted mean of the particles within ``radius`` of the densest
+        ``cell``-sized cell, i.e. the main mode. Unlike the mean it does not fall between two modes (an
+        object touched at one place and found at another after it was pushed)."""
+        lo = self._lo.astype(np.float64)
+        shape = np.maximum(np.ceil((self._hi - self._lo) / cell).astype(int), 1)
+        ij = np.clip(((self._xy.T - lo) / cell).astype(int), 0, shape - 1)
+        hist = np.zeros(shape, np.float64)
+        np.add.at(hist, (ij[:, 0], ij[:, 1]), self._weights.astype(np.float64))
+        k = max(1, int(round(radius / cell)))
+        padded = np.pad(hist, k)  # box-sum over a (2k+1)^2 window: density at the mode's scale
+        c = padded.cumsum(0).cumsum(1)
+        c = np.pad(c, ((1, 0), (1, 0)))
+        n = 2 * k + 1
+        box = c[n:, n:] - c[:-n, n:] - c[n:, :-n] + c[:-n, :-n]
+        i, j = np.unravel_index(int(np.argmax(box)), box.shape)
+        center = lo + (np.array([i, j]) + 0.5) * cell
+        d2 = ((self._xy.T.astype(np.float64) - center) ** 2).sum(axis=1)
+        near = d2 <= radius * radius
+        w = self._weights.astype(np.float64) * near
+        if w.sum() <= 0:
+            return self.estimate
+        m = self._xy.astype(np.float64) @ w / w.sum()
+        return (float(m[0]), float(m[1]))
+
     @property
     def covariance(self) -> npt.NDArray[np.float64]:
         """Weighted 2x2 covariance of the particles (float64)."""

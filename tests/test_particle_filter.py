@@ -3,6 +3,8 @@ known objects from synthetic scans (scans made by the geometry helper of gws.pla
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -229,3 +231,15 @@ def test_the_scan_after_a_touch_uses_the_touched_motion_noise() -> None:
     assert spread_after(0.02, first_hit=True) == pytest.approx(0.02, rel=0.1)
     assert spread_after(0.02, first_hit=False) == pytest.approx(0.0, abs=1e-6)
     assert spread_after(None, first_hit=True) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_the_mode_estimate_picks_the_heavier_mode_where_the_mean_falls_between() -> None:
+    pf = ParticleFilter((0.7, 0.0), (0.4, 0.3), 5000, rng=0)
+    rng = np.random.default_rng(0)
+    heavy = rng.normal([0.60, 0.05], 0.01, (3000, 2))
+    light = rng.normal([0.80, -0.08], 0.01, (2000, 2))
+    pf.set_belief(np.vstack([heavy, light]).astype(np.float32))
+    mx, my = pf.mode_estimate()
+    assert math.hypot(mx - 0.60, my - 0.05) < 0.003
+    ex, ey = pf.estimate
+    assert math.hypot(ex - 0.68, ey + 0.002) < 0.005  # the mean lies between the two
