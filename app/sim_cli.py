@@ -266,8 +266,8 @@ def localize_main(args: argparse.Namespace, console: Console) -> int:
                 moved = float(np.hypot(now[0] - truth.xy[0], now[1] - truth.xy[1]))
                 hits = sum(p["contact"] is not None for p in scan.bb.probes)
                 rows.append({"episode": i, "object": truth.name, "group": truth.group, "error_m": err,
-                             "mode_error_m": err_mode, "pushed_m": moved, "spread_m": float(scan.bb.spread), "scans": len(scan.bb.probes),
-                             "contacts": hits,
+                             "mode_error_m": err_mode, "pushed_m": moved, "spread_m": float(scan.bb.spread),
+                             "scans": len(scan.bb.probes), "contacts": hits,
                              "skipped": scan.skipped, "sim_time_s": session.robot.clock.now() - t0})
                 progress.advance(task)
     finally:
@@ -284,7 +284,8 @@ def localize_main(args: argparse.Namespace, console: Console) -> int:
                   f"90th percentile {100 * np.percentile(errs, 90):.2f} cm over {len(rows)} episodes")
     modes = np.array([r["mode_error_m"] for r in rows])
     console.print(f"main-mode estimate instead of the mean: mean error {100 * modes.mean():.2f} cm, "
-                  f"median {100 * np.median(modes):.2f} cm, 90th percentile {100 * np.percentile(modes, 90):.2f} cm")
+                  f"median {100 * np.median(modes):.2f} cm, "
+                  f"90th percentile {100 * np.percentile(modes, 90):.2f} cm")
     if args.report:
         summary = {"mean_error_m": float(errs.mean()), "median_error_m": float(np.median(errs)),
                    "p90_error_m": float(np.percentile(errs, 90))}
