@@ -36,8 +36,6 @@ from gws.app.config import Config, ConfigError, load_config
 JITTER_XYZ = 0.001
 JITTER_YAW = np.radians(1.0)
 MAX_DRAWS = 50
-PLACE_MARGIN = 0.005
-"""m kept between an object's footprint circle and the walls when it is placed."""
 
 
 @dataclass
@@ -75,15 +73,10 @@ class GraspBench:
         self.robot.connect()
         self.robot.activate()
         self.policy = RandomGraspPolicy(cfg.workspace.table_height)
-        self._radius: dict[str, float] = {}
 
     def place(self, spec: Any, rng: np.random.Generator) -> None:
         """The object at rest at a random pose inside the box, clear of the walls."""
-        if spec.name not in self._radius:
-            cx, cy = self.world.workspace.center
-            self._radius[spec.name] = self.world.place_object(spec, cx, cy, 0.0).radius
-        x, y, yaw = self.world.random_object_pose(rng, margin=self._radius[spec.name] + PLACE_MARGIN)
-        self.world.place_object(spec, x, y, yaw)
+        self.world.place_object_randomly(spec, rng)
         self.robot.clock.sleep(0.25)
 
     def grasp(self, pose: Any, mode: Any) -> Any:

@@ -152,10 +152,6 @@ class Session:
         return self.robot.safe_stop()
 
 
-PLACE_MARGIN = 0.005
-"""m kept between an object's footprint circle and the box walls when it is placed."""
-
-
 class SimSession(Session):
     """The simulated robot; episode i grasps object i mod n of the set at a random pose and yaw."""
 
@@ -169,7 +165,6 @@ class SimSession(Session):
         super().__init__(make_sim_robot(cfg, gui=gui, seed=seed))
         self.cfg, self.seed = cfg, seed
         self.world = self.robot.extras["world"]
-        self._radius: dict[str, float] = {}
 
     def _clear_the_box(self) -> None:
         """The hand up out of the way (as high as the safety band allows) before the next object appears."""
@@ -184,11 +179,7 @@ class SimSession(Session):
         spec = self.object_set.objects[index % len(self.object_set.objects)]
         self.world.remove_object()
         self._clear_the_box()
-        if spec.name not in self._radius:  # the footprint radius, to keep the whole object off the walls
-            cx, cy = self.world.workspace.center
-            self._radius[spec.name] = self.world.place_object(spec, cx, cy, 0.0).radius
-        x, y, yaw = self.world.random_object_pose(rng, margin=self._radius[spec.name] + PLACE_MARGIN)
-        placed = self.world.place_object(spec, x, y, yaw)
+        placed = self.world.place_object_randomly(spec, rng)
         self.robot.clock.sleep(self.SETTLE_S)
         pos, orn = self.world.object_pose()
         yaw_now = _yaw(orn)

@@ -34,6 +34,9 @@ StepCallback = Callable[[], None]
 TABLE_SIZE = (1.4, 1.2, 0.05)
 """x, y, thickness of the table slab (m); its top is at ``WorkspaceConfig.table_height``."""
 
+PLACE_CLEARANCE = 0.005
+"""m kept between an object's footprint circle and the box walls by ``place_object_randomly``."""
+
 TABLE_FRICTION = 0.6
 """Lateral friction of the table/box floor (cardboard on a wooden top); pybullet multiplies it with the
 object's own coefficient."""
@@ -120,6 +123,7 @@ class SimWorld:
         self._post: list[StepCallback] = []
         self._hooks: list[_StateHook] = []
         self._object: PlacedObject | None = None
+        self._radii: dict[str, float] = {}
         self._contact_cache: dict[int, tuple[int, tuple]] = {}
         self.gripper_body: int | None = None
         """Body id of the gripper, set by whoever loads it (``object_lifted`` needs it)."""
@@ -317,6 +321,18 @@ class SimWorld:
         if self.gripper_body is None or not c.getContactPoints(bodyA=body, bodyB=self.gripper_body):
             return False
         return not any(c.getContactPoints(bodyA=body, bodyB=s) for s in self.static_bodies)
+
+    def place_object_randomly(self, spec: Any, rng: np.random.Generator,
+                              clearance: float = PLACE_CLEARANCE) -> PlacedObject:
+        """Places ``spec`` at a uniform random position and yaw with its whole footprint circle at least
+        ``clearance`` inside the walls (its radius is learned by a first placement at the box centre and
+        remembered per object name)."""
+        radius = self._radii.get(spec.name)
+        if radius is None:
+            cx, cy = self.workspace.center
+            radius = self._radii[spec.name] = self.place_object(spec, cx, cy, 0.0).radius
+        x, y, yaw = self.random_object_pose(rng, margin=radius + clearance)
+        return self.place_object(spec, x, y, yaw)
 
     def random_object_pose(self, rng: np.random.Generator, margin: float = 0.0) -> tuple[float, float, float]:
         """A uniform (x, y, yaw) inside the box, at least ``margin`` metres from every wall."""

@@ -162,3 +162,21 @@ def test_move_linear_stops_on_contact_force(robot) -> None:
         clock.sleep(0.01)
     assert arm.last_stop == "force"
     assert arm.pose().z == pytest.approx(w.table_z + 0.117, abs=0.01)
+
+
+def test_random_placement_keeps_the_whole_footprint_inside_the_walls(world: SimWorld) -> None:
+    bar = ObjectSpec(name="bar-12cm", urdf=None, primitive={"shape": "box", "size": [0.12, 0.025, 0.03]},
+                     scale=1.0, material="metal", mass=0.2)
+    rng = np.random.default_rng(4)
+    x0, x1, y0, y1 = world.box_bounds
+    xs, ys = [], []
+    for _ in range(60):
+        placed = world.place_object_randomly(bar, rng, clearance=0.005)
+        assert placed.radius == pytest.approx(math.hypot(0.06, 0.0125), abs=0.003)
+        pos = world.object_pose()[0]
+        r = placed.radius + 0.005
+        assert x0 + r - 1e-9 <= pos[0] <= x1 - r + 1e-9 and y0 + r - 1e-9 <= pos[1] <= y1 - r + 1e-9
+        xs.append(pos[0])
+        ys.append(pos[1])
+    # uniform over what is allowed: it gets near both ends on both axes
+    assert min(xs) < x0 + 0.1 and max(xs) > x1 - 0.1 and min(ys) < y0 + 0.08 and max(ys) > y1 - 0.08
