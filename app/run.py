@@ -247,23 +247,26 @@ def main(argv: list[str] | None = None) -> int:
     logging.getLogger("gws").setLevel(logging.INFO)
     log.info("gws-run %s in %s, seed %d, config %s", "--sim" if args.sim else "(robot)", run_dir, seed,
              cfg.source)
-    try:
-        session = open_session(cfg, sim=args.sim, gui=args.gui, seed=seed, objects=args.objects)
-    except (ConfigError, ValueError) as e:
-        err.print(f"gws-run: {e}", markup=False, highlight=False)
-        return 2
-    except HalError as e:
-        err.print(f"gws-run: cannot start the robot: {e}", markup=False, highlight=False)
-        return 1
     rng = np.random.default_rng(seed)
     summaries: list[EpisodeSummary] = []
     entries: list[EpisodeEntry] = []
     code, reason = 0, ""
     live = False if args.plain else None
-    with Interrupt() as interrupt:
+    with Interrupt() as interrupt:  # from here on, Ctrl-C is turned into the tree's safe stop
+        try:
+            session = open_session(cfg, sim=args.sim, gui=args.gui, seed=seed, objects=args.objects)
+        except (ConfigError, ValueError) as e:
+            err.print(f"gws-run: {e}", markup=False, highlight=False)
+            return 2
+        except HalError as e:
+            err.print(f"gws-run: cannot start the robot: {e}", markup=False, highlight=False)
+            return 1
         try:
             session.start()
             for i in range(args.episodes):
+                if interrupt.count:
+                    code, reason = 130, "interrupted (Ctrl-C)"
+                    break
                 summary, entry = run_episode(session, cfg, i, rng, live, interrupt)
                 summaries.append(summary)
                 entries.append(entry)

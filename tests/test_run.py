@@ -68,19 +68,30 @@ def test_an_episode_runs_end_to_end_and_is_recorded(tmp_path: Path, short, capsy
     assert (tmp_path / "plots" / "episode_0000_belief.png").stat().st_size > 1000
 
 
-def test_ctrl_c_mid_episode_ends_in_the_safe_stop_and_keeps_the_log(tmp_path: Path, short, capsys) -> None:
+def test_ctrl_c_mid_episode_ends_in_the_safe_stop_and_keeps_the_log(tmp_path: Path, short, capsys,
+                                                                      monkeypatch) -> None:
+    import gws.app.run as run_module
+
     objects, cfg = short
-    timer = threading.Timer(1.5, lambda: os.kill(os.getpid(), signal.SIGINT))
-    timer.start()
+    real_episode = run_module.run_episode
+    timers: list[threading.Timer] = []
+
+    def episode_then_ctrl_c(*args, **kwargs):  # noqa: ANN002, ANN003
+        if not timers:  # 0.5 s into the first episode (an episode takes seconds of wall time)
+            timers.append(threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT)))
+            timers[0].start()
+        return real_episode(*args, **kwargs)
+
+    monkeypatch.setattr(run_module, "run_episode", episode_then_ctrl_c)
     try:
         code, report = run(tmp_path, objects, cfg, "--episodes", "20")
     finally:
-        timer.cancel()
+        for t in timers:
+            t.cancel()
     err = capsys.readouterr().err
     assert code == 130
     assert report["reason"] == "interrupted (Ctrl-C)"
-    assert report["episodes"][-1]["outcome"] == "safe_stop"
-    assert len(report["episodes"]) < 20
+    assert len(report["episodes"]) == 1 and report["episodes"][0]["outcome"] == "safe_stop"
     assert "gws-run: safe stop: interrupted (Ctrl-C)" in " ".join(err.split())
     log = (Path(report["run_dir"]) / "run.log").read_text()
     assert "stopped: interrupted (Ctrl-C)" in log
