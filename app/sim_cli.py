@@ -259,8 +259,9 @@ def localize_main(args: argparse.Namespace, console: Console) -> int:
                 moved = float(np.hypot(now[0] - truth.xy[0], now[1] - truth.xy[1]))
                 hits = sum(p["contact"] is not None for p in scan.bb.probes)
                 rows.append({"episode": i, "object": truth.name, "group": truth.group, "error_m": err,
-                             "error_xy_m": [float(ex - now[0]), float(ey - now[1])], "mode_error_m": err_mode, "pushed_m": moved, "spread_m": float(scan.bb.spread),
-                             "scans": len(scan.bb.probes), "contacts": hits,
+                             "error_xy_m": [float(ex - now[0]), float(ey - now[1])], "mode_error_m": err_mode,
+                             "pushed_m": moved, "spread_m": float(scan.bb.spread), "scans": len(scan.bb.probes),
+                             "contacts": hits,
                              "skipped": scan.skipped, "sim_time_s": session.robot.clock.now() - t0})
                 progress.advance(task)
     finally:
