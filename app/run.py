@@ -14,7 +14,6 @@ import argparse
 import json
 import logging
 import math
-import os
 import signal
 import sys
 import time
@@ -35,6 +34,7 @@ from gws.app.display import TreeView, rich_tree
 from gws.app.tree import create_root
 from gws.app.wiring import Session, open_session, tree_parts
 from gws.behaviors.base import NAMESPACE
+from gws.data.atomic import write_json
 from gws.data.records import EpisodeEntry, InteractionEntry, write_episodes
 from gws.hal.errors import HalError
 
@@ -297,9 +297,7 @@ def main(argv: list[str] | None = None) -> int:
     report = {"config": cfg.source, "seed": seed, "run_dir": str(run_dir), "exit_code": code,
               "reason": reason, "episodes": [asdict(s) for s in summaries], "totals": totals(summaries)}
     if args.report:
-        tmp = args.report.with_suffix(args.report.suffix + ".part")
-        tmp.write_text(json.dumps(report, indent=2))
-        os.replace(tmp, args.report)
+        write_json(args.report, report)
     console.print(f"run record: {run_dir}", highlight=False)
     if code:
         log.error("stopped: %s", reason)

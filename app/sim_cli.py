@@ -9,8 +9,6 @@ scene with 1 mm / 1 degree of jitter and reports how often the outcome flips (re
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 import time
 from collections.abc import Callable
@@ -32,6 +30,7 @@ from rich.progress import (
 from rich.table import Table
 
 from gws.app.config import Config, ConfigError, load_config
+from gws.data.atomic import write_json
 
 JITTER_XYZ = 0.001
 JITTER_YAW = np.radians(1.0)
@@ -64,15 +63,13 @@ class GraspBench:
     """A simulated robot that runs random grasps on one object after another (one world, reused)."""
 
     def __init__(self, cfg: Config, *, gui: bool = False, seed: int = 0) -> None:
-        from gws.planners.grasp_sampler import RandomGraspPolicy
-        from gws.sim_backend.robot import make_sim_robot
+        from gws.app.wiring import SimSession, initial_policy
 
         self.cfg = cfg
-        self.robot = make_sim_robot(cfg, gui=gui, seed=seed)
-        self.world = self.robot.extras["world"]
-        self.robot.connect()
-        self.robot.activate()
-        self.policy = RandomGraspPolicy(cfg.workspace.table_height)
+        self.session = SimSession(cfg, gui=gui, seed=seed, objects=None)
+        self.session.start()
+        self.robot, self.world = self.session.robot, self.session.world
+        self.policy = initial_policy(cfg)
 
     def place(self, spec: Any, rng: np.random.Generator) -> None:
         """The object at rest at a random pose inside the box, clear of the walls."""
@@ -82,8 +79,7 @@ class GraspBench:
     def grasp(self, pose: Any, mode: Any) -> Any:
         from gws.hal.interaction import run_grasp
 
-        return run_grasp(self.robot, pose, mode, self.cfg.grasp,
-                         lambda: self.world.object_lifted(self.cfg.grasp.success_height))
+        return run_grasp(self.robot, pose, mode, self.cfg.grasp, self.session.judge)
 
     def random_grasp(self, x: float, y: float, rng: np.random.Generator) -> Any:
         """A random grasp around (x, y), redrawn while the arm refuses the pose (fingers into a wall)."""
@@ -122,8 +118,7 @@ class GraspBench:
         return res
 
     def close(self) -> None:
-        self.robot.safe_stop()
-        self.world.close()
+        self.session.close()
 
 
 def _object_seed(seed: int, index: int) -> np.random.Generator:
@@ -214,9 +209,7 @@ def grasps_main(args: argparse.Namespace, console: Console) -> int:
                   "config": cfg.source, "wall_time_s": wall, "summary": summary,
                   "per_object": [{**asdict(r), "success_rate": r.success_rate,
                                   "flip_rate": r.flip_rate if r.flip_trials else None} for r in results]}
-        tmp = args.report.with_suffix(args.report.suffix + ".part")
-        tmp.write_text(json.dumps(report, indent=2))
-        os.replace(tmp, args.report)
+        write_json(args.report, report)
     return 0
 
 
@@ -283,10 +276,8 @@ def localize_main(args: argparse.Namespace, console: Console) -> int:
     if args.report:
         summary = {"mean_error_m": float(errs.mean()), "median_error_m": float(np.median(errs)),
                    "p90_error_m": float(np.percentile(errs, 90))}
-        tmp = args.report.with_suffix(args.report.suffix + ".part")
-        tmp.write_text(json.dumps({"config": cfg.source, "seed": seed, "pattern": cfg.scan.pattern,
-                                   "n_scans": cfg.scan.n_scans, "summary": summary, "episodes": rows}, indent=2))
-        os.replace(tmp, args.report)
+        write_json(args.report, {"config": cfg.source, "seed": seed, "pattern": cfg.scan.pattern,
+                                 "n_scans": cfg.scan.n_scans, "summary": summary, "episodes": rows})
     return 0
 
 

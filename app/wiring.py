@@ -22,7 +22,12 @@ from gws.planners.particle_filter import MeasurementModel, ParticleFilter
 from gws.planners.policies import LiftTest, NoEncoder, RandomRegrasp
 from gws.planners.scan import ScanConfig
 
-SIM_TYPES = {"arm": ("sim_wrist",), "gripper": ("sim",), "sensors": ("sim",), "camera": ("sim",)}
+DEVICES = ("arm", "gripper", "sensors", "camera")
+
+
+def is_simulated(type_name: str) -> bool:
+    """Simulated backends are named ``sim`` or ``sim_<something>`` (the naming rule of DEVICE_TYPES)."""
+    return type_name == "sim" or type_name.startswith("sim_")
 
 
 # --- the gripper's geometry, as the tree needs it ---------------------------------------------------------
@@ -182,7 +187,7 @@ class SimSession(Session):
         placed = self.world.place_object_randomly(spec, rng)
         self.robot.clock.sleep(self.SETTLE_S)
         pos, orn = self.world.object_pose()
-        yaw_now = _yaw(orn)
+        yaw_now = float(self.world.client.getEulerFromQuaternion(orn)[2])
         return Truth(name=spec.name, group=str(getattr(spec, "set", "") or ""), material=spec.material,
                      set_name=self.object_set.name, xy=(float(pos[0]), float(pos[1])),
                      pose=(float(pos[0]), float(pos[1]), float(pos[2]), yaw_now)) if placed else Truth()
@@ -200,17 +205,11 @@ class SimSession(Session):
         return problems
 
 
-def _yaw(orn: Any) -> float:
-    x, y, z, w = (float(v) for v in orn)
-    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-
-
 def open_session(cfg: Config, *, sim: bool, gui: bool = False, seed: int = 0,
                  objects: str | None = None) -> Session:
     """The simulated robot with ``sim``; otherwise the real devices named in the config."""
     if sim:
         return SimSession(cfg, gui=gui, seed=seed, objects=objects)
-    simulated = [f"{k}.type={getattr(cfg, k).type}" for k, types in SIM_TYPES.items()
-                 if getattr(cfg, k).type in types]
+    simulated = [f"{k}.type={getattr(cfg, k).type}" for k in DEVICES if is_simulated(getattr(cfg, k).type)]
     raise ValueError(f"{cfg.source}: gws-run without --sim needs real device types, but "
                      f"{', '.join(simulated)} name simulated devices; add --sim to run in simulation")

@@ -13,6 +13,21 @@ from gws.hal.robot import Robot
 NAMESPACE = "/gws"
 
 
+def blackboard(node: py_trees.behaviour.Behaviour, read: tuple[str, ...] = (),
+               write: tuple[str, ...] = ()) -> py_trees.blackboard.Client:
+    """A blackboard client of ``node`` in the ``/gws`` namespace with these keys registered."""
+    client = node.attach_blackboard_client(name=node.name, namespace=NAMESPACE)
+    register(client, read, write)
+    return client
+
+
+def register(client: py_trees.blackboard.Client, read: tuple[str, ...] = (), write: tuple[str, ...] = ()) -> None:
+    for k in read:
+        client.register_key(k, access=Access.READ)
+    for k in write:
+        client.register_key(k, access=Access.WRITE)
+
+
 class HardwareBehaviour(py_trees.behaviour.Behaviour):
     """Base of the behaviours that command the robot.
 
@@ -27,15 +42,11 @@ class HardwareBehaviour(py_trees.behaviour.Behaviour):
 
     def __init__(self, name: str) -> None:
         super().__init__(name)
-        self.bb = self.attach_blackboard_client(name=name, namespace=NAMESPACE)
-        self.bb.register_key("fault", access=Access.WRITE)
+        self.bb = blackboard(self, write=("fault",))
         self.robot: Robot | None = None
 
     def keys(self, read: tuple[str, ...] = (), write: tuple[str, ...] = ()) -> None:
-        for k in read:
-            self.bb.register_key(k, access=Access.READ)
-        for k in write:
-            self.bb.register_key(k, access=Access.WRITE)
+        register(self.bb, read, write)
 
     def setup(self, **kwargs: Any) -> None:
         robot = kwargs.get("robot")

@@ -3,20 +3,16 @@
 from __future__ import annotations
 
 import py_trees
-from py_trees.common import Access, Status
+from py_trees.common import Status
 
-from gws.behaviors.base import NAMESPACE
+from gws.behaviors.base import blackboard
 from gws.planners.policies import HapticEncoder, StabilityEstimator
 
 
 class _Deciding(py_trees.behaviour.Behaviour):
     def __init__(self, name: str, read: tuple[str, ...], write: tuple[str, ...]) -> None:
         super().__init__(name)
-        self.bb = self.attach_blackboard_client(name=name, namespace=NAMESPACE)
-        for k in read:
-            self.bb.register_key(k, access=Access.READ)
-        for k in write:
-            self.bb.register_key(k, access=Access.WRITE)
+        self.bb = blackboard(self, read, write)
 
 
 class Encode(_Deciding):

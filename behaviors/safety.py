@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import py_trees
-from py_trees.common import Access, Status
+from py_trees.common import Status
 
-from gws.behaviors.base import NAMESPACE, HardwareBehaviour
+from gws.behaviors.base import NAMESPACE, HardwareBehaviour, blackboard
 from gws.hal.errors import HalError
 
 
@@ -15,8 +15,7 @@ class StageTimeout(py_trees.decorators.Timeout):
     def __init__(self, child: py_trees.behaviour.Behaviour, duration: float) -> None:
         super().__init__(name=f"{child.name} ≤ {duration:g} s", child=child, duration=duration)
         self.stage, self.duration = child.name, duration
-        self.bb = self.attach_blackboard_client(name=self.name, namespace=NAMESPACE)
-        self.bb.register_key("fault", access=Access.WRITE)
+        self.bb = blackboard(self, write=("fault",))
 
     def update(self) -> Status:
         status = super().update()

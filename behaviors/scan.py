@@ -12,9 +12,9 @@ from typing import Any
 
 import numpy as np
 import py_trees
-from py_trees.common import Access, Status
+from py_trees.common import Status
 
-from gws.behaviors.base import NAMESPACE, HardwareBehaviour
+from gws.behaviors.base import HardwareBehaviour, blackboard
 from gws.hal.types import GraspPose, GripperMode
 from gws.planners.particle_filter import ParticleFilter, ScanResult
 from gws.planners.scan import ScanConfig, ScanLine, ScanPlanner
@@ -269,7 +269,7 @@ class ScanWorkspace(HardwareBehaviour):
         return Status.RUNNING
 
     def _move(self, xyz: tuple[float, float, float], speed: float) -> None:
-        """A guarded straight line: stops on ``probe.stop_force`` where the arm supports a force limit."""
+        """A guarded straight line: the arm stops on a force rise of ``motion.stop_force``."""
         assert self.robot is not None
         self.robot.arm.move_linear(*xyz, speed=speed, force_limit=self.motion.stop_force)
 
@@ -312,9 +312,10 @@ class ScanWorkspace(HardwareBehaviour):
         assert self.robot is not None
         return self.probe.tip_of(self.robot.arm.pose())
 
-    def _palm_xyz(self, x: float, y: float, z: float | None = None) -> tuple[float, float, float]:
+    def _palm_xyz(self, x: float, y: float) -> tuple[float, float, float]:
+        """The palm position that puts the probe tip at (x, y) in the scan plane."""
         assert self.line is not None
-        p = self.probe.palm_for_tip(x, y, self.line.z if z is None else z, self.yaw)
+        p = self.probe.palm_for_tip(x, y, self.line.z, self.yaw)
         return (p.x, p.y, p.z)
 
     def _rise(self) -> None:
@@ -325,7 +326,7 @@ class ScanWorkspace(HardwareBehaviour):
         self.phase = "retreat"
 
     def _back_off(self) -> None:
-        """Back along the line by ``probe.backoff`` (the swept, free side), then rise: the hand leaves a
+        """Back along the line by ``motion.backoff`` (the swept, free side), then rise: the hand leaves a
         touch without dragging the object up."""
         assert self.robot is not None and self.line is not None
         here = self.robot.arm.pose()
@@ -373,10 +374,7 @@ class Localize(py_trees.behaviour.Behaviour):
 
     def __init__(self, name: str = "Localize") -> None:
         super().__init__(name)
-        self.bb = self.attach_blackboard_client(name=name, namespace=NAMESPACE)
-        self.bb.register_key("belief", access=Access.READ)
-        for k in ("estimate", "spread"):
-            self.bb.register_key(k, access=Access.WRITE)
+        self.bb = blackboard(self, read=("belief",), write=("estimate", "spread"))
 
     def update(self) -> Status:
         pf: ParticleFilter = self.bb.belief

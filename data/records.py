@@ -28,8 +28,6 @@ Arrays are chunked and gzip-compressed. Nothing is pickled.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -40,6 +38,7 @@ import h5py
 import numpy as np
 
 import gws
+from gws.data.atomic import replacing
 
 FORMAT = "gws-episodes"
 SCHEMA_VERSION = 1
@@ -152,21 +151,13 @@ def _write_episode(group: h5py.Group, ep: EpisodeEntry) -> None:
 def write_episodes(path: str | Path, episodes: Sequence[EpisodeEntry], config_yaml: str = "") -> Path:
     """Writes ``episodes`` to the HDF5 file ``path`` atomically (temporary file, then rename)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as f:
-            f.attrs.update({"format": FORMAT, "schema_version": SCHEMA_VERSION,
-                            "gws_version": gws.__version__, "config": config_yaml,
-                            "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
-            eg = f.create_group("episodes")
-            for ep in episodes:
-                _write_episode(eg.create_group(ep.id), ep)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with replacing(path) as tmp, h5py.File(tmp, "w") as f:
+        f.attrs.update({"format": FORMAT, "schema_version": SCHEMA_VERSION,
+                        "gws_version": gws.__version__, "config": config_yaml,
+                        "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
+        eg = f.create_group("episodes")
+        for ep in episodes:
+            _write_episode(eg.create_group(ep.id), ep)
     return path
 
 

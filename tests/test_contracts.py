@@ -14,6 +14,7 @@ from gws.hal.lifecycle import DeviceState
 from gws.hal.protocols import Arm, Clock, Gripper, TactileSensors
 from gws.hal.robot import Robot
 from gws.hal.types import GraspPose, GripperMode, GripperStatus, TactileSample
+from gws.hal.wait import wait_until
 
 
 def _sim() -> Robot:
@@ -32,11 +33,8 @@ def robot(request):
         r.extras["world"].close()
 
 
-def wait(r: Robot, done, timeout: float = 5.0) -> None:
-    end = r.clock.now() + timeout
-    while not done():
-        assert r.clock.now() < end, "timed out"
-        r.clock.sleep(0.01)
+def wait(robot, done, timeout: float = 5.0) -> None:
+    wait_until(robot.clock, done, timeout, what="the test's condition")
 
 
 def test_devices_conform_to_their_protocols(robot) -> None:

@@ -8,6 +8,7 @@ import pytest
 from gws.app.config import load_config
 from gws.hal.errors import NotActivated
 from gws.hal.types import GraspPose, GripperMode, InitStatus, MotionStatus, ObjectStatus
+from gws.hal.wait import wait_until
 from gws.sim_backend.gripper import TRAVEL, free_configuration, progress, progress_to_position
 from gws.sim_backend.objects import ObjectSpec
 from gws.sim_backend.robot import make_sim_robot
@@ -32,11 +33,8 @@ def robot():
     r.extras["world"].close()
 
 
-def _wait(robot, done, timeout=3.0):
-    t_end = robot.clock.now() + timeout
-    while not done():
-        assert robot.clock.now() < t_end, "timed out"
-        robot.clock.sleep(0.01)
+def _wait(robot, done, timeout: float = 3.0) -> None:
+    wait_until(robot.clock, done, timeout, what="the test's condition")
 
 
 def _pad_positions(robot) -> np.ndarray:
