@@ -211,10 +211,13 @@ def test_clip_line_too_close_to_a_side_wall_is_none() -> None:
     assert inside is not None
 
 
-@pytest.mark.parametrize(("target", "max_scans", "lines"), [(0.0, 5, 2), (0.03, 5, 5), (0.5, 5, 2)])
-def test_scanning_goes_on_while_the_belief_is_wide(target: float, max_scans: int, lines: int) -> None:
-    """After the planned lines, more (the most informative ones) while the spread is above the target."""
-    scan, robot, _, _ = fake_setup(n_scans=2, motion=ProbeMotion(target_spread=target, max_scans=max_scans))
+@pytest.mark.parametrize(("target", "lines"), [(0.0, 2), (0.03, 5), (0.5, 2)])
+def test_scanning_goes_on_while_the_belief_is_wide(target: float, lines: int) -> None:
+    """After the 2 planned lines, more (the most informative ones) while the spread is above the target:
+    off (0), up to max_scans (3 cm: two lines leave a wide belief), or none needed (50 cm)."""
+    scan, robot, _, _ = fake_setup(n_scans=2, motion=ProbeMotion(target_spread=target, max_scans=5))
     run_scan(scan, robot)
     assert len(scan.bb.probes) + scan.skipped == lines
-    assert (scan.bb.spread > target) == (lines == max_scans) or target == 0.0
+    assert scan.extra_scans == lines - 2
+    if target > 0:
+        assert (scan.bb.spread > target) == (lines == 5)

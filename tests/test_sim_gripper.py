@@ -168,3 +168,42 @@ def test_a_finger_blocked_while_opening_reports_contact_opening(robot) -> None:
     assert b.object is ObjectStatus.CONTACT_OPENING and b.position > 10
     assert a.object is ObjectStatus.AT_REQUEST and cc.object is ObjectStatus.AT_REQUEST
     assert a.position <= 5 and cc.position <= 5
+
+
+def _opening_finger(goal=(0.0, 0.0, 0.0)):
+    from gws.sim_backend.gripper import _Finger
+
+    fs = _Finger(opening=True, status=ObjectStatus.MOVING, open_goal=goal)
+    fs.hold = list(goal)  # the position ramp has reached the goal: only the finger lags
+    return fs
+
+
+def test_an_opening_finger_that_jitters_in_place_is_stopped_by_contact() -> None:
+    """Jammed against a wall a finger can shake (|dq| above the stall rate) without getting any closer:
+    the 3F reports that as stopped by contact while opening, rather than moving for ever."""
+    from gws.sim_backend.gripper import OPEN_STUCK_STEPS, SimGripper
+
+    fs = _opening_finger()
+    steps = 0
+    while fs.opening and steps < 1000:
+        dq = [0.3 if steps % 2 else -0.3, 0.0, 0.0]
+        q = [0.5 + (0.002 if steps % 2 else -0.002), 0.2, -0.2]
+        SimGripper._open_finger(None, fs, (0, 1, 2), q, dq, 4.0, 1 / 240, {})
+        steps += 1
+    assert fs.status is ObjectStatus.CONTACT_OPENING
+    assert OPEN_STUCK_STEPS <= steps <= OPEN_STUCK_STEPS + 2
+
+
+def test_an_opening_finger_that_keeps_gaining_ground_keeps_opening() -> None:
+    from gws.sim_backend.gripper import SimGripper
+
+    fs = _opening_finger()
+    statuses = []
+    for k in range(200):
+        q = [max(0.0, 0.8 - 0.005 * k), 0.0, 0.0]  # slow but steady: 1.2 rad/s towards the goal
+        SimGripper._open_finger(None, fs, (0, 1, 2), q, [-1.2, 0.0, 0.0], 4.0, 1 / 240, {})
+        statuses.append(fs.status)
+        if not fs.opening:
+            break
+    assert fs.status is ObjectStatus.AT_REQUEST
+    assert ObjectStatus.CONTACT_OPENING not in statuses
