@@ -7,7 +7,8 @@ key, the value and what is allowed.
 
 Device sections (``arm``, ``gripper``, ``sensors``, ``camera``) carry a ``type:``; each type has its own
 dataclass in :data:`DEVICE_TYPES`, which the real-hardware backends extend with
-:func:`register_device_type`.
+:func:`register_device_type`; the dataclass's ``BACKEND = "module:function"`` names the builder that makes
+the device from it (:mod:`gws.hal.builders`).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import yaml
 
@@ -168,6 +169,7 @@ class RunConfig:
 class SimWristArmConfig:
     """A kinematic wrist (the gripper's palm driven by a constraint); it never enters the table or walls."""
 
+    BACKEND: ClassVar[str] = "gws.sim_backend.robot:build_wrist"
     type: str = "sim_wrist"
     speed: float = spec(0.25, lo=0.001, hi=2.0, doc="default Cartesian speed, m/s")
     transit_height: float = spec(0.12, lo=0.02, hi=0.5, doc="m above the table for moves over the walls")
@@ -176,6 +178,7 @@ class SimWristArmConfig:
 
 @dataclass(frozen=True)
 class SimGripperConfig:
+    BACKEND: ClassVar[str] = "gws.sim_backend.robot:build_gripper"
     type: str = "sim"
     activation_s: float = spec(0.2, lo=0.0, hi=10.0, doc="time the activation takes")
     mode_change_s: float = spec(0.3, lo=0.0, hi=10.0, doc="time a mode change takes")
@@ -185,6 +188,7 @@ class SimGripperConfig:
 class SimSensorsConfig:
     """Fingertip sensors from the pad contact forces plus a sensor model."""
 
+    BACKEND: ClassVar[str] = "gws.sim_backend.robot:build_sensors"
     type: str = "sim"
     rate_hz: float = spec(100.0, lo=1.0, hi=1000.0)
     noise_std: float = spec(0.2, lo=0.0, hi=10.0, doc="N, Gaussian white noise per axis")
@@ -197,6 +201,7 @@ class SimSensorsConfig:
 class SimCameraConfig:
     """A head-mounted RGB-D camera looking down at the box."""
 
+    BACKEND: ClassVar[str] = "gws.sim_backend.robot:build_camera"
     type: str = "sim"
     width: int = spec(160, lo=8, hi=4096)
     height: int = spec(120, lo=8, hi=4096)

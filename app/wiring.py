@@ -16,6 +16,7 @@ import numpy as np
 from gws.app.config import Config
 from gws.app.tree import TreeParts
 from gws.behaviors.scan import ProbeGeometry, ProbeMotion
+from gws.hal.builders import BuildContext, WallClock, build_devices
 from gws.hal.robot import Robot
 from gws.hal.types import GraspPose, GripperMode
 from gws.planners.particle_filter import MeasurementModel, ParticleFilter
@@ -154,7 +155,9 @@ class Session:
         return all(f.in_contact and f.position < 250 for f in status.fingers)
 
     def close(self) -> list[str]:
-        return self.robot.safe_stop()
+        """The safe stop, then whatever the device builders started (emulators, worlds) is closed."""
+        problems = self.robot.safe_stop()
+        return problems + self.robot.close()
 
 
 class SimSession(Session):
@@ -199,17 +202,23 @@ class SimSession(Session):
     def judge(self) -> bool:
         return bool(self.world.object_lifted(self.cfg.grasp.success_height))
 
-    def close(self) -> list[str]:
-        problems = super().close()
-        self.world.close()
-        return problems
 
 
 def open_session(cfg: Config, *, sim: bool, gui: bool = False, seed: int = 0,
                  objects: str | None = None) -> Session:
-    """The simulated robot with ``sim``; otherwise the real devices named in the config."""
+    """The simulated robot with ``sim``; otherwise the real devices named in the config, on the wall clock."""
     if sim:
         return SimSession(cfg, gui=gui, seed=seed, objects=objects)
     simulated = [f"{k}.type={getattr(cfg, k).type}" for k in DEVICES if is_simulated(getattr(cfg, k).type)]
-    raise ValueError(f"{cfg.source}: gws-run without --sim needs real device types, but "
-                     f"{', '.join(simulated)} name simulated devices; add --sim to run in simulation")
+    if simulated:
+        raise ValueError(f"{cfg.source}: gws-run without --sim needs real device types, but "
+                         f"{', '.join(simulated)} name simulated devices; add --sim to run in simulation")
+    ctx = BuildContext(config=cfg, clock=WallClock(), rng=np.random.default_rng(seed))
+    try:
+        parts = build_devices(cfg, ctx)
+    except BaseException:
+        for closer in reversed(ctx.closers):
+            closer()
+        raise
+    return Session(Robot(arm=parts["arm"], gripper=parts["gripper"], sensors=parts["sensors"], clock=ctx.clock,
+                         camera=parts["camera"], closers=list(ctx.closers)))

@@ -20,6 +20,8 @@ class Robot:
     camera: Camera | None = None
     extras: dict = field(default_factory=dict)
     """Backend-specific handles (the simulator's world, for example) for tools that need them."""
+    closers: list = field(default_factory=list)
+    """Run by :meth:`close` in reverse order: emulators, threads and worlds the builders started."""
 
     @property
     def devices(self) -> list:
@@ -53,6 +55,18 @@ class Robot:
             attempt("open gripper", lambda: self.gripper.go_to(0, speed=255, force=50))
         for d in reversed(self.devices):
             attempt(f"disconnect {d.name}", d.disconnect)
+        return problems
+
+    def close(self) -> list[str]:
+        """Runs the closers once (after :meth:`safe_stop`); never raises, returns the problems met."""
+        problems: list[str] = []
+        while self.closers:
+            closer = self.closers.pop()
+            try:
+                closer()
+            except Exception as e:  # noqa: BLE001 - closing must go on through every part
+                problems.append(f"close: {e}")
+                log.error("close: %s", e)
         return problems
 
     def __enter__(self) -> Robot:

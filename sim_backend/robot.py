@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-import importlib
 import logging
-from typing import Any
 
 import numpy as np
 
-from gws.app.config import Config, SimGripperConfig, SimSensorsConfig, SimWristArmConfig
+from gws.app.config import Config, SimCameraConfig, SimGripperConfig, SimSensorsConfig, SimWristArmConfig
+from gws.hal.builders import BuildContext, build_devices
 from gws.hal.robot import Robot
 from gws.hal.types import GraspPose
+from gws.sim_backend.camera import SimCamera
 from gws.sim_backend.clock import SimClock
 from gws.sim_backend.gripper import SimGripper
 from gws.sim_backend.gripper_model import FINGER_REACH, PALM_HALF_HEIGHT, load_gripper
@@ -28,39 +28,48 @@ def home_pose(world: SimWorld) -> GraspPose:
     return GraspPose(float(cx), float(cy), z, 0.0)
 
 
-def _section(value: Any, cls: type) -> Any:
-    return value if isinstance(value, cls) else cls()
+def build_wrist(options: SimWristArmConfig, ctx: BuildContext) -> SimWristArm:
+    return SimWristArm(ctx.need_world("arm", options), ctx.gripper_body, options, ctx.config.safety)
+
+
+def build_gripper(options: SimGripperConfig, ctx: BuildContext) -> SimGripper:
+    return SimGripper(ctx.need_world("gripper", options), ctx.gripper_body, options, ctx.config.safety)
+
+
+def build_sensors(options: SimSensorsConfig, ctx: BuildContext) -> SimTactileSensors:
+    world = ctx.need_world("sensors", options)
+    return SimTactileSensors(world, ctx.gripper_body, options, rng=np.random.default_rng(ctx.rng.integers(2**63)))
+
+
+def build_camera(options: SimCameraConfig, ctx: BuildContext) -> SimCamera:
+    world = ctx.need_world("camera", options)
+    return SimCamera(world.client, options, clock=ctx.clock)
 
 
 def make_sim_robot(config: Config, *, gui: bool = False, seed: int = 0) -> Robot:
-    """A :class:`~gws.hal.robot.Robot` on a fresh :class:`SimWorld`: wrist arm, 3F gripper, fingertip
-    sensors, the simulated clock and, when ``gws.sim_backend.camera`` is available, the camera.
+    """A :class:`~gws.hal.robot.Robot` on a fresh :class:`SimWorld`, each device built by the builder its
+    config type names (:mod:`gws.hal.builders`): by default the wrist arm, the 3F gripper, the fingertip
+    sensors and the camera, on the simulated clock. A ``sim_*`` type may instead put a real driver in
+    front of an emulator of the device that is backed by this world.
 
     The devices are created but not connected (``robot.connect(); robot.activate()`` as for the real
-    robot). ``robot.extras["world"]`` is the world (close it when done; ``robot.extras["close"]()``
-    does the same)."""
+    robot). ``robot.extras["world"]`` is the world; ``robot.close()`` (after the safe stop) stops what
+    the builders started and closes the world."""
     world = SimWorld(config.physics, config.workspace, gui=gui or bool(config.sim.gui))
     home = home_pose(world)
     body = load_gripper(world.client, (home.x, home.y, home.z + PALM_HALF_HEIGHT))
     world.gripper_body = body.body_id
-    rng = np.random.default_rng(seed)
-    arm = SimWristArm(world, body, _section(config.arm, SimWristArmConfig), config.safety)
-    gripper = SimGripper(world, body, _section(config.gripper, SimGripperConfig), config.safety)
-    sensors = SimTactileSensors(world, body, _section(config.sensors, SimSensorsConfig),
-                                rng=np.random.default_rng(rng.integers(2**63)))
     clock = SimClock(world)
-    camera = None
+    ctx = BuildContext(config=config, clock=clock, rng=np.random.default_rng(seed), world=world,
+                       gripper_body=body)
     try:
-        cam_mod = importlib.import_module("gws.sim_backend.camera")
-    except ImportError:
-        cam_mod = None
-    if cam_mod is not None and hasattr(cam_mod, "SimCamera"):
-        try:
-            camera = cam_mod.SimCamera(world.client, config.camera, clock=clock)
-        except TypeError:  # an older SimCamera without the clock argument
-            camera = cam_mod.SimCamera(world.client, config.camera)
-    else:
-        log.debug("gws.sim_backend.camera is not available: the simulated robot has no camera")
-    robot = Robot(arm=arm, gripper=gripper, sensors=sensors, clock=clock, camera=camera)
-    robot.extras.update(world=world, gripper_body=body, close=world.close, seed=seed)
+        parts = build_devices(config, ctx)
+    except BaseException:
+        for closer in reversed(ctx.closers):
+            closer()
+        world.close()
+        raise
+    robot = Robot(arm=parts["arm"], gripper=parts["gripper"], sensors=parts["sensors"], clock=clock,
+                  camera=parts["camera"], closers=[*ctx.closers, world.close])
+    robot.extras.update(world=world, gripper_body=body, close=robot.close, seed=seed)
     return robot

@@ -1,0 +1,72 @@
+"""From a device section of the config to a device: one builder per backend type.
+
+Each device options dataclass in :mod:`gws.app.config` names its builder in the class attribute
+``BACKEND = "module:function"``; the function is called as ``build(options, ctx)`` with a
+:class:`BuildContext` and returns the device (created, not connected). Builders are imported only when
+used, so a backend's optional dependencies (pymodbus, pyserial, roslibpy) load only when configured.
+
+The robot is built in the order arm, gripper, sensors, camera; each builder sees the devices built
+before it in ``ctx.parts``. Anything a builder starts that must be stopped at the end (an emulator
+server, a thread) goes into ``ctx.closers``; :class:`~gws.hal.robot.Robot` runs them after the safe stop.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gws.hal.protocols import Clock
+
+SECTIONS = ("arm", "gripper", "sensors", "camera")
+
+
+class WallClock:
+    """The real robot's clock: monotonic seconds; ``sleep`` blocks."""
+
+    def now(self) -> float:
+        return time.monotonic()
+
+    def sleep(self, dt: float) -> None:
+        if dt > 0:
+            time.sleep(dt)
+
+
+@dataclass
+class BuildContext:
+    config: Any
+    """The whole :class:`~gws.app.config.Config` (safety limits, workspace, ...)."""
+    clock: Clock
+    rng: np.random.Generator
+    """Seeded per robot; a builder that needs randomness draws a child seed from it."""
+    world: Any = None
+    """The :class:`~gws.sim_backend.world.SimWorld` when simulated, else ``None``."""
+    gripper_body: Any = None
+    """The simulated gripper body (:class:`~gws.sim_backend.gripper_model.GripperBody`) when simulated."""
+    parts: dict[str, Any] = field(default_factory=dict)
+    closers: list[Callable[[], None]] = field(default_factory=list)
+
+    def need_world(self, section: str, options: Any) -> Any:
+        if self.world is None:
+            raise ValueError(f"{section}.type={options.type} is a simulated device: it needs --sim")
+        return self.world
+
+
+def builder_of(options: Any) -> Callable[[Any, BuildContext], Any]:
+    path = getattr(type(options), "BACKEND", None)
+    if not path or ":" not in path:
+        raise TypeError(f"{type(options).__name__} names no BACKEND = 'module:function'")
+    module, name = path.split(":", 1)
+    return getattr(importlib.import_module(module), name)
+
+
+def build_devices(config: Any, ctx: BuildContext) -> dict[str, Any]:
+    """Builds arm, gripper, sensors and camera (``camera`` may build ``None``) into ``ctx.parts``."""
+    for section in SECTIONS:
+        options = getattr(config, section)
+        ctx.parts[section] = builder_of(options)(options, ctx)
+    return ctx.parts
