@@ -1,0 +1,1 @@
+"""The Fetch arm through rosbridge (roslibpy): joint trajectories, joint states."""
