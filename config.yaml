@@ -88,6 +88,26 @@ run:
   verify_s: 0.5
   record_dir: runs
 
+collect:                    # gws-collect: the paper's protocol (SPEC section 6), about 7,800 interactions
+  set1:                     # all 52 training objects, 50-55 initial grasps each, one random re-grasp each
+    objects: train.yaml
+    only: []
+    grasps: [50, 55]
+    regrasps: [1, 1]
+  set2:                     # 7 objects over the 7 materials, 80-100 initial grasps each, 2-3 re-grasps each
+    objects: train.yaml
+    only: [metal-cylinder, plastic-bottle, rubber-block, plush-roll, jenga-block, glass-vial, ceramic-bowl]
+    grasps: [80, 100]
+    regrasps: [2, 3]
+  vision_xy_sigma: 0.01     # initial grasps from the depth image (centroid, principal axis, height) + noise
+  vision_theta_sigma: 0.3
+  vision_z_sigma: 0.015
+  vision_explore: 0.25      # probability of a random gripper mode instead of the footprint's choice
+  frame_scale: 2            # stored frames: camera resolution / 2 (80x60 on the defaults)
+  depth: true
+  shard_episodes: 10        # one HDF5 shard per 10 episodes: the unit of resume and of determinism
+  workers: 0                # 0: one worker process per core
+
 arm:
   type: sim_wrist           # sim_wrist: a kinematic wrist; the Fetch arm comes with its own types
   speed: 0.25

@@ -164,6 +164,34 @@ class RunConfig:
     record_dir: str = spec("runs", doc="run records go to RECORD_DIR/<time>/")
 
 
+@dataclass(frozen=True)
+class CollectSet:
+    """One part of the collection protocol: which objects, how many initial grasps, how many re-grasps."""
+
+    objects: str = spec("train.yaml", doc="object set: a path, or the name of a shipped set")
+    only: list[str] = spec([], doc="names of the set's objects to use; empty: all")
+    grasps: list[int] = spec([50, 55], length=2, doc="initial grasps per object: drawn uniformly in [lo, hi]")
+    regrasps: list[int] = spec([1, 1], length=2, doc="random re-grasps after each initial grasp, in [lo, hi]")
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """gws-collect: the paper's data-collection protocol (SPEC section 6) and how it runs."""
+
+    set1: CollectSet = spec(CollectSet())
+    set2: CollectSet = spec(CollectSet(only=["metal-cylinder", "plastic-bottle", "rubber-block", "plush-roll",
+                                             "jenga-block", "glass-vial", "ceramic-bowl"],
+                                       grasps=[80, 100], regrasps=[2, 3]))
+    vision_xy_sigma: float = spec(0.01, lo=0.0, hi=0.2, doc="m, noise of the vision grasp's x and y")
+    vision_theta_sigma: float = spec(0.3, lo=0.0, hi=3.2, doc="rad, noise of its yaw")
+    vision_z_sigma: float = spec(0.015, lo=0.0, hi=0.2, doc="m, noise of its height")
+    vision_explore: float = spec(0.25, lo=0.0, hi=1.0, doc="probability of a random mode instead of the footprint's")
+    frame_scale: int = spec(2, lo=1, hi=64, doc="frames are stored at the camera's resolution divided by this")
+    depth: bool = spec(True, doc="store depth frames next to RGB")
+    shard_episodes: int = spec(10, lo=1, hi=10_000, doc="episodes (initial grasp + re-grasps) per shard file")
+    workers: int = spec(0, lo=0, hi=1024, doc="worker processes; 0: one per core")
+
+
 # --- device sections: one dataclass per type -------------------------------------------------------------
 @dataclass(frozen=True)
 class SimWristArmConfig:
@@ -236,6 +264,7 @@ class Config:
     scan: ScanSection
     policy: PolicyConfig
     run: RunConfig
+    collect: CollectConfig
     arm: Any
     gripper: Any
     sensors: Any
@@ -342,7 +371,7 @@ def _build_config(raw: dict[str, Any], sources: dict[str, str]) -> Config:
 _SECTION_TYPES = {"physics": PhysicsConfig, "workspace": WorkspaceConfig, "safety": SafetyConfig,
                   "grasp": GraspConfig, "sim": SimConfig,
                   "localization": LocalizationConfig, "scan": ScanSection, "policy": PolicyConfig,
-                  "run": RunConfig}
+                  "run": RunConfig, "collect": CollectConfig}
 
 
 def build_dataclass(cls: type, raw: dict[str, Any], prefix: str, src: Any) -> Any:

@@ -61,3 +61,53 @@ def plot_beliefs(path: str | Path, probes: Sequence[Mapping[str, Any]], beliefs:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+FINGERS = ("A", "B", "C")
+FRAME_EVENTS = ("scene", "before", "during", "after")
+EVENT_MARKS = ("close", "lift", "hold", "end")
+
+
+def plot_interactions(path: str | Path, interactions: Sequence[Mapping[str, Any]], title: str = "") -> Path:
+    """One column per interaction: the force magnitude of each finger over time with the events marked
+    (as the paper's Figure 5), and below it the RGB frames at the four events where recorded."""
+    n = len(interactions)
+    if n == 0:
+        raise ValueError("no interactions to plot")
+    has_frames = any(it.get("frames") for it in interactions)
+    rows = 2 if has_frames else 1
+    fig = plt.figure(figsize=(4.8 * n, 3.0 + (1.3 if has_frames else 0)))
+    grid = fig.add_gridspec(rows, n, height_ratios=[2.4, 1.0][:rows])
+    for j, it in enumerate(interactions):
+        ax = fig.add_subplot(grid[0, j])
+        t, hap = np.asarray(it["t"]), np.asarray(it["haptics"])
+        for i, name in enumerate(FINGERS):
+            ax.plot(t, hap[:, 4 * i], lw=1.0, label=f"finger {name}")
+        for ev in EVENT_MARKS:
+            if ev in it["events"]:
+                ax.axvline(it["events"][ev], color="k", lw=0.6, ls="--")
+                ax.text(it["events"][ev], ax.get_ylim()[1], ev, fontsize=7, rotation=90, va="top", ha="right")
+        label = "success" if it["success"] else "failure"
+        ax.set_title(f"{it['kind']} {j}: {it['mode']}, {label}", fontsize=9)
+        ax.set_xlabel("time since approach (s)")
+        if j == 0:
+            ax.set_ylabel("force magnitude (N)")
+            ax.legend(fontsize=7, loc="upper left")
+        if not has_frames:
+            continue
+        cells = grid[1, j].subgridspec(1, len(FRAME_EVENTS), wspace=0.05)
+        for r, ev in enumerate(FRAME_EVENTS):
+            fa = fig.add_subplot(cells[0, r])
+            fa.axis("off")
+            img = it.get("frames", {}).get(ev, {}).get("rgb")
+            if img is not None:
+                fa.imshow(img)
+            fa.set_title(ev, fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

@@ -37,6 +37,7 @@ from gws.behaviors.base import NAMESPACE
 from gws.data.atomic import write_json
 from gws.data.records import EpisodeEntry, InteractionEntry, write_episodes
 from gws.hal.errors import HalError
+from gws.hal.types import mode_index
 
 log = logging.getLogger("gws.run")
 
@@ -159,7 +160,7 @@ def _interaction(record: Any, j: int) -> InteractionEntry:
     adjustment = getattr(record, "adjustment", None)
     return InteractionEntry(
         kind="initial" if j == 0 else "regrasp", pose=tuple(record.pose.as_array()), mode=record.mode.label,
-        mode_index=int(record.mode), t=record.t, haptics=record.haptics, controls=record.controls,
+        mode_index=mode_index(record.mode), t=record.t, haptics=record.haptics, controls=record.controls,
         success=bool(record.success), events=dict(record.events), adjustment=adjustment,
         p_stable=getattr(record, "p_stable", None), frames=getattr(record, "frames", {}) or {})
 

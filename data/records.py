@@ -7,7 +7,9 @@ place, so a crash never leaves a half-written record. Layout (schema version 1):
                                        config (the YAML of the run's configuration)
     /episodes/<id>/             attrs: id, seed, object_name, object_material, object_set, object_group,
                                        true_pose [x, y, z, yaw] (NaN when unknown, e.g. on the robot),
-                                       outcome ("success" | "failure" | "safe_stop"), success, fault,
+                                       outcome ("success" | "failure" | "safe_stop" | "collected"),
+                                       success (of the episode's last grasp), fault, collection
+                                       ("set1" | "set2" for gws-collect, else ""),
                                        estimate [x, y], localization_error (m, vs the object's
                                        position when localization ended; NaN when unknown),
                                        n_trials, sim_time_s, wall_time_s
@@ -15,9 +17,11 @@ place, so a crash never leaves a half-written record. Layout (schema version 1):
                                 path (M, 2) fingertip path of all scans, path_index (K + 1,) into it
         beliefs/                particles (K, N, 2) float32, estimate (K, 2), spread (K,)  (after scan k)
         interactions/<j>/       attrs: kind ("initial" | "regrasp"), pose [x, y, z, theta], mode,
-                                       mode_index, adjustment [dx, dy, dz, dtheta] (NaN for an initial
+                                       mode_index (in GRASP_MODES: pinch 0, normal 1, wide 2),
+                                       adjustment [dx, dy, dz, dtheta] (NaN for an initial
                                        grasp), success, p_stable (NaN when not judged), events (JSON
-                                       name -> time in s)
+                                       name -> time in s), object_pose [x, y, z, yaw] when it began
+                                       (NaN when unknown)
                                 t (T,) s, haptics (T, 12) float32 N (A_F, A_Fx, A_Fy, A_Fz, B_..., C_...),
                                 controls (T, 4) float32 (mode index, finger A, B, C positions 0-255)
             frames/<event>/     rgb (H, W, 3) uint8, depth (H, W) float32 m   (optional)
@@ -65,6 +69,8 @@ class InteractionEntry:
     adjustment: Sequence[float] | None = None
     p_stable: float | None = None
     frames: Mapping[str, Mapping[str, np.ndarray]] = field(default_factory=dict)
+    object_pose: Sequence[float] | None = None
+    """The object's true pose [x, y, z, yaw] when the interaction began (simulation; NaN when unknown)."""
 
 
 @dataclass
@@ -88,6 +94,7 @@ class EpisodeEntry:
     fault: str = ""
     sim_time_s: float = float("nan")
     wall_time_s: float = float("nan")
+    collection: str = ""
 
 
 def _nan_or(values: Sequence[float] | None, n: int) -> np.ndarray:
@@ -108,6 +115,7 @@ def _write_interaction(group: h5py.Group, it: InteractionEntry) -> None:
         "adjustment": _nan_or(it.adjustment, 4), "success": bool(it.success),
         "p_stable": np.nan if it.p_stable is None else float(it.p_stable),
         "events": json.dumps({k: float(v) for k, v in it.events.items()}),
+        "object_pose": _nan_or(it.object_pose, 4),
     })
     _array(group, "t", np.asarray(it.t, np.float64))
     _array(group, "haptics", np.asarray(it.haptics, np.float32).reshape(-1, 12))
@@ -126,7 +134,7 @@ def _write_episode(group: h5py.Group, ep: EpisodeEntry) -> None:
         "fault": ep.fault, "estimate": _nan_or(ep.estimate, 2),
         "localization_error": np.nan if ep.localization_error is None else float(ep.localization_error),
         "n_trials": len(ep.interactions), "sim_time_s": float(ep.sim_time_s),
-        "wall_time_s": float(ep.wall_time_s),
+        "wall_time_s": float(ep.wall_time_s), "collection": ep.collection,
     })
     pg = group.create_group("probes")
     k = len(ep.probes)
@@ -148,13 +156,17 @@ def _write_episode(group: h5py.Group, ep: EpisodeEntry) -> None:
         _write_interaction(ig.create_group(f"{j:02d}"), it)
 
 
-def write_episodes(path: str | Path, episodes: Sequence[EpisodeEntry], config_yaml: str = "") -> Path:
-    """Writes ``episodes`` to the HDF5 file ``path`` atomically (temporary file, then rename)."""
+def write_episodes(path: str | Path, episodes: Sequence[EpisodeEntry], config_yaml: str = "",
+                   attrs: Mapping[str, Any] | None = None) -> Path:
+    """Writes ``episodes`` to the HDF5 file ``path`` atomically (temporary file, then rename); ``attrs``
+    are extra root attributes (a dataset shard's id and plan, for example)."""
     path = Path(path)
-    with replacing(path) as tmp, h5py.File(tmp, "w") as f:
+    # libver="latest": compact groups and v2 chunk indexes, 2.3x smaller for many small arrays (HDF5 1.10+)
+    with replacing(path) as tmp, h5py.File(tmp, "w", libver="latest") as f:
         f.attrs.update({"format": FORMAT, "schema_version": SCHEMA_VERSION,
                         "gws_version": gws.__version__, "config": config_yaml,
                         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
+        f.attrs.update(dict(attrs or {}))
         eg = f.create_group("episodes")
         for ep in episodes:
             _write_episode(eg.create_group(ep.id), ep)

@@ -32,7 +32,7 @@ import numpy as np
 
 from gws.hal.errors import DeviceTimeout, HalError, MotionError
 from gws.hal.robot import Robot
-from gws.hal.types import GRASP_MODES, GraspPose, GripperMode
+from gws.hal.types import GRASP_MODES, GraspPose, GripperMode, mode_index
 
 if TYPE_CHECKING:  # the HAL does not import the app at run time; any object with these fields works
     from gws.app.config import GraspConfig
@@ -112,7 +112,7 @@ class GraspInteraction:
         self._t: list[float] = []
         self._haptics: list[np.ndarray] = []
         self._controls: list[tuple[float, float, float, float]] = []
-        self._ctrl = (float(GRASP_MODES.index(self.mode)), 0.0, 0.0, 0.0)
+        self._ctrl = (float(mode_index(self.mode)), 0.0, 0.0, 0.0)
         self._success = False
         self._result: GraspRecord | None = None
         self._lift_z = 0.0
@@ -244,7 +244,7 @@ class GraspInteraction:
         samples = r.sensors.read()
         st = r.gripper.status()
         a, b, c = st.positions
-        self._ctrl = (float(GRASP_MODES.index(self.mode)), float(a), float(b), float(c))
+        self._ctrl = (float(mode_index(self.mode)), float(a), float(b), float(c))
         for s in samples:
             self._t.append(s.t - self._t0)
             self._haptics.append(s.values)

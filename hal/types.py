@@ -51,6 +51,15 @@ GRASP_MODES = (GripperMode.PINCH, GripperMode.BASIC, GripperMode.WIDE)
 """The three modes the method uses, in the order of the one-hot condition vector."""
 
 
+MATERIAL_CLASSES = ("metal", "hard_plastic", "elastic_plastic", "stuffed_fabric", "wood", "glass", "ceramic")
+"""The paper's seven material labels (SPEC section 6), in the order of material indices in datasets."""
+
+
+def mode_index(mode: GripperMode) -> int:
+    """The position of ``mode`` in :data:`GRASP_MODES` (the controls' mode channel and the one-hot index)."""
+    return GRASP_MODES.index(GripperMode.parse(mode))
+
+
 class InitStatus(IntEnum):
     """gIMC: activation and mode-change state."""
 
@@ -174,3 +183,12 @@ class CameraFrame:
     depth: np.ndarray = field(repr=False)
     intrinsics: np.ndarray = field(repr=False)
     camera_to_world: np.ndarray = field(repr=False)
+
+    def points(self) -> np.ndarray:
+        """Every pixel back-projected to the world with its depth: float64 (H, W, 3)."""
+        h, w = self.depth.shape
+        k = self.intrinsics
+        uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+        z = self.depth.astype(np.float64)
+        pts = np.stack([(uu - k[0, 2]) / k[0, 0] * z, (vv - k[1, 2]) / k[1, 1] * z, z], axis=-1)
+        return pts @ self.camera_to_world[:3, :3].T + self.camera_to_world[:3, 3]

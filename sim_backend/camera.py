@@ -75,14 +75,8 @@ def pixel_to_world(frame: CameraFrame, u: float, v: float, depth: float | None =
 
 
 def depth_to_points(frame: CameraFrame) -> np.ndarray:
-    """Every pixel back-projected to the world: float64 array (H, W, 3)."""
-    h, w = frame.depth.shape
-    k = frame.intrinsics
-    uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-    z = frame.depth.astype(np.float64)
-    pts = np.stack([(uu - k[0, 2]) / k[0, 0] * z, (vv - k[1, 2]) / k[1, 1] * z, z], axis=-1)
-    r, t = frame.camera_to_world[:3, :3], frame.camera_to_world[:3, 3]
-    return pts @ r.T + t
+    """Every pixel back-projected to the world: float64 array (H, W, 3) (:meth:`CameraFrame.points`)."""
+    return frame.points()
 
 
 def world_to_pixel(frame: CameraFrame, point: Sequence[float]) -> tuple[float, float, float]:

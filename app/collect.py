@@ -1,0 +1,107 @@
+"""``gws-collect``: the visio-haptic grasping dataset, collected in simulation with the paper's protocol.
+
+``gws-collect --out DIR`` collects the protocol of the config's ``collect`` section (about 7,800 grasp
+interactions on the defaults) into DIR as HDF5 shards, with all cores, a progress bar and a summary at
+the end. Re-running the same command continues where a killed run stopped; ``--repair`` re-collects a
+damaged shard instead of stopping at it; ``--ray ADDRESS`` runs the shards on a Ray cluster.
+
+Exit codes: 0 done, 1 collection failed (a damaged shard, a worker died, another plan in DIR),
+2 bad configuration or arguments, 130 interrupted (the finished shards are kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TaskProgressColumn,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+from gws.app.config import ConfigError, load_config
+from gws.data.collect import CollectError, collect, default_workers
+from gws.data.records import RecordError
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="gws-collect", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", required=True, help="dataset folder (created; an existing one is resumed)")
+    ap.add_argument("--config", help="a YAML file laid over the shipped config.yaml")
+    ap.add_argument("--seed", type=int, help="the dataset's seed (default: sim.seed of the config)")
+    ap.add_argument("--workers", type=int, help="worker processes (default: collect.workers, 0 = one per core)")
+    ap.add_argument("--ray", metavar="ADDRESS", help="run the shards on a Ray cluster ('auto' or host:port)")
+    ap.add_argument("--repair", action="store_true", help="move damaged shards to DIR/damaged/ and collect them again")
+    ap.add_argument("--plain", action="store_true", help="no progress bar (also when stdout is not a terminal)")
+    args = ap.parse_args(argv)
+    if args.workers is not None and args.workers < 1:
+        ap.error(f"--workers {args.workers}: expected at least 1")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    from gws.app.data_cli import print_summary
+
+    args = parse_args(argv)
+    console, err = Console(), Console(stderr=True)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        cfg = load_config(args.config)
+    except ConfigError as e:
+        err.print(f"gws-collect: {e}", markup=False, highlight=False)
+        return 2
+    seed = cfg.sim.seed if args.seed is None else args.seed
+    workers = args.workers or cfg.collect.workers or default_workers()
+    live = console.is_terminal and not args.plain
+    progress = Progress(TextColumn("[bold]collecting"), BarColumn(), MofNCompleteColumn(), TaskProgressColumn(),
+                        TextColumn("{task.fields[rate]}"), TimeElapsedColumn(), TextColumn("ETA"),
+                        TimeRemainingColumn(), console=console, disable=not live)
+    state = {"task": None, "done": 0, "t0": time.perf_counter(), "last": 0.0}
+
+    def on_start(todo: int, total: int) -> None:
+        console.print(f"gws-collect: {args.out}: {total} interactions in the plan, {total - todo} already "
+                      f"collected, {todo} to go on {workers if args.ray is None else 'Ray'} "
+                      f"{'worker' if workers == 1 else 'workers'} (seed {seed})", highlight=False)
+        state["task"] = progress.add_task("collect", total=todo, rate="")
+
+    def on_progress(n: int) -> None:
+        state["done"] += n
+        dt = time.perf_counter() - state["t0"]
+        rate = f"{state['done'] / dt:.1f} interactions/s" if dt > 0 else ""
+        progress.update(state["task"], advance=n, rate=rate)
+        if not live and time.perf_counter() - state["last"] > 30:
+            state["last"] = time.perf_counter()
+            console.print(f"  {state['done']} interactions, {rate}", highlight=False)
+
+    try:
+        with progress:
+            result = collect(cfg, args.out, seed, workers=workers, repair=args.repair, ray_address=args.ray,
+                             on_start=on_start, on_progress=on_progress)
+    except KeyboardInterrupt:
+        err.print("gws-collect: interrupted; the finished shards are kept: re-run the same command to continue",
+                  highlight=False)
+        return 130
+    except (CollectError, RecordError) as e:
+        err.print(f"gws-collect: {e}", markup=False, highlight=False)
+        return 1
+    except ConfigError as e:
+        err.print(f"gws-collect: {e}", markup=False, highlight=False)
+        return 2
+    for name in result.repaired:
+        console.print(f"re-collected damaged shard {name} (the old file is in {result.out / 'damaged'})")
+    rate = result.interactions / result.wall_s if result.wall_s > 0 else float("nan")
+    console.print(f"gws-collect: {result.collected} of {result.shards} shards collected now, "
+                  f"{result.interactions} interactions in {result.wall_s:.0f} s ({rate:.1f}/s)", highlight=False)
+    return print_summary(console, result.out)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

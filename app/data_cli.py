@@ -1,0 +1,94 @@
+"""``gws-data``: look into a dataset (a ``gws-collect`` folder, or any ``gws-run`` record).
+
+``gws-data info PATH`` prints counts, success rates per set, kind, material and mode, sizes and schema
+versions (``--json FILE`` writes them, ``--digest`` adds the content digest that two equal collections
+share). ``gws-data plot PATH --episode ID`` draws each interaction of the episode: the three fingers'
+force magnitudes over time with the events marked (the paper's Figure 5) and the frames at the four
+events, as a PNG.
+
+Exit codes: 0 fine, 1 a damaged file (named) or an unknown episode, 2 bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from gws.data.atomic import write_json
+from gws.data.dataset import content_digest, dataset_files, summarize
+from gws.data.records import RecordError, read_episodes
+
+
+def print_summary(console: Console, path: str | Path, *, digest: bool = False,
+                  json_out: str | None = None) -> int:
+    """The summary of ``path`` as tables; 1 when a file is damaged (each one is named), else 0."""
+    s = summarize(path)
+    d = s.as_dict()
+    gib = s.bytes / 2**20
+    console.print(f"{s.path}: {s.files} files, {gib:.1f} MiB, schema {', '.join(map(str, d['schema_versions']))}; "
+                  f"{s.episodes} episodes, {s.interactions} interactions of {len(s.objects)} objects, "
+                  f"{s.samples} tactile samples, {s.frames} frames; success {100 * s.success.rate:.1f} %",
+                  highlight=False)
+    for title, key in (("set", "by_set"), ("kind", "by_kind"), ("material", "by_material"), ("mode", "by_mode")):
+        table = Table(title=f"success by {title}", title_justify="left")
+        for col in (title, "interactions", "successes", "success rate"):
+            table.add_column(col, justify="left" if col == title else "right")
+        for name, r in d[key].items():
+            table.add_row(name, str(r["interactions"]), str(r["successes"]), f"{100 * r['success_rate']:.1f} %")
+        console.print(table)
+    if digest:
+        d["content_digest"] = content_digest(path)
+        console.print(f"content digest {d['content_digest']}")
+    if json_out:
+        write_json(json_out, d)
+    for problem in s.damaged:
+        console.print(f"[red]damaged[/red] {problem}", highlight=False)
+    return 1 if s.damaged else 0
+
+
+def plot_episode(path: str | Path, episode: str, out: str | Path, interaction: int | None = None) -> Path:
+    from gws.app.plots import plot_interactions
+
+    for f in dataset_files(path):
+        for ep in read_episodes(f):
+            if ep["id"] == episode:
+                its = ep["interactions"] if interaction is None else ep["interactions"][interaction:interaction + 1]
+                if not its:
+                    raise RecordError(f"{f}: episode {episode} has no interaction {interaction}")
+                title = f"{episode}: {ep['object_name']} ({ep['object_material']})"
+                return plot_interactions(out, its, title)
+    raise RecordError(f"{path}: no episode {episode!r} (gws-data info lists the files; ids are "
+                      "<shard>-<index>, e.g. set1-000-lego-brick-000-003)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="gws-data", description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    info = sub.add_parser("info", help="counts, success rates, sizes")
+    info.add_argument("path")
+    info.add_argument("--json", metavar="FILE", help="also write the summary as JSON")
+    info.add_argument("--digest", action="store_true", help="print the content digest (slow on big datasets)")
+    plot = sub.add_parser("plot", help="forces over time and frames of one episode (PNG)")
+    plot.add_argument("path")
+    plot.add_argument("--episode", required=True, help="episode id")
+    plot.add_argument("--interaction", type=int, help="only this interaction (0 = the initial grasp)")
+    plot.add_argument("--out", help="PNG file (default: <episode>.png)")
+    args = ap.parse_args(argv)
+    console, err = Console(), Console(stderr=True)
+    try:
+        if args.command == "info":
+            return print_summary(console, args.path, digest=args.digest, json_out=args.json)
+        out = plot_episode(args.path, args.episode, args.out or f"{args.episode}.png", args.interaction)
+        console.print(f"wrote {out}")
+        return 0
+    except RecordError as e:
+        err.print(f"gws-data: {e}", markup=False, highlight=False)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,295 @@
+"""Reading a collected dataset: its summary, a content digest, and a torch-ready haptic dataset.
+
+:class:`HapticDataset` loads every grasp interaction of a dataset folder (or one record file: ``gws-run``
+records are the same format) into memory as fixed windows: the 12-D haptics from the start of the
+approach for ``window_s`` seconds at the sensors' 100 Hz (zero-padded, with the true length), the
+controls (mode one-hot and the three finger positions / 255), the success label, the grasp pose, the
+adjustment that led to it, the material, and, for each re-grasp, the index of the interaction it
+adjusted (so the re-grasp policy can learn "from these haptics, this adjustment, that outcome").
+Splits are by episode (an initial grasp and its re-grasps stay together) or by object.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections import defaultdict
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from gws.data.records import RecordError, open_record
+from gws.hal.types import MATERIAL_CLASSES
+
+RATE_HZ = 100.0
+VOLATILE_ATTRS = frozenset({"created_utc", "gws_version", "wall_time_s", "config"})
+"""Attributes that differ between two runs of the same collection (times, versions): not content."""
+MATERIAL_NAMES = MATERIAL_CLASSES
+
+
+def dataset_files(path: str | Path) -> list[Path]:
+    """``path`` itself when it is a record file, else the ``*.h5`` files of the folder, sorted."""
+    p = Path(path)
+    if p.is_file():
+        return [p]
+    if not p.is_dir():
+        raise RecordError(f"{p}: no such dataset file or folder")
+    files = sorted(p.glob("*.h5"))
+    if not files:
+        raise RecordError(f"{p}: holds no *.h5 record files")
+    return files
+
+
+# --- summary and digest ------------------------------------------------------------------------------------
+@dataclass
+class Rate:
+    n: int = 0
+    ok: int = 0
+
+    def add(self, success: bool) -> None:
+        self.n += 1
+        self.ok += bool(success)
+
+    @property
+    def rate(self) -> float:
+        return self.ok / self.n if self.n else float("nan")
+
+
+@dataclass
+class Summary:
+    path: Path
+    files: int = 0
+    bytes: int = 0
+    schema_versions: set[int] = field(default_factory=set)
+    episodes: int = 0
+    interactions: int = 0
+    samples: int = 0
+    frames: int = 0
+    objects: set[str] = field(default_factory=set)
+    by_set: dict[str, Rate] = field(default_factory=lambda: defaultdict(Rate))
+    by_kind: dict[str, Rate] = field(default_factory=lambda: defaultdict(Rate))
+    by_material: dict[str, Rate] = field(default_factory=lambda: defaultdict(Rate))
+    by_mode: dict[str, Rate] = field(default_factory=lambda: defaultdict(Rate))
+    damaged: list[str] = field(default_factory=list)
+
+    @property
+    def success(self) -> Rate:
+        total = Rate()
+        for r in self.by_kind.values():
+            total.n += r.n
+            total.ok += r.ok
+        return total
+
+    def as_dict(self) -> dict[str, Any]:
+        def rates(d: dict[str, Rate]) -> dict[str, Any]:
+            return {k: {"interactions": r.n, "successes": r.ok, "success_rate": r.rate} for k, r in sorted(d.items())}
+
+        return {"path": str(self.path), "files": self.files, "bytes": self.bytes,
+                "schema_versions": sorted(self.schema_versions), "episodes": self.episodes,
+                "interactions": self.interactions, "samples": self.samples, "frames": self.frames,
+                "objects": len(self.objects), "success_rate": self.success.rate, "by_set": rates(self.by_set),
+                "by_kind": rates(self.by_kind), "by_material": rates(self.by_material),
+                "by_mode": rates(self.by_mode), "damaged": self.damaged}
+
+
+def summarize(path: str | Path) -> Summary:
+    """Counts over every record file; a file that does not read is listed in ``damaged`` by name."""
+    s = Summary(Path(path))
+    for f in dataset_files(path):
+        s.files += 1
+        s.bytes += f.stat().st_size
+        try:
+            with open_record(f) as h:
+                s.schema_versions.add(int(h.attrs["schema_version"]))
+                for eid in h["episodes"]:
+                    g = h["episodes"][eid]
+                    s.episodes += 1
+                    s.objects.add(str(g.attrs["object_name"]))
+                    set_name = str(g.attrs.get("collection", "")) or "run"
+                    material = str(g.attrs["object_material"]) or "unknown"
+                    for j in g["interactions"]:
+                        ig = g["interactions"][j]
+                        ok = bool(ig.attrs["success"])
+                        s.interactions += 1
+                        s.samples += int(ig["haptics"].shape[0])
+                        s.frames += sum(1 for e in ig.get("frames", {}) if "rgb" in ig["frames"][e])
+                        s.by_set[set_name].add(ok)
+                        s.by_kind[str(ig.attrs["kind"])].add(ok)
+                        s.by_material[material].add(ok)
+                        s.by_mode[str(ig.attrs["mode"])].add(ok)
+        except (RecordError, OSError, KeyError) as e:
+            s.damaged.append(f"{f.name}: {e}")
+    return s
+
+
+def content_digest(path: str | Path) -> str:
+    """A hash of everything a dataset holds except times and versions (:data:`VOLATILE_ATTRS`): two
+    collections with the same seed and config have the same digest, whatever the workers or resumes."""
+    h = hashlib.sha256()
+
+    def feed(name: str, node: h5py.HLObject) -> None:
+        h.update(name.encode())
+        for k in sorted(node.attrs):
+            if k not in VOLATILE_ATTRS:
+                v = node.attrs[k]
+                h.update(k.encode())
+                h.update(np.asarray(v).tobytes() if not isinstance(v, str) else v.encode())
+        if isinstance(node, h5py.Dataset):
+            h.update(np.ascontiguousarray(node[()]).tobytes())
+
+    for f in dataset_files(path):
+        with open_record(f) as root:
+            h.update(f.name.encode())
+            feed("/", root)
+            root.visititems(feed)
+    return h.hexdigest()[:32]
+
+
+# --- the torch-ready dataset -------------------------------------------------------------------------------
+@dataclass
+class Split:
+    train: np.ndarray
+    test: np.ndarray
+
+
+class HapticDataset:
+    """Every interaction of a dataset as fixed-length arrays (numpy, float32) with a torch view.
+
+    Arrays (N interactions): ``haptics`` (N, W, 12) N of force; ``controls`` (N, W, 6) = mode one-hot
+    (pinch, normal, wide) and finger A, B, C positions / 255; ``lengths`` (N,) valid samples;
+    ``success`` (N,) 0/1; ``pose`` (N, 4); ``adjustment`` (N, 4) (NaN for initial grasps);
+    ``material`` (N,) index into :data:`MATERIAL_NAMES` (-1 unknown); ``mode`` (N,) index into
+    GRASP_MODES; ``previous`` (N,) the interaction a re-grasp adjusted (-1 for initial grasps);
+    ``episode`` (N,) episode number; and the lists ``episode_ids``, ``objects`` (per interaction)."""
+
+    def __init__(self, path: str | Path | Sequence[str | Path], *, window_s: float = 3.0,
+                 start_event: str = "approach") -> None:
+        paths = [path] if isinstance(path, str | Path) else list(path)
+        files = [f for p in paths for f in dataset_files(p)]
+        self.window = int(round(window_s * RATE_HZ))
+        if self.window < 1:
+            raise ValueError(f"window_s={window_s}: need at least one sample at {RATE_HZ:g} Hz")
+        self.start_event = start_event
+        rows: dict[str, list[Any]] = defaultdict(list)
+        self.episode_ids: list[str] = []
+        self.objects: list[str] = []
+        for f in files:
+            self._load(f, rows)
+        n = len(rows["success"])
+        if n == 0:
+            raise RecordError(f"{', '.join(str(p) for p in paths)}: no grasp interactions with haptics")
+        self.haptics = np.stack(rows["haptics"]).astype(np.float32)
+        self.controls = np.stack(rows["controls"]).astype(np.float32)
+        self.lengths = np.asarray(rows["lengths"], np.int64)
+        self.success = np.asarray(rows["success"], np.float32)
+        self.pose = np.asarray(rows["pose"], np.float32)
+        self.adjustment = np.asarray(rows["adjustment"], np.float32)
+        self.material = np.asarray(rows["material"], np.int64)
+        self.mode = np.asarray(rows["mode"], np.int64)
+        self.previous = np.asarray(rows["previous"], np.int64)
+        self.episode = np.asarray(rows["episode"], np.int64)
+
+    def _load(self, f: Path, rows: dict[str, list[Any]]) -> None:
+        with open_record(f) as h:
+            for eid in h["episodes"]:
+                g = h["episodes"][eid]
+                ep_no = len(self.episode_ids)
+                self.episode_ids.append(str(eid))
+                material = str(g.attrs["object_material"])
+                mat = MATERIAL_NAMES.index(material) if material in MATERIAL_NAMES else -1
+                prev = -1
+                for j in sorted(g["interactions"]):
+                    ig = g["interactions"][j]
+                    t = ig["t"][()]
+                    if t.size == 0:
+                        continue
+                    events = json.loads(ig.attrs["events"])
+                    t_start = float(events.get(self.start_event, 0.0))
+                    i0 = int(np.searchsorted(t, t_start - 0.5 / RATE_HZ))
+                    hap = ig["haptics"][i0:i0 + self.window]
+                    ctl = ig["controls"][i0:i0 + self.window]
+                    k = hap.shape[0]
+                    haptics = np.zeros((self.window, 12), np.float32)
+                    haptics[:k] = hap
+                    controls = np.zeros((self.window, 3 + 3), np.float32)
+                    mode_idx = int(ig.attrs["mode_index"])
+                    controls[:k, mode_idx] = 1.0
+                    controls[:k, 3:] = ctl[:, 1:4] / 255.0
+                    rows["haptics"].append(haptics)
+                    rows["controls"].append(controls)
+                    rows["lengths"].append(k)
+                    rows["success"].append(float(bool(ig.attrs["success"])))
+                    rows["pose"].append(ig.attrs["pose"])
+                    rows["adjustment"].append(ig.attrs["adjustment"])
+                    rows["material"].append(mat)
+                    rows["mode"].append(mode_idx)
+                    here = len(rows["success"]) - 1
+                    rows["previous"].append(prev if str(ig.attrs["kind"]) == "regrasp" else -1)
+                    rows["episode"].append(ep_no)
+                    prev = here
+                    self.objects.append(str(g.attrs["object_name"]))
+
+    def __len__(self) -> int:
+        return int(self.success.shape[0])
+
+    def __getitem__(self, i: int) -> dict[str, Any]:
+        import torch
+
+        return {"haptics": torch.from_numpy(self.haptics[i]), "controls": torch.from_numpy(self.controls[i]),
+                "length": int(self.lengths[i]), "success": torch.tensor(self.success[i]),
+                "pose": torch.from_numpy(self.pose[i]), "adjustment": torch.from_numpy(self.adjustment[i]),
+                "material": int(self.material[i]), "mode": int(self.mode[i]), "previous": int(self.previous[i])}
+
+    def torch(self, indices: Iterable[int] | None = None) -> Any:
+        """A ``torch.utils.data.Dataset`` over ``indices`` (default: all)."""
+        import torch.utils.data
+
+        idx = np.arange(len(self)) if indices is None else np.asarray(list(indices), np.int64)
+        return torch.utils.data.Subset(_TorchView(self), idx.tolist())
+
+    def split_by_episode(self, held_out: float = 0.1, seed: int = 0) -> Split:
+        """About ``held_out`` of the episodes (all their interactions) for test, chosen by ``seed``."""
+        _check_fraction(held_out)
+        episodes = np.unique(self.episode)
+        rng = np.random.default_rng(seed)
+        n_test = int(round(held_out * len(episodes)))
+        test_eps = set(rng.choice(episodes, n_test, replace=False).tolist()) if n_test else set()
+        mask = np.isin(self.episode, list(test_eps))
+        return Split(np.flatnonzero(~mask), np.flatnonzero(mask))
+
+    def split_by_object(self, held_out: float | Sequence[str] = 0.1, seed: int = 0) -> Split:
+        """The interactions of held-out objects for test: the named ones, or a ``held_out`` fraction."""
+        names = sorted(set(self.objects))
+        if isinstance(held_out, float | int):
+            _check_fraction(float(held_out))
+            rng = np.random.default_rng(seed)
+            test = set(rng.choice(names, int(round(held_out * len(names))), replace=False).tolist())
+        else:
+            test = set(held_out)
+            unknown = test - set(names)
+            if unknown:
+                raise ValueError(f"held-out objects {sorted(unknown)} are not in the dataset ({len(names)} objects)")
+        mask = np.array([o in test for o in self.objects])
+        return Split(np.flatnonzero(~mask), np.flatnonzero(mask))
+
+
+def _check_fraction(x: float) -> None:
+    if not 0.0 <= x < 1.0:
+        raise ValueError(f"held_out={x}: expected a fraction in [0, 1)")
+
+
+class _TorchView:
+    """Adapts :class:`HapticDataset` to the map-style torch Dataset protocol (len + getitem)."""
+
+    def __init__(self, data: HapticDataset) -> None:
+        self.data = data
+
+    def __len__(self) -> int:
+        return len(self.data)
+
+    def __getitem__(self, i: int) -> dict[str, Any]:
+        return self.data[i]

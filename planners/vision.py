@@ -1,0 +1,116 @@
+"""A vision-style initial grasp from one depth image: object centroid, principal axis and height.
+
+Data collection needs initial grasps of which a fair share succeed (SPEC section 6: the paper's initial
+grasps "come from a vision policy so that enough of them succeed"). This is the classical geometric
+route, not a learned network: back-project the depth image (:meth:`~gws.hal.types.CameraFrame.points`),
+keep the points above the box floor and inside the walls, and read off the object's footprint by PCA.
+The grasp closes across the minor axis (the 3F's fingers close along the palm's y axis, so the palm's
+yaw is the major axis' angle), with the mode chosen from the footprint and sampled noise on every
+dimension so that the dataset also holds near misses.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gws.hal.types import GRASP_MODES, CameraFrame, GraspPose, GripperMode, wrap_angle
+from gws.planners.grasp_sampler import DEFAULT_FINGER_REACH
+
+MIN_POINTS = 12
+"""Fewer object pixels than this and the image is taken to show no object."""
+
+
+@dataclass(frozen=True)
+class ObjectView:
+    """The object as one depth image shows it (world frame, metres)."""
+
+    centroid: tuple[float, float]
+    axis: float
+    """Yaw of the footprint's major axis, in (-pi/2, pi/2]."""
+    major: float
+    """Footprint extents along the major and minor axis (5th to 95th percentile of the points)."""
+    minor: float
+    height: float
+    """Top of the object above the box floor (95th percentile of the points' heights)."""
+    n_points: int
+
+
+def segment_object(frame: CameraFrame, table_height: float, center: tuple[float, float],
+                   size: tuple[float, float], *, wall_margin: float = 0.01, min_height: float = 0.004,
+                   max_height: float = 0.30) -> ObjectView | None:
+    """The object seen in ``frame``: points between ``min_height`` and ``max_height`` above the box floor
+    and more than ``wall_margin`` inside the box of ``size`` at ``center``. ``None`` when too few."""
+    pts = frame.points().reshape(-1, 3)
+    rel = pts[:, :2] - np.asarray(center, np.float64)
+    half = np.asarray(size, np.float64) / 2 - wall_margin
+    dz = pts[:, 2] - table_height
+    keep = (np.abs(rel[:, 0]) < half[0]) & (np.abs(rel[:, 1]) < half[1]) & (dz > min_height) & (dz < max_height)
+    n = int(keep.sum())
+    if n < MIN_POINTS:
+        return None
+    xy, heights = pts[keep, :2], dz[keep]
+    c = xy.mean(axis=0)
+    cov = np.cov((xy - c).T)
+    evals, evecs = np.linalg.eigh(cov)
+    major_v = evecs[:, int(np.argmax(evals))]
+    axis = math.atan2(major_v[1], major_v[0])
+    if axis <= -math.pi / 2:
+        axis += math.pi
+    elif axis > math.pi / 2:
+        axis -= math.pi
+    minor_v = np.array([-major_v[1], major_v[0]])
+    along, across = (xy - c) @ major_v, (xy - c) @ minor_v
+    major = float(np.percentile(along, 95) - np.percentile(along, 5))
+    minor = float(np.percentile(across, 95) - np.percentile(across, 5))
+    return ObjectView((float(c[0]), float(c[1])), float(axis), major, minor,
+                      float(np.percentile(heights, 95)), n)
+
+
+def footprint_mode(view: ObjectView, *, pinch_below: float = 0.03, wide_above: float = 0.09) -> GripperMode:
+    """Pinch for thin objects, wide for large round ones, basic (the paper's "normal") otherwise."""
+    if view.minor < pinch_below:
+        return GripperMode.PINCH
+    if view.minor > wide_above and view.major < 1.5 * view.minor:
+        return GripperMode.WIDE
+    return GripperMode.BASIC
+
+
+class VisionGraspPolicy:
+    """Initial grasps from an :class:`ObjectView`, with sampled noise.
+
+    The palm goes over the centroid (plus N(0, ``xy_sigma``) per axis), yawed to the major axis (plus
+    N(0, ``theta_sigma``)) so that the fingers close across the minor axis; its height puts the open
+    fingertips ``clearance`` above the floor, or the palm just above a taller object's top, plus
+    N(0, ``z_sigma``) clipped to ``z_limits``. The mode is :func:`footprint_mode`, except with probability
+    ``explore`` a uniformly random one of the three."""
+
+    def __init__(self, table_height: float, *, xy_sigma: float = 0.01, theta_sigma: float = 0.3,
+                 z_sigma: float = 0.015, explore: float = 0.25, finger_reach: float = DEFAULT_FINGER_REACH,
+                 clearance: float = 0.018, z_limits: tuple[float, float] | None = None) -> None:
+        if min(xy_sigma, theta_sigma, z_sigma) < 0 or not 0 <= explore <= 1:
+            raise ValueError(f"noise must be >= 0 and explore in [0, 1] (xy {xy_sigma}, theta {theta_sigma}, "
+                             f"z {z_sigma}, explore {explore})")
+        self.table_height = float(table_height)
+        self.xy_sigma, self.theta_sigma, self.z_sigma = float(xy_sigma), float(theta_sigma), float(z_sigma)
+        self.explore = float(explore)
+        self.finger_reach, self.clearance = float(finger_reach), float(clearance)
+        self.z_limits = z_limits
+
+    def nominal_z(self, view: ObjectView) -> float:
+        z = self.table_height + self.finger_reach + self.clearance
+        return max(z, self.table_height + view.height + 0.005)
+
+    def __call__(self, view: ObjectView, rng: np.random.Generator) -> tuple[GraspPose, GripperMode]:
+        dx, dy = rng.normal(0.0, self.xy_sigma, 2)
+        theta = wrap_angle(view.axis + float(rng.normal(0.0, self.theta_sigma)))
+        z = self.nominal_z(view) + float(rng.normal(0.0, self.z_sigma))
+        if self.z_limits is not None:
+            z = min(max(z, self.z_limits[0]), self.z_limits[1])
+        if rng.random() < self.explore:
+            mode = GRASP_MODES[int(rng.integers(len(GRASP_MODES)))]
+        else:
+            mode = footprint_mode(view)
+        return GraspPose(view.centroid[0] + float(dx), view.centroid[1] + float(dy), z, theta), mode
