@@ -29,7 +29,8 @@ def episode(rng: np.random.Generator, eid: str = "0001") -> EpisodeEntry:
                          events={"approach": 0.0, "close": 0.3}, adjustment=None if j == 0 else (0.01, 0, 0, 0.2),
                          p_stable=None if j == 0 else 0.4,
                          frames={"before": {"rgb": np.zeros((12, 16, 3), np.uint8),
-                                            "depth": np.ones((12, 16), np.float32)}} if j == 0 else {})
+                                            "depth": np.ones((12, 16), np.float32)}} if j == 0 else {},
+                         object_pose=(0.7, 0.0, 0.75, 0.5 + j))
         for j, k in enumerate(["initial", "regrasp"])
     ]
     probes = [{"start": (0.55, -0.1), "end": (0.55, 0.1), "z": 0.74, "contact": (0.55, 0.02),
@@ -39,7 +40,7 @@ def episode(rng: np.random.Generator, eid: str = "0001") -> EpisodeEntry:
     return EpisodeEntry(id=eid, seed=3, outcome="success", success=True, interactions=its, probes=probes,
                         beliefs=[pf.snapshot(), pf.snapshot()], object_name="duck", object_material="hard_plastic",
                         object_set="test", object_group="B", true_pose=(0.7, 0.0, 0.75, 1.0), estimate=(0.69, 0.01),
-                        localization_error=0.014, sim_time_s=30.0, wall_time_s=6.0)
+                        localization_error=0.014, sim_time_s=30.0, wall_time_s=6.0, collection="set2")
 
 
 def test_what_is_written_reads_back_equal(tmp_path: Path) -> None:
@@ -66,6 +67,8 @@ def test_what_is_written_reads_back_equal(tmp_path: Path) -> None:
     assert np.isnan(e["interactions"][0]["adjustment"]).all() and np.isnan(e["interactions"][0]["p_stable"])
     np.testing.assert_allclose(e["interactions"][1]["adjustment"], (0.01, 0, 0, 0.2))
     assert e["interactions"][0]["frames"]["before"]["rgb"].shape == (12, 16, 3)
+    np.testing.assert_allclose(e["interactions"][1]["object_pose"], (0.7, 0.0, 0.75, 1.5))
+    assert e["collection"] == "set2"
     with h5py.File(path) as f:
         assert f["episodes/0001/interactions/00/haptics"].compression == "gzip"
         assert f.attrs["config"] == "sim: {}\n"

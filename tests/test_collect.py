@@ -1,0 +1,213 @@
+"""gws-collect: the plan, determinism across worker counts, resume after a killed worker, damaged shards,
+and the torch-ready loader over a real (small) collection."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gws.app.config import load_config
+from gws.data.collect import CollectError, collect, make_plan
+from gws.data.dataset import HapticDataset, content_digest, summarize
+from gws.data.records import RecordError
+
+TINY = """
+collect:
+  set1: {only: [lego-brick, jenga-block], grasps: [2, 3], regrasps: [1, 1]}
+  set2: {only: [plush-roll], grasps: [2, 2], regrasps: [2, 3]}
+  shard_episodes: 1
+grasp: {close_s: 0.8, lift_s: 0.5, hold_s: 0.2, lift_height: 0.1}
+camera: {type: sim, width: 64, height: 48}
+"""
+
+
+@pytest.fixture(scope="module")
+def tiny_cfg(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
+    path = tmp_path_factory.mktemp("cfg") / "tiny.yaml"
+    path.write_text(TINY)
+    return path, load_config(path)
+
+
+@pytest.fixture(scope="module")
+def reference(tiny_cfg, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny protocol collected uninterrupted on two workers."""
+    out = tmp_path_factory.mktemp("ref")
+    collect(tiny_cfg[1], out, seed=7, workers=2)
+    return out
+
+
+def test_the_default_plan_is_the_papers_protocol() -> None:
+    cfg = load_config()
+    plan = make_plan(cfg, seed=0)
+    set1 = [s for s in plan if s.collection == "set1"]
+    set2 = [s for s in plan if s.collection == "set2"]
+    assert len({s.object_name for s in set1}) == 52 and len({s.object_name for s in set2}) == 7
+    per_object: dict[tuple[str, str], list] = {}
+    for s in plan:
+        per_object.setdefault((s.collection, s.object_name), []).extend(s.episodes)
+    for (name, _), eps in per_object.items():
+        lo, hi = (50, 55) if name == "set1" else (80, 100)
+        assert lo <= len(eps) <= hi
+        assert all((e.regrasps == 1) if name == "set1" else (2 <= e.regrasps <= 3) for e in eps)
+    total = sum(s.interactions for s in plan)
+    assert 7_300 <= total <= 8_100  # the paper: 7,800
+    assert make_plan(cfg, seed=0) == plan and make_plan(cfg, seed=1) != plan
+    seeds = [e.seed for s in plan for e in s.episodes]
+    assert len(set(seeds)) == len(seeds)
+
+
+def test_set2_spans_the_seven_materials() -> None:
+    from gws.hal.types import MATERIAL_CLASSES
+    from gws.sim_backend.objects import load_object_set
+
+    cfg = load_config()
+    materials = {o.name: o.material for o in load_object_set(cfg.collect.set2.objects).objects}
+    assert sorted(materials[n] for n in cfg.collect.set2.only) == sorted(MATERIAL_CLASSES)
+
+
+def test_an_unknown_object_is_named(tmp_path: Path) -> None:
+    path = tmp_path / "c.yaml"
+    path.write_text("collect: {set2: {only: [metal-cylinder, no-such-thing]}}\n")
+    with pytest.raises(CollectError, match="no-such-thing"):
+        make_plan(load_config(path), seed=0)
+
+
+def test_same_seed_same_dataset_whatever_the_workers(tiny_cfg, reference: Path, tmp_path: Path) -> None:
+    collect(tiny_cfg[1], tmp_path, seed=7, workers=1)
+    assert content_digest(tmp_path) == content_digest(reference)
+    other = tmp_path / "other-seed"
+    collect(tiny_cfg[1], other, seed=8, workers=1)
+    assert content_digest(other) != content_digest(reference)
+
+
+def test_the_collection_holds_what_the_protocol_says(tiny_cfg, reference: Path) -> None:
+    plan = make_plan(tiny_cfg[1], seed=7)
+    s = summarize(reference)
+    assert s.interactions == sum(p.interactions for p in plan) and not s.damaged
+    assert s.episodes == sum(len(p.episodes) for p in plan)
+    assert s.frames == 4 * s.interactions  # scene, before, during, after
+    assert set(s.by_set) == {"set1", "set2"} and s.by_kind["initial"].n == s.episodes
+    assert 0 < s.success.ok < s.interactions  # some grasps hold, some do not
+
+
+def test_the_loader_gives_windows_labels_and_links(tiny_cfg, reference: Path) -> None:
+    import torch
+
+    data = HapticDataset(reference, window_s=1.5)
+    n = len(data)
+    assert data.haptics.shape == (n, 150, 12) and data.controls.shape == (n, 150, 6)
+    assert (data.lengths == 150).all()  # 1.8 s interactions, 1.5 s windows
+    # a mode one-hot on every valid sample, finger positions in [0, 1]
+    np.testing.assert_array_equal(data.controls[:, :, :3].sum(axis=2), 1.0)
+    assert data.controls[:, :, 3:].min() >= 0 and data.controls[:, :, 3:].max() <= 1
+    initial = data.previous == -1
+    assert np.isnan(data.adjustment[initial]).all() and np.isfinite(data.adjustment[~initial]).all()
+    for i in np.flatnonzero(~initial):
+        p = data.previous[i]
+        assert data.episode[p] == data.episode[i] and p < i
+        # the re-grasp pose is the previous pose plus its adjustment (clipped into the box)
+        assert np.abs(data.pose[i][:2] - (data.pose[p][:2] + data.adjustment[i][:2])).max() < 1e-4
+    assert np.abs(data.adjustment[~initial][:, :3]).max() <= 0.025 + 1e-6
+    split = data.split_by_episode(0.4, seed=1)
+    assert set(data.episode[split.train]).isdisjoint(data.episode[split.test])
+    assert len(split.train) + len(split.test) == n and len(split.test) > 0
+    by_obj = data.split_by_object(["plush-roll"])
+    assert {data.objects[i] for i in by_obj.test} == {"plush-roll"}
+    loader = torch.utils.data.DataLoader(data.torch(split.train), batch_size=4)
+    batch = next(iter(loader))
+    assert batch["haptics"].shape == (4, 150, 12) and batch["haptics"].dtype == torch.float32
+    with pytest.raises(ValueError, match="not in the dataset"):
+        data.split_by_object(["ghost"])
+    long = HapticDataset(reference, window_s=3.0)  # longer than an interaction: zero-padded, true lengths
+    assert (long.lengths < 300).all() and (long.lengths > 150).all()
+    i = 0
+    assert (long.haptics[i, long.lengths[i]:] == 0).all() and (long.controls[i, long.lengths[i]:] == 0).all()
+    np.testing.assert_array_equal(long.haptics[:, :150], data.haptics)
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        text = Path(f"/proc/{pid}/task/{pid}/children").read_text()
+    except OSError:
+        return []
+    return [int(c) for c in text.split()]
+
+
+def test_killing_a_worker_loses_only_its_shard_and_a_rerun_completes_the_same_dataset(
+        tiny_cfg, reference: Path, tmp_path: Path) -> None:
+    out = tmp_path / "ds"
+    cmd = [sys.executable, "-m", "gws.app.collect", "--out", str(out), "--config", str(tiny_cfg[0]),
+           "--seed", "7", "--workers", "2", "--plain"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not list(out.glob("*.h5")) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    workers = [c for c in _children(proc.pid) if "resource_tracker" not in Path(f"/proc/{c}/cmdline").read_text()]
+    assert workers and proc.poll() is None, "collection ended before a worker could be killed"
+    os.kill(workers[-1], signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1 and "worker died" in err
+    done = len(list(out.glob("*.h5")))
+    assert 1 <= done < len(make_plan(tiny_cfg[1], seed=7))
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert again.returncode == 0, again.stderr
+    assert f"{done} already collected" not in again.stdout  # counts interactions, not shards
+    assert "already collected" in again.stdout
+    assert content_digest(out) == content_digest(reference)
+
+
+def test_a_damaged_shard_is_named_and_repaired_on_request(tiny_cfg, reference: Path, tmp_path: Path) -> None:
+    import shutil
+
+    out = tmp_path / "ds"
+    shutil.copytree(reference, out)
+    victim = sorted(out.glob("*.h5"))[1]
+    data = victim.read_bytes()
+    victim.write_bytes(data[: len(data) // 2])
+    with pytest.raises(CollectError, match=victim.name):
+        collect(tiny_cfg[1], out, seed=7, workers=1)
+    assert summarize(out).damaged and summarize(out).damaged[0].startswith(victim.name)
+    result = collect(tiny_cfg[1], out, seed=7, workers=1, repair=True)
+    assert result.repaired == [victim.name] and result.collected == 1
+    assert (out / "damaged" / victim.name).exists()
+    assert content_digest(out) == content_digest(reference)
+
+
+def test_another_plan_in_the_folder_is_refused(tiny_cfg, reference: Path, tmp_path: Path) -> None:
+    import shutil
+
+    out = tmp_path / "ds"
+    shutil.copytree(reference, out)
+    with pytest.raises(CollectError, match="another plan"):
+        collect(tiny_cfg[1], out, seed=8, workers=1)
+    # the same plan: nothing to do, nothing rewritten
+    before = {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")}
+    result = collect(tiny_cfg[1], out, seed=7, workers=1)
+    assert result.collected == 0 and {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")} == before
+
+
+def test_gws_data_info_and_plot(reference: Path, tmp_path: Path, capsys) -> None:
+    from gws.app.data_cli import main
+
+    assert main(["info", str(reference), "--json", str(tmp_path / "s.json")]) == 0
+    out = capsys.readouterr().out
+    assert "success by material" in out and "set2" in out
+    import json
+
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["interactions"] == summarize(reference).interactions
+    first = sorted(reference.glob("*.h5"))[0].stem
+    png = tmp_path / "ep.png"
+    assert main(["plot", str(reference), "--episode", f"{first}-000", "--out", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    assert main(["plot", str(reference), "--episode", "nope"]) == 1
+    assert "no episode 'nope'" in capsys.readouterr().err
+    with pytest.raises(RecordError, match="no such dataset"):
+        summarize(tmp_path / "missing")
