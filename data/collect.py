@@ -25,6 +25,7 @@ closed), ``after`` (lifted and held).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import logging
@@ -145,21 +146,22 @@ def plan_digest(cfg: Config, seed: int, plan: list[ShardPlan]) -> str:
 
 # --- one shard, in a worker process ------------------------------------------------------------------------
 class _Recorder:
-    """Camera frames at the interaction's events, scaled down as configured."""
+    """Camera frames at the interaction's events, with the camera's intrinsics and pose beside each."""
 
-    def __init__(self, camera: Any, scale: int, depth: bool) -> None:
-        self.camera, self.scale, self.depth = camera, scale, depth
+    def __init__(self, camera: Any, depth: bool) -> None:
+        self.camera, self.depth = camera, depth
         self.frames: dict[str, dict[str, np.ndarray]] = {}
-        self.last: Any = None
 
     def capture(self, event: str) -> None:
-        frame = self.camera.capture()
-        self.last = frame
-        k = self.scale
-        images = {"rgb": np.ascontiguousarray(frame.rgb[::k, ::k])}
-        if self.depth:
-            images["depth"] = np.ascontiguousarray(frame.depth[::k, ::k].astype(np.float32))
-        self.frames[event] = images
+        self.frames[event] = frame_arrays(self.camera.capture(), self.depth)
+
+
+def frame_arrays(frame: Any, depth: bool) -> dict[str, np.ndarray]:
+    images = {"rgb": np.ascontiguousarray(frame.rgb), "intrinsics": np.asarray(frame.intrinsics, np.float64),
+              "camera_to_world": np.asarray(frame.camera_to_world, np.float64)}
+    if depth:
+        images["depth"] = np.ascontiguousarray(frame.depth, dtype=np.float32)
+    return images
 
 
 class ShardCollector:
@@ -176,6 +178,14 @@ class ShardCollector:
             raise CollectError("collection needs the simulated camera (camera.type: sim)")
         self.robot, self.world = self.session.robot, self.session.world
         c = cfg.collect
+        # the recorded frames come from a second camera at the stored resolution (rendering costs per
+        # pixel); the robot's camera, at full resolution, is the vision policy's
+        from gws.sim_backend.camera import SimCamera
+
+        small = dataclasses.replace(cfg.camera, width=max(8, cfg.camera.width // c.frame_scale),
+                                    height=max(8, cfg.camera.height // c.frame_scale))
+        self.recording_camera = SimCamera(self.world.client, small, clock=self.robot.clock)
+        self.recording_camera.connect()
         ws = cfg.workspace
         self.vision = VisionGraspPolicy(ws.table_height, xy_sigma=c.vision_xy_sigma, theta_sigma=c.vision_theta_sigma,
                                         z_sigma=c.vision_z_sigma, explore=c.vision_explore,
@@ -193,12 +203,16 @@ class ShardCollector:
         yaw = float(self.world.client.getEulerFromQuaternion(pose[1])[2])
         return [float(pose[0][0]), float(pose[0][1]), float(pose[0][2]), yaw]
 
-    def _grasp(self, pose: Any, mode: Any, kind: str, adjustment: Any) -> tuple[Any, InteractionEntry | None]:
+    def _grasp(self, pose: Any, mode: Any, kind: str, adjustment: Any,
+               scene: dict[str, np.ndarray] | None = None) -> tuple[Any, InteractionEntry | None]:
         from gws.hal.interaction import run_grasp
 
-        rec = _Recorder(self.robot.camera, int(self.cfg.collect.frame_scale), bool(self.cfg.collect.depth))
+        rec = _Recorder(self.recording_camera, bool(self.cfg.collect.depth))
         object_pose = self._object_pose()
-        rec.capture("scene")
+        if scene is None:
+            rec.capture("scene")
+        else:
+            rec.frames["scene"] = scene
         record = run_grasp(self.robot, pose, mode, self.cfg.grasp, self.session.judge,
                            on_event=lambda name: rec.capture(name) if name in EVENTS else None)
         if not record.reachable:
@@ -223,13 +237,14 @@ class ShardCollector:
             view = segment_object(self.robot.camera.capture(), ws.table_height, tuple(ws.center), tuple(ws.size))
             if view is not None:
                 break
+        scene = frame_arrays(self.recording_camera.capture(), bool(self.cfg.collect.depth))
         if view is None or truth is None:
             raise CollectError(f"{self.shard.object_name}: the camera saw no object in {MAX_PLACEMENTS} placements")
         interactions: list[InteractionEntry] = []
         entry = None
         for _ in range(MAX_DRAWS):
             pose, mode = self.vision(view, rng)
-            record, entry = self._grasp(pose, mode, "initial", None)
+            record, entry = self._grasp(pose, mode, "initial", None, scene)
             if entry is not None:
                 break
         if entry is None:

@@ -24,7 +24,8 @@ place, so a crash never leaves a half-written record. Layout (schema version 1):
                                        (NaN when unknown)
                                 t (T,) s, haptics (T, 12) float32 N (A_F, A_Fx, A_Fy, A_Fz, B_..., C_...),
                                 controls (T, 4) float32 (mode index, finger A, B, C positions 0-255)
-            frames/<event>/     rgb (H, W, 3) uint8, depth (H, W) float32 m   (optional)
+            frames/<event>/     rgb (H, W, 3) uint8, depth (H, W) float32 m, intrinsics (3, 3) and
+                                camera_to_world (4, 4) (OpenCV axes) of the camera   (optional)
 
 Arrays are chunked and gzip-compressed. Nothing is pickled.
 """

@@ -39,6 +39,9 @@ from gws.sim_backend.world import SimWorld
 
 TRANSIT_CLEARANCE = 0.02
 """m the open fingertips keep above the wall tops and the object's top in transit."""
+BOUNDS_TOLERANCE = 0.002
+"""m a target may lie outside the box's x/y bounds: a move that starts from the measured pose (the lift)
+must not be refused because closing fingers nudged the palm a fraction of a millimetre past a bound."""
 SWEEP_MARGIN = 0.005
 """m of clearance the sweep test demands for a teleport."""
 SWEEP_RANGE = 0.10
@@ -220,7 +223,8 @@ class SimWristArm(Lifecycle):
         if not all(math.isfinite(v) for v in (x, y, z)):
             raise MotionError(f"target ({x}, {y}, {z}) is not finite", device=self.name)
         x0, x1, y0, y1 = self.world.box_bounds
-        if not (x0 <= x <= x1 and y0 <= y <= y1):
+        tol = BOUNDS_TOLERANCE
+        if not (x0 - tol <= x <= x1 + tol and y0 - tol <= y <= y1 + tol):
             raise MotionError(f"target x, y = ({x:.3f}, {y:.3f}) is outside the box "
                               f"[{x0:.3f}, {x1:.3f}] x [{y0:.3f}, {y1:.3f}]", device=self.name)
         lo = self.world.table_z + float(self.safety.min_palm_height)
