@@ -43,6 +43,7 @@ localization:              # touch-localization particle filter (SPEC section 1)
   n_particles: 5000
   motion_sigma: 0.005       # m per scan: touching may push the object a little
   touched_sigma: 0.005      # m, the motion model's std after a scan that touched the object
+  push_distance: 0.0        # m: after a touch, particles also move U(0, this) along that scan (0 = the paper)
   # The paper's model is free 2.5 cm x0.1, contact 2.5 cm x3, no offset: it localizes to ~6 cm after 8
   # scans on synthetic objects. One object in the box makes a contact strong evidence (x30), and a particle
   # is the object's centre while the probe stops on its surface (offset 3 cm): ~1.1 cm (README).

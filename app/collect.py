@@ -15,12 +15,14 @@ import argparse
 import logging
 import sys
 import time
+from dataclasses import dataclass
 
 from rich.console import Console
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
     Progress,
+    TaskID,
     TaskProgressColumn,
     TextColumn,
     TimeElapsedColumn,
@@ -30,6 +32,14 @@ from rich.progress import (
 from gws.app.config import ConfigError, load_config
 from gws.data.collect import CollectError, collect, default_workers
 from gws.data.records import RecordError
+
+
+@dataclass
+class _State:
+    t0: float
+    task: TaskID | None = None
+    done: int = 0
+    last: float = 0.0
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -64,22 +74,23 @@ def main(argv: list[str] | None = None) -> int:
     progress = Progress(TextColumn("[bold]collecting"), BarColumn(), MofNCompleteColumn(), TaskProgressColumn(),
                         TextColumn("{task.fields[rate]}"), TimeElapsedColumn(), TextColumn("ETA"),
                         TimeRemainingColumn(), console=console, disable=not live)
-    state = {"task": None, "done": 0, "t0": time.perf_counter(), "last": 0.0}
+    state = _State(time.perf_counter())
 
     def on_start(todo: int, total: int) -> None:
         console.print(f"gws-collect: {args.out}: {total} interactions in the plan, {total - todo} already "
                       f"collected, {todo} to go on {workers if args.ray is None else 'Ray'} "
                       f"{'worker' if workers == 1 else 'workers'} (seed {seed})", highlight=False)
-        state["task"] = progress.add_task("collect", total=todo, rate="")
+        state.task = progress.add_task("collect", total=todo, rate="")
 
     def on_progress(n: int) -> None:
-        state["done"] += n
-        dt = time.perf_counter() - state["t0"]
-        rate = f"{state['done'] / dt:.1f} interactions/s" if dt > 0 else ""
-        progress.update(state["task"], advance=n, rate=rate)
-        if not live and time.perf_counter() - state["last"] > 30:
-            state["last"] = time.perf_counter()
-            console.print(f"  {state['done']} interactions, {rate}", highlight=False)
+        state.done += n
+        dt = time.perf_counter() - state.t0
+        rate = f"{state.done / dt:.1f} interactions/s" if dt > 0 else ""
+        if state.task is not None:
+            progress.update(state.task, advance=n, rate=rate)
+        if not live and time.perf_counter() - state.last > 30:
+            state.last = time.perf_counter()
+            console.print(f"  {state.done} interactions, {rate}", highlight=False)
 
     try:
         with progress:

@@ -108,6 +108,8 @@ class LocalizationConfig:
     n_particles: int = spec(5000, lo=10, hi=1_000_000)
     motion_sigma: float = spec(0.005, lo=0.0, hi=0.1, doc="m, Gaussian motion model per scan")
     touched_sigma: float = spec(0.005, lo=0.0, hi=0.2, doc="m, the motion model after a scan that touched")
+    push_distance: float = spec(0.0, lo=0.0, hi=0.2,
+                                doc="m: after a touch, particles move U(0, this) along that scan (0 = paper)")
     free_radius: float = spec(0.025, lo=0.0, hi=0.2, doc="m around the contact-free swept path")
     contact_radius: float = spec(0.03, lo=0.0, hi=0.2, doc="m around the contact point")
     free_weight: float = spec(0.1, lo=1e-6, hi=1.0, doc="factor for particles on the free path")

@@ -93,7 +93,8 @@ def filter_factory(cfg: Config):  # noqa: ANN201
                                  free_weight=loc.free_weight, contact_weight=loc.contact_weight,
                                  contact_offset=loc.contact_offset)
         return ParticleFilter(tuple(ws.center), tuple(ws.size), loc.n_particles, motion_sigma=loc.motion_sigma,
-                              touched_sigma=loc.touched_sigma, model=model, rng=rng)
+                              touched_sigma=loc.touched_sigma, push_distance=loc.push_distance,
+                              model=model, rng=rng)
 
     return make
 

@@ -248,8 +248,17 @@ class HapticDataset:
         """A ``torch.utils.data.Dataset`` over ``indices`` (default: all)."""
         import torch.utils.data
 
+        data = self
+
+        class View(torch.utils.data.Dataset):
+            def __len__(self) -> int:
+                return len(data)
+
+            def __getitem__(self, i: int) -> dict[str, Any]:
+                return data[i]
+
         idx = np.arange(len(self)) if indices is None else np.asarray(list(indices), np.int64)
-        return torch.utils.data.Subset(_TorchView(self), idx.tolist())
+        return torch.utils.data.Subset(View(), idx.tolist())
 
     def split_by_episode(self, held_out: float = 0.1, seed: int = 0) -> Split:
         """About ``held_out`` of the episodes (all their interactions) for test, chosen by ``seed``."""
@@ -280,16 +289,3 @@ class HapticDataset:
 def _check_fraction(x: float) -> None:
     if not 0.0 <= x < 1.0:
         raise ValueError(f"held_out={x}: expected a fraction in [0, 1)")
-
-
-class _TorchView:
-    """Adapts :class:`HapticDataset` to the map-style torch Dataset protocol (len + getitem)."""
-
-    def __init__(self, data: HapticDataset) -> None:
-        self.data = data
-
-    def __len__(self) -> int:
-        return len(self.data)
-
-    def __getitem__(self, i: int) -> dict[str, Any]:
-        return self.data[i]

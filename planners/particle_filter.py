@@ -255,6 +255,7 @@ class ParticleFilter:
         *,
         motion_sigma: float = 0.005,
         touched_sigma: float | None = None,
+        push_distance: float = 0.0,
         model: MeasurementModel | None = None,
         rng: np.random.Generator | int | None = None,
     ) -> None:
@@ -271,6 +272,9 @@ class ParticleFilter:
         self.n_particles = int(n_particles)
         self.motion_sigma = float(motion_sigma)
         self.touched_sigma = None if touched_sigma is None else float(touched_sigma)
+        if push_distance < 0:
+            raise ValueError(f"push_distance must be >= 0, got {push_distance}")
+        self.push_distance = float(push_distance)
         self.model = model if model is not None else MeasurementModel()
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         half = np.asarray(size, dtype=np.float32) / 2
@@ -413,6 +417,18 @@ class ParticleFilter:
         reflect_into_box(noise.T, self._lo, self._hi)
         self._xy = noise
 
+    def push(self, direction: Sequence[float], distance: float) -> None:
+        """Beyond the paper: a touch pushes the object along the scan, by an unknown amount. Every particle
+        moves ``u * direction`` with u ~ U(0, ``distance``) (reflected at the walls)."""
+        d = np.asarray(direction, dtype=np.float64)
+        norm = float(np.hypot(d[0], d[1]))
+        if distance <= 0 or norm == 0:
+            return
+        u = self.rng.random(self.n_particles, dtype=np.float32) * np.float32(distance)
+        moved = self._xy + np.outer((d / norm).astype(np.float32), u)
+        reflect_into_box(moved.T, self._lo, self._hi)
+        self._xy = np.ascontiguousarray(moved)
+
     def likelihood(self, scan: ScanResult) -> FloatArray:
         """Weight factors (n,) of the measurement model for ``scan`` at the current particles."""
         return measurement_likelihood(self.particles, scan, self.model)
@@ -437,9 +453,13 @@ class ParticleFilter:
 
     def update(self, scan: ScanResult) -> None:
         """One step of Algorithm 1: motion model, measurement model, resampling. After a scan that touched
-        the object the motion model uses ``touched_sigma``: the touch may have pushed it."""
+        the object the motion model uses ``touched_sigma`` and, with ``push_distance``, a push along that
+        scan's direction: the touch may have pushed it."""
         touched = bool(self.history) and self.history[-1].hit
         self.predict(self.touched_sigma if touched and self.touched_sigma is not None else None)
+        if touched and self.push_distance > 0:
+            last = self.history[-1]
+            self.push((last.end[0] - last.start[0], last.end[1] - last.start[1]), self.push_distance)
         self.weigh(scan)
         self.resample()
         self.n_scans += 1

@@ -243,3 +243,22 @@ def test_the_mode_estimate_picks_the_heavier_mode_where_the_mean_falls_between()
     assert math.hypot(mx - 0.60, my - 0.05) < 0.003
     ex, ey = pf.estimate
     assert math.hypot(ex - 0.68, ey + 0.002) < 0.005  # the mean lies between the two
+
+
+def test_the_push_after_a_touch_moves_the_belief_along_that_scan() -> None:
+    """push_distance: after a touched scan every particle moves U(0, d) along the scan's direction."""
+
+    def shift(push: float, first_hit: bool) -> np.ndarray:
+        pf = ParticleFilter((0.7, 0.0), (0.4, 0.3), 4000, motion_sigma=0.0, push_distance=push, rng=3)
+        pf.set_belief(np.tile(np.array([[0.7, 0.0]], np.float32), (4000, 1)))
+        contact = (0.68, 0.0) if first_hit else None
+        pf.update(ScanResult((0.55, 0.1), (0.55, -0.1), contact))  # a line along -y, away from the particles
+        before = pf.particles.mean(axis=0)
+        pf.update(ScanResult((0.85, 0.12), (0.85, -0.12), None))  # free, far away: weights unchanged
+        return pf.particles.mean(axis=0) - before
+
+    np.testing.assert_allclose(shift(0.02, True), (0.0, -0.01), atol=5e-4)  # mean of U(0, 2 cm) along -y
+    np.testing.assert_allclose(shift(0.02, False), (0.0, 0.0), atol=1e-7)
+    np.testing.assert_allclose(shift(0.0, True), (0.0, 0.0), atol=1e-7)
+    with pytest.raises(ValueError, match="push_distance"):
+        ParticleFilter((0.7, 0.0), (0.4, 0.3), 10, push_distance=-0.01)
