@@ -242,10 +242,167 @@ class SimCameraConfig:
     far: float = spec(3.0, lo=0.01, hi=100.0)
 
 
+# --- real gripper and sensors (gws.hal.robotiq, gws.hal.optoforce) and their emulated sim_ twins -------------
+@dataclass(frozen=True)
+class RobotiqTcpConfig:
+    """The Robotiq 3F over Modbus TCP (HARDWARE.md A.1): FC16 at register 0, FC04 at register 0."""
+
+    BACKEND: ClassVar[str] = "gws.hal.robotiq.device:build_tcp"
+    type: str = "robotiq_tcp"
+    host: str = spec("192.168.1.11", doc="the gripper's IP address (factory default 192.168.1.11)")
+    port: int = spec(502, lo=1, hi=65535)
+    unit: int = spec(2, lo=0, hi=255, doc="Modbus unit id (the 3F answers on 2)")
+    timeout_s: float = spec(0.2, lo=0.01, hi=10.0, doc="per request; a dead link shows after (retries + 1) x this")
+    retries: int = spec(1, lo=0, hi=10, doc="re-sends of a request that got no reply")
+    activation_timeout_s: float = spec(20.0, lo=0.1, hi=300.0, doc="the activation sequence must end within this")
+    mode_change_timeout_s: float = spec(10.0, lo=0.1, hi=300.0)
+    motion_timeout_s: float = spec(10.0, lo=0.1, hi=300.0, doc="blocking waits for the fingers to stop")
+    ack_timeout_s: float = spec(1.0, lo=0.01, hi=10.0, doc="a command must show in the status (its echo) by then")
+    poll_s: float = spec(0.01, lo=0.001, hi=1.0, doc="status polls of blocking waits (the 3F updates at 100 Hz)")
+    fault_retries: int = spec(3, lo=0, hi=20, doc="re-sends of the last command on a minor fault")
+    fault_timeout_s: float = spec(3.0, lo=0.0, hi=60.0, doc="priority and minor faults are waited out this long")
+
+
+@dataclass(frozen=True)
+class RobotiqRtuConfig:
+    """The Robotiq 3F over Modbus RTU (HARDWARE.md A.1): 8N1, FC16 at 0x03E8, FC03 at 0x07D0."""
+
+    BACKEND: ClassVar[str] = "gws.hal.robotiq.device:build_rtu"
+    type: str = "robotiq_rtu"
+    port: str = spec("/dev/robotiq", doc="the RS-485 adapter's serial port")
+    baudrate: int = spec(115200, lo=1200, hi=1_000_000, doc="the 3F talks at 115200")
+    slave: int = spec(9, lo=1, hi=247, doc="Modbus slave id (the 3F answers on 9)")
+    timeout_s: float = spec(0.2, lo=0.01, hi=10.0, doc="per request; a dead link shows after (retries + 1) x this")
+    retries: int = spec(1, lo=0, hi=10, doc="re-sends of a request that got no reply")
+    activation_timeout_s: float = spec(20.0, lo=0.1, hi=300.0, doc="the activation sequence must end within this")
+    mode_change_timeout_s: float = spec(10.0, lo=0.1, hi=300.0)
+    motion_timeout_s: float = spec(10.0, lo=0.1, hi=300.0, doc="blocking waits for the fingers to stop")
+    ack_timeout_s: float = spec(1.0, lo=0.01, hi=10.0, doc="a command must show in the status (its echo) by then")
+    poll_s: float = spec(0.01, lo=0.001, hi=1.0, doc="status polls of blocking waits (the 3F updates at 200 Hz)")
+    fault_retries: int = spec(3, lo=0, hi=20, doc="re-sends of the last command on a minor fault")
+    fault_timeout_s: float = spec(3.0, lo=0.0, hi=60.0, doc="priority and minor faults are waited out this long")
+
+
+@dataclass(frozen=True)
+class SimRobotiqConfig:
+    """The simulated 3F served by the Modbus emulator and driven by the real driver (times are simulated)."""
+
+    BACKEND: ClassVar[str] = "gws.hal.emulators.sim_bridge:build_sim_robotiq"
+    type: str = "sim_robotiq"
+    link: str = spec("tcp", choices=("tcp", "rtu"), doc="Modbus TCP on 127.0.0.1, or Modbus RTU on a pty")
+    activation_s: float = spec(0.2, lo=0.0, hi=10.0, doc="time the simulated activation takes")
+    mode_change_s: float = spec(0.3, lo=0.0, hi=10.0, doc="time a simulated mode change takes")
+    timeout_s: float = spec(0.5, lo=0.01, hi=10.0, doc="per request (wall clock)")
+    retries: int = spec(1, lo=0, hi=10)
+    activation_timeout_s: float = spec(5.0, lo=0.1, hi=300.0)
+    mode_change_timeout_s: float = spec(5.0, lo=0.1, hi=300.0)
+    motion_timeout_s: float = spec(10.0, lo=0.1, hi=300.0)
+    ack_timeout_s: float = spec(0.5, lo=0.01, hi=10.0)
+    poll_s: float = spec(0.01, lo=0.001, hi=1.0)
+    fault_retries: int = spec(3, lo=0, hi=20)
+    fault_timeout_s: float = spec(3.0, lo=0.0, hi=60.0)
+
+
+@dataclass(frozen=True)
+class OptoForceConfig:
+    """OptoForce 3-axis sensors through OptoForce DAQs (USB CDC serial, HARDWARE.md B)."""
+
+    BACKEND: ClassVar[str] = "gws.hal.optoforce.device:build"
+    type: str = "optoforce"
+    ports: list[str] = spec(["/dev/optoforce_a", "/dev/optoforce_b", "/dev/optoforce_c"],
+                            doc="3 single-channel DAQs (fingers A, B, C) or 1 four-channel DAQ")
+    channels: list[int] = spec([1, 2, 3], length=3, lo=1, hi=4, doc="4-channel DAQ: the channels of fingers A, B, C")
+    baudrate: int = spec(1_000_000, lo=9600, hi=12_000_000, doc="the datasheet's value (a USB CDC port ignores it)")
+    sensitivity: list[list[float]] = spec([[0.0, 0.0, 0.0]] * 3, length=3, lo=-1e6, hi=1e6,
+                                          doc="counts/N per finger A, B, C and axis Fx, Fy, Fz, from each sensor's "
+                                              "sensitivity report (required; a negative value flips that axis)")
+    speed: int = spec(10, lo=1, hi=100, doc="1, 3, 10, 33 or 100 = 1000, 333, 100, 30, 10 samples/s")
+    filter: int = spec(4, lo=0, hi=6, doc="DAQ low-pass: 0 none, 1 500 Hz, 2 150, 3 50, 4 15, 5 5, 6 1.5 Hz")
+    zero_on_connect: bool = spec(True, doc="zero the DAQs when connecting (tare() itself works on the host)")
+    read_timeout_s: float = spec(0.05, lo=0.001, hi=5.0, doc="longest wait of the reader thread for bytes")
+    dead_timeout_s: float = spec(0.5, lo=0.01, hi=60.0, doc="no frame from a DAQ for this long: a dead sensor")
+    config_timeout_s: float = spec(1.0, lo=0.01, hi=60.0, doc="for the configuration reply and the first frame")
+
+
+@dataclass(frozen=True)
+class SimOptoForceConfig:
+    """Simulated fingertip forces sampled at 1 kHz, sent as DAQ frames on ptys, read by the real driver."""
+
+    BACKEND: ClassVar[str] = "gws.hal.emulators.sim_bridge:build_sim_optoforce"
+    type: str = "sim_optoforce"
+    layout: str = spec("single", choices=("single", "quad"), doc="3 single-channel DAQs, or one 4-channel DAQ")
+    channels: list[int] = spec([1, 2, 3], length=3, lo=1, hi=4, doc="quad: the channels of fingers A, B, C")
+    sensitivity: list[list[float]] = spec([[400.0, 400.0, 400.0]] * 3, length=3, lo=-1e6, hi=1e6,
+                                          doc="counts/N per finger and axis (emulator and driver alike)")
+    speed: int = spec(10, lo=1, hi=100, doc="1, 3, 10, 33 or 100 = 1000, 333, 100, 30, 10 samples/s")
+    filter: int = spec(4, lo=0, hi=6, doc="the emulated DAQ's low-pass (first order) at 1 kHz")
+    zero_on_connect: bool = spec(True)
+    read_timeout_s: float = spec(0.05, lo=0.001, hi=5.0)
+    dead_timeout_s: float = spec(0.5, lo=0.01, hi=60.0, doc="simulated seconds")
+    config_timeout_s: float = spec(1.0, lo=0.01, hi=60.0, doc="simulated seconds")
+    noise_std: float = spec(0.9, lo=0.0, hi=10.0, doc="N per axis at 1 kHz: about 0.2 N after the 15 Hz filter")
+    bias_std: float = spec(0.05, lo=0.0, hi=10.0, doc="N, per-axis offset drawn once")
+
+
+@dataclass(frozen=True)
+class SimFetchArmConfig:
+    """The simulated Fetch arm: our Fetch model beside the table carrying the 3F, moving by IK and OMPL-planned
+    joint trajectories within its joint velocity limits (slower than sim_wrist, which teleports transits)."""
+
+    BACKEND: ClassVar[str] = "gws.sim_backend.fetch_arm:build_fetch_arm"
+    type: str = "sim_fetch"
+    planner: str = spec("rrtconnect", choices=("rrtconnect", "est"), doc="OMPL RRTConnect, or our EST (the paper's)")
+    planning_time: float = spec(1.0, lo=0.01, hi=60.0, doc="s per planning attempt")
+    planning_attempts: int = spec(3, lo=1, hi=20, doc="attempts before the motion counts as impossible")
+    velocity_scaling: float = spec(1.0, lo=0.01, hi=1.0, doc="fraction of the joint velocity limits")
+    acceleration_scaling: float = spec(1.0, lo=0.01, hi=1.0, doc="fraction of the joint acceleration limits")
+    collision_padding: float = spec(0.01, lo=0.0, hi=0.1, doc="m the planner adds to the table and walls")
+    torso_height: float = spec(0.38, lo=0.0, hi=0.38615, doc="m of torso lift, fixed while the arm moves")
+    base_position: list[float] = spec([0.08, 0.0], length=2, doc="x, y of base_link in the world")
+    base_yaw: float = spec(0.0, lo=-3.1416, hi=3.1416, doc="rad")
+    table_edge: float = spec(0.35, lo=-2.0, hi=2.0, doc="x of the table's near edge: nearer, no table")
+    start: str = spec("tuck", choices=("tuck", "home"), doc="arm posture at start: tucked, or over the box")
+    speed: float = spec(0.25, lo=0.001, hi=2.0, doc="default Cartesian speed, m/s")
+    transit_height: float = spec(0.12, lo=0.02, hi=0.5, doc="m above the table for moves over the walls")
+    max_force: float = spec(400.0, lo=1.0, hi=5000.0, doc="N the mount constraint may exert on the 3F body")
+
+
+@dataclass(frozen=True)
+class FetchRosbridgeConfig:
+    """The real Fetch arm through rosbridge: trajectories planned here, executed by the robot's
+    FollowJointTrajectory controller; joint states from /joint_states."""
+
+    BACKEND: ClassVar[str] = "gws.hal.fetch.rosbridge:build"
+    type: str = "fetch_rosbridge"
+    host: str = spec("localhost", doc="the robot (rosbridge_websocket) host name or address")
+    port: int = spec(9090, lo=1, hi=65535)
+    controller: str = spec("arm_controller", choices=("arm_controller", "arm_with_torso_controller"),
+                           doc="its follow_joint_trajectory action gets the goals")
+    connect_timeout: float = spec(5.0, lo=0.1, hi=120.0, doc="s to open the websocket and see joint states")
+    server_timeout: float = spec(3.0, lo=0.1, hi=120.0, doc="s to hear the action server's status")
+    state_timeout: float = spec(0.5, lo=0.01, hi=10.0, doc="s: older joint states count as lost")
+    goal_slack: float = spec(2.0, lo=0.0, hi=60.0, doc="s past a trajectory's end before its goal counts as lost")
+    min_force_limit: float = spec(15.0, lo=0.0, hi=500.0, doc="N, floor of guarded-move limits (effort noise)")
+    dry_run: bool = spec(False, doc="plan and log trajectories, send nothing (the arm stays still)")
+    planner: str = spec("rrtconnect", choices=("rrtconnect", "est"), doc="OMPL RRTConnect, or our EST (the paper's)")
+    planning_time: float = spec(1.0, lo=0.01, hi=60.0, doc="s per planning attempt")
+    planning_attempts: int = spec(3, lo=1, hi=20, doc="attempts before the motion counts as impossible")
+    velocity_scaling: float = spec(0.3, lo=0.01, hi=1.0, doc="fraction of the joint velocity limits")
+    acceleration_scaling: float = spec(0.3, lo=0.01, hi=1.0, doc="fraction of the joint acceleration limits")
+    collision_padding: float = spec(0.02, lo=0.0, hi=0.1, doc="m the planner adds to the table and walls")
+    torso_height: float = spec(0.38, lo=0.0, hi=0.38615, doc="m; raised there at activation")
+    base_position: list[float] = spec([0.0, 0.0], length=2, doc="x, y of base_link in the world frame")
+    base_yaw: float = spec(0.0, lo=-3.1416, hi=3.1416, doc="rad")
+    table_edge: float = spec(0.25, lo=-2.0, hi=2.0, doc="x of the table's near edge (world frame)")
+    speed: float = spec(0.1, lo=0.001, hi=1.0, doc="default Cartesian speed, m/s")
+    transit_height: float = spec(0.25, lo=0.02, hi=0.6, doc="m above the table for moves over the walls")
+
+
 DEVICE_TYPES: dict[str, dict[str, type]] = {
-    "arm": {"sim_wrist": SimWristArmConfig},
-    "gripper": {"sim": SimGripperConfig},
-    "sensors": {"sim": SimSensorsConfig},
+    "arm": {"sim_wrist": SimWristArmConfig, "sim_fetch": SimFetchArmConfig, "fetch_rosbridge": FetchRosbridgeConfig},
+    "gripper": {"sim": SimGripperConfig, "robotiq_tcp": RobotiqTcpConfig, "robotiq_rtu": RobotiqRtuConfig,
+                "sim_robotiq": SimRobotiqConfig},
+    "sensors": {"sim": SimSensorsConfig, "optoforce": OptoForceConfig, "sim_optoforce": SimOptoForceConfig},
     "camera": {"sim": SimCameraConfig},
 }
 

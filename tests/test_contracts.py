@@ -24,11 +24,33 @@ def _sim() -> Robot:
     return make_sim_robot(load_config(), seed=0)
 
 
-@pytest.fixture(params=["fake", "sim"])
+def _emulated(link: str, layout: str) -> Robot:
+    """The simulator behind the device emulators, driven through the real Robotiq and OptoForce drivers."""
+    from gws.app.config import SimOptoForceConfig, SimRobotiqConfig, load_config
+    from gws.sim_backend.robot import make_sim_robot
+
+    cfg = load_config().with_overrides(gripper=SimRobotiqConfig(link=link), sensors=SimOptoForceConfig(layout=layout))
+    return make_sim_robot(cfg, seed=0)
+
+
+def _sim_fetch() -> Robot:
+    """The simulated Fetch arm (planned joint trajectories) instead of the wrist, starting over the box."""
+    from gws.app.config import SimFetchArmConfig, load_config
+    from gws.sim_backend.robot import make_sim_robot
+
+    return make_sim_robot(load_config().with_overrides(arm=SimFetchArmConfig(start="home")), seed=0)
+
+
+BACKENDS = {"fake": fake_robot, "sim": _sim, "sim_robotiq_tcp+optoforce": lambda: _emulated("tcp", "single"),
+            "sim_robotiq_rtu+optoforce_quad": lambda: _emulated("rtu", "quad"), "sim_fetch": _sim_fetch}
+
+
+@pytest.fixture(params=list(BACKENDS))
 def robot(request):
-    r = fake_robot() if request.param == "fake" else _sim()
+    r = BACKENDS[request.param]()
     yield r
     r.safe_stop()
+    r.close()  # stops what the builders started (emulators)
     if "world" in r.extras:
         r.extras["world"].close()
 

@@ -1,0 +1,208 @@
+"""``gws-check``: connects to each configured real device and reports what it finds, without moving anything.
+
+For the gripper (``robotiq_tcp``, ``robotiq_rtu``): the link, the decoded status and fault, the Modbus
+round-trip time; with ``--activate`` also the activation sequence (the fingers move). For the sensors
+(``optoforce``): the configuration handshake with every DAQ, their serial numbers, the sample rate
+against the configured one, the noise and offset per finger and axis, frame statistics (bad checksums,
+skipped bytes, status errors, overloads). Simulated types are skipped; real types of other sections are
+skipped until they have a check.
+
+Each finding is one line on stdout. The first problem ends the check with one line on stderr naming the
+device, its link and the reason, and exit status 1 (2 for a bad configuration or nothing to check).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gws.app.config import Config, ConfigError, load_config
+from gws.hal.builders import BuildContext, WallClock, builder_of
+from gws.hal.errors import HalError
+from gws.hal.optoforce.frames import FILTERS
+from gws.hal.robotiq.codec import FaultClass
+from gws.hal.types import FINGERS
+
+RTT_READS = 20
+RATE_TOLERANCE = 0.1
+"""The measured sample rate may differ from the configured one by this fraction."""
+MAX_BAD_FRAMES = 0.05
+"""Bad checksums per good frame above which the link counts as unreliable."""
+CHECKED_SECTIONS = ("gripper", "sensors")
+
+
+class CheckFailed(Exception):
+    """The first problem: ``str()`` is the whole one-line reason."""
+
+
+def _reason(e: HalError, where: str) -> str:
+    """The error's text without the device name and link that the report's label already gives."""
+    text = str(e)
+    for prefix in (f"{e.device}: ", f"{where}: "):
+        text = text.removeprefix(prefix)
+    return text
+
+
+def _say(status: str, text: str) -> None:
+    print(f"  {status:<4}{text}", flush=True)
+
+
+def _where(section: str, options: Any, device: Any) -> str:
+    where = getattr(device, "where", "")
+    if not where and hasattr(device, "ports"):
+        where = ", ".join(p.link.port for p in device.ports)
+    return f"{section} ({options.type}{', ' + where if where else ''})"
+
+
+def check_gripper(gripper: Any, *, activate: bool, fail: Callable[[str], CheckFailed]) -> None:
+    try:
+        gripper.connect()
+    except HalError as e:
+        raise fail(_reason(e, gripper.where)) from e
+    try:
+        status = gripper.read_raw()
+        _say("ok", f"connected; status {status.summary()}")
+        info = status.fault_info
+        if info.kind is not FaultClass.NONE:
+            raise fail(f"the gripper reports {info.describe()}"
+                       + ("; reset it (deactivate and activate)" if info.reset_required else ""))
+        times = []
+        for _ in range(RTT_READS):
+            t0 = time.perf_counter()
+            gripper.read_raw()
+            times.append(time.perf_counter() - t0)
+        _say("ok", f"Modbus round trip {1e3 * statistics.mean(times):.2f} ms mean, {1e3 * max(times):.2f} ms max "
+                   f"({RTT_READS} status reads)")
+        import pymodbus
+
+        _say("--", f"versions: pymodbus {pymodbus.__version__}; the 3F has no firmware version register in its "
+                   "Modbus map (HARDWARE.md A)")
+        if activate:
+            t0 = time.monotonic()
+            gripper.activate()
+            _say("ok", f"activated in {time.monotonic() - t0:.2f} s; status {gripper.read_raw().summary()}")
+        else:
+            _say("--", "activation not tried (--activate runs it: the fingers move)")
+    except HalError as e:
+        raise fail(_reason(e, gripper.where)) from e
+    finally:
+        try:
+            gripper.disconnect()
+        except HalError:
+            pass  # the problem that matters is already being reported
+
+
+def check_sensors(sensors: Any, *, seconds: float, fail: Callable[[str], CheckFailed]) -> None:
+    s = sensors.settings
+    try:
+        sensors.connect()
+    except HalError as e:
+        raise fail(_reason(e, "")) from e
+    try:
+        _say("ok", f"configuration accepted by {len(sensors.ports)} DAQ(s): speed {s.speed} = {sensors.rate_hz:g} "
+                   f"samples/s, filter {s.filter} = {FILTERS.get(s.filter, '?')}")
+        numbers = sensors.serial_numbers()
+        _say("ok", "serial numbers: " + ", ".join(f"{port} {sn}" for port, sn in numbers.items()))
+        sensors.read()
+        t0 = time.monotonic()
+        samples = []
+        while time.monotonic() - t0 < seconds:
+            time.sleep(0.05)
+            samples += sensors.read()
+        span = time.monotonic() - t0
+        rate = len(samples) / span
+        if abs(rate - sensors.rate_hz) > RATE_TOLERANCE * sensors.rate_hz:
+            raise fail(f"{rate:.1f} samples/s over {span:.2f} s, expected {sensors.rate_hz:g}")
+        _say("ok", f"rate {rate:.1f} samples/s over {span:.2f} s (configured {sensors.rate_hz:g})")
+        values = np.stack([x.values.reshape(3, 4)[:, 1:] for x in samples])
+        std, mean = values.std(axis=0), values.mean(axis=0)
+        _say("ok", "noise std (N, Fx/Fy/Fz): " + "; ".join(
+            f"{f} {'/'.join(f'{v:.3f}' for v in std[i])}" for i, f in enumerate(FINGERS)))
+        _say("--", "offset (N, Fx/Fy/Fz): " + "; ".join(
+            f"{f} {'/'.join(f'{v:.2f}' for v in mean[i])}" for i, f in enumerate(FINGERS)))
+        stats = sensors.stats()
+        frames = sum(p["frames"] for p in stats["ports"].values())
+        bad = sum(p["bad_checksums"] for p in stats["ports"].values())
+        skipped = sum(p["skipped_bytes"] for p in stats["ports"].values())
+        if frames and bad > MAX_BAD_FRAMES * frames:
+            raise fail(f"{bad} bad checksums in {frames} frames: check the cable and the port settings")
+        overloaded = [f for f, flags in zip(FINGERS, sensors.overloads(), strict=True) if any(flags)]
+        _say("ok", f"frames {frames}, bad checksums {bad}, skipped bytes {skipped}, status errors "
+                   f"{stats['error_frames']}, overload frames {stats['overload_frames']}"
+                   + (f" (overloaded now: {', '.join(overloaded)})" if overloaded else ""))
+    except HalError as e:
+        raise fail(_reason(e, "")) from e
+    finally:
+        try:
+            sensors.disconnect()
+        except HalError:
+            pass
+
+
+def is_simulated(type_name: str) -> bool:
+    return type_name == "sim" or type_name.startswith("sim_")
+
+
+def run_checks(cfg: Config, *, seconds: float, activate: bool, only: str | None) -> int:
+    """Checks every configured real device; returns how many were checked. Raises :class:`CheckFailed`."""
+    ctx = BuildContext(config=cfg, clock=WallClock(), rng=np.random.default_rng(0))
+    checked = 0
+    for section in CHECKED_SECTIONS:
+        if only and section != only:
+            continue
+        options = getattr(cfg, section)
+        if is_simulated(options.type):
+            print(f"{section}: {options.type} is simulated: skipped", flush=True)
+            continue
+        try:
+            device = builder_of(options)(options, ctx)
+        except (HalError, ValueError) as e:
+            raise CheckFailed(f"{section} ({options.type}): {e}") from e
+        label = _where(section, options, device)
+        print(label, flush=True)
+
+        def fail(reason: str, label: str = label) -> CheckFailed:
+            return CheckFailed(f"{label}: {reason}")
+
+        if section == "gripper":
+            check_gripper(device, activate=activate, fail=fail)
+        else:
+            check_sensors(device, seconds=seconds, fail=fail)
+        checked += 1
+    return checked
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="gws-check", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--config", type=Path, help="a YAML file laid over the default config.yaml")
+    ap.add_argument("--seconds", type=float, default=1.0, help="how long to sample the sensors (default 1 s)")
+    ap.add_argument("--activate", action="store_true", help="also run the gripper's activation (it moves)")
+    ap.add_argument("--only", choices=CHECKED_SECTIONS, help="check one device only")
+    args = ap.parse_args(argv)
+    try:
+        cfg = load_config(args.config)
+    except ConfigError as e:
+        print(f"gws-check: {e}", file=sys.stderr)
+        return 2
+    print(f"gws-check: {cfg.source}", flush=True)
+    try:
+        checked = run_checks(cfg, seconds=args.seconds, activate=args.activate, only=args.only)
+    except CheckFailed as e:
+        print(f"gws-check: {e}", file=sys.stderr)
+        return 1
+    if not checked:
+        print("gws-check: nothing to check: no real gripper or sensors type in the configuration", file=sys.stderr)
+        return 2
+    print(f"gws-check: all checks passed ({checked} device{'s' if checked > 1 else ''})", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,662 @@
+"""The three OptoForce fingertip sensors as a HAL :class:`~gws.hal.protocols.TactileSensors`.
+
+Either three single-channel DAQs (one port per finger A, B, C: 16-byte frames) or one 4-channel DAQ (one
+port, 34-byte frames, fingers on three of its channels). Per port a :class:`DaqPort` runs a reader thread
+that waits for bytes with a timeout (``read_timeout_s``; it never blocks forever), checks the frames in
+them (header, checksum, resynchronisation: :class:`~gws.hal.optoforce.frames.StreamParser`), notes their
+arrival time on the HAL clock and buffers them; ``read()`` and ``latest()`` take whatever has arrived at that
+moment (they also read the port themselves, so they see every frame even in simulation, where frames appear
+as the main thread steps the world), decode the buffered frames in one batch and turn them into samples. A
+frame that is due by the HAL clock but still in transit is waited for, for :data:`SETTLE_S` at most.
+
+- **Time.** A frame's time comes from the DAQ's 1 kHz sample counter (unwrapped), mapped onto the HAL clock
+  by the lower envelope of the arrival latencies (:class:`CounterClock`): samples are evenly spaced and
+  never stamped after they arrived; a latency that stays :data:`REANCHOR_S` above the envelope for
+  :data:`DRIFT_WINDOW_S` moves it forward (the DAQ's clock runs slow), a frame that arrives sooner moves it
+  back at once (fast).
+- **Newtons.** F = counts / sensitivity, per sensor and axis (counts/N from each sensor's sensitivity
+  report; a negative value flips that axis into the HAL's fingertip frame, z out of the pad).
+- **Alignment.** Three DAQs sample on their own clocks: each sample of finger A is combined with the frames
+  of B and C nearest to it (within half a period); a DAQ that falls behind by more than 3 periods is held
+  at its last value until the dead-sensor timeout fires.
+- **Status word.** A DAQ or sensor error in :data:`ERROR_FRAMES` frames in a row raises
+  :class:`~gws.hal.errors.DeviceFault` (``code`` = the status word) from ``read()``/``latest()``; such
+  frames are dropped. An error about a 4-channel DAQ's unused channel is ignored. Overload flags do not
+  raise: the saturated values are kept, :meth:`OptoForceSensors.overloads` reports them.
+- **Timeouts.** No frame from a port for ``dead_timeout_s`` of HAL-clock time raises
+  :class:`~gws.hal.errors.DeviceTimeout`; a port that fails (unplugged) raises
+  :class:`~gws.hal.errors.DeviceConnectionError`, both naming the port and the finger.
+- **Tare.** ``tare()`` is done on the host (the mean of the newest :data:`TARE_SAMPLES` samples becomes the
+  zero), immediately and without a round trip; ``zero_on_connect`` also zeroes the DAQs themselves at
+  ``connect()`` with the configuration frame (clear, 2 ms, set: two sets in a row would not re-tare).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gws.hal.errors import DeviceConnectionError, DeviceFault, DeviceTimeout, HalError
+from gws.hal.lifecycle import Lifecycle
+from gws.hal.optoforce.frames import (
+    COUNTER_HZ,
+    OVERLOAD_MASK,
+    SPEEDS,
+    ZERO_CLEAR,
+    ZERO_SET,
+    ConfigReply,
+    DaqConfig,
+    Layout,
+    Reply,
+    SerialNumber,
+    StreamParser,
+    decode_status,
+    serial_number_request,
+)
+from gws.hal.optoforce.transport import DAQ_BAUDRATE, SerialLink
+from gws.hal.protocols import Clock
+from gws.hal.types import FINGERS, TactileSample
+
+log = logging.getLogger(__name__)
+
+BUFFER_S = 60.0
+"""Seconds of samples kept when nobody reads (the oldest are dropped)."""
+TARE_SAMPLES = 10
+ERROR_FRAMES = 3
+"""Consecutive frames with a DAQ or sensor error that make a fault (a single one is dropped quietly)."""
+REANCHOR_S = 0.01
+"""A latency above the offset by this much, for a whole drift window, moves the offset forward."""
+DRIFT_WINDOW_S = 10.0
+"""The forward correction looks at the smallest latency over windows of this length."""
+POLL_S = 0.002
+"""Period of the polls while waiting for a reply during ``connect()`` (HAL clock)."""
+REZERO_GAP_S = 0.003
+"""Between clearing and setting the DAQ's zero (the DAQ needs 2 ms)."""
+ANCHOR_FRAMES = 5
+"""``connect()`` waits for this many frames per DAQ, so the clock offset has settled before samples count."""
+SETTLE_S = 0.02
+"""Longest wall-clock wait of ``read()``/``latest()`` for a frame that is due by the HAL clock but still in
+transit (USB latency; a pty delivers asynchronously too). Normally the frame is there, or comes within a
+millisecond or two."""
+
+
+class CounterClock:
+    """Maps a DAQ's u16 1 kHz sample counter onto the HAL clock (module docstring, "Time").
+
+    time = counter / 1 kHz (unwrapped) + offset, the offset being the lower envelope of the arrival
+    latencies: it follows a frame that arrives sooner than any before at once (the DAQ's clock runs fast, or
+    the first frames were read late), and a latency that stays above it by :data:`REANCHOR_S` for
+    :data:`DRIFT_WINDOW_S` (the DAQ's clock runs slow). Stamps are therefore evenly spaced and never later
+    than the arrival."""
+
+    def __init__(self, reanchor_s: float = REANCHOR_S) -> None:
+        self.reanchor_s = reanchor_s
+        self.reset()
+
+    def reset(self) -> None:
+        self._last: int | None = None
+        self._ticks = 0
+        self.offset: float | None = None
+        self._window_min = math.inf
+        self._window_start = -math.inf
+        self.corrections = 0
+        """Offset changes larger than ``reanchor_s`` (clock drift, or frames lost for a second and more)."""
+
+    def stamp(self, counter: np.ndarray, arrival: np.ndarray | float) -> np.ndarray:
+        """HAL-clock times of frames with these counters; ``arrival`` (per frame, or one for all) is when each
+        had arrived at the latest."""
+        c = counter.astype(np.int64)
+        steps = np.diff(c, prepend=c[0] if self._last is None else self._last) & 0xFFFF
+        if (steps > COUNTER_HZ).any():  # a jump of more than a second: frames lost or the DAQ restarted
+            self.offset = None
+        ticks = self._ticks + np.cumsum(steps)
+        self._ticks = int(ticks[-1])
+        self._last = int(c[-1])
+        device_t = ticks / COUNTER_HZ
+        arrivals = np.broadcast_to(np.asarray(arrival, dtype=np.float64), device_t.shape)
+        latency = float(np.min(arrivals - device_t))  # upper bounds of each frame's latency: take the tightest
+        last_arrival = float(arrivals[-1])
+        if self.offset is None or latency < self.offset:
+            if self.offset is not None and latency < self.offset - self.reanchor_s:
+                self.corrections += 1
+            self.offset = latency
+            self._window_min, self._window_start = math.inf, last_arrival
+        else:
+            self._window_min = min(self._window_min, latency)
+            if last_arrival - self._window_start >= DRIFT_WINDOW_S:
+                if self._window_min > self.offset + self.reanchor_s:
+                    self.offset = self._window_min
+                    self.corrections += 1
+                self._window_min, self._window_start = math.inf, last_arrival
+        return device_t + self.offset
+
+
+@dataclass
+class _Chunk:
+    t: np.ndarray
+    values: np.ndarray
+    status: np.ndarray
+
+
+class DaqPort:
+    """One DAQ: its serial link, parser, reader thread and clock mapping. ``fingers[i]`` is fed by frame
+    channel ``channels[i]`` (0-based)."""
+
+    def __init__(self, link: SerialLink, layout: Layout, fingers: tuple[int, ...], channels: tuple[int, ...],
+                 clock: Clock, read_timeout: float) -> None:
+        self.link = link
+        self.layout = layout
+        self.fingers = fingers
+        self.channels = channels
+        self.clock = clock
+        self.read_timeout = read_timeout
+        self.parser = StreamParser(layout)
+        self.counter_clock = CounterClock()
+        self._lock = threading.Lock()
+        self._raw: list[tuple[float, bytes]] = []
+        """(arrival, validated frame bytes) appended by :meth:`pump`, decoded by :meth:`decode`."""
+        self._chunks: list[_Chunk] = []
+        self._replies: deque[Reply] = deque(maxlen=16)
+        self.error: HalError | None = None
+        self.last_arrival: float | None = None
+        self.newest: float | None = None
+        """HAL-clock stamp of the newest frame."""
+        self.frames = 0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    @property
+    def label(self) -> str:
+        names = "/".join(FINGERS[f] for f in self.fingers)
+        return f"{self.link.port} (finger {names})"
+
+    def open(self) -> None:
+        self.link.open()
+        self.link.reset_input()
+        self.parser.reset()
+        self.counter_clock.reset()
+        self.error = None
+        self.newest = None
+        self._raw.clear()
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name=f"optoforce {self.link.port}", daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(4 * self.read_timeout + 0.5)
+            self._thread = None
+        self.link.close()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                if self.link.wait_readable(self.read_timeout):
+                    self.pump()
+            except HalError as e:
+                self.fail(e)
+                return
+
+    def pump(self) -> None:
+        """Takes what has arrived, checks its frames and notes the arrival time (reader thread or caller).
+
+        Only the cheap part runs here, per USB packet; :meth:`decode` turns the frames into numbers."""
+        with self._lock:
+            if self.error is not None or not self.link.is_open:
+                return
+            data = self.link.read_available()
+            if not data:
+                return
+            now = self.clock.now()
+            runs, replies = self.parser.feed_runs(data)
+            if runs:
+                raw = runs[0] if len(runs) == 1 else b"".join(runs)
+                self._raw.append((now, raw))
+                self.last_arrival = now
+                self.frames += len(raw) // self.layout.size
+            self._replies.extend(replies)
+
+    def decode(self) -> None:
+        """Decodes and timestamps the frames :meth:`pump` kept, in one batch (caller's thread)."""
+        with self._lock:
+            raw, self._raw = self._raw, []
+            if not raw:
+                return
+            size = self.layout.size
+            frames = self.parser.decode([r for _, r in raw])
+            arrival = np.repeat([a for a, _ in raw], [len(r) // size for _, r in raw])
+            t = self.counter_clock.stamp(frames.counter, arrival)
+            self._chunks.append(_Chunk(t, frames.values, frames.status))
+            self.newest = float(t[-1])
+
+    def sync(self) -> None:
+        """:meth:`pump` then :meth:`decode` from the caller's thread, keeping a failure for :meth:`check`."""
+        try:
+            self.pump()
+        except HalError as e:
+            self.fail(e)
+        self.decode()
+
+    def fail(self, error: HalError) -> None:
+        with self._lock:
+            self.error = self.error or error
+
+    def overdue(self, now: float, period: float) -> bool:
+        """The next frame's stamp has passed on the HAL clock, but the frame is not here (yet)."""
+        return self.error is None and self.newest is not None and self.newest + period <= now + 1e-9
+
+    def take(self) -> list[_Chunk]:
+        with self._lock:
+            out, self._chunks = self._chunks, []
+            return out
+
+    def take_reply(self, kind: type) -> Reply | None:
+        with self._lock:
+            for r in list(self._replies):
+                if isinstance(r, kind):
+                    self._replies.remove(r)
+                    return r
+        return None
+
+    def send(self, data: bytes) -> None:
+        self.link.write(data)
+
+    def wait_reply(self, kind: type, timeout: float, what: str, device: str) -> Reply:
+        """Polls (on the HAL clock) for a reply of ``kind``; raises :class:`DeviceTimeout` after ``timeout``."""
+        deadline = self.clock.now() + timeout
+        while True:
+            self.sync()
+            self.check(device)
+            reply = self.take_reply(kind)
+            if reply is not None:
+                return reply
+            if self.clock.now() >= deadline:
+                raise DeviceTimeout(f"{self.label}: no reply to {what} within {timeout:.2f} s "
+                                    f"(is it an OptoForce DAQ, at {self.link.baudrate} bd?)", device=device)
+            self.clock.sleep(POLL_S)
+
+    def check(self, device: str) -> None:
+        """Raises the port's failure, if any, naming the port and its finger."""
+        err = self.error
+        if err is not None:
+            text = str(err)
+            for prefix in (f"{err.device}: ", f"{self.link.port}: "):
+                text = text.removeprefix(prefix)
+            raise DeviceConnectionError(f"{self.label}: {text}", device=device) from err
+
+
+@dataclass(frozen=True)
+class SensorSettings:
+    """The ``sensors:`` keys of the optoforce type that the driver uses."""
+
+    speed: int = 10
+    filter: int = 4
+    sensitivity: tuple[tuple[float, float, float], ...] = ((400.0,) * 3,) * 3
+    channels: tuple[int, int, int] = (1, 2, 3)
+    zero_on_connect: bool = True
+    read_timeout_s: float = 0.05
+    dead_timeout_s: float = 0.5
+    config_timeout_s: float = 1.0
+
+    @classmethod
+    def from_options(cls, options: Any) -> SensorSettings:
+        sens = tuple(tuple(float(v) for v in row) for row in options.sensitivity)
+        return cls(speed=int(options.speed), filter=int(options.filter), sensitivity=sens,  # type: ignore[arg-type]
+                   channels=tuple(int(c) for c in options.channels),  # type: ignore[arg-type]
+                   zero_on_connect=bool(options.zero_on_connect), read_timeout_s=float(options.read_timeout_s),
+                   dead_timeout_s=float(options.dead_timeout_s), config_timeout_s=float(options.config_timeout_s))
+
+    def problems(self) -> list[tuple[str, Any, str]]:
+        """(key, value, expected) for each setting the schema's ranges cannot express."""
+        out: list[tuple[str, Any, str]] = []
+        if self.speed not in SPEEDS:
+            out.append(("speed", self.speed, f"one of {', '.join(map(str, SPEEDS))} (1000/333/100/30/10 Hz)"))
+        for i, row in enumerate(self.sensitivity):
+            for j, v in enumerate(row):
+                if abs(v) < 1e-6:
+                    out.append((f"sensitivity[{i}][{j}]", v,
+                                "the sensor's counts per newton from its sensitivity report (not 0)"))
+        if len(set(self.channels)) != 3:
+            out.append(("channels", list(self.channels), "three different channels 1-4"))
+        return out
+
+
+class _Aligner:
+    """Combines per-port streams of (t, xyz per finger) into 3-finger samples (module docstring)."""
+
+    def __init__(self, groups: list[tuple[int, ...]], period: float) -> None:
+        self.groups = groups
+        self.tol = period / 2
+        self.max_lag = 3 * period
+        self.queues: list[deque[tuple[float, np.ndarray]]] = [deque() for _ in groups]
+        self.newest = [-math.inf] * len(groups)
+        self.held = [np.zeros((len(g), 3)) for g in groups]
+
+    def push(self, i: int, t: np.ndarray, xyz: np.ndarray) -> None:
+        q = self.queues[i]
+        for k in range(len(t)):
+            q.append((float(t[k]), xyz[k]))
+        if len(t):
+            self.newest[i] = max(self.newest[i], float(t[-1]))
+
+    def pop(self) -> list[tuple[float, np.ndarray]]:
+        out: list[tuple[float, np.ndarray]] = []
+        primary = self.queues[0]
+        if len(self.groups) == 1:  # one DAQ for all fingers: nothing to align
+            out = list(primary)
+            primary.clear()
+            return out
+        others = range(1, len(self.groups))
+        while primary:
+            t0, v0 = primary[0]
+            behind = any(self.newest[j] < t0 - self.tol for j in others)
+            if behind and self.newest[0] - t0 < self.max_lag:
+                break
+            primary.popleft()
+            row = np.zeros((3, 3))
+            row[list(self.groups[0])] = v0
+            for j in others:
+                q = self.queues[j]
+                while q and q[0][0] <= t0 + self.tol:
+                    self.held[j] = q.popleft()[1]
+                row[list(self.groups[j])] = self.held[j]
+            out.append((t0, row))
+        return out
+
+    def clear(self) -> None:
+        for q in self.queues:
+            q.clear()
+
+
+@dataclass
+class _Stats:
+    error_frames: int = 0
+    overload_frames: int = 0
+    error_run: list[int] = field(default_factory=list)
+
+
+class OptoForceSensors(Lifecycle):
+    """The fingertip sensors through OptoForce DAQs, conforming to :class:`gws.hal.protocols.TactileSensors`."""
+
+    name = "sensors"
+
+    def __init__(self, links: list[SerialLink], clock: Clock, settings: SensorSettings | None = None,
+                 name: str | None = None) -> None:
+        super().__init__(name)
+        if len(links) not in (1, 3):
+            raise ValueError(f"{len(links)} DAQ ports: expected 3 (one single-channel DAQ per finger) or 1 "
+                             f"(a 4-channel DAQ)")
+        self.settings = s = settings or SensorSettings()
+        self.clock = clock
+        for link in links:
+            link.device = self.name
+        if len(links) == 3:
+            self.ports = [DaqPort(link, Layout.ONE_CHANNEL, (i,), (0,), clock, s.read_timeout_s)
+                          for i, link in enumerate(links)]
+        else:
+            self.ports = [DaqPort(links[0], Layout.FOUR_CHANNELS, (0, 1, 2), tuple(c - 1 for c in s.channels), clock,
+                                  s.read_timeout_s)]
+        self._rate = SPEEDS.get(s.speed, 100.0)
+        self._scale = 1.0 / np.asarray(s.sensitivity, dtype=np.float64)  # (3 fingers, 3 axes): N per count
+        self._aligner = _Aligner([p.fingers for p in self.ports], 1.0 / self._rate)
+        self._buf: deque[TactileSample] = deque(maxlen=int(BUFFER_S * self._rate) + 1)
+        self._recent: deque[np.ndarray] = deque(maxlen=TARE_SAMPLES)
+        self._offset = np.zeros((3, 3))
+        self._latest: TactileSample | None = None
+        self._connected_at = 0.0
+        self._stats = _Stats(error_run=[0] * len(self.ports))
+        self._fault: DeviceFault | None = None
+        self._overload = [(False, False, False)] * 3
+
+    # --- lifecycle ---------------------------------------------------------------------------------------------
+    def _on_connect(self) -> None:
+        s = self.settings
+        opened: list[DaqPort] = []
+        try:
+            for port in self.ports:
+                port.open()
+                opened.append(port)
+            for port in self.ports:
+                self._configure(port, ZERO_CLEAR)
+            if s.zero_on_connect:
+                self.clock.sleep(REZERO_GAP_S)
+                for port in self.ports:
+                    self._configure(port, ZERO_SET)
+            self._wait_first_frames()
+        except BaseException:
+            for port in opened:
+                port.close()
+            raise
+        self._reset_buffers()
+
+    def _on_disconnect(self) -> None:
+        for port in self.ports:
+            port.close()
+
+    def _configure(self, port: DaqPort, zero: int) -> None:
+        s = self.settings
+        cfg = DaqConfig(s.speed, s.filter, zero)
+        port.send(cfg.encode())
+        what = f"the configuration frame (speed {s.speed}, filter {s.filter}, zero {zero})"
+        reply = port.wait_reply(ConfigReply, s.config_timeout_s, what, self.name)
+        assert isinstance(reply, ConfigReply)
+        if not reply.ok:
+            raise DeviceFault(f"{port.label}: the DAQ rejected {what} with code {reply.code}", device=self.name,
+                              code=reply.code)
+
+    def _wait_first_frames(self) -> None:
+        s = self.settings
+        deadline = self.clock.now() + s.config_timeout_s
+        marks = {id(p): p.frames for p in self.ports}
+        while True:
+            for port in self.ports:
+                port.sync()
+                port.check(self.name)
+            silent = [p for p in self.ports if p.frames - marks[id(p)] < ANCHOR_FRAMES]
+            if not silent:
+                return
+            if self.clock.now() >= deadline:
+                names = ", ".join(p.label for p in silent)
+                raise DeviceTimeout(f"no data frames from {names} within {s.config_timeout_s:.2f} s after the "
+                                    f"configuration", device=self.name)
+            self.clock.sleep(POLL_S)
+
+    def _reset_buffers(self) -> None:
+        for port in self.ports:
+            port.take()
+        self._aligner.clear()
+        self._buf.clear()
+        self._recent.clear()
+        self._offset = np.zeros((3, 3))
+        self._latest = None
+        self._fault = None
+        self._stats = _Stats(error_run=[0] * len(self.ports))
+        self._connected_at = self.clock.now()
+
+    # --- the TactileSensors Protocol ---------------------------------------------------------------------------
+    @property
+    def rate_hz(self) -> float:
+        return self._rate
+
+    def read(self) -> list[TactileSample]:
+        """The samples that arrived since the previous call, oldest first."""
+        self.require_connected()
+        self._collect()
+        out = list(self._buf)
+        self._buf.clear()
+        return out
+
+    def latest(self) -> TactileSample:
+        """The newest sample (a zero sample at the current time before the first one)."""
+        self.require_connected()
+        self._collect()
+        if self._latest is None:
+            return TactileSample(self.clock.now(), np.zeros(12, dtype=np.float32))
+        return self._latest
+
+    def tare(self) -> None:
+        """The mean (Fx, Fy, Fz) of the newest ``TARE_SAMPLES`` samples becomes the zero (host side)."""
+        self.require_connected()
+        self._collect()
+        if self._recent:
+            self._offset = np.mean(np.stack(list(self._recent)), axis=0)
+
+    # --- beyond the Protocol -------------------------------------------------------------------------------------
+    def overloads(self) -> list[tuple[bool, bool, bool]]:
+        """Per finger A, B, C: the Fx, Fy, Fz overload flags of its newest frame."""
+        return list(self._overload)
+
+    def stats(self) -> dict[str, Any]:
+        """Frame counts per port and parser statistics (for ``gws-check``)."""
+        ports = {p.label: {"frames": p.frames, "bad_checksums": p.parser.stats.bad_checksums,
+                           "skipped_bytes": p.parser.stats.skipped_bytes,
+                           "clock_corrections": p.counter_clock.corrections} for p in self.ports}
+        return {"ports": ports, "error_frames": self._stats.error_frames,
+                "overload_frames": self._stats.overload_frames}
+
+    def serial_numbers(self) -> dict[str, str]:
+        """Asks every DAQ for its serial number."""
+        self.require_connected()
+        out = {}
+        for port in self.ports:
+            port.send(serial_number_request())
+            reply = port.wait_reply(SerialNumber, self.settings.config_timeout_s, "the serial-number request",
+                                    self.name)
+            assert isinstance(reply, SerialNumber)
+            out[port.label] = reply.text
+        return out
+
+    # --- internals ------------------------------------------------------------------------------------------------
+    def _collect(self) -> None:
+        """Takes every port's frames, checks errors and timeouts, and turns the frames into samples."""
+        now = self.clock.now()
+        for port in self.ports:
+            port.sync()
+        self._settle(now)
+        for i, port in enumerate(self.ports):
+            port.check(self.name)
+            for chunk in port.take():
+                good = self._screen(i, port, chunk)
+                if good.any():
+                    self._push(i, port, chunk.t[good], chunk.values[good])
+            last = port.last_arrival if port.last_arrival is not None else self._connected_at
+            quiet = now - max(last, self._connected_at)
+            if quiet > self.settings.dead_timeout_s:
+                raise DeviceTimeout(f"{port.label}: no data frame for {quiet:.2f} s (dead-sensor timeout "
+                                    f"{self.settings.dead_timeout_s:.2f} s)", device=self.name)
+        if self._fault is not None:
+            raise self._fault
+        self._emit(self._aligner.pop())
+
+    def _settle(self, now: float) -> None:
+        """Waits (wall clock, at most :data:`SETTLE_S`) for frames that are due by now but still in transit."""
+        period = 1.0 / self._rate
+        deadline = time.monotonic() + SETTLE_S
+        while True:
+            for port in self.ports:
+                port.decode()  # what the reader threads took meanwhile
+            late = [p for p in self.ports if p.overdue(now, period)]
+            left = deadline - time.monotonic()
+            if not late or left <= 0:
+                return
+            for port in late:
+                try:
+                    ready = port.link.wait_readable(min(left, POLL_S))
+                except HalError as e:
+                    port.fail(e)
+                    continue
+                if ready:
+                    port.sync()
+
+    def _screen(self, i: int, port: DaqPort, chunk: _Chunk) -> np.ndarray:
+        """Mask of the frames without errors; updates the fault and overload state."""
+        status = chunk.status.astype(np.int64)
+        sensor_no = status & 0x7
+        sensor_err = ((status >> 10) & 0x7) != 0
+        daq_err = ((status >> 13) & 0x7) != 0
+        if port.layout is Layout.FOUR_CHANNELS:
+            used = np.isin(sensor_no - 1, port.channels) | (sensor_no == 0)
+            sensor_err &= used
+        err = daq_err | sensor_err
+        n_err = int(err.sum())
+        self._stats.error_frames += n_err
+        run = self._stats.error_run[i]
+        for k in range(len(err)) if n_err else ():
+            run = run + 1 if err[k] else 0
+            if run >= ERROR_FRAMES and self._fault is None:
+                word = int(status[k])
+                self._fault = DeviceFault(f"{port.label}: {decode_status(word).describe()} "
+                                          f"(status word 0x{word:04X}, {run} frames in a row)",
+                                          device=self.name, code=word)
+        self._stats.error_run[i] = run if n_err else 0
+        over = (status & OVERLOAD_MASK) != 0
+        if over.any():
+            self._stats.overload_frames += int(over.sum())
+        if len(status):
+            self._note_overload(port, int(status[-1]))
+        return ~err
+
+    def _note_overload(self, port: DaqPort, word: int) -> None:
+        st = decode_status(word)
+        flags = (st.overload[0], st.overload[1], st.overload[2])
+        for finger, channel in zip(port.fingers, port.channels, strict=True):
+            mine = port.layout is not Layout.FOUR_CHANNELS or st.sensor in (0, channel + 1)
+            new = flags if mine else (False, False, False)
+            if any(new) and not any(self._overload[finger]):
+                log.warning("%s: finger %s overloaded (%s)", self.name, FINGERS[finger], st.describe())
+            self._overload[finger] = new
+
+    def _push(self, i: int, port: DaqPort, t: np.ndarray, values: np.ndarray) -> None:
+        n = len(t)
+        per_channel = values.reshape(n, port.layout.channels, 3)[:, list(port.channels), :]
+        xyz = per_channel * self._scale[list(port.fingers)][None, :, :]
+        self._aligner.push(i, t, xyz)
+
+    def _emit(self, rows: list[tuple[float, np.ndarray]]) -> None:
+        """Samples from aligned (t, xyz (3, 3)) rows: tare offset, magnitude, float32."""
+        if not rows:
+            return
+        raw = np.stack([r for _, r in rows])
+        self._recent.extend(raw[-TARE_SAMPLES:])
+        xyz = raw - self._offset
+        vals = np.empty((len(rows), 3, 4), dtype=np.float32)
+        vals[:, :, 1:] = xyz
+        vals[:, :, 0] = np.sqrt((xyz * xyz).sum(axis=2))
+        flat = vals.reshape(len(rows), 12)
+        samples = [TactileSample(t, flat[i]) for i, (t, _) in enumerate(rows)]
+        self._buf.extend(samples)
+        self._latest = samples[-1]
+
+
+# --- builder (hal.builders): the config's sensors type ---------------------------------------------------------
+def make_sensors(ports: list[str], settings: SensorSettings, clock: Clock, baudrate: int = DAQ_BAUDRATE,
+                 link_factory: Callable[[str, int], SerialLink] | None = None) -> OptoForceSensors:
+    make = link_factory or (lambda port, baud: SerialLink(port, baud))
+    return OptoForceSensors([make(p, baudrate) for p in ports], clock, settings)
+
+
+def check_settings(ports: list[str], settings: SensorSettings, source: str) -> None:
+    """Raises ``ValueError`` (worded as the config's errors) for what the schema cannot check: the number of
+    ports, the speed codes, a zero sensitivity."""
+    where = f"{source}: " if source else ""
+    if len(ports) not in (1, 3):
+        raise ValueError(f"{where}sensors.ports = {ports!r} has the wrong length: expected 3 ports "
+                         f"(single-channel DAQs for fingers A, B, C) or 1 port (a 4-channel DAQ)")
+    for key, value, expected in settings.problems():
+        raise ValueError(f"{where}sensors.{key} = {value!r} is not allowed: expected {expected}")
+
+
+def build(options: Any, ctx: Any) -> OptoForceSensors:
+    """``sensors: {type: optoforce, ports: [...], sensitivity: [[...]] * 3, speed, filter, ...}``."""
+    settings = SensorSettings.from_options(options)
+    check_settings(list(options.ports), settings, getattr(ctx.config, "source", ""))
+    return make_sensors(list(options.ports), settings, ctx.clock, int(options.baudrate))
