@@ -231,24 +231,24 @@ class ShardCollector:
         rng = np.random.default_rng(ep.seed)
         ws = self.cfg.workspace
         t_sim, t_wall = self.robot.clock.now(), time.perf_counter()
-        truth, view = None, None
-        for _ in range(MAX_PLACEMENTS):
+        truth, record, entry = None, None, None
+        for _ in range(MAX_PLACEMENTS):  # a new placement when the camera misses it or no grasp is reachable
             truth = self.session.begin_episode(self.shard.object_index, rng)
             view = segment_object(self.robot.camera.capture(), ws.table_height, tuple(ws.center), tuple(ws.size))
-            if view is not None:
-                break
-        scene = frame_arrays(self.recording_camera.capture(), bool(self.cfg.collect.depth))
-        if view is None or truth is None:
-            raise CollectError(f"{self.shard.object_name}: the camera saw no object in {MAX_PLACEMENTS} placements")
-        interactions: list[InteractionEntry] = []
-        entry = None
-        for _ in range(MAX_DRAWS):
-            pose, mode = self.vision(view, rng)
-            record, entry = self._grasp(pose, mode, "initial", None, scene)
+            if view is None:
+                continue
+            scene = frame_arrays(self.recording_camera.capture(), bool(self.cfg.collect.depth))
+            for k in range(MAX_DRAWS):
+                pose, mode = self.vision(view, rng, turned=k >= MAX_DRAWS // 3)  # blocked by a wall: turn
+                record, entry = self._grasp(pose, mode, "initial", None, scene)
+                if entry is not None:
+                    break
             if entry is not None:
                 break
-        if entry is None:
-            raise CollectError(f"{self.shard.object_name}: no reachable vision grasp in {MAX_DRAWS} draws")
+        if entry is None or truth is None or record is None:
+            raise CollectError(f"{self.shard.object_name}: no placement in {MAX_PLACEMENTS} that the camera saw "
+                               f"and a vision grasp could reach ({MAX_DRAWS} draws each)")
+        interactions: list[InteractionEntry] = []
         interactions.append(entry)
         for _ in range(ep.regrasps):
             previous = record

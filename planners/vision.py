@@ -85,7 +85,8 @@ class VisionGraspPolicy:
     N(0, ``theta_sigma``)) so that the fingers close across the minor axis; its height puts the open
     fingertips ``clearance`` above the floor, or the palm just above a taller object's top, plus
     N(0, ``z_sigma``) clipped to ``z_limits``. The mode is :func:`footprint_mode`, except with probability
-    ``explore`` a uniformly random one of the three."""
+    ``explore`` a uniformly random one of the three. ``turned=True`` closes across the major axis instead
+    (the caller's fallback when the preferred grasp would put the fingers into a wall)."""
 
     def __init__(self, table_height: float, *, xy_sigma: float = 0.01, theta_sigma: float = 0.3,
                  z_sigma: float = 0.015, explore: float = 0.25, finger_reach: float = DEFAULT_FINGER_REACH,
@@ -103,9 +104,11 @@ class VisionGraspPolicy:
         z = self.table_height + self.finger_reach + self.clearance
         return max(z, self.table_height + view.height + 0.005)
 
-    def __call__(self, view: ObjectView, rng: np.random.Generator) -> tuple[GraspPose, GripperMode]:
+    def __call__(self, view: ObjectView, rng: np.random.Generator, *,
+                 turned: bool = False) -> tuple[GraspPose, GripperMode]:
         dx, dy = rng.normal(0.0, self.xy_sigma, 2)
-        theta = wrap_angle(view.axis + float(rng.normal(0.0, self.theta_sigma)))
+        axis = view.axis + (math.pi / 2 if turned else 0.0)
+        theta = wrap_angle(axis + float(rng.normal(0.0, self.theta_sigma)))
         z = self.nominal_z(view) + float(rng.normal(0.0, self.z_sigma))
         if self.z_limits is not None:
             z = min(max(z, self.z_limits[0]), self.z_limits[1])

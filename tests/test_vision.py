@@ -53,6 +53,8 @@ def test_the_grasp_closes_across_the_minor_axis_without_noise() -> None:
     assert (pose.x, pose.y, pose.theta) == pytest.approx((0.7, 0.05, 0.4))
     assert pose.z == pytest.approx(0.72 + 0.117 + 0.018)
     assert mode is GripperMode.BASIC
+    turned, _ = pol(view, np.random.default_rng(0), turned=True)
+    assert turned.theta == pytest.approx(0.4 + math.pi / 2)
     tall = ObjectView((0.7, 0.05), 0.4, 0.12, 0.04, 0.20, 200)
     assert pol(tall, np.random.default_rng(0))[0].z == pytest.approx(0.72 + 0.205)
 
