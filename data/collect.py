@@ -59,7 +59,11 @@ EVENTS = ("scene", "before", "during", "after")
 MAX_PLACEMENTS = 10
 """Placements of an object tried until the camera sees it (it can roll against a wall)."""
 MAX_DRAWS = 30
-"""Grasps (or adjustments) redrawn while the arm refuses the pose (fingers into a wall)."""
+"""Vision grasps redrawn while the arm refuses the pose (fingers into a wall), per placement."""
+MAX_REGRASP_DRAWS = 100
+"""Adjustments redrawn while the arm refuses the re-grasp (a refusal costs no physics, only a sweep test).
+When none is reachable (the previous grasp lies against a wall, turned so that no dtheta within +-pi/4
+frees the fingers) the episode keeps the interactions it has, and says so in its ``fault`` attribute."""
 
 
 class CollectError(RuntimeError):
@@ -250,22 +254,26 @@ class ShardCollector:
                                f"and a vision grasp could reach ({MAX_DRAWS} draws each)")
         interactions: list[InteractionEntry] = []
         interactions.append(entry)
+        note = ""
         for _ in range(ep.regrasps):
             previous = record
             entry = None
-            for _ in range(MAX_DRAWS):
+            for _ in range(MAX_REGRASP_DRAWS):
                 target, delta = random_regrasp(previous.pose, rng)
                 record, entry = self._grasp(self.clip(target), previous.mode, "regrasp", delta)
                 if entry is not None:
                     break
             if entry is None:
-                raise CollectError(f"{self.shard.object_name}: no reachable re-grasp in {MAX_DRAWS} draws")
+                note = (f"re-grasps stopped after {len(interactions)} interactions: none of {MAX_REGRASP_DRAWS} "
+                        "adjustments was reachable")
+                log.warning("%s episode %d: %s", self.shard.id, ep.index, note)
+                break
             interactions.append(entry)
         return EpisodeEntry(
             id=f"{self.shard.id}-{ep.index:03d}", seed=ep.seed, outcome="collected",
             success=bool(interactions[-1].success), interactions=interactions, object_name=truth.name,
             object_material=truth.material, object_set=truth.set_name, object_group=truth.group,
-            true_pose=truth.pose, sim_time_s=self.robot.clock.now() - t_sim,
+            true_pose=truth.pose, fault=note, sim_time_s=self.robot.clock.now() - t_sim,
             wall_time_s=time.perf_counter() - t_wall, collection=self.shard.collection)
 
 

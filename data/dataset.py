@@ -75,6 +75,8 @@ class Summary:
     by_material: dict[str, Rate] = field(default_factory=lambda: defaultdict(Rate))
     by_mode: dict[str, Rate] = field(default_factory=lambda: defaultdict(Rate))
     damaged: list[str] = field(default_factory=list)
+    cut_short: int = 0
+    """Episodes with a ``fault`` note: a run's safe stop, or a collection episode whose re-grasps stopped."""
 
     @property
     def success(self) -> Rate:
@@ -93,7 +95,7 @@ class Summary:
                 "interactions": self.interactions, "samples": self.samples, "frames": self.frames,
                 "objects": len(self.objects), "success_rate": self.success.rate, "by_set": rates(self.by_set),
                 "by_kind": rates(self.by_kind), "by_material": rates(self.by_material),
-                "by_mode": rates(self.by_mode), "damaged": self.damaged}
+                "by_mode": rates(self.by_mode), "cut_short": self.cut_short, "damaged": self.damaged}
 
 
 def summarize(path: str | Path) -> Summary:
@@ -108,6 +110,7 @@ def summarize(path: str | Path) -> Summary:
                 for eid in h["episodes"]:
                     g = h["episodes"][eid]
                     s.episodes += 1
+                    s.cut_short += bool(str(g.attrs.get("fault", "")))
                     s.objects.add(str(g.attrs["object_name"]))
                     set_name = str(g.attrs.get("collection", "")) or "run"
                     material = str(g.attrs["object_material"]) or "unknown"

@@ -211,3 +211,27 @@ def test_gws_data_info_and_plot(reference: Path, tmp_path: Path, capsys) -> None
     assert "no episode 'nope'" in capsys.readouterr().err
     with pytest.raises(RecordError, match="no such dataset"):
         summarize(tmp_path / "missing")
+
+
+def test_an_episode_whose_regrasps_are_all_refused_keeps_what_it_has(tiny_cfg, monkeypatch) -> None:
+    from gws.data import collect as collect_mod
+
+    monkeypatch.setattr(collect_mod, "MAX_REGRASP_DRAWS", 3)
+    shard = next(s for s in make_plan(tiny_cfg[1], seed=7) if s.collection == "set1")
+    collector = collect_mod.ShardCollector(tiny_cfg[1], shard)
+    real = collector._grasp
+    refused = []
+
+    def grasp(pose, mode, kind, adjustment, scene=None):  # noqa: ANN001, ANN202
+        if kind == "regrasp":  # as the arm does for a pose whose fingers would enter a wall
+            refused.append(adjustment)
+            return type("Refused", (), {"pose": pose, "mode": mode, "reachable": False})(), None
+        return real(pose, mode, kind, adjustment, scene)
+
+    collector._grasp = grasp
+    try:
+        ep = collector.episode(shard.episodes[0])
+    finally:
+        collector.close()
+    assert [it.kind for it in ep.interactions] == ["initial"] and len(refused) == 3
+    assert "none of 3 adjustments was reachable" in ep.fault
