@@ -1,7 +1,11 @@
-# gws-run --config config.robot.yaml: the real robot (a file laid over config.yaml, like any --config file).
-# Gripper and fingertip sensors only, so far: the arm section (the Fetch) comes with the Fetch driver, and
-# until then gws-run refuses to start without --sim (arm: sim_wrist is simulated). `gws-check --config
-# config.robot.yaml` checks what is here. Set-up, wiring, ports and the udev rule: docs/hardware.md.
+# gws-run --config config.robot.yaml: the real robot (a file laid over config.yaml, like any --config file):
+# the Fetch arm through rosbridge, the Robotiq 3F over Modbus TCP, the OptoForce DAQs over USB serial, no
+# camera (the method is tactile only). `gws-check --config config.robot.yaml` checks all three first;
+# `gws-run --config config.robot.yaml --dry` plans and shows every arm motion without moving the arm.
+# Set-up, wiring, ports, the udev rule: README "Hardware set-up"; the robot side: README "The Fetch arm".
+
+camera:
+  type: none
 
 gripper:
   type: robotiq_tcp           # robotiq_rtu: the same keys, with port/baudrate/slave instead of host/port/unit
@@ -33,3 +37,27 @@ sensors:
   read_timeout_s: 0.05
   dead_timeout_s: 0.5         # no frame from a DAQ for 0.5 s = a dead sensor (an error, never a silent zero)
   config_timeout_s: 1.0
+
+arm:
+  type: fetch_rosbridge       # the Fetch arm through rosbridge_websocket on the robot (docs/robot.md)
+  host: fetch1                # the robot's host name or address (rosbridge listens on 9090)
+  port: 9090
+  controller: arm_controller  # or arm_with_torso_controller (the torso is then held in every goal)
+  connect_timeout: 5.0        # s to open the websocket and hear /joint_states
+  server_timeout: 3.0         # s to hear the action server's status (roslibpy waits 3 s too)
+  state_timeout: 0.5          # s: older joint states count as lost (the Fetch publishes at 100 Hz)
+  goal_slack: 2.0             # s past a trajectory's planned end before the goal counts as lost and is cancelled
+  min_force_limit: 15.0       # N: guarded moves estimate the hand's contact force from joint efforts; below ~15 N that is noise
+  dry_run: false              # true: plan and log every trajectory, send nothing (the arm stays still)
+  planner: rrtconnect         # or est (the paper's planner; about 15x slower over the box, bench/bench_planning.py)
+  planning_time: 1.0          # s per attempt; 3 attempts, then the motion is an error (the tree's safe stop)
+  planning_attempts: 3
+  velocity_scaling: 0.3       # of MoveIt's joint velocity limits: a third of full speed near people and a table
+  acceleration_scaling: 0.3
+  collision_padding: 0.02     # m added to the table and the walls for planning: a margin for where the box really is
+  torso_height: 0.38          # m; raised there at activation (the box is reachable top-down from 0.38, docs/robot.md)
+  base_position: [0.08, 0.0]  # base_link in the world frame: the default box (centre x 0.70) is 0.62 m in front of it
+  base_yaw: 0.0
+  table_edge: 0.35            # x of the table's near edge in the world frame (the planner keeps the arm off the table from there)
+  speed: 0.2                  # m/s of move_to's straight parts (out of and into the box); the tree gives its guarded lines their own
+  transit_height: 0.25        # m above the table: the open fingertips cross the box this high (raise it for tall objects)

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from gws.app.config import Config, ConfigError, load_config
-from gws.hal.builders import BuildContext, WallClock, builder_of
+from gws.hal.builders import BuildContext, WallClock, builder_of, is_simulated
 from gws.hal.errors import HalError
 from gws.hal.optoforce.frames import FILTERS
 from gws.hal.robotiq.codec import FaultClass
@@ -35,7 +35,7 @@ RATE_TOLERANCE = 0.1
 """The measured sample rate may differ from the configured one by this fraction."""
 MAX_BAD_FRAMES = 0.05
 """Bad checksums per good frame above which the link counts as unreliable."""
-CHECKED_SECTIONS = ("gripper", "sensors")
+CHECKED_SECTIONS = ("arm", "gripper", "sensors")
 
 
 class CheckFailed(Exception):
@@ -59,6 +59,24 @@ def _where(section: str, options: Any, device: Any) -> str:
     if not where and hasattr(device, "ports"):
         where = ", ".join(p.link.port for p in device.ports)
     return f"{section} ({options.type}{', ' + where if where else ''})"
+
+
+def check_arm(arm: Any, *, fail: Callable[[str], CheckFailed]) -> None:
+    """The Fetch over rosbridge: connects (joint states, action server) and runs its self-check; nothing moves."""
+    try:
+        arm.connect()
+        for what, ok, detail in arm.self_check():
+            _say("ok" if ok else "FAIL", f"{what}: {detail}")
+            if not ok:
+                raise fail(f"{what}: {detail}")
+    except HalError as e:
+        raise fail(_reason(e, arm.where)) from e
+    finally:
+        try:
+            arm.disconnect()
+        except HalError:
+            pass  # the problem that matters is already being reported
+        arm.close()
 
 
 def check_gripper(gripper: Any, *, activate: bool, fail: Callable[[str], CheckFailed]) -> None:
@@ -146,10 +164,6 @@ def check_sensors(sensors: Any, *, seconds: float, fail: Callable[[str], CheckFa
             pass
 
 
-def is_simulated(type_name: str) -> bool:
-    return type_name == "sim" or type_name.startswith("sim_")
-
-
 def run_checks(cfg: Config, *, seconds: float, activate: bool, only: str | None) -> int:
     """Checks every configured real device; returns how many were checked. Raises :class:`CheckFailed`."""
     ctx = BuildContext(config=cfg, clock=WallClock(), rng=np.random.default_rng(0))
@@ -171,7 +185,9 @@ def run_checks(cfg: Config, *, seconds: float, activate: bool, only: str | None)
         def fail(reason: str, label: str = label) -> CheckFailed:
             return CheckFailed(f"{label}: {reason}")
 
-        if section == "gripper":
+        if section == "arm":
+            check_arm(device, fail=fail)
+        elif section == "gripper":
             check_gripper(device, activate=activate, fail=fail)
         else:
             check_sensors(device, seconds=seconds, fail=fail)

@@ -391,11 +391,19 @@ class FetchRosbridgeConfig:
     acceleration_scaling: float = spec(0.3, lo=0.01, hi=1.0, doc="fraction of the joint acceleration limits")
     collision_padding: float = spec(0.02, lo=0.0, hi=0.1, doc="m the planner adds to the table and walls")
     torso_height: float = spec(0.38, lo=0.0, hi=0.38615, doc="m; raised there at activation")
-    base_position: list[float] = spec([0.0, 0.0], length=2, doc="x, y of base_link in the world frame")
+    base_position: list[float] = spec([0.08, 0.0], length=2, doc="x, y of base_link in the world frame")
     base_yaw: float = spec(0.0, lo=-3.1416, hi=3.1416, doc="rad")
-    table_edge: float = spec(0.25, lo=-2.0, hi=2.0, doc="x of the table's near edge (world frame)")
-    speed: float = spec(0.1, lo=0.001, hi=1.0, doc="default Cartesian speed, m/s")
+    table_edge: float = spec(0.35, lo=-2.0, hi=2.0, doc="x of the table's near edge (world frame)")
+    speed: float = spec(0.25, lo=0.001, hi=1.0, doc="default Cartesian speed, m/s (move_to's straight parts)")
     transit_height: float = spec(0.25, lo=0.02, hi=0.6, doc="m above the table for moves over the walls")
+
+
+@dataclass(frozen=True)
+class NoCameraConfig:
+    """No camera: the real robot runs without one (the method is tactile only)."""
+
+    BACKEND: ClassVar[str] = "gws.hal.builders:build_nothing"
+    type: str = "none"
 
 
 DEVICE_TYPES: dict[str, dict[str, type]] = {
@@ -403,7 +411,7 @@ DEVICE_TYPES: dict[str, dict[str, type]] = {
     "gripper": {"sim": SimGripperConfig, "robotiq_tcp": RobotiqTcpConfig, "robotiq_rtu": RobotiqRtuConfig,
                 "sim_robotiq": SimRobotiqConfig},
     "sensors": {"sim": SimSensorsConfig, "optoforce": OptoForceConfig, "sim_optoforce": SimOptoForceConfig},
-    "camera": {"sim": SimCameraConfig},
+    "camera": {"sim": SimCameraConfig, "none": NoCameraConfig},
 }
 
 

@@ -220,6 +220,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--record-dir", type=Path, help="override run.record_dir")
     ap.add_argument("--no-record", action="store_true", help="do not write the HDF5 run record")
     ap.add_argument("--plain", action="store_true", help="plain log instead of the live tree")
+    ap.add_argument("--dry", action="store_true", help="plan and log every arm motion, move no arm (arm.dry_run)")
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
@@ -235,6 +236,12 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as e:
         err.print(f"gws-run: {e}", markup=False, highlight=False)
         return 2
+    if args.dry:
+        if not hasattr(cfg.arm, "dry_run"):
+            err.print(f"gws-run: --dry needs an arm that can run dry (arm.type={cfg.arm.type} cannot)",
+                      markup=False, highlight=False)
+            return 2
+        cfg = cfg.with_overrides(arm={"dry_run": True})
     if args.render_tree:
         console.print(rich_tree(create_root(tree_parts(cfg)), with_status=False))
         return 0

@@ -16,7 +16,7 @@ import numpy as np
 from gws.app.config import Config
 from gws.app.tree import TreeParts
 from gws.behaviors.scan import ProbeGeometry, ProbeMotion
-from gws.hal.builders import BuildContext, WallClock, build_devices
+from gws.hal.builders import BuildContext, WallClock, build_devices, is_simulated
 from gws.hal.robot import Robot
 from gws.hal.types import GraspPose, GripperMode
 from gws.planners.particle_filter import MeasurementModel, ParticleFilter
@@ -24,11 +24,6 @@ from gws.planners.policies import LiftTest, NoEncoder, RandomRegrasp
 from gws.planners.scan import ScanConfig
 
 DEVICES = ("arm", "gripper", "sensors", "camera")
-
-
-def is_simulated(type_name: str) -> bool:
-    """Simulated backends are named ``sim`` or ``sim_<something>`` (the naming rule of DEVICE_TYPES)."""
-    return type_name == "sim" or type_name.startswith("sim_")
 
 
 # --- the gripper's geometry, as the tree needs it ---------------------------------------------------------

@@ -56,6 +56,16 @@ class BuildContext:
         return self.world
 
 
+def is_simulated(type_name: str) -> bool:
+    """Simulated backends are named ``sim`` or ``sim_<something>`` (the naming rule of the device types)."""
+    return type_name == "sim" or type_name.startswith("sim_")
+
+
+def build_nothing(options: Any, ctx: BuildContext) -> None:
+    """The builder of an absent optional device (``camera: {type: none}``: the method is tactile only)."""
+    return None
+
+
 def builder_of(options: Any) -> Callable[[Any, BuildContext], Any]:
     path = getattr(type(options), "BACKEND", None)
     if not path or ":" not in path:

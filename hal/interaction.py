@@ -40,7 +40,7 @@ if TYPE_CHECKING:  # the HAL does not import the app at run time; any object wit
 PHASES = ("approach", "close", "lift", "hold", "end")
 """Event names every record carries, in order."""
 
-PREPARE_TIMEOUT_S = 10.0
+PREPARE_TIMEOUT_S = 30.0
 """Seconds of robot time the prepare phase (mode change, opening, move_to) may take."""
 RELEASE_S = 0.4
 """Seconds given to opening and raising after the hold."""

@@ -1,0 +1,336 @@
+"""Kinematics of the Fetch arm with the 3F gripper: the joint table, forward kinematics, Jacobian, IK.
+
+The numbers are those of HARDWARE.md section C.2, read from ``fetch_description/robots/fetch.urdf``
+([FR] ZebraDevs/fetch_ros@9c38de6): joint origins (every rpy is 0), axes, limits, velocity limits,
+efforts and link masses; the velocity/acceleration limits used for trajectories are MoveIt's
+``joint_limits.yaml`` of the same repository. No file of fetch_description is copied: the chain below is
+written out from that table, and :mod:`gws.sim_backend.fetch_model` writes our own URDF from it.
+
+Frames: ``base_link`` stands on the floor (z = 0) at ``base_xy`` in the world with yaw ``base_yaw``. The
+torso is prismatic along z; the seven arm joints follow (``ARM_JOINTS``). The 3F is mounted on
+``wrist_roll_link``, its palm facing along that link's +x; the *tool frame* is the centre of the palm's
+underside, ``tool_length`` along +x of ``wrist_roll_link``, with the orientation of ``wrist_roll_link``.
+A top-down grasp (:class:`~gws.hal.types.GraspPose` x, y, z, theta) is the tool frame at (x, y, z) with
+the tool's x axis pointing down and its z axis (the palm's x axis) at yaw theta: ``R = Rz(theta) Ry(pi/2)``.
+
+IK is damped least squares on position and orientation with a null-space pull towards a preferred
+posture, joint limits enforced by clipping, and random restarts; it returns ``None`` rather than an
+approximate answer.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gws.hal.types import GraspPose, wrap_angle
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """One joint of the chain, as in the URDF: ``axis`` is 0, 1 or 2 (x, y, z of the parent frame after the
+    origin offset), ``lower``/``upper`` the limits (continuous joints: the planning bounds, +-pi for the
+    two roll joints of the arm and +-2 pi for the wrist roll, so that a change of yaw never needs the long
+    way round),
+    ``velocity``/``effort`` the URDF limits and ``max_velocity``/``max_acceleration`` MoveIt's."""
+
+    name: str
+    kind: str  # "prismatic", "revolute" or "continuous"
+    parent: str
+    child: str
+    origin: tuple[float, float, float]
+    axis: int
+    lower: float
+    upper: float
+    velocity: float
+    effort: float
+    damping: float
+    max_velocity: float
+    max_acceleration: float
+
+
+@dataclass(frozen=True)
+class LinkInertial:
+    """URDF ``<inertial>``: mass (kg), centre of mass in the link frame (m), inertia diagonal (kg m^2);
+    ``None`` where HARDWARE.md C.2 has no value (the URDF writer then uses a box estimate)."""
+
+    mass: float
+    com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    inertia: tuple[float, float, float] | None = None
+
+
+_PI = math.pi
+# name, kind, parent -> child, origin xyz, axis, lower, upper, URDF velocity, effort, damping,
+# MoveIt max velocity, MoveIt max acceleration  (HARDWARE.md C.2)
+JOINTS: tuple[JointSpec, ...] = (
+    JointSpec("torso_lift_joint", "prismatic", "base_link", "torso_lift_link", (-0.086875, 0.0, 0.37743), 2,
+              0.0, 0.38615, 0.1, 450.0, 100.0, 0.1, 0.5),
+    JointSpec("shoulder_pan_joint", "revolute", "torso_lift_link", "shoulder_pan_link", (0.119525, 0.0, 0.34858), 2,
+              -1.6056, 1.6056, 1.256, 33.82, 1.0, 1.256, 1.5),
+    JointSpec("shoulder_lift_joint", "revolute", "shoulder_pan_link", "shoulder_lift_link", (0.117, 0.0, 0.06), 1,
+              -1.221, 1.518, 1.454, 131.76, 1.0, 1.0, 1.0),
+    JointSpec("upperarm_roll_joint", "continuous", "shoulder_lift_link", "upperarm_roll_link", (0.219, 0.0, 0.0), 0,
+              -_PI, _PI, 1.571, 76.94, 5.0, 1.57, 1.5),
+    JointSpec("elbow_flex_joint", "revolute", "upperarm_roll_link", "elbow_flex_link", (0.133, 0.0, 0.0), 1,
+              -2.251, 2.251, 1.521, 66.18, 1.0, 1.5, 1.5),
+    JointSpec("forearm_roll_joint", "continuous", "elbow_flex_link", "forearm_roll_link", (0.197, 0.0, 0.0), 0,
+              -_PI, _PI, 1.571, 29.35, 5.0, 1.57, 1.5),
+    JointSpec("wrist_flex_joint", "revolute", "forearm_roll_link", "wrist_flex_link", (0.1245, 0.0, 0.0), 1,
+              -2.16, 2.16, 2.268, 25.7, 1.0, 2.26, 2.5),
+    JointSpec("wrist_roll_joint", "continuous", "wrist_flex_link", "wrist_roll_link", (0.1385, 0.0, 0.0), 0,
+              -2 * _PI, 2 * _PI, 2.268, 7.36, 5.0, 2.26, 2.5),
+)
+"""The torso and the seven arm joints, base to wrist (C.2; velocity/acceleration: MoveIt joint_limits.yaml)."""
+
+TORSO = JOINTS[0]
+ARM = JOINTS[1:]
+ARM_JOINTS: tuple[str, ...] = tuple(j.name for j in ARM)
+"""The seven joints of ``arm_controller`` in its order (HARDWARE.md C.3 example)."""
+
+LINK_INERTIALS: dict[str, LinkInertial] = {
+    "base_link": LinkInertial(70.1294),
+    "torso_lift_link": LinkInertial(10.7796, (-0.0013, -0.0009, 0.2935)),
+    "shoulder_pan_link": LinkInertial(2.5587, (0.0927, -0.0056, 0.0564), (0.0043, 0.0087, 0.0087)),
+    "shoulder_lift_link": LinkInertial(2.6615, (0.1432, 0.0072, -0.0001), (0.0028, 0.0111, 0.0112)),
+    "upperarm_roll_link": LinkInertial(2.3311, (0.1165, 0.0014, 0.0), (0.0019, 0.0045, 0.0047)),
+    "elbow_flex_link": LinkInertial(2.1299, (0.1279, 0.0073, 0.0), (0.0024, 0.0082, 0.0084)),
+    "forearm_roll_link": LinkInertial(1.6563, (0.1097, -0.0266, 0.0), (0.0016, 0.003, 0.0035)),
+    "wrist_flex_link": LinkInertial(1.725, (0.0882, 0.0009, -0.0001), (0.0018, 0.0042, 0.0042)),
+    "wrist_roll_link": LinkInertial(0.1354, (0.0095, 0.0004, -0.0002), (0.0001, 0.0001, 0.0001)),
+}
+"""Masses, centres of mass and inertia diagonals of C.2 (none were collected for base and torso)."""
+
+TUCK: tuple[float, ...] = (1.32, 1.40, -0.2, 1.72, 0.0, 1.66, 0.0)
+"""The arm's tuck pose, from fetch_teleop ``tuck_arm.py`` (C.1; its torso value 0.05 is not used here)."""
+
+STOW: tuple[float, ...] = (1.32, 1.40, -0.2, 1.72, 0.0, 1.40, 0.0)
+"""Our tuck for the 3F: the stock tuck with the wrist flexed 1.40 rad instead of 1.66, so that the open
+3F (larger than the stock gripper the tuck was made for) clears the torso and the shoulder by 2.6 cm
+instead of 5 mm."""
+
+HOME: tuple[float, ...] = (0.0, -1.0, 0.0, 1.6, 0.0, 0.971, 0.0)
+"""Elbow up, the arm in the plane of the pan, the tool pointing down 0.6 m in front of the pan axis and
+0.13 m below the shoulder (near the box centre in the default set-up): the posture the planner's IK
+prefers (its null-space pull and posture cost lean towards it) and sim_fetch's ``start: home``."""
+
+FLANGE_OFFSET = 0.06
+"""m from the ``wrist_roll_link`` origin to the top face of the 3F palm: the roll link's flange plus the
+adapter. Not in the URDF (HARDWARE.md "Not found"); our assumption, to be measured on the robot."""
+
+PALM_THICKNESS = 0.05
+"""m, the 3F palm's height along the tool axis (the simulated palm: ``gripper_model.PALM_SIZE[2]``)."""
+
+TOOL_LENGTH = FLANGE_OFFSET + PALM_THICKNESS
+"""m from ``wrist_roll_link`` to the palm's underside centre: the tool frame of every GraspPose."""
+
+DOWN = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+"""``Ry(pi/2)``: the tool frame of a top-down grasp at yaw 0 (tool x down, tool z = world x)."""
+
+
+def rot(axis: int, angle: float) -> np.ndarray:
+    """Rotation matrix about the x (0), y (1) or z (2) axis."""
+    c, s = math.cos(angle), math.sin(angle)
+    if axis == 0:
+        return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    if axis == 1:
+        return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def top_down(theta: float) -> np.ndarray:
+    """The tool orientation of a top-down grasp at yaw ``theta``: ``Rz(theta) Ry(pi/2)``."""
+    return rot(2, theta) @ DOWN
+
+
+def rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
+    """The rotation vector (world frame) that turns ``current`` into ``target``: log(target current^T)."""
+    r = target @ current.T
+    cos_a = max(-1.0, min(1.0, (r[0, 0] + r[1, 1] + r[2, 2] - 1.0) / 2.0))
+    angle = math.acos(cos_a)
+    v = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    if angle < 1e-7:
+        return 0.5 * v
+    if math.pi - angle < 1e-4:  # near pi the skew part vanishes: the axis from the diagonal
+        axis = np.sqrt(np.maximum((np.diag(r) + 1.0) / 2.0, 0.0))
+        k = int(np.argmax(axis))
+        for i in range(3):  # signs relative to the largest component
+            if i != k:
+                axis[i] = math.copysign(axis[i], r[k, i] + r[i, k])
+        return angle * axis / np.linalg.norm(axis)
+    return angle / (2.0 * math.sin(angle)) * v
+
+
+class FetchKinematics:
+    """Forward and inverse kinematics of the arm for a fixed torso height and base pose.
+
+    ``q`` is always the seven arm joints in :data:`ARM_JOINTS` order (radians); the torso is fixed at
+    ``torso_height`` (m, within its limits) while the arm moves, as on the robot where ``arm_controller``
+    does not drive the torso."""
+
+    def __init__(self, torso_height: float, base_xy: tuple[float, float] = (0.0, 0.0), base_yaw: float = 0.0,
+                 tool_length: float = TOOL_LENGTH) -> None:
+        if not TORSO.lower <= torso_height <= TORSO.upper:
+            raise ValueError(f"torso height {torso_height} is outside [{TORSO.lower}, {TORSO.upper}] m")
+        self.torso_height = float(torso_height)
+        self.base_xy = (float(base_xy[0]), float(base_xy[1]))
+        self.base_yaw = float(base_yaw)
+        self.tool_length = float(tool_length)
+        self.lower = np.array([j.lower for j in ARM])
+        self.upper = np.array([j.upper for j in ARM])
+        self.max_velocity = np.array([j.max_velocity for j in ARM])
+        self.max_acceleration = np.array([j.max_acceleration for j in ARM])
+        self._continuous = np.array([j.kind == "continuous" for j in ARM])
+        self._origins = [j.origin for j in ARM]
+        self._axes = [j.axis for j in ARM]
+        # the shoulder_pan joint frame in the world: base pose, torso origin, torso lift, pan origin
+        r0 = rot(2, self.base_yaw)
+        p0 = np.array([*self.base_xy, 0.0]) + r0 @ (np.array(TORSO.origin) + np.array([0.0, 0.0, torso_height]))
+        self._root = (r0, p0)
+
+    # --- forward kinematics ----------------------------------------------------------------------------
+    def frames(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """World positions (7, 3) and unit axes (7, 3) of the joints, and the tool position and rotation.
+
+        Written with plain floats on the columns of the rotation: every origin lies in the parent's x-z
+        plane and every axis is a coordinate axis, so a step is a handful of products (numpy on 3 x 3
+        matrices costs ten times more here)."""
+        r0, p0 = self._root
+        cx, cy, cz = list(r0[:, 0]), list(r0[:, 1]), list(r0[:, 2])
+        px, py, pz = float(p0[0]), float(p0[1]), float(p0[2])
+        positions, axes = [], []
+        cos, sin = math.cos, math.sin
+        for (ox, _, oz), axis, qi in zip(self._origins, self._axes, q, strict=True):
+            px += cx[0] * ox + cz[0] * oz
+            py += cx[1] * ox + cz[1] * oz
+            pz += cx[2] * ox + cz[2] * oz
+            positions.append((px, py, pz))
+            c, s = cos(qi), sin(qi)
+            if axis == 0:
+                axes.append(tuple(cx))
+                cy, cz = ([c * a + s * b for a, b in zip(cy, cz, strict=True)],
+                          [c * b - s * a for a, b in zip(cy, cz, strict=True)])
+            elif axis == 1:
+                axes.append(tuple(cy))
+                cx, cz = ([c * a - s * b for a, b in zip(cx, cz, strict=True)],
+                          [s * a + c * b for a, b in zip(cx, cz, strict=True)])
+            else:
+                axes.append(tuple(cz))
+                cx, cy = ([c * a + s * b for a, b in zip(cx, cy, strict=True)],
+                          [c * b - s * a for a, b in zip(cx, cy, strict=True)])
+        t = self.tool_length
+        tool_p = np.array([px + t * cx[0], py + t * cx[1], pz + t * cx[2]])
+        return np.array(positions), np.array(axes), tool_p, np.array([cx, cy, cz]).T
+
+    def tool(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(position (3,), rotation (3, 3)) of the tool frame in the world."""
+        _, _, p, r = self.frames(q)
+        return p, r
+
+    def wrist(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(position, rotation) of ``wrist_roll_link`` in the world."""
+        p, r = self.tool(q)
+        return p - self.tool_length * r[:, 0], r
+
+    def grasp_pose(self, q: np.ndarray) -> GraspPose:
+        """The tool frame read as a top-down grasp: position and the yaw of the tool's z axis (exact only
+        when the tool points down)."""
+        p, r = self.tool(q)
+        return GraspPose(float(p[0]), float(p[1]), float(p[2]), math.atan2(r[1, 2], r[0, 2]))
+
+    def jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The 6 x 7 geometric Jacobian of the tool (rows: linear, angular velocity in the world), and the
+        tool position and rotation."""
+        positions, axes, tp, r = self.frames(q)
+        jac = np.empty((6, 7))
+        jac[:3] = np.cross(axes, tp - positions).T
+        jac[3:] = axes.T
+        return jac, tp, r
+
+    # --- limits --------------------------------------------------------------------------------------
+    def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> bool:
+        q = np.asarray(q)
+        return bool(np.all(q >= self.lower - tol) and np.all(q <= self.upper + tol))
+
+    def clip(self, q: np.ndarray) -> np.ndarray:
+        """Continuous joints beyond their bounds turned back by a full turn, then every joint clipped."""
+        q = np.array(q, dtype=np.float64)
+        turn = 2.0 * math.pi
+        q = np.where(self._continuous & (q > self.upper), q - turn, q)
+        q = np.where(self._continuous & (q < self.lower), q + turn, q)
+        return np.clip(q, self.lower, self.upper)
+
+    # --- inverse kinematics ----------------------------------------------------------------------------
+    def ik(self, position: np.ndarray, rotation: np.ndarray, seed: np.ndarray, *,
+           preferred: np.ndarray | None = None, rng: np.random.Generator | None = None, restarts: int = 8,
+           max_iter: int = 150, tol_position: float = 1e-4, tol_rotation: float = 1e-3) -> np.ndarray | None:
+        """Joint angles that put the tool at ``position`` with ``rotation``, or None.
+
+        Tries ``seed`` first, then ``preferred`` (if given), then ``restarts`` random postures drawn from
+        ``rng``; each run is damped least squares with a null-space pull towards its own start, so a
+        solution near the seed comes out when one exists there."""
+        position = np.asarray(position, dtype=np.float64)
+        starts = [np.asarray(seed, dtype=np.float64)]
+        if preferred is not None:
+            starts.append(np.asarray(preferred, dtype=np.float64))
+        gen = rng if rng is not None else np.random.default_rng(0)
+        starts += [gen.uniform(self.lower, self.upper) for _ in range(restarts)]
+        for start in starts:
+            q = self._dls(position, rotation, self.clip(start), max_iter, tol_position, tol_rotation)
+            if q is not None:
+                return q
+        return None
+
+    def planar_seed(self, pose: GraspPose) -> np.ndarray:
+        """A first guess for a top-down pose: the arm in the plane of the pan (both roll joints at 0),
+        elbow up, solved as a two-link arm for the wrist-flex joint above the tool; where that needs the
+        shoulder beyond its limit the guess is clipped there (IK then bends the rolls)."""
+        r0, p0 = self._root
+        up = self.tool_length + ARM[-1].origin[0]  # wrist_flex joint above the tool point
+        w = np.array([pose.x, pose.y, pose.z + up])
+        local = r0.T @ (w - p0) - np.array(ARM[0].origin)  # in the pan joint's frame at pan 0
+        pan = math.atan2(local[1], local[0])
+        lift_x = ARM[1].origin[0]
+        h = math.hypot(local[0], local[1]) - lift_x
+        v = local[2] - ARM[1].origin[2]
+        a = ARM[2].origin[0] + ARM[3].origin[0]  # shoulder_lift -> elbow_flex
+        b = ARM[4].origin[0] + ARM[5].origin[0]  # elbow_flex -> wrist_flex
+        d = min(max(math.hypot(h, v), abs(a - b) + 1e-6), a + b - 1e-6)
+        inner = math.acos((a * a + b * b - d * d) / (2 * a * b))
+        alpha = math.acos((a * a + d * d - b * b) / (2 * a * d))
+        lift = -(math.atan2(v, h) + alpha)  # elbow up: the upper arm above the line to the wrist
+        elbow = math.pi - inner
+        flex = math.pi / 2 - (lift + elbow)
+        roll = wrap_angle(pan + self.base_yaw - pose.theta)  # the tool's z axis turns against the roll
+        return self.clip(np.array([pan, lift, 0.0, elbow, 0.0, flex, roll]))
+
+    def ik_grasp(self, pose: GraspPose, seed: np.ndarray, **kw: object) -> np.ndarray | None:
+        """IK of a top-down grasp pose (tool at x, y, z pointing down, yaw theta); see :meth:`ik`."""
+        return self.ik(np.array([pose.x, pose.y, pose.z]), top_down(pose.theta), seed, **kw)  # type: ignore[arg-type]
+
+    def _dls(self, pt: np.ndarray, rt: np.ndarray, q: np.ndarray, max_iter: int, tol_p: float,
+             tol_r: float) -> np.ndarray | None:
+        rest = q.copy()
+        damping2 = 1e-4
+        eye6 = np.eye(6)
+        for _ in range(max_iter):
+            jac, p, r = self.jacobian(q)
+            ep = pt - p
+            er = rotation_error(rt, r)
+            if np.linalg.norm(ep) < tol_p and np.linalg.norm(er) < tol_r:
+                return q
+            err = np.concatenate([ep, 0.3 * er])  # 0.3 m per rad: the tool's size
+            jw = jac.copy()
+            jw[3:] *= 0.3
+            jjt = jw @ jw.T
+            dq = jw.T @ np.linalg.solve(jjt + damping2 * eye6, err)
+            # null space: stay near the start posture (keeps the elbow where it was)
+            pinv = jw.T @ np.linalg.solve(jjt + damping2 * eye6, eye6)
+            dq += (np.eye(7) - pinv @ jw) @ (0.1 * (rest - q))
+            step = float(np.max(np.abs(dq)))
+            if step > 0.4:
+                dq *= 0.4 / step
+            q = self.clip(q + dq)
+        return None
+

@@ -1,0 +1,369 @@
+"""The simulated Fetch arm: our Fetch model in the world, carrying the simulated 3F, moving along planned
+joint trajectories.
+
+:class:`SimFetchArm` conforms to :class:`gws.hal.protocols.Arm` with the semantics of the kinematic wrist
+(:mod:`gws.sim_backend.wrist`): poses are the palm underside's centre and yaw; ``move_to`` goes over the
+box walls (up out of the box, across above them, down); ``move_linear`` is a straight line that stops when
+a contact force rises above its limit; targets outside the box or the safety heights raise
+:class:`~gws.hal.errors.MotionError`, and so does a motion the planner cannot find.
+
+How it moves (and why):
+
+- The Fetch (:mod:`gws.sim_backend.fetch_model`, fixed base at ``base_position``, torso at
+  ``torso_height``) is loaded into the live world. Every physics step of a motion sets its seven arm joints
+  to the trajectory's sample (position and velocity): the arm is an ideal position-controlled arm, as the
+  Fetch's trajectory controllers hold the arm within millimetres and a fingertip force of tens of newtons
+  barely bends it.
+- The simulated 3F stays the body that :func:`~gws.sim_backend.robot.make_sim_robot` made (so the
+  gripper controller and the sensors work unchanged). It is carried exactly as the wrist carries it, by a
+  fixed constraint whose target, each step, is the palm pose on the arm's ``wrist_roll_link``
+  (``fetch_model.PALM_IN_WRIST``), with ``max_force`` as the mount's strength. So the grasp physics, and
+  the labels, are those of the wrist; what the arm adds is its reach, its joint limits and velocity
+  limits, the planned routes and the time they take. (A constraint between the arm's link and the 3F would
+  couple the 4.2 kg simulated hand, heavier than a real 3F, into the dynamics of an arm held by joint
+  motors at the C.2 efforts, and the grasp physics would then differ from the wrist's for nothing the
+  experiments measure.)
+- The arm's links collide with the object and the walls; not with the 3F (it is mounted on them) nor with
+  the table (the world's table slab reaches under the robot's base, which a real table's edge does not:
+  the planner keeps the arm off the table from ``table_edge`` on).
+- Time: motions advance only as the world steps (the HAL clock's ``sleep``); every call returns at once and
+  ``is_moving()`` is polled, as with the wrist. Planning itself takes wall time, no simulated time.
+
+The force guard of ``move_linear`` is the wrist's: a rise over its value at the start, of a pad's force, of
+the table/walls' push on the 3F, or of the object's push on the links without a sensor.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+from gws.app.config import SafetyConfig, SimFetchArmConfig
+from gws.hal.builders import BuildContext
+from gws.hal.errors import MotionError
+from gws.hal.lifecycle import Lifecycle
+from gws.hal.types import GraspPose, wrap_angle
+from gws.planners.kinematics import HOME, STOW, FetchKinematics
+from gws.planners.motion import JointTrajectory, MotionPlanner, PlannerSettings, PlanningError, box_scene
+from gws.sim_backend.fetch_model import PALM_IN_WRIST, FetchBody, load_fetch, planning_robot
+from gws.sim_backend.gripper_model import FINGER_REACH, PALM_HALF_HEIGHT, GripperBody
+from gws.sim_backend.tactile import pad_forces_world
+from gws.sim_backend.world import TABLE_SIZE, SimWorld
+from gws.sim_backend.wrist import SETTLE_TIMEOUT, SETTLE_TOLERANCE, TRANSIT_CLEARANCE
+
+
+@dataclass
+class _Motion:
+    trajectory: JointTrajectory
+    stop_on_force: bool
+    force_limit: float
+    elapsed: float = 0.0
+    baseline: np.ndarray | None = None
+
+
+class SimFetchArm(Lifecycle):
+    """The simulated Fetch arm carrying the simulated 3F (see the module docstring)."""
+
+    name = "arm"
+
+    def __init__(self, world: SimWorld, body: GripperBody, cfg: SimFetchArmConfig | None = None,
+                 safety: SafetyConfig | None = None, name: str | None = None, seed: int = 0) -> None:
+        super().__init__(name)
+        self.world, self.body = world, body
+        self.cfg = cfg or SimFetchArmConfig()
+        self.safety = safety or SafetyConfig()
+        c = self.cfg
+        self.kin = FetchKinematics(c.torso_height, (c.base_position[0], c.base_position[1]), c.base_yaw)
+        ws = world.workspace
+        scene = box_scene(ws, c.table_edge, float(ws.center[0]) + TABLE_SIZE[0] / 2, TABLE_SIZE[1])
+        settings = PlannerSettings(planner=c.planner, time_limit=c.planning_time, attempts=c.planning_attempts,
+                                   velocity_scaling=c.velocity_scaling, acceleration_scaling=c.acceleration_scaling,
+                                   seed=seed)
+        self.planner = MotionPlanner(self.kin, planning_robot(), scene, settings, padding=c.collision_padding)
+        self._q = np.array(STOW if c.start == "tuck" else HOME, dtype=np.float64)
+        self.fetch: FetchBody = load_fetch(world.client, self.kin.base_xy, self.kin.base_yaw, c.torso_height,
+                                           self._q)
+        self._filter_collisions()
+        self._motion: _Motion | None = None
+        self._settle_until: float | None = None
+        self._target: tuple[tuple[float, float, float], tuple[float, float, float, float]] | None = None
+        self._cid: int | None = None
+        self._registered = False
+        world.register_state(self._snapshot, self._restore)
+        self._pad_index = {link: i for i, link in enumerate(body.pad_links)}
+        self.last_stop = "none"
+        """Why the last motion ended: ``done``, ``force`` (a force limit), ``stopped`` (``stop()``)."""
+        self.trajectories: list[JointTrajectory] = []
+        """Every trajectory started, in order (for measurements and plots)."""
+
+    def _filter_collisions(self) -> None:
+        c, fb = self.world.client, self.fetch.body_id
+        fetch_links = range(-1, c.getNumJoints(fb))
+        for a in fetch_links:
+            c.setCollisionFilterPair(fb, self.world.table_id, a, -1, 0)
+            for b in range(-1, c.getNumJoints(self.body.body_id)):
+                c.setCollisionFilterPair(fb, self.body.body_id, a, b, 0)
+
+    def close(self) -> None:
+        """Frees the planner's collision world (the builder registers this with the robot's closers)."""
+        self.planner.close()
+
+    # --- lifecycle hooks -------------------------------------------------------------------------------
+    def _on_connect(self) -> None:
+        c = self.world.client
+        self._set_joints(self._q, np.zeros(7))
+        pos, orn = self._palm_target()
+        c.resetBasePositionAndOrientation(self.body.body_id, pos, orn)
+        c.resetBaseVelocity(self.body.body_id, [0, 0, 0], [0, 0, 0])
+        if self._cid is None:
+            # the 9th positional argument would be the *parent* frame orientation: name the frames
+            self._cid = c.createConstraint(self.body.body_id, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0],
+                                           parentFramePosition=[0, 0, 0], childFramePosition=list(pos),
+                                           parentFrameOrientation=[0, 0, 0, 1], childFrameOrientation=list(orn))
+        self._apply(pos, orn)
+        self.world.invalidate_contacts()
+        if not self._registered:
+            self.world.add_pre_step(self._on_step)
+            self._registered = True
+
+    def _on_deactivate(self) -> None:
+        self._hold_here("stopped")
+
+    def _on_disconnect(self) -> None:
+        self._motion = None
+        self._settle_until = None
+        if self._registered and not self.world.closed:
+            self.world.remove_callback(self._on_step)
+            self._registered = False
+
+    # --- the Arm Protocol ------------------------------------------------------------------------------
+    def pose(self) -> GraspPose:
+        """The palm's actual pose: its underside's centre and the yaw of its x axis."""
+        self.require_connected()
+        pos, orn = self.world.client.getBasePositionAndOrientation(self.body.body_id)
+        r = np.array(self.world.client.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        under = np.asarray(pos) - PALM_HALF_HEIGHT * r[:, 2]
+        return GraspPose(float(under[0]), float(under[1]), float(under[2]), math.atan2(r[1, 0], r[0, 0]))
+
+    def is_moving(self) -> bool:
+        """True while a trajectory runs, and during the short settle onto its final target."""
+        return self._motion is not None or self._settle_until is not None
+
+    def stop(self) -> None:
+        """Ends the current motion; the arm holds where the palm is."""
+        self.require_active()
+        self._hold_here("stopped")
+
+    def move_to(self, pose: GraspPose, speed: float | None = None) -> None:
+        """Plans and starts the route over the walls to ``pose`` (see
+        :meth:`gws.planners.motion.MotionPlanner.move_to`); MotionError when there is none."""
+        self.require_active()
+        self._check_target(pose.x, pose.y, pose.z)
+        goal = GraspPose(pose.x, pose.y, pose.z, wrap_angle(pose.theta))
+        try:
+            traj = self.planner.move_to(self._start_q(), goal, self.transit_z(), self._speed(speed),
+                                        float(self.safety.max_yaw_rate))
+        except PlanningError as e:
+            raise MotionError(f"move_to ({pose.x:.3f}, {pose.y:.3f}, {pose.z:.3f}, yaw {pose.theta:.2f}): {e}",
+                              device=self.name) from e
+        self._start(traj, False, 0.0)
+
+    def move_linear(self, x: float, y: float, z: float, speed: float | None = None, *,
+                    force_limit: float | None = None) -> None:
+        """A straight line of the palm to (x, y, z) keeping the yaw, at ``speed`` (m/s), by IK along the line;
+        it stops when a contact force rises by more than ``force_limit`` (N, default and ceiling
+        ``safety.max_fingertip_force``)."""
+        self.require_active()
+        self._check_target(x, y, z)
+        limit = float(self.safety.max_fingertip_force)
+        if force_limit is not None:
+            limit = min(limit, float(force_limit))
+        q0 = self._start_q()
+        start = self.kin.grasp_pose(q0)
+        end = GraspPose(x, y, z, start.theta)
+        try:
+            path = self.planner.line(q0, start, end)
+            traj = self.planner.line_trajectory(path, start, end, self._speed(speed), float(self.safety.max_yaw_rate))
+        except PlanningError as e:
+            raise MotionError(f"move_linear to ({x:.3f}, {y:.3f}, {z:.3f}): {e}", device=self.name) from e
+        self._start(traj, True, limit)
+
+    # --- extras for the simulation -----------------------------------------------------------------------
+    @property
+    def joint_positions(self) -> np.ndarray:
+        """The seven arm joints as commanded now (the arm follows them exactly)."""
+        return self._q.copy()
+
+    def transit_z(self) -> float:
+        """The palm-underside height for crossing the box, as the wrist computes it: the configured transit
+        height, raised until the open fingertips clear the walls and the object by ``TRANSIT_CLEARANCE``."""
+        w = self.world
+        z = max(w.table_z + float(self.cfg.transit_height), w.wall_top_z + FINGER_REACH + TRANSIT_CLEARANCE)
+        if w.object is not None:
+            top = w.table_z + w.object.height
+            pose = w.object_pose()
+            if pose is not None:
+                top = max(top, float(pose[0][2]) + w.object.height)
+            z = max(z, top + FINGER_REACH + TRANSIT_CLEARANCE)
+        return min(z, w.table_z + float(self.safety.max_palm_height))
+
+    def teleport(self, pose: GraspPose) -> None:
+        """Puts the arm (by IK) and the palm at ``pose`` at once, no dynamics: for scene set-up."""
+        self.require_connected()
+        self._check_target(pose.x, pose.y, pose.z)
+        try:
+            q = self.planner.ik(GraspPose(pose.x, pose.y, pose.z, wrap_angle(pose.theta)), self._q)
+        except PlanningError as e:
+            raise MotionError(f"teleport: {e}", device=self.name) from e
+        self._motion, self._settle_until = None, None
+        self._set_joints(q, np.zeros(7))
+        pos, orn = self._palm_target()
+        c = self.world.client
+        c.resetBasePositionAndOrientation(self.body.body_id, pos, orn)
+        c.resetBaseVelocity(self.body.body_id, [0, 0, 0], [0, 0, 0])
+        for j in self.body.all_finger_joints:
+            c.resetJointState(self.body.body_id, j, c.getJointState(self.body.body_id, j)[0], 0.0)
+        self._apply(pos, orn)
+        self.world.invalidate_contacts()
+        self.last_stop = "done"
+
+    # --- internals -------------------------------------------------------------------------------------
+    def _speed(self, speed: float | None) -> float:
+        v = float(self.cfg.speed if speed is None else speed)
+        if not math.isfinite(v) or v <= 0:
+            raise MotionError(f"speed {speed!r} must be a positive number", device=self.name)
+        return min(v, float(self.safety.max_speed))
+
+    def _check_target(self, x: float, y: float, z: float) -> None:
+        if not all(math.isfinite(v) for v in (x, y, z)):
+            raise MotionError(f"target ({x}, {y}, {z}) is not finite", device=self.name)
+        x0, x1, y0, y1 = self.world.box_bounds
+        if not (x0 <= x <= x1 and y0 <= y <= y1):
+            raise MotionError(f"target x, y = ({x:.3f}, {y:.3f}) is outside the box "
+                              f"[{x0:.3f}, {x1:.3f}] x [{y0:.3f}, {y1:.3f}]", device=self.name)
+        lo = self.world.table_z + float(self.safety.min_palm_height)
+        hi = self.world.table_z + float(self.safety.max_palm_height)
+        if not lo - 1e-9 <= z <= hi + 1e-9:
+            raise MotionError(f"target palm height z = {z:.3f} is outside [{lo:.3f}, {hi:.3f}] "
+                              f"(table top {self.world.table_z:.3f} + safety limits)", device=self.name)
+
+    def _start_q(self) -> np.ndarray:
+        """Where a new motion starts: a running one is stopped where the arm is first."""
+        if self._motion is not None:
+            self._hold_here("stopped")
+        return self._q.copy()
+
+    def _start(self, traj: JointTrajectory, stop_on_force: bool, limit: float) -> None:
+        self._motion = _Motion(traj, stop_on_force, limit)
+        self._settle_until = None
+        self.last_stop = "none"
+        self.trajectories.append(traj)
+
+    def _set_joints(self, q: np.ndarray, dq: np.ndarray) -> None:
+        c, fb = self.world.client, self.fetch
+        c.resetJointStatesMultiDof(fb.body_id, list(fb.arm), [[float(v)] for v in q], [[float(v)] for v in dq])
+        c.setJointMotorControlArray(fb.body_id, list(fb.arm), p.POSITION_CONTROL,
+                                    targetPositions=[float(v) for v in q])
+        self._q = np.asarray(q, dtype=np.float64).copy()
+
+    def _palm_target(self) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
+        """The palm pose on the arm's wrist_roll_link now."""
+        c = self.world.client
+        ls = c.getLinkState(self.fetch.body_id, self.fetch.wrist_link, computeForwardKinematics=True)
+        pos, orn = c.multiplyTransforms(ls[4], ls[5], *PALM_IN_WRIST)
+        return tuple(pos), tuple(orn)  # type: ignore[return-value]
+
+    def _apply(self, pos: tuple[float, float, float], orn: tuple[float, float, float, float]) -> None:
+        self._target = (pos, orn)
+        if self._cid is not None:
+            self.world.client.changeConstraint(self._cid, list(pos), list(orn), maxForce=float(self.cfg.max_force))
+
+    def _hold_here(self, why: str) -> None:
+        """Stops: the arm goes (by IK from where it is commanded) to where the palm actually is, and the
+        mount holds the palm there, so a stop on contact does not keep pushing."""
+        self._motion = None
+        self._settle_until = None
+        if self.is_connected:
+            c = self.world.client
+            pos, orn = c.getBasePositionAndOrientation(self.body.body_id)
+            r = np.array(c.getMatrixFromQuaternion(orn)).reshape(3, 3)
+            tool = np.asarray(pos) - PALM_HALF_HEIGHT * r[:, 2]
+            tool_r = r @ np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # wrist = palm Ry(pi/2)
+            q = self.kin.ik(tool, tool_r, self._q, restarts=0)
+            if q is not None and np.max(np.abs(q - self._q)) < 0.2:
+                self._set_joints(q, np.zeros(7))
+            else:
+                self._set_joints(self._q, np.zeros(7))
+            self._apply(tuple(pos), tuple(orn))  # type: ignore[arg-type]
+        self.last_stop = why
+
+    def _on_step(self) -> None:
+        """Pre-step: the force check on the last step's contacts, then the next sample of the trajectory."""
+        m = self._motion
+        if m is None:
+            if self._settle_until is not None and self._target is not None:
+                pos = self.world.client.getBasePositionAndOrientation(self.body.body_id)[0]
+                t = self._target[0]
+                err = math.sqrt((pos[0] - t[0]) ** 2 + (pos[1] - t[1]) ** 2 + (pos[2] - t[2]) ** 2)
+                if err < SETTLE_TOLERANCE or self.world.time >= self._settle_until:
+                    self._settle_until = None
+            return
+        if m.stop_on_force:
+            forces = self._forces()
+            if m.baseline is None:
+                m.baseline = forces
+            elif (forces - m.baseline).max() > m.force_limit:
+                self._hold_here("force")
+                return
+        m.elapsed += self.world.dt
+        traj = m.trajectory
+        done = m.elapsed >= traj.duration
+        q = traj.end if done else traj.sample(m.elapsed)
+        self._set_joints(q, np.zeros(7) if done else traj.segment_velocity(m.elapsed))
+        self._apply(*self._palm_target())
+        if done:
+            self._motion = None
+            self.last_stop = "done"
+            self._settle_until = self.world.time + SETTLE_TIMEOUT
+
+    def _forces(self) -> np.ndarray:
+        """Pad force magnitudes A, B, C, the table/walls' total normal force on the 3F, and the object's on
+        the 3F's links without a sensor (5,): the arm's own effort monitoring, as the wrist has it."""
+        contacts = self.world.contacts(self.body.body_id)
+        out = np.zeros(5)
+        fw = pad_forces_world(contacts, self.body.body_id, self._pad_index)
+        if fw is not None:
+            out[:3] = [math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) for f in fw]
+        statics = self.world.static_bodies
+        out[3] = sum(c[9] for c in contacts if c[2] in statics)
+        obj = self.world.object
+        if obj is not None:
+            out[4] = sum(c[9] for c in contacts if c[2] == obj.body_id and c[3] not in self._pad_index)
+        return out
+
+    def _snapshot(self) -> tuple:
+        m = self._motion
+        motion = None if m is None else (m.trajectory, m.stop_on_force, m.force_limit, m.elapsed,
+                                         None if m.baseline is None else m.baseline.copy())
+        return motion, self._q.copy(), self._target, self.last_stop, self._settle_until
+
+    def _restore(self, snap: tuple) -> None:
+        motion, q, target, self.last_stop, self._settle_until = snap
+        self._motion = None if motion is None else _Motion(motion[0], motion[1], motion[2], motion[3],
+                                                           None if motion[4] is None else motion[4].copy())
+        self._set_joints(q, np.zeros(7))
+        if target is not None:
+            self._apply(*target)
+
+
+def build_fetch_arm(options: SimFetchArmConfig, ctx: BuildContext) -> SimFetchArm:
+    """``arm: {type: sim_fetch}``: the Fetch in the simulated world, carrying the simulated 3F."""
+    world = ctx.need_world("arm", options)
+    arm = SimFetchArm(world, ctx.gripper_body, options, ctx.config.safety,
+                      seed=int(ctx.rng.integers(2**31 - 1)))
+    ctx.closers.append(arm.close)
+    return arm
+
