@@ -8,6 +8,7 @@ import signal
 import threading
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from gws.app.run import main
@@ -119,3 +120,20 @@ def test_without_sim_the_simulated_devices_are_refused(capsys) -> None:
     assert main(["--episodes", "1", "--record-dir", "/tmp/gws-test-runs"]) == 2
     err = " ".join(capsys.readouterr().err.split())
     assert "needs real device types" in err and "--sim" in err
+
+
+def test_dry_needs_an_arm_that_can_run_dry(capsys) -> None:
+    assert main(["--sim", "--dry", "--render-tree"]) == 2
+    assert "arm.type=sim_wrist cannot" in " ".join(capsys.readouterr().err.split())
+
+
+def test_the_robot_config_names_only_real_devices_and_no_camera() -> None:
+    from gws.app.config import DEFAULT_CONFIG, load_config
+    from gws.hal.builders import BuildContext, WallClock, build_nothing, builder_of, is_simulated
+
+    cfg = load_config(DEFAULT_CONFIG.parent / "config.robot.yaml")
+    assert [cfg.arm.type, cfg.gripper.type, cfg.sensors.type, cfg.camera.type] == [
+        "fetch_rosbridge", "robotiq_tcp", "optoforce", "none"]
+    assert not any(is_simulated(getattr(cfg, k).type) for k in ("arm", "gripper", "sensors", "camera"))
+    assert builder_of(cfg.camera) is build_nothing
+    assert build_nothing(cfg.camera, BuildContext(cfg, WallClock(), np.random.default_rng(0))) is None
