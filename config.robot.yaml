@@ -39,7 +39,7 @@ sensors:
   config_timeout_s: 1.0
 
 arm:
-  type: fetch_rosbridge       # the Fetch arm through rosbridge_websocket on the robot (docs/robot.md)
+  type: fetch_rosbridge       # the Fetch arm through rosbridge_websocket on the robot (README: "The Fetch arm")
   host: fetch1                # the robot's host name or address (rosbridge listens on 9090)
   port: 9090
   controller: arm_controller  # or arm_with_torso_controller (the torso is then held in every goal)
@@ -55,7 +55,7 @@ arm:
   velocity_scaling: 0.3       # of MoveIt's joint velocity limits: a third of full speed near people and a table
   acceleration_scaling: 0.3
   collision_padding: 0.02     # m added to the table and the walls for planning: a margin for where the box really is
-  torso_height: 0.38          # m; raised there at activation (the box is reachable top-down from 0.38, docs/robot.md)
+  torso_height: 0.38          # m; raised there at activation (the box is reachable top-down from 0.38, README: "The Fetch arm")
   base_position: [0.08, 0.0]  # base_link in the world frame: the default box (centre x 0.70) is 0.62 m in front of it
   base_yaw: 0.0
   table_edge: 0.35            # x of the table's near edge in the world frame (the planner keeps the arm off the table from there)

@@ -287,7 +287,7 @@ class RobotiqRtuConfig:
 class SimRobotiqConfig:
     """The simulated 3F served by the Modbus emulator and driven by the real driver (times are simulated)."""
 
-    BACKEND: ClassVar[str] = "gws.hal.emulators.sim_bridge:build_sim_robotiq"
+    BACKEND: ClassVar[str] = "gws.sim_backend.emulated_devices:build_sim_robotiq"
     type: str = "sim_robotiq"
     link: str = spec("tcp", choices=("tcp", "rtu"), doc="Modbus TCP on 127.0.0.1, or Modbus RTU on a pty")
     activation_s: float = spec(0.2, lo=0.0, hi=10.0, doc="time the simulated activation takes")
@@ -328,7 +328,7 @@ class OptoForceConfig:
 class SimOptoForceConfig:
     """Simulated fingertip forces sampled at 1 kHz, sent as DAQ frames on ptys, read by the real driver."""
 
-    BACKEND: ClassVar[str] = "gws.hal.emulators.sim_bridge:build_sim_optoforce"
+    BACKEND: ClassVar[str] = "gws.sim_backend.emulated_devices:build_sim_optoforce"
     type: str = "sim_optoforce"
     layout: str = spec("single", choices=("single", "quad"), doc="3 single-channel DAQs, or one 4-channel DAQ")
     channels: list[int] = spec([1, 2, 3], length=3, lo=1, hi=4, doc="quad: the channels of fingers A, B, C")

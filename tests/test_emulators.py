@@ -15,7 +15,6 @@ from gws.hal.emulators.optoforce_pty import DaqEmulator, PtyDaq
 from gws.hal.emulators.pty import NullModem
 from gws.hal.emulators.robotiq_model import Actions, Kinematic3F, KinematicSettings, interpret
 from gws.hal.emulators.robotiq_server import RobotiqServer, parse_obstacle
-from gws.hal.emulators.sim_bridge import RobotiqEmulation
 from gws.hal.errors import DeviceFault
 from gws.hal.optoforce.frames import (
     ZERO_CLEAR,
@@ -31,6 +30,7 @@ from gws.hal.optoforce.frames import (
 from gws.hal.robotiq.codec import AxisCommand, Command, Status
 from gws.hal.types import GripperMode, InitStatus, MotionStatus, ObjectStatus
 from gws.hal.wait import wait_until
+from gws.sim_backend.emulated_devices import RobotiqEmulation
 
 
 class FakeTime:

@@ -19,8 +19,9 @@ DAQ_BAUDRATE = 1_000_000
 """What the DAQ's datasheet gives; a CDC port probably ignores it (HARDWARE.md B)."""
 
 _HINTS = {
-    errno.ENOENT: "no such device: is the DAQ plugged in (see the udev rule in docs/hardware.md)?",
-    errno.EACCES: "permission denied: install the udev rule in docs/hardware.md or add the user to 'dialout'",
+    errno.ENOENT: "no such device: is the DAQ plugged in (see the udev rule in the README, 'Hardware set-up')?",
+    errno.EACCES: ("permission denied: install the udev rule of the README ('Hardware set-up') or add the user "
+                   "to 'dialout'"),
     errno.EBUSY: "the port is busy: another program has it open",
 }
 
