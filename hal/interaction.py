@@ -44,8 +44,10 @@ PREPARE_TIMEOUT_S = 30.0
 """Seconds of robot time the prepare phase (mode change, opening, move_to) may take."""
 RELEASE_S = 0.4
 """Seconds given to opening and raising after the hold."""
-PHASE_SLACK_S = 1.0
-"""A move that has not finished this long after its nominal duration raises DeviceTimeout."""
+PHASE_SLACK_S = 30.0
+"""A move that has not finished this long after its nominal duration raises DeviceTimeout. The arm paces
+its own lines (the real Fetch at 0.3 of its joint limits takes 1.7 s for the 5 cm, 0.3 s approach) and has
+its own goal deadline; this bound only catches an arm that never reports the end of a move."""
 
 
 @dataclass(frozen=True, eq=False)

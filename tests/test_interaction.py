@@ -151,3 +151,19 @@ def test_random_policy_is_seeded_and_within_its_ranges() -> None:
         new, d = random_regrasp(pose, rng)
         assert np.all(np.abs(d) <= REGRASP_LIMITS)
         assert new == pose.offset(*d)
+
+
+def test_an_arm_slower_than_the_nominal_phases_still_completes_the_grasp() -> None:
+    """A real arm paces its own lines (the Fetch takes 1.7 s for the 0.3 s approach): the interaction waits
+    for the end of the move rather than calling it a time-out after 1 s (the bug an emulated Fetch showed)."""
+    r = fake_robot()
+    r.connect()
+    r.activate()
+    line = r.arm.move_linear
+
+    def paced(x, y, z, speed=None, *, force_limit=None):  # noqa: ANN001, ANN202
+        line(x, y, z, min(speed or 1.0, 0.02), force_limit=force_limit)  # 0.02 m/s: 2.5 s for 5 cm
+
+    r.arm.move_linear = paced
+    rec = run_grasp(r, GraspPose(0.7, 0.0, 0.85, 0.3), GripperMode.BASIC, GraspConfig(), lambda: True)
+    assert rec.success and rec.events["close"] == pytest.approx(2.5, abs=0.05)
