@@ -149,8 +149,13 @@ def test_corrupted_and_cut_frames_are_skipped_and_the_stream_goes_on(single) -> 
     s.read()
     clock.sleep(1.0)
     samples = s.read()
-    # finger A's DAQ sets the pace: its 20 lost frames are 20 lost samples (the last ones may wait for B's next)
-    assert 76 <= len(samples) <= 80
+    # finger A's DAQ sets the pace: each of its lost frames (every 5th) is a lost 10 ms sample. Count the
+    # gaps inside the span the samples cover: where the span starts depends on how far the reader thread had
+    # got when the first read() returned (wall-clock scheduling), which made a plain count flaky (81 > 80).
+    slots = [round(smp.t * 100) for smp in samples]
+    assert slots == sorted(set(slots)) and len(samples) >= 76
+    span = slots[-1] - slots[0] + 1
+    assert abs((span - len(samples)) - span / 5) <= 2
     np.testing.assert_allclose(samples[-1].values.reshape(3, 4)[:, 1:], FORCES, atol=0.02)
     ports = s.stats()["ports"]
     a, b, c = (ports[f"{d.port} (finger {f})"] for d, f in zip(daqs, "ABC", strict=True))
