@@ -45,6 +45,7 @@ from gws.app.config import SafetyConfig, SimFetchArmConfig
 from gws.hal.builders import BuildContext
 from gws.hal.errors import MotionError
 from gws.hal.lifecycle import Lifecycle
+from gws.hal.limits import check_target, checked_speed
 from gws.hal.types import GraspPose, wrap_angle
 from gws.planners.kinematics import HOME, STOW, FetchKinematics
 from gws.planners.motion import JointTrajectory, MotionPlanner, PlannerSettings, PlanningError, box_scene
@@ -232,23 +233,10 @@ class SimFetchArm(Lifecycle):
 
     # --- internals -------------------------------------------------------------------------------------
     def _speed(self, speed: float | None) -> float:
-        v = float(self.cfg.speed if speed is None else speed)
-        if not math.isfinite(v) or v <= 0:
-            raise MotionError(f"speed {speed!r} must be a positive number", device=self.name)
-        return min(v, float(self.safety.max_speed))
+        return checked_speed(speed, self.cfg.speed, self.safety, self.name)
 
     def _check_target(self, x: float, y: float, z: float) -> None:
-        if not all(math.isfinite(v) for v in (x, y, z)):
-            raise MotionError(f"target ({x}, {y}, {z}) is not finite", device=self.name)
-        x0, x1, y0, y1 = self.world.box_bounds
-        if not (x0 <= x <= x1 and y0 <= y <= y1):
-            raise MotionError(f"target x, y = ({x:.3f}, {y:.3f}) is outside the box "
-                              f"[{x0:.3f}, {x1:.3f}] x [{y0:.3f}, {y1:.3f}]", device=self.name)
-        lo = self.world.table_z + float(self.safety.min_palm_height)
-        hi = self.world.table_z + float(self.safety.max_palm_height)
-        if not lo - 1e-9 <= z <= hi + 1e-9:
-            raise MotionError(f"target palm height z = {z:.3f} is outside [{lo:.3f}, {hi:.3f}] "
-                              f"(table top {self.world.table_z:.3f} + safety limits)", device=self.name)
+        check_target(x, y, z, workspace=self.world.workspace, safety=self.safety, device=self.name)
 
     def _start_q(self) -> np.ndarray:
         """Where a new motion starts: a running one is stopped where the arm is first."""

@@ -28,6 +28,7 @@ from pybullet_utils.bullet_client import BulletClient
 
 from gws.app.config import PhysicsConfig, WorkspaceConfig
 from gws.hal.errors import DeviceConnectionError, HalError
+from gws.hal.limits import box_bounds
 
 StepCallback = Callable[[], None]
 
@@ -150,8 +151,7 @@ class SimWorld:
     @property
     def box_bounds(self) -> tuple[float, float, float, float]:
         """Inner extent of the packaging box: (x_min, x_max, y_min, y_max)."""
-        (cx, cy), (sx, sy) = self.workspace.center, self.workspace.size
-        return (cx - sx / 2, cx + sx / 2, cy - sy / 2, cy + sy / 2)
+        return box_bounds(self.workspace)
 
     @property
     def wall_top_z(self) -> float:

@@ -32,6 +32,7 @@ import pybullet as p
 from gws.app.config import SafetyConfig, SimWristArmConfig
 from gws.hal.errors import MotionError
 from gws.hal.lifecycle import Lifecycle
+from gws.hal.limits import check_target, checked_speed
 from gws.hal.types import GraspPose, wrap_angle
 from gws.sim_backend.gripper_model import FINGER_REACH, PALM_HALF_HEIGHT, GripperBody
 from gws.sim_backend.tactile import pad_forces_world
@@ -39,9 +40,6 @@ from gws.sim_backend.world import SimWorld
 
 TRANSIT_CLEARANCE = 0.02
 """m the open fingertips keep above the wall tops and the object's top in transit."""
-BOUNDS_TOLERANCE = 0.002
-"""m a target may lie outside the box's x/y bounds: a move that starts from the measured pose (the lift)
-must not be refused because closing fingers nudged the palm a fraction of a millimetre past a bound."""
 SWEEP_MARGIN = 0.005
 """m of clearance the sweep test demands for a teleport."""
 SWEEP_RANGE = 0.10
@@ -214,24 +212,10 @@ class SimWristArm(Lifecycle):
 
     # --- internals -------------------------------------------------------------------------------------
     def _speed(self, speed: float | None) -> float:
-        v = float(self.cfg.speed if speed is None else speed)
-        if not math.isfinite(v) or v <= 0:
-            raise MotionError(f"speed {speed!r} must be a positive number", device=self.name)
-        return min(v, float(self.safety.max_speed))
+        return checked_speed(speed, self.cfg.speed, self.safety, self.name)
 
     def _check_target(self, x: float, y: float, z: float) -> None:
-        if not all(math.isfinite(v) for v in (x, y, z)):
-            raise MotionError(f"target ({x}, {y}, {z}) is not finite", device=self.name)
-        x0, x1, y0, y1 = self.world.box_bounds
-        tol = BOUNDS_TOLERANCE
-        if not (x0 - tol <= x <= x1 + tol and y0 - tol <= y <= y1 + tol):
-            raise MotionError(f"target x, y = ({x:.3f}, {y:.3f}) is outside the box "
-                              f"[{x0:.3f}, {x1:.3f}] x [{y0:.3f}, {y1:.3f}]", device=self.name)
-        lo = self.world.table_z + float(self.safety.min_palm_height)
-        hi = self.world.table_z + float(self.safety.max_palm_height)
-        if not lo - 1e-9 <= z <= hi + 1e-9:
-            raise MotionError(f"target palm height z = {z:.3f} is outside [{lo:.3f}, {hi:.3f}] "
-                              f"(table top {self.world.table_z:.3f} + safety limits)", device=self.name)
+        check_target(x, y, z, workspace=self.world.workspace, safety=self.safety, device=self.name)
 
     def _segment(self, a: np.ndarray, b: np.ndarray, speed: float, stop: bool, limit: float) -> _Segment:
         dist = float(np.linalg.norm(b[:3] - a[:3]))

@@ -45,6 +45,7 @@ from gws.hal.errors import DeviceConnectionError, DeviceTimeout, HalError, Motio
 from gws.hal.fetch import protocol as proto
 from gws.hal.fetch.transport import ActionClient, RosbridgeLink
 from gws.hal.lifecycle import Lifecycle
+from gws.hal.limits import check_target, checked_speed
 from gws.hal.protocols import Clock
 from gws.hal.types import GraspPose, wrap_angle
 from gws.planners.kinematics import ARM_JOINTS, TORSO, FetchKinematics
@@ -409,21 +410,10 @@ class FetchRosbridgeArm(Lifecycle):
             time.sleep(POLL_S)
 
     def _speed(self, speed: float | None) -> float:
-        v = float(self.cfg.speed if speed is None else speed)
-        if not math.isfinite(v) or v <= 0:
-            raise MotionError(f"speed {speed!r} must be a positive number", device=self.name)
-        return min(v, float(self.safety.max_speed))
+        return checked_speed(speed, self.cfg.speed, self.safety, self.name)
 
     def _check_target(self, x: float, y: float, z: float) -> None:
-        if not all(math.isfinite(v) for v in (x, y, z)):
-            raise MotionError(f"target ({x}, {y}, {z}) is not finite", device=self.name)
-        (cx, cy), (sx, sy) = self.workspace.center, self.workspace.size
-        if not (abs(x - cx) <= sx / 2 + 1e-9 and abs(y - cy) <= sy / 2 + 1e-9):
-            raise MotionError(f"target x, y = ({x:.3f}, {y:.3f}) is outside the box", device=self.name)
-        table = float(self.workspace.table_height)
-        lo, hi = table + float(self.safety.min_palm_height), table + float(self.safety.max_palm_height)
-        if not lo - 1e-9 <= z <= hi + 1e-9:
-            raise MotionError(f"target palm height z = {z:.3f} is outside [{lo:.3f}, {hi:.3f}]", device=self.name)
+        check_target(x, y, z, workspace=self.workspace, safety=self.safety, device=self.name)
 
 
 def build(options: FetchRosbridgeConfig, ctx: BuildContext) -> FetchRosbridgeArm:

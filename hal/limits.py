@@ -1,0 +1,44 @@
+"""The limits every Arm backend enforces the same way: a target inside the box and the safety height band,
+a speed that is positive and under the safety limit. One place, so the wrist, the simulated Fetch and the
+real Fetch refuse exactly the same targets with the same messages."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from gws.hal.errors import MotionError
+
+BOUNDS_TOLERANCE = 0.002
+"""m a target may lie outside the box's x/y bounds: a move that starts from the measured pose (the lift)
+must not be refused because closing fingers nudged the palm a fraction of a millimetre past a bound."""
+
+
+def box_bounds(workspace: Any) -> tuple[float, float, float, float]:
+    """Inner extent of the packaging box of a :class:`~gws.app.config.WorkspaceConfig`: x0, x1, y0, y1."""
+    (cx, cy), (sx, sy) = workspace.center, workspace.size
+    return (cx - sx / 2, cx + sx / 2, cy - sy / 2, cy + sy / 2)
+
+
+def check_target(x: float, y: float, z: float, *, workspace: Any, safety: Any, device: str) -> None:
+    """Raises :class:`MotionError` unless (x, y) is in the box and the palm height z in the safety band."""
+    if not all(math.isfinite(v) for v in (x, y, z)):
+        raise MotionError(f"target ({x}, {y}, {z}) is not finite", device=device)
+    x0, x1, y0, y1 = box_bounds(workspace)
+    tol = BOUNDS_TOLERANCE
+    if not (x0 - tol <= x <= x1 + tol and y0 - tol <= y <= y1 + tol):
+        raise MotionError(f"target x, y = ({x:.3f}, {y:.3f}) is outside the box "
+                          f"[{x0:.3f}, {x1:.3f}] x [{y0:.3f}, {y1:.3f}]", device=device)
+    table = float(workspace.table_height)
+    lo, hi = table + float(safety.min_palm_height), table + float(safety.max_palm_height)
+    if not lo - 1e-9 <= z <= hi + 1e-9:
+        raise MotionError(f"target palm height z = {z:.3f} is outside [{lo:.3f}, {hi:.3f}] "
+                          f"(table top {table:.3f} + safety limits)", device=device)
+
+
+def checked_speed(speed: float | None, default: float, safety: Any, device: str) -> float:
+    """``speed`` (or ``default``) capped at ``safety.max_speed``; MotionError unless positive and finite."""
+    v = float(default if speed is None else speed)
+    if not math.isfinite(v) or v <= 0:
+        raise MotionError(f"speed {speed!r} must be a positive number", device=device)
+    return min(v, float(safety.max_speed))
