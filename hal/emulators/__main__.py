@@ -11,14 +11,13 @@ The Robotiq 3F (kinematic model) serves Modbus TCP on 127.0.0.1 (``--port``, def
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from gws.hal.emulators import serve_until_stopped
 from gws.hal.emulators.optoforce_pty import DaqEmulator, StreamingDaq, noise_source
 from gws.hal.emulators.robotiq_model import Kinematic3F, KinematicSettings
 from gws.hal.emulators.robotiq_server import RobotiqServer
@@ -65,18 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.config_out:
         args.config_out.write_text("# written by python -m gws.hal.emulators\n" + yaml.safe_dump(overlay(server, daqs)))
         print(f"config overlay: {args.config_out} (gws-check --config {args.config_out})", flush=True)
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    try:
-        while not stop.wait(0.5):
-            pass
-    except KeyboardInterrupt:
-        pass
-    finally:
-        for d in daqs:
-            d.close()
-        server.stop()
-    return 0
+    return serve_until_stopped(*(d.close for d in daqs), server.stop)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
 import threading
 import time
@@ -31,6 +30,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from gws.hal.emulators import serve_until_stopped
 from gws.hal.emulators.pty import RawPty
 from gws.hal.optoforce.frames import (
     CONFIG_HEADER,
@@ -342,17 +342,7 @@ def main(argv: list[str] | None = None) -> int:
     for d in daqs:
         print(f"optoforce DAQ emulator ({args.channels} channel{'s' if args.channels > 1 else ''}): {d.port} "
               f"(pty {d.pty.path})", flush=True)
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    try:
-        while not stop.wait(0.5):
-            pass
-    except KeyboardInterrupt:
-        pass
-    finally:
-        for d in daqs:
-            d.close()
-    return 0
+    return serve_until_stopped(*(d.close for d in daqs))
 
 
 if __name__ == "__main__":

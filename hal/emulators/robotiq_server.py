@@ -18,7 +18,6 @@ import argparse
 import asyncio
 import contextlib
 import logging
-import signal
 import sys
 import threading
 from typing import Any
@@ -28,6 +27,7 @@ from pymodbus.server import ModbusSerialServer, ModbusTcpServer
 from pymodbus.simulator import SimData, SimDevice
 from pymodbus.simulator.simutils import DataType
 
+from gws.hal.emulators import serve_until_stopped
 from gws.hal.emulators.pty import NullModem
 from gws.hal.emulators.robotiq_model import GripperRegisters, Kinematic3F, KinematicSettings
 from gws.hal.robotiq.codec import FRAME_REGISTERS, RTU_MAP, TCP_MAP, RegisterMap
@@ -197,16 +197,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"robotiq emulator: {e}", file=sys.stderr)
         return 1
     print(f"robotiq 3F emulator: {server.address} (Ctrl-C stops)", flush=True)
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    try:
-        while not stop.wait(0.5):
-            pass
-    except KeyboardInterrupt:
-        pass
-    finally:
-        server.stop()
-    return 0
+    return serve_until_stopped(server.stop)
 
 
 if __name__ == "__main__":
