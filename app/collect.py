@@ -43,7 +43,7 @@ class _State:
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(prog="gws-collect", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="gws-collect", description=__doc__.split("\n\n")[0].replace("``", ""))
     ap.add_argument("--out", required=True, help="dataset folder (created; an existing one is resumed)")
     ap.add_argument("--config", help="a YAML file laid over the shipped config.yaml")
     ap.add_argument("--seed", type=int, help="the dataset's seed (default: sim.seed of the config)")

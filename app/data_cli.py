@@ -67,7 +67,7 @@ def plot_episode(path: str | Path, episode: str, out: str | Path, interaction: i
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="gws-data", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="gws-data", description=__doc__.split("\n\n")[0].replace("``", ""))
     sub = ap.add_subparsers(dest="command", required=True)
     info = sub.add_parser("info", help="counts, success rates, sizes")
     info.add_argument("path")
