@@ -35,7 +35,7 @@ import os
 import queue as queue_mod
 import shutil
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
@@ -348,9 +348,10 @@ def _read_manifest(out: Path) -> dict[str, Any] | None:
     return data
 
 
-def pending_shards(cfg: Config, out: Path, seed: int, *, repair: bool = False) -> tuple[list[ShardPlan], str,
-                                                                                         list[str]]:
-    """Checks the folder against the plan: the shards still to collect, the digest, the repaired names."""
+def pending_shards(cfg: Config, out: Path, seed: int, *,
+                   repair: bool = False) -> tuple[list[ShardPlan], list[ShardPlan], str, list[str]]:
+    """Checks the folder against the plan: the plan, the shards still to collect, the digest, the repaired
+    names."""
     plan = make_plan(cfg, seed)
     digest = plan_digest(cfg, seed, plan)
     manifest = _read_manifest(out)
@@ -380,7 +381,7 @@ def pending_shards(cfg: Config, out: Path, seed: int, *, repair: bool = False) -
         shutil.move(str(path), str(out / "damaged" / shard.filename))
         repaired.append(shard.filename)
         todo.append(shard)
-    return todo, digest, repaired
+    return plan, todo, digest, repaired
 
 
 def default_workers() -> int:
@@ -394,8 +395,8 @@ def collect(cfg: Config, out: str | Path, seed: int, *, workers: int | None = No
     is called once; ``on_progress(n)`` as each episode's ``n`` interactions finish."""
     t0 = time.perf_counter()
     out = Path(out)
-    todo, digest, repaired = pending_shards(cfg, out, seed, repair=repair)
-    total = sum(s.interactions for s in make_plan(cfg, seed))
+    plan, todo, digest, repaired = pending_shards(cfg, out, seed, repair=repair)
+    total = sum(s.interactions for s in plan)
     n_todo = sum(s.interactions for s in todo)
     if on_start is not None:
         on_start(n_todo, total)
@@ -404,7 +405,7 @@ def collect(cfg: Config, out: str | Path, seed: int, *, workers: int | None = No
         _collect_ray(cfg, todo, out, digest, ray_address, on_progress)
     elif todo:
         _collect_local(cfg, todo, out, digest, min(n_workers, len(todo)), on_progress)
-    return CollectResult(out, len(make_plan(cfg, seed)), len(todo), n_todo, time.perf_counter() - t0, repaired)
+    return CollectResult(out, len(plan), len(todo), n_todo, time.perf_counter() - t0, repaired)
 
 
 def _drain(progress: Any, on_progress: Callable[[int], None] | None) -> None:
@@ -461,14 +462,3 @@ def _collect_ray(cfg: Config, todo: list[ShardPlan], out: Path, digest: str, add
                     on_progress(refs[ref].interactions)
     finally:
         ray.shutdown()
-
-
-def shard_files(path: str | Path) -> Iterator[Path]:
-    """The dataset's shard files: ``path`` itself when it is a file, else the ``*.h5`` in the folder."""
-    p = Path(path)
-    if p.is_file():
-        yield p
-        return
-    if not p.is_dir():
-        raise CollectError(f"{p}: no such dataset file or folder")
-    yield from sorted(p.glob("*.h5"))

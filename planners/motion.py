@@ -792,6 +792,14 @@ class MotionPlanner:
                 return False
         return True
 
+    def line_to(self, q0: np.ndarray, x: float, y: float, z: float, speed: float,
+                yaw_rate: float) -> JointTrajectory:
+        """A timed straight line of the tool from where ``q0`` puts it to (x, y, z), keeping the yaw: what an
+        arm's ``move_linear`` executes. Raises :class:`PlanningError`."""
+        start = self.kin.grasp_pose(q0)
+        end = GraspPose(x, y, z, start.theta)
+        return self.line_trajectory(self.line(q0, start, end), start, end, speed, yaw_rate)
+
     def move_to(self, q0: np.ndarray, goal: GraspPose, transit_z: float, speed: float,
                 yaw_rate: float) -> JointTrajectory:
         """The route the wrist takes, for the arm: straight up to ``transit_z`` when the hand is over the box

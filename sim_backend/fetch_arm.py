@@ -51,9 +51,8 @@ from gws.planners.kinematics import HOME, STOW, FetchKinematics
 from gws.planners.motion import JointTrajectory, MotionPlanner, PlannerSettings, PlanningError, box_scene
 from gws.sim_backend.fetch_model import PALM_IN_WRIST, FetchBody, load_fetch, planning_robot
 from gws.sim_backend.gripper_model import FINGER_REACH, PALM_HALF_HEIGHT, GripperBody
-from gws.sim_backend.tactile import pad_forces_world
 from gws.sim_backend.world import TABLE_SIZE, SimWorld
-from gws.sim_backend.wrist import SETTLE_TIMEOUT, SETTLE_TOLERANCE, TRANSIT_CLEARANCE
+from gws.sim_backend.wrist import SETTLE_TIMEOUT, SETTLE_TOLERANCE, TRANSIT_CLEARANCE, guard_forces
 
 
 @dataclass
@@ -182,12 +181,8 @@ class SimFetchArm(Lifecycle):
         limit = float(self.safety.max_fingertip_force)
         if force_limit is not None:
             limit = min(limit, float(force_limit))
-        q0 = self._start_q()
-        start = self.kin.grasp_pose(q0)
-        end = GraspPose(x, y, z, start.theta)
         try:
-            path = self.planner.line(q0, start, end)
-            traj = self.planner.line_trajectory(path, start, end, self._speed(speed), float(self.safety.max_yaw_rate))
+            traj = self.planner.line_to(self._start_q(), x, y, z, self._speed(speed), float(self.safety.max_yaw_rate))
         except PlanningError as e:
             raise MotionError(f"move_linear to ({x:.3f}, {y:.3f}, {z:.3f}): {e}", device=self.name) from e
         self._start(traj, True, limit)
@@ -300,7 +295,7 @@ class SimFetchArm(Lifecycle):
                     self._settle_until = None
             return
         if m.stop_on_force:
-            forces = self._forces()
+            forces = guard_forces(self.world, self.body.body_id, self._pad_index)
             if m.baseline is None:
                 m.baseline = forces
             elif (forces - m.baseline).max() > m.force_limit:
@@ -316,21 +311,6 @@ class SimFetchArm(Lifecycle):
             self._motion = None
             self.last_stop = "done"
             self._settle_until = self.world.time + SETTLE_TIMEOUT
-
-    def _forces(self) -> np.ndarray:
-        """Pad force magnitudes A, B, C, the table/walls' total normal force on the 3F, and the object's on
-        the 3F's links without a sensor (5,): the arm's own effort monitoring, as the wrist has it."""
-        contacts = self.world.contacts(self.body.body_id)
-        out = np.zeros(5)
-        fw = pad_forces_world(contacts, self.body.body_id, self._pad_index)
-        if fw is not None:
-            out[:3] = [math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) for f in fw]
-        statics = self.world.static_bodies
-        out[3] = sum(c[9] for c in contacts if c[2] in statics)
-        obj = self.world.object
-        if obj is not None:
-            out[4] = sum(c[9] for c in contacts if c[2] == obj.body_id and c[3] not in self._pad_index)
-        return out
 
     def _snapshot(self) -> tuple:
         m = self._motion

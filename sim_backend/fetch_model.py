@@ -20,9 +20,7 @@ the open fingers (``palm_env``, ``finger_env_A/B/C``), so that a planned path ke
 
 from __future__ import annotations
 
-import hashlib
 import math
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,7 +29,7 @@ from pybullet_utils.bullet_client import BulletClient
 
 from gws.planners.kinematics import ARM, FLANGE_OFFSET, JOINTS, LINK_INERTIALS, PALM_THICKNESS, TORSO
 from gws.planners.motion import RobotDescription
-from gws.sim_backend.gripper_model import FINGER_BASES, FINGER_REACH, PALM_SIZE, PHALANX_WIDTH
+from gws.sim_backend.gripper_model import FINGER_BASES, FINGER_REACH, PALM_SIZE, PHALANX_WIDTH, cached_urdf
 
 if abs(PALM_SIZE[2] - PALM_THICKNESS) > 1e-12:  # the tool frame of the kinematics is the simulated palm's
     raise ImportError("planners.kinematics.PALM_THICKNESS must equal gripper_model.PALM_SIZE[2]")
@@ -174,16 +172,7 @@ def fetch_urdf(*, gripper_envelope: bool = False) -> str:
 
 def fetch_urdf_path(*, gripper_envelope: bool = False, cache_dir: str | Path | None = None) -> Path:
     """Writes the URDF (once per content) to ``cache_dir`` (default: the temp dir) and returns its path."""
-    text = fetch_urdf(gripper_envelope=gripper_envelope)
-    digest = hashlib.sha1(text.encode()).hexdigest()[:12]
-    folder = Path(cache_dir) if cache_dir is not None else Path(tempfile.gettempdir()) / "gws_sim"
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"fetch_{digest}.urdf"
-    if not path.exists():
-        tmp = path.with_suffix(f".{id(text)}.tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
-    return path
+    return cached_urdf(fetch_urdf(gripper_envelope=gripper_envelope), "fetch", cache_dir)
 
 
 def planning_robot(cache_dir: str | Path | None = None) -> RobotDescription:

@@ -156,18 +156,23 @@ def gripper_urdf() -> str:
     return "\n".join(parts)
 
 
-def gripper_urdf_path(cache_dir: str | Path | None = None) -> Path:
-    """Writes the URDF (once per content) to ``cache_dir`` (default: the temp dir) and returns its path."""
-    text = gripper_urdf()
+def cached_urdf(text: str, stem: str, cache_dir: str | Path | None = None) -> Path:
+    """Writes a generated URDF once per content to ``cache_dir`` (default: the temp dir) as
+    ``<stem>_<digest>.urdf`` (temporary file, then rename) and returns its path."""
     digest = hashlib.sha1(text.encode()).hexdigest()[:12]
     folder = Path(cache_dir) if cache_dir is not None else Path(tempfile.gettempdir()) / "gws_sim"
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"robotiq3f_{digest}.urdf"
+    path = folder / f"{stem}_{digest}.urdf"
     if not path.exists():
         tmp = path.with_suffix(f".{id(text)}.tmp")
         tmp.write_text(text)
         tmp.replace(path)
     return path
+
+
+def gripper_urdf_path(cache_dir: str | Path | None = None) -> Path:
+    """The 3F's URDF written (once per content) to ``cache_dir``; its path."""
+    return cached_urdf(gripper_urdf(), "robotiq3f", cache_dir)
 
 
 @dataclass(frozen=True)

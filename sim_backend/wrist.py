@@ -317,7 +317,7 @@ class SimWristArm(Lifecycle):
             return
         seg = self._segments[0]
         if seg.stop_on_force:
-            forces = self._forces()
+            forces = guard_forces(self.world, self._bid, self._pad_index)
             if seg.baseline is None:
                 seg.baseline = forces
             elif (forces - seg.baseline).max() > seg.force_limit:
@@ -333,22 +333,6 @@ class SimWristArm(Lifecycle):
                 self.last_stop = "done"
                 self._settle_until = self.world.time + SETTLE_TIMEOUT
 
-    def _forces(self) -> np.ndarray:
-        """Pad force magnitudes A, B, C, the total normal force of the table/walls on the gripper, and that
-        of the object on the links without a sensor (5,): the last two stand for the arm's own effort
-        monitoring, so a hand jammed on the object or a wall stops instead of crushing it."""
-        contacts = self.world.contacts(self._bid)
-        out = np.zeros(5)
-        fw = pad_forces_world(contacts, self._bid, self._pad_index)
-        if fw is not None:
-            out[:3] = [math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) for f in fw]
-        statics = self.world.static_bodies
-        out[3] = sum(c[9] for c in contacts if c[2] in statics)
-        obj = self.world.object
-        if obj is not None:
-            out[4] = sum(c[9] for c in contacts if c[2] == obj.body_id and c[3] not in self._pad_index)
-        return out
-
     def _snapshot(self) -> tuple:
         return ([(_Segment(s.start.copy(), s.end.copy(), s.duration, s.stop_on_force, s.force_limit,
                            s.elapsed, None if s.baseline is None else s.baseline.copy()))
@@ -362,3 +346,21 @@ class SimWristArm(Lifecycle):
         self._target = target.copy()
         self.last_stop = last
         self._apply_target()
+
+
+def guard_forces(world: SimWorld, body_id: int, pad_index: dict[int, int]) -> np.ndarray:
+    """What a guarded move watches (5,): the pad force magnitudes A, B, C, the total normal force of the
+    table/walls on the gripper, and that of the object on the links without a sensor. The last two stand for
+    an arm's own effort monitoring, so a hand jammed on the object or a wall stops instead of crushing it.
+    Shared by the kinematic wrist and the simulated Fetch."""
+    contacts = world.contacts(body_id)
+    out = np.zeros(5)
+    fw = pad_forces_world(contacts, body_id, pad_index)
+    if fw is not None:
+        out[:3] = [math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) for f in fw]
+    statics = world.static_bodies
+    out[3] = sum(c[9] for c in contacts if c[2] in statics)
+    obj = world.object
+    if obj is not None:
+        out[4] = sum(c[9] for c in contacts if c[2] == obj.body_id and c[3] not in pad_index)
+    return out

@@ -234,12 +234,8 @@ class FetchRosbridgeArm(Lifecycle):
         if force_limit is not None:
             limit = min(limit, float(force_limit))
         limit = max(limit, float(self.cfg.min_force_limit))
-        q0 = self._start_q()
-        start = self.kin.grasp_pose(q0)
-        end = GraspPose(x, y, z, start.theta)
         try:
-            path = self.planner.line(q0, start, end)
-            traj = self.planner.line_trajectory(path, start, end, self._speed(speed), float(self.safety.max_yaw_rate))
+            traj = self.planner.line_to(self._start_q(), x, y, z, self._speed(speed), float(self.safety.max_yaw_rate))
         except PlanningError as e:
             raise MotionError(f"move_linear to ({x:.3f}, {y:.3f}, {z:.3f}): {e}", device=self.name) from e
         self._execute(traj, f"move_linear to ({x:.3f}, {y:.3f}, {z:.3f})", guarded=True, limit=limit)
