@@ -154,12 +154,17 @@ def test_killing_a_worker_loses_only_its_shard_and_a_rerun_completes_the_same_da
     os.kill(workers[-1], signal.SIGKILL)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 1 and "worker died" in err
-    done = len(list(out.glob("*.h5")))
-    assert 1 <= done < len(make_plan(tiny_cfg[1], seed=7))
+    plan = make_plan(tiny_cfg[1], seed=7)
+    kept = {p.name for p in out.glob("*.h5")}
+    assert 1 <= len(kept) < len(plan)
+    kept_interactions = sum(s.interactions for s in plan if s.filename in kept)
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert again.returncode == 0, again.stderr
-    assert f"{done} already collected" not in again.stdout  # counts interactions, not shards
-    assert "already collected" in again.stdout
+    said = " ".join(again.stdout.split())
+    # the re-run takes the kept shards as done and collects exactly the rest
+    total = sum(s.interactions for s in plan)
+    assert f"{kept_interactions} already collected, {total - kept_interactions} to go" in said
+    assert f"{len(plan) - len(kept)} of {len(plan)} shards collected now" in said
     assert content_digest(out) == content_digest(reference)
 
 
