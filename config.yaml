@@ -52,6 +52,17 @@ localization:              # touch-localization particle filter (SPEC section 1)
   free_weight: 0.1
   contact_weight: 30.0
   contact_offset: 0.03      # m past the contact along the scan
+  # Beyond the paper, model: disk: each particle is an object disk (centre and radius); a contact is its
+  # surface, felt by A's shell or the pads of B and C that sweep beside it; a free line rules out the disks
+  # any of them would have met. A contact the belief cannot explain (the object slid away unfelt) draws a
+  # share of the particles anew from that contact (sensor resetting). README: "Touch localization".
+  model: disk               # disk or occupancy (the paper's bands, with the knobs above)
+  radius_min: 0.01          # m, the disks' radii: uniform over this range at first
+  radius_max: 0.07
+  radius_sigma: 0.002       # m of radius jitter per scan
+  contact_sigma: 0.006      # m: std of where a touch comes against where the disk predicts it
+  miss_weight: 0.1          # factor of a disk some sensor should have touched and did not
+  stray_weight: 0.0333      # floor factor of a disk that does not explain a touch
 
 scan:
   pattern: fixed            # fixed (the paper's parallel sweeps) or info_gain (next line by expected information)
@@ -69,7 +80,9 @@ scan:
   stop_force: 5.0           # N: the scan's guarded moves stop on this rise of a pad's force or the arm's effort
   light_threshold: 0.35     # N: also a touch, the mean force over light_window samples: a 50-80 g object slides on 0.2-0.5 N
   light_window: 15          # samples (0.15 s at 100 Hz): 0.05 N of noise left in that mean
-  rest_s: 0.2               # s resting at the hover after the tare: the mean there is the sensors' rest reading
+  rest_s: 0.2               # s resting at the hover after the tare: with the descent's samples, the rest reading
+  push_drift: 0.1           # N: the push detector, a CUSUM per finger on the force along its push axis
+  push_alarm: 2.0           # N: that sum's touch level (0 = off): finds a steady 0.2 N push in 0.2 s
   target_spread: 0.03       # m: after the n_scans lines, scan on (most informative line) while the belief is wider
   max_scans: 14             # lines of one localization at most, those extra ones included
 

@@ -17,9 +17,11 @@ from matplotlib.patches import Rectangle  # noqa: E402
 
 def plot_beliefs(path: str | Path, probes: Sequence[Mapping[str, Any]], beliefs: Sequence[Any],
                  box_center: Sequence[float], box_size: Sequence[float],
-                 true_xy: Sequence[float] | None = None, title: str = "") -> Path:
+                 true_xy: Sequence[float] | None = None, title: str = "",
+                 start_xy: Sequence[float] | None = None) -> Path:
     """One panel per scan: the particles after it, every probe path so far (the current one bold; a red
-    cross where it touched), the estimate and its spread, and the true object position (a star)."""
+    cross where it touched, labelled with the finger that felt it), the estimate and its spread, the true
+    object position (a star) and, with ``start_xy``, where the object stood before the scans (hollow)."""
     n = len(beliefs)
     if n == 0:
         raise ValueError("no beliefs to plot: the episode made no scans")
@@ -42,9 +44,14 @@ def plot_beliefs(path: str | Path, probes: Sequence[Mapping[str, Any]], beliefs:
                     lw=2.0 if j == k else 0.8, alpha=1.0 if j == k else 0.5)
             if p["contact"] is not None:
                 ax.plot(*p["contact"], "x", color="tab:red", ms=7 if j == k else 4, mew=2)
+                if p.get("finger"):
+                    ax.annotate(p["finger"], p["contact"], fontsize=5, color="tab:red",
+                                xytext=(2, 2), textcoords="offset points")
         ex, ey = b.estimate
         ax.add_patch(plt.Circle((ex, ey), b.spread, fill=False, color="tab:green", lw=1.2))
         ax.plot(ex, ey, "+", color="tab:green", ms=9, mew=2)
+        if start_xy is not None:
+            ax.plot(start_xy[0], start_xy[1], "*", color="none", mec="k", ms=10)
         if true_xy is not None:
             ax.plot(true_xy[0], true_xy[1], "*", color="gold", mec="k", ms=12)
         hit = "contact" if probes[k]["contact"] is not None else "free"

@@ -32,7 +32,7 @@ from rich.table import Table
 from gws.app.config import Config, ConfigError, load_config
 from gws.app.display import TreeView, rich_tree
 from gws.app.tree import create_root
-from gws.app.wiring import Session, open_session, tree_parts
+from gws.app.wiring import Session, episode_rng, open_session, tree_parts
 from gws.behaviors.base import NAMESPACE
 from gws.data.atomic import write_json
 from gws.data.records import EpisodeEntry, InteractionEntry, write_episodes
@@ -255,7 +255,6 @@ def main(argv: list[str] | None = None) -> int:
     logging.getLogger("gws").setLevel(logging.INFO)
     log.info("gws-run %s in %s, seed %d, config %s", "--sim" if args.sim else "(robot)", run_dir, seed,
              cfg.source)
-    rng = np.random.default_rng(seed)
     summaries: list[EpisodeSummary] = []
     entries: list[EpisodeEntry] = []
     code, reason = 0, ""
@@ -275,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
                 if interrupt.count:
                     code, reason = 130, "interrupted (Ctrl-C)"
                     break
-                summary, entry = run_episode(session, cfg, i, rng, live, interrupt)
+                summary, entry = run_episode(session, cfg, i, episode_rng(seed, i), live, interrupt)
                 summaries.append(summary)
                 entries.append(entry)
                 log.info("episode %d: %s", i, json.dumps(asdict(summary)))

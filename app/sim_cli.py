@@ -217,19 +217,19 @@ def localize_main(args: argparse.Namespace, console: Console) -> int:
     """Touch localization alone (the tree's Scan stage) on objects at random poses: the error per episode."""
     import py_trees
 
-    from gws.app.wiring import SimSession, tree_parts
+    from gws.app.wiring import SimSession, episode_rng, tree_parts
     from gws.behaviors.scan import ScanWorkspace
 
     cfg = load_config(args.config)
     seed = cfg.sim.seed if args.seed is None else args.seed
     session = SimSession(cfg, gui=args.gui, seed=seed, objects=args.objects)
     session.start()
-    rng = np.random.default_rng(seed)
     rows = []
     try:
         with Progress(*_columns("episodes"), console=console) as progress:
             task = progress.add_task("localize", total=args.episodes)
-            for i in range(args.episodes):
+            for i in range(args.start, args.start + args.episodes):
+                rng = episode_rng(seed, i)
                 py_trees.blackboard.Blackboard.clear()
                 truth = session.begin_episode(i, rng)
                 parts = tree_parts(cfg)
@@ -256,6 +256,13 @@ def localize_main(args: argparse.Namespace, console: Console) -> int:
                              "pushed_m": moved, "spread_m": float(scan.bb.spread), "scans": len(scan.bb.probes),
                              "contacts": hits,
                              "skipped": scan.skipped, "sim_time_s": session.robot.clock.now() - t0})
+                if args.plots:
+                    from gws.app.plots import plot_beliefs
+
+                    plot_beliefs(args.plots / f"localize_{i:04d}.png", scan.bb.probes, scan.bb.beliefs,
+                                 parts.box_center, parts.box_size, (float(now[0]), float(now[1])),
+                                 title=f"episode {i}: {truth.name}, error {100 * err:.1f} cm",
+                                 start_xy=truth.xy)
                 progress.advance(task)
     finally:
         session.close()
@@ -303,6 +310,9 @@ def main(argv: list[str] | None = None) -> int:
     loc = sub.add_parser("localize", help="touch localization alone: error of the estimate per episode")
     loc.add_argument("--objects", help="object set: shipped name or a YAML file")
     loc.add_argument("--episodes", type=int, default=20)
+    loc.add_argument("--start", type=int, default=0, help="index of the first episode (default 0): with the "
+                     "same seed, episode i is the same object at the same pose in any run")
+    loc.add_argument("--plots", type=Path, help="write the belief after each scan per episode (PNG) here")
     loc.add_argument("--seed", type=int, help="seed (default: sim.seed of the config)")
     loc.add_argument("--gui", action="store_true", help="watch in the pybullet GUI")
     loc.add_argument("--config", type=Path, help="a YAML file laid over the default config.yaml")

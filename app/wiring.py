@@ -19,11 +19,19 @@ from gws.behaviors.scan import ProbeGeometry, ProbeMotion
 from gws.hal.builders import BuildContext, WallClock, build_devices, is_simulated
 from gws.hal.robot import Robot
 from gws.hal.types import GraspPose, GripperMode
-from gws.planners.particle_filter import MeasurementModel, ParticleFilter
+from gws.planners.particle_filter import DiskModel, MeasurementModel, ParticleFilter, Sensor
 from gws.planners.policies import LiftTest, NoEncoder, RandomRegrasp
 from gws.planners.scan import ScanConfig
 
 DEVICES = ("arm", "gripper", "sensors", "camera")
+
+
+def episode_rng(seed: int, index: int) -> np.random.Generator:
+    """The random stream of episode ``index`` of a run with ``seed``: object placement and policies. Its
+    own stream per episode, so episode i meets the same object at the same pose whatever the policies
+    drew before it (runs of two pipelines compare episode by episode), and one episode can be re-run
+    alone."""
+    return np.random.default_rng([int(seed), int(index)])
 
 
 # --- the gripper's geometry, as the tree needs it ---------------------------------------------------------
@@ -40,6 +48,11 @@ HAND_HALF_WIDTH = 0.055
 TOUCH_POINTS = ((0.0, PROBE_LEAD), (0.033, -0.043), (-0.033, -0.043))
 """Where each finger's sensor is touched during a scan: A on its back shell, B and C on their pads, which
 face forward (towards A) and sweep the bands beside the probe."""
+PUSH_AXES = ((0.0, 0.0, -1.0), (0.0, 0.0, 1.0), (0.0, 0.0, 1.0))
+"""In each sensor's frame (z = the dome's outward normal), the force it reads pushing an object ahead: A
+meets it with the shell on its back (-z), B and C with their pads (+z)."""
+SENSOR_REACH = 0.01
+"""m: how far from a sensor's centre line an object is touched by it (the shell's and pads' half width)."""
 
 
 def probe_geometry() -> ProbeGeometry:
@@ -47,7 +60,14 @@ def probe_geometry() -> ProbeGeometry:
     the sensor shell on its back; B and C trail it, pads forward."""
     return ProbeGeometry(offset=(0.0, PROBE_LEAD, PROBE_REACH), lead=math.pi / 2, mode=GripperMode.BASIC,
                          position=PROBE_POSITION, rear=HAND_REAR, half_width=HAND_HALF_WIDTH,
-                         touch_points=TOUCH_POINTS)
+                         touch_points=TOUCH_POINTS, push_axes=PUSH_AXES)
+
+
+def scan_sensors() -> tuple[Sensor, ...]:
+    """The sensors of the probe posture as the disk model sees them, relative to the probe tip (A): with
+    the palm yawed so that its +y leads, a palm-frame point (x, y) is ``PROBE_LEAD - y`` behind the tip
+    and ``-x`` to the left of the line. A's shell and the pads touch with about 1 cm."""
+    return tuple(Sensor(back=PROBE_LEAD - y, side=-x, radius=SENSOR_REACH) for x, y in TOUCH_POINTS)
 
 
 def probe_motion(cfg: Config) -> ProbeMotion:
@@ -55,7 +75,8 @@ def probe_motion(cfg: Config) -> ProbeMotion:
     s = cfg.scan
     return ProbeMotion(hover_height=s.hover_height, descent_speed=s.descent_speed, rise_speed=s.rise_speed,
                        backoff=s.backoff, stop_force=s.stop_force, light_threshold=s.light_threshold,
-                       light_window=s.light_window, rest_s=s.rest_s, target_spread=s.target_spread,
+                       light_window=s.light_window, rest_s=s.rest_s, push_drift=s.push_drift,
+                       push_alarm=s.push_alarm, target_spread=s.target_spread,
                        max_scans=s.max_scans)
 
 
@@ -84,9 +105,15 @@ def filter_factory(cfg: Config):  # noqa: ANN201
     loc, ws = cfg.localization, cfg.workspace
 
     def make(rng: np.random.Generator) -> ParticleFilter:
-        model = MeasurementModel(free_radius=loc.free_radius, contact_radius=loc.contact_radius,
-                                 free_weight=loc.free_weight, contact_weight=loc.contact_weight,
-                                 contact_offset=loc.contact_offset)
+        model: MeasurementModel | DiskModel
+        if loc.model == "disk":
+            model = DiskModel(sensors=scan_sensors(), radius_range=(loc.radius_min, loc.radius_max),
+                              radius_sigma=loc.radius_sigma, contact_sigma=loc.contact_sigma,
+                              miss_weight=loc.miss_weight, stray_weight=loc.stray_weight)
+        else:
+            model = MeasurementModel(free_radius=loc.free_radius, contact_radius=loc.contact_radius,
+                                     free_weight=loc.free_weight, contact_weight=loc.contact_weight,
+                                     contact_offset=loc.contact_offset)
         return ParticleFilter(tuple(ws.center), tuple(ws.size), loc.n_particles, motion_sigma=loc.motion_sigma,
                               touched_sigma=loc.touched_sigma, push_distance=loc.push_distance,
                               model=model, rng=rng)
@@ -184,6 +211,9 @@ class SimSession(Session):
         self.world.remove_object()
         self._clear_the_box()
         placed = self.world.place_object_randomly(spec, rng)
+        reseed = getattr(self.robot.sensors, "reseed", None)
+        if reseed is not None:  # the sensor noise of this episode comes from the episode's stream too
+            reseed(np.random.default_rng(rng.integers(2**63)))
         self.robot.clock.sleep(self.SETTLE_S)
         pos, orn = self.world.object_pose()
         yaw_now = float(self.world.client.getEulerFromQuaternion(orn)[2])

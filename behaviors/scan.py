@@ -39,6 +39,9 @@ class ProbeGeometry:
     touch_points: tuple[tuple[float, float], ...] = ()
     """Per finger A, B, C: where (forward, left) in the palm frame a touch felt by its sensor is, for the
     fingers beside and behind the probe; empty = only the probe finger locates contacts."""
+    push_axes: tuple[tuple[float, float, float], ...] = ()
+    """Per finger A, B, C: the unit vector, in that sensor's frame, of the force it reads when it pushes an
+    object ahead along the scan (the posture fixes it): the axis of the push detector; empty = none."""
 
     def palm_yaw(self, direction: tuple[float, float]) -> float:
         return math.atan2(direction[1], direction[0]) - self.lead
@@ -80,7 +83,14 @@ class ProbeMotion:
     light_window: int = 15
     """Samples of that mean (at 100 Hz, 0.15 s); with the 0.2 N sensor noise it has 0.05 N of noise."""
     rest_s: float = 0.2
-    """s the hand rests at the hover after the tare: the mean of those samples is the rest reading."""
+    """s the hand rests at the hover after the tare; those samples and the descent's make the rest reading."""
+    push_drift: float = 0.1
+    """N: the push detector, a one-sided CUSUM per finger on the force along its push axis (less the rest
+    reading), S = max(0, S + f - push_drift); about half the smallest push to detect."""
+    push_alarm: float = 0.0
+    """N: a touch when that sum passes this (0 = no push detector). With the 0.2 N sensor noise, 2.0 N
+    gives a false touch about once in 1,400 s of sweeping per finger and finds a steady 0.2 N push
+    in about 0.2 s."""
     target_spread: float = 0.0
     """m: after the planned lines, keep scanning (the most informative line each time) while the belief's
     spread is above this, e.g. when the object rolled away after a touch; 0 = never."""
@@ -226,12 +236,13 @@ class ScanWorkspace(HardwareBehaviour):
             if self.robot.clock.now() >= self.rest_until:
                 self.baseline = np.mean(self.rest, axis=0) if self.rest else np.zeros((3, 3))
                 self.window: deque[np.ndarray] = deque(maxlen=max(1, self.motion.light_window))
+                self.cusum = np.zeros(3)
                 assert self.line is not None
                 self.goal = self._palm_xyz(*self.line.start)
                 self._move(self.goal, self.motion.descent_speed)
                 self.phase = "descend"
         elif self.phase == "descend":
-            touched = self._touch() is not None
+            touched = self._touch(rest=True) is not None
             if touched or (not arm.is_moving() and not self._reached()):
                 # something under the hand: sweep this line the other way
                 arm.stop()
@@ -242,6 +253,9 @@ class ScanWorkspace(HardwareBehaviour):
                 self._rise()
             elif not arm.is_moving():
                 assert self.line is not None
+                # nothing touched on the way down: those samples join the rest reading
+                self.baseline = np.mean(self.rest, axis=0) if self.rest else self.baseline
+                self.cusum = np.zeros(3)
                 self.path = [self._tip()]
                 self.goal = self._palm_xyz(*self.line.end)
                 self._move(self.goal, self.cfg.speed)
@@ -254,7 +268,7 @@ class ScanWorkspace(HardwareBehaviour):
                 arm.stop()
                 if finger == self.probe_index or self.probe.touch_points:
                     where = self.probe.tip_of(self.robot.arm.pose(), finger)
-                    self._book(where, stop=tip)
+                    self._book(where, stop=tip, finger=finger)
                 else:  # the hand ran into the object beside the probe: free up to here, location unknown
                     self._book(None, stop=tip)
             elif not arm.is_moving():
@@ -286,10 +300,11 @@ class ScanWorkspace(HardwareBehaviour):
         lines = self.planner.n_planned + self.extra_scans
         return m.target_spread > 0 and self.pf.spread > m.target_spread and lines < m.max_scans
 
-    def _touch(self) -> int | None:
+    def _touch(self, rest: bool = False) -> int | None:
         """The finger touched in the samples since the last call: one sample's force magnitude above
-        ``force_threshold``, or the mean force over the last ``light_window`` samples (less the rest
-        reading) above ``light_threshold``; the finger with the larger force when several are."""
+        ``force_threshold``, the mean force over the last ``light_window`` samples (less the rest
+        reading) above ``light_threshold``, or the push detector's sum past ``push_alarm``; the finger
+        with the larger force when several are. ``rest``: the samples also join the rest reading."""
         assert self.robot is not None
         samples = self.robot.sensors.read()
         if not samples:
@@ -299,12 +314,23 @@ class ScanWorkspace(HardwareBehaviour):
         if mags[finger] > self.cfg.force_threshold:
             return finger
         k = self.window.maxlen or 1
+        m = self.motion
+        axes = np.asarray(self.probe.push_axes, float) if self.probe.push_axes and m.push_alarm > 0 else None
         for smp in samples:
-            self.window.append(smp.values.reshape(3, 4)[:, 1:] - self.baseline)
+            vec = smp.values.reshape(3, 4)[:, 1:]
+            if rest:
+                self.rest.append(vec)
+            self.window.append(vec - self.baseline)
             if len(self.window) >= k:
                 mean = np.linalg.norm(np.mean(self.window, axis=0), axis=1)
                 finger = int(np.argmax(mean))
-                if mean[finger] > self.motion.light_threshold:
+                if mean[finger] > m.light_threshold:
+                    return finger
+            if axes is not None and not rest:
+                push = np.einsum("fk,fk->f", vec - self.baseline, axes)
+                self.cusum = np.maximum(0.0, self.cusum + push - m.push_drift)
+                finger = int(np.argmax(self.cusum))
+                if self.cusum[finger] > m.push_alarm:
                     return finger
         return None
 
@@ -339,14 +365,16 @@ class ScanWorkspace(HardwareBehaviour):
         self.robot.arm.move_linear(here.x - back * ux, here.y - back * uy, here.z, speed=self.motion.descent_speed)
         self.phase = "backoff"
 
-    def _book(self, contact: tuple[float, float] | None, stop: tuple[float, float] | None) -> None:
+    def _book(self, contact: tuple[float, float] | None, stop: tuple[float, float] | None,
+              finger: int | None = None) -> None:
         assert self.robot is not None and self.line is not None
         end = self.line.end if stop is None or contact is not None else stop
-        result = ScanResult(self.line.start, end, contact)
+        result = ScanResult(self.line.start, end, contact, 0 if finger is None else finger)
         self.pf.update(result)
         snap = self.pf.snapshot()
         self.bb.probes = [*self.bb.probes, {"start": self.line.start, "end": end, "z": self.line.z,
-                                            "contact": contact, "path": np.asarray(self.path, np.float32)}]
+                                            "contact": contact, "path": np.asarray(self.path, np.float32),
+                                            "finger": "" if finger is None else "ABC"[finger]}]
         self.bb.beliefs = [*self.bb.beliefs, snap]
         self.bb.estimate, self.bb.spread = snap.estimate, snap.spread
         n = len(self.bb.probes)

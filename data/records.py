@@ -14,6 +14,7 @@ place, so a crash never leaves a half-written record. Layout (schema version 1):
                                        position when localization ended; NaN when unknown),
                                        n_trials, sim_time_s, wall_time_s
         probes/                 start (K, 2), end (K, 2), z (K,), contact (K, 2) (NaN = free scan),
+                                finger (K,) "A" | "B" | "C" that felt the contact ("" = none),
                                 path (M, 2) fingertip path of all scans, path_index (K + 1,) into it
         beliefs/                particles (K, N, 2) float32, estimate (K, 2), spread (K,)  (after scan k)
         interactions/<j>/       attrs: kind ("initial" | "regrasp"), pose [x, y, z, theta], mode,
@@ -144,6 +145,7 @@ def _write_episode(group: h5py.Group, ep: EpisodeEntry) -> None:
     pg.create_dataset("z", data=np.array([p.get("z", np.nan) for p in ep.probes], np.float64))
     contact = [p["contact"] if p["contact"] is not None else (np.nan, np.nan) for p in ep.probes]
     pg.create_dataset("contact", data=np.array(contact, np.float64).reshape(k, 2))
+    pg.create_dataset("finger", data=np.array([p.get("finger", "") for p in ep.probes], dtype="S1"))
     paths = [np.asarray(p.get("path", np.empty((0, 2))), np.float32).reshape(-1, 2) for p in ep.probes]
     _array(pg, "path", np.concatenate(paths) if paths else np.empty((0, 2), np.float32))
     pg.create_dataset("path_index", data=np.cumsum([0] + [len(p) for p in paths]).astype(np.int64))

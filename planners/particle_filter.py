@@ -56,11 +56,14 @@ class ScanResult:
 
     ``start`` and ``end`` are the commanded probe path; ``contact`` is where the probe stopped because the
     fingertip force exceeded the threshold, or None when it reached ``end`` without contact (a free scan).
+    ``finger`` is the sensor that felt the contact, an index into :attr:`DiskModel.sensors` (0 = the probe
+    tip; ``contact`` is then that sensor's position at the stop). The occupancy model ignores it.
     """
 
     start: Point
     end: Point
     contact: Point | None = None
+    finger: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _point(self.start, "start"))
@@ -112,6 +115,8 @@ class BeliefSnapshot:
     spread: float
     ess: float
     n_scans: int
+    radii: FloatArray | None = None
+    """(n,) float32 object radius per particle, with the :class:`DiskModel`; None otherwise."""
 
     def as_dict(self) -> dict[str, Any]:
         """Plain arrays and numbers, e.g. for an HDF5 group or ``np.savez``."""
@@ -237,6 +242,117 @@ def measurement_likelihood(
     return factor
 
 
+@dataclass(frozen=True)
+class Sensor:
+    """A sensing point of the hand during a scan, relative to the probe tip: ``back`` metres behind it
+    along the scan, ``side`` metres to the left of the line, touching with a ``radius`` (m) of its own."""
+
+    back: float = 0.0
+    side: float = 0.0
+    radius: float = 0.008
+
+
+@dataclass(frozen=True)
+class DiskModel:
+    """Beyond the paper: a geometric measurement model. Each particle is an object *disk*: its centre
+    (x, y) and a radius r, drawn uniform over ``radius_range`` at first and carried through resampling
+    (the motion model jitters r by ``radius_sigma``). For a scan, each sensor of the hand (``sensors``:
+    the probe tip first, then e.g. the pads that sweep beside it) moves along its own line, parallel to
+    the probe's; the disk predicts at which progress along the scan each sensor would first touch it
+    (where the line enters the disk grown by the sensor's radius), or never.
+
+    * A contact felt by sensor f at progress T: a particle whose f touches within ``contact_sigma`` of T
+      weighs exp(-d^2 / 2 sigma^2), at least ``stray_weight`` (a touch the disk does not explain: another
+      shape, a pushed object); each other sensor the disk makes touch earlier (by more than ``lead``)
+      multiplies it by ``miss_weight``.
+    * A free scan (or the free part up to where the arm stopped short): each sensor the disk makes touch
+      within the swept part multiplies by ``miss_weight`` (a light object can slide away unfelt).
+
+    Unlike the occupancy model the contact is the object's *surface*: with contacts from several lines
+    and both directions the disk's radius is found with its centre, where a fixed offset would put every
+    centre 3 cm past its contact whatever the object's size (a 10 x 7 cm slab touched at its corners).
+    """
+
+    sensors: tuple[Sensor, ...] = (Sensor(),)
+    radius_range: tuple[float, float] = (0.01, 0.07)
+    radius_sigma: float = 0.002
+    contact_sigma: float = 0.006
+    miss_weight: float = 0.1
+    stray_weight: float = 1.0 / 30.0
+    lead: float = 0.01
+    inject: float = 0.3
+    """Sensor resetting: when the belief explains a contact poorly (the mean factor of the particles, i.e.
+    the observation's likelihood under the belief relative to a perfect match, is below ``inject_below``),
+    this fraction of the particles is drawn anew from the contact alone (disks that this sensor touches
+    there); the object moved unfelt, e.g. a light one pushed along a free scan. 0 = never."""
+    inject_below: float = 0.2
+
+    def __post_init__(self) -> None:
+        if not (0 <= self.inject < 1 and 0 <= self.inject_below <= 1):
+            raise ValueError("inject must be in [0, 1), inject_below in [0, 1]")
+        lo, hi = self.radius_range
+        if not 0 < lo <= hi:
+            raise ValueError(f"radius_range must be 0 < lo <= hi, got {self.radius_range!r}")
+        if not self.sensors:
+            raise ValueError("DiskModel needs at least one sensor")
+        if not (self.contact_sigma > 0 and 0 < self.miss_weight <= 1 and 0 < self.stray_weight <= 1):
+            raise ValueError("contact_sigma must be > 0, miss_weight and stray_weight in (0, 1]")
+        if self.radius_sigma < 0 or self.lead < 0:
+            raise ValueError("radius_sigma and lead must be >= 0")
+
+
+def disk_likelihood(particles: FloatArray, radii: FloatArray, scan: ScanResult, model: DiskModel) -> FloatArray:
+    """Per-particle weight factors (n,) float32 of the :class:`DiskModel` for ``scan``."""
+    if not 0 <= scan.finger < len(model.sensors):
+        raise ValueError(f"scan.finger {scan.finger} is not a sensor of the model ({len(model.sensors)} sensors)")
+    ax, ay = scan.start
+    ux, uy = scan.direction
+    px = particles[:, 0] - np.float32(ax)
+    py = particles[:, 1] - np.float32(ay)
+    along = px * np.float32(ux) + py * np.float32(uy)
+    left = py * np.float32(ux) - px * np.float32(uy)
+    if scan.contact is None:
+        t_stop = float(np.hypot(scan.end[0] - ax, scan.end[1] - ay))
+    else:
+        f = model.sensors[scan.finger]
+        t_stop = (scan.contact[0] - ax) * ux + (scan.contact[1] - ay) * uy + f.back
+    factor = np.ones(particles.shape[0], np.float32)
+    miss, lead = np.float32(model.miss_weight), np.float32(model.lead)
+    for g, sensor in enumerate(model.sensors):
+        grown = radii + np.float32(sensor.radius)
+        d = left - np.float32(sensor.side)
+        chord2 = grown * grown - d * d
+        half = np.sqrt(np.maximum(chord2, np.float32(0.0)))
+        centre = along + np.float32(sensor.back)  # progress at which this sensor passes the centre
+        touches = (chord2 > 0) & (centre + half > 0)  # the line meets the disk, not all behind the start
+        t_touch = np.maximum(centre - half, np.float32(0.0))
+        if scan.contact is not None and g == scan.finger:
+            z = (t_touch - np.float32(t_stop)) / np.float32(model.contact_sigma)
+            match = np.where(touches, np.exp(np.float32(-0.5) * z * z), np.float32(0.0))
+            factor *= np.maximum(match, np.float32(model.stray_weight))
+        else:
+            factor[touches & (t_touch < np.float32(t_stop) - lead)] *= miss
+    return factor
+
+
+def disks_touching(scan: ScanResult, model: DiskModel, n: int,
+                   rng: np.random.Generator) -> tuple[FloatArray, FloatArray]:
+    """``n`` object disks (centres (n, 2), radii (n,)) that the scan's contact sensor touches exactly where
+    it stopped: radius from the model's range, the touch anywhere across the disk's leading edge (the
+    centre lies sqrt(R^2 - d^2) ahead of the contact and d to its side, R = radius + the sensor's)."""
+    assert scan.contact is not None
+    f = model.sensors[scan.finger]
+    lo, hi = model.radius_range
+    r = (lo + rng.random(n) * (hi - lo)).astype(np.float32)
+    grown = r + f.radius
+    d = (rng.random(n) * 2.0 - 1.0) * grown
+    ahead = np.sqrt(np.maximum(grown * grown - d * d, 0.0))
+    ux, uy = scan.direction
+    cx = scan.contact[0] + ahead * ux - d * uy
+    cy = scan.contact[1] + ahead * uy + d * ux
+    return np.stack([cx, cy], axis=1).astype(np.float32), r
+
+
 class ParticleFilter:
     """Belief over the object's (x, y) in a rectangular workspace, updated one line scan at a time.
 
@@ -256,7 +372,7 @@ class ParticleFilter:
         motion_sigma: float = 0.005,
         touched_sigma: float | None = None,
         push_distance: float = 0.0,
-        model: MeasurementModel | None = None,
+        model: MeasurementModel | DiskModel | None = None,
         rng: np.random.Generator | int | None = None,
     ) -> None:
         center = _point(box_center, "box_center")
@@ -282,7 +398,10 @@ class ParticleFilter:
         self._hi: FloatArray = (np.asarray(center, dtype=np.float32) + half).astype(np.float32)
         self._xy: FloatArray = np.empty((2, self.n_particles), dtype=np.float32)  # (2, n): contiguous axes
         self._weights: FloatArray = np.empty(self.n_particles, dtype=np.float32)
+        self._r: FloatArray | None = None  # object radius per particle (DiskModel only)
         self.n_scans = 0
+        self.injected = 0
+        """Scans after which particles were drawn anew from the contact (DiskModel.inject)."""
         self.history: list[ScanResult] = []
         self.reset()
 
@@ -302,6 +421,11 @@ class ParticleFilter:
         """The particle positions (n, 2) float32: a view of the filter's own (2, n) array, do not write."""
         return self._xy.T
 
+
+    @property
+    def radii(self) -> FloatArray | None:
+        """The object radius per particle (n,) float32 with the :class:`DiskModel`, else None."""
+        return self._r
 
     @property
     def weights(self) -> FloatArray:
@@ -377,6 +501,7 @@ class ParticleFilter:
             spread=self.spread,
             ess=self.ess,
             n_scans=self.n_scans,
+            radii=None if self._r is None else self._r.copy(),
         )
 
     # ----------------------------------------------------------------- steps
@@ -385,8 +510,18 @@ class ParticleFilter:
         u = self.rng.random((2, self.n_particles), dtype=np.float32)
         self._xy = self._lo[:, None] + u * (self._hi - self._lo)[:, None]
         self._weights = np.full(self.n_particles, 1.0 / self.n_particles, dtype=np.float32)
+        self._reset_radii()
         self.n_scans = 0
+        self.injected = 0
         self.history = []
+
+    def _reset_radii(self) -> None:
+        if isinstance(self.model, DiskModel):
+            lo, hi = self.model.radius_range
+            self._r = (np.float32(lo) + self.rng.random(self.n_particles, dtype=np.float32)
+                       * np.float32(hi - lo)).astype(np.float32)
+        else:
+            self._r = None
 
     def set_belief(self, particles: npt.ArrayLike, weights: npt.ArrayLike | None = None) -> None:
         """Replace the belief, e.g. with a prior from vision: particles (n, 2) inside the box (clipped),
@@ -405,10 +540,17 @@ class ParticleFilter:
             w *= np.float32(1.0 / total)
         self.n_particles = p.shape[0]
         self._xy, self._weights = np.ascontiguousarray(p.T), w
+        self._reset_radii()
 
     def predict(self, sigma: float | None = None) -> None:
         """Motion model: x_t ~ N(x_{t-1}, sigma^2 I) (default ``motion_sigma``), reflected at the walls."""
         sigma = self.motion_sigma if sigma is None else float(sigma)
+        if self._r is not None and isinstance(self.model, DiskModel) and self.model.radius_sigma > 0:
+            lo, hi = (np.float32(v) for v in self.model.radius_range)
+            r = self._r + np.float32(self.model.radius_sigma) * self.rng.standard_normal(
+                self.n_particles, dtype=np.float32)
+            r = lo + np.abs(r - lo)  # reflected into the range
+            self._r = np.clip(hi - np.abs(hi - r), lo, hi)
         if sigma == 0.0:
             return
         noise = self.rng.standard_normal((2, self.n_particles), dtype=np.float32)
@@ -431,6 +573,14 @@ class ParticleFilter:
 
     def likelihood(self, scan: ScanResult) -> FloatArray:
         """Weight factors (n,) of the measurement model for ``scan`` at the current particles."""
+        if isinstance(self.model, DiskModel):
+            assert self._r is not None
+            factor = disk_likelihood(self.particles, self._r, scan, self.model)
+            # the object stands inside the box: a disk through a wall (by more than 5 mm) is unlikely
+            r, tol = self._r, np.float32(0.005)
+            out = ((self._xy - r < self._lo[:, None] - tol) | (self._xy + r > self._hi[:, None] + tol)).any(axis=0)
+            factor[out] *= np.float32(self.model.miss_weight)
+            return factor
         return measurement_likelihood(self.particles, scan, self.model)
 
     def weigh(self, scan: ScanResult) -> FloatArray:
@@ -447,9 +597,7 @@ class ParticleFilter:
 
     def resample(self) -> None:
         """Systematic resampling; the weights become uniform."""
-        idx = systematic_resample(self._weights, self.rng)
-        self._xy = np.take(self._xy, idx, axis=1)
-        self._weights = np.full(self.n_particles, 1.0 / self.n_particles, dtype=np.float32)
+        self._resample_to(self.n_particles)
 
     def update(self, scan: ScanResult) -> None:
         """One step of Algorithm 1: motion model, measurement model, resampling. After a scan that touched
@@ -460,7 +608,37 @@ class ParticleFilter:
         if touched and self.push_distance > 0:
             last = self.history[-1]
             self.push((last.end[0] - last.start[0], last.end[1] - last.start[1]), self.push_distance)
-        self.weigh(scan)
+        prior = self._weights
+        factor = self.weigh(scan)
+        m = self.model
+        if isinstance(m, DiskModel) and scan.contact is not None and m.inject > 0:
+            explained = float(np.dot(prior.astype(np.float64), factor))
+            if explained < m.inject_below:
+                self._inject(scan, m)
+                self.injected += 1
         self.resample()
         self.n_scans += 1
         self.history.append(scan)
+
+    def _inject(self, scan: ScanResult, model: DiskModel) -> None:
+        """Sensor resetting: a fraction ``model.inject`` of the mass goes to disks drawn from the contact
+        alone; the resampling that follows brings the set back to ``n_particles``."""
+        k = max(1, int(round(model.inject * self.n_particles)))
+        xy, r = disks_touching(scan, model, 4 * k, self.rng)
+        np.clip(xy, self._lo, self._hi, out=xy)
+        # of those, k drawn by how well they explain the whole scan (no other sensor touching them first)
+        pick = systematic_resample(disk_likelihood(xy, r, scan, model), self.rng, k)
+        xy, r = xy[pick], r[pick]
+        assert self._r is not None
+        w = np.concatenate([self._weights * np.float32(1.0 - model.inject),
+                            np.full(k, model.inject / k, np.float32)])
+        self._xy = np.ascontiguousarray(np.concatenate([self._xy, xy.T], axis=1))
+        self._r = np.concatenate([self._r, r])
+        self._weights = w
+
+    def _resample_to(self, n: int) -> None:
+        idx = systematic_resample(self._weights, self.rng, n)
+        self._xy = np.ascontiguousarray(np.take(self._xy, idx, axis=1))
+        if self._r is not None:
+            self._r = self._r[idx]
+        self._weights = np.full(n, 1.0 / n, dtype=np.float32)

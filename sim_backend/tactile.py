@@ -194,6 +194,12 @@ class SimTactileSensors(Lifecycle):
         self._next_k = k
         self._prev_raw, self._prev_t = cur, t
 
+    def reseed(self, rng: np.random.Generator) -> None:
+        """Draw the noise from ``rng`` from now on (the bias stays): an episode's own stream, so that one
+        episode of a run can be re-run alone with the same sensor noise."""
+        self._rng = rng
+        self._noise, self._noise_i = [], 0
+
     def _noise_row(self) -> list[float]:
         if self._noise_i >= len(self._noise):
             self._noise = (float(self.cfg.noise_std) * self._rng.standard_normal((NOISE_BLOCK, 9))).tolist()

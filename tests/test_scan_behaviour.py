@@ -87,7 +87,7 @@ POST = (0.655, 0.0, 0.02)
 there, and the line run from its other end meets it."""
 
 
-def fake_setup(n_scans: int = 2, post: bool = False, motion: ProbeMotion | None = None):
+def fake_setup(n_scans: int = 2, post: bool = False, motion: ProbeMotion | None = None, light: bool = False):
     probe = probe_geometry()
     robot = fake_robot(speed=0.1)
     robot.connect()
@@ -101,7 +101,9 @@ def fake_setup(n_scans: int = 2, post: bool = False, motion: ProbeMotion | None 
         tx, ty = probe.tip_of(pose)
         x, y, r = DISK
         depth = r - math.hypot(tx - x, ty - y)
-        if tip_z < FLOOR + 0.05 and depth > 0:  # a touch on A's shell, rising with the depth
+        if light and tip_z < FLOOR + 0.05 and depth > 0:  # a light object slides ahead on 0.2 N
+            out[0:4] = (0.2, 0.0, 0.0, -0.2)  # along A's push axis, -z of its sensor
+        elif tip_z < FLOOR + 0.05 and depth > 0:  # a touch on A's shell, rising with the depth
             out[0:4] = (2000 * depth, 0.0, 0.0, 2000 * depth)
         if post:
             x, y, r = POST
@@ -189,6 +191,22 @@ def test_fake_scan_blocked_descent_retries_the_line_reversed() -> None:
     assert scan.skipped == 0
     hovers = [xyz for k, xyz in targets if k == "to"]
     assert len(hovers) == 2 and hovers[1][0] > hovers[0][0]
+
+
+@pytest.mark.parametrize("alarm", [0.0, 2.0])
+def test_a_light_push_below_both_thresholds_is_felt_by_the_push_detector_only(alarm: float) -> None:
+    """0.2 N along A's push axis: under the 1 N and the 0.35 N (mean) thresholds; the CUSUM with a 0.1 N
+    drift passes 2.0 after 20 samples (0.2 s, 2 cm at 0.1 m/s)."""
+    scan, robot, probe, _ = fake_setup(n_scans=2, motion=ProbeMotion(push_alarm=alarm), light=True)
+    phases_of(scan, robot)
+    hit = scan.bb.probes[1]["contact"]
+    if alarm == 0.0:
+        assert hit is None
+        return
+    assert hit is not None and scan.bb.probes[1]["finger"] == "A"
+    x, y, r = DISK
+    rim = x + math.sqrt(r * r - (hit[1] - y) ** 2)  # where the probe met the disk (the line runs -x)
+    assert 0.015 < rim - hit[0] < 0.03
 
 
 # --- (3) clip_line --------------------------------------------------------------------------------------
