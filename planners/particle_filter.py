@@ -210,22 +210,28 @@ class MeasurementModel:
                    contact_offset=0.0)
 
 
+def _line_frame(particles: FloatArray, scan: ScanResult) -> tuple[FloatArray, FloatArray]:
+    """Particles (n, 2) in the scan's frame: the distance along it from its start, and to its left."""
+    ux, uy = (np.float32(v) for v in scan.direction)
+    px = particles[:, 0] - np.float32(scan.start[0])
+    py = particles[:, 1] - np.float32(scan.start[1])
+    return px * ux + py * uy, py * ux - px * uy
+
+
+def _line_length(scan: ScanResult) -> float:
+    return float(np.hypot(scan.end[0] - scan.start[0], scan.end[1] - scan.start[1]))
+
+
 def measurement_likelihood(
     particles: FloatArray, scan: ScanResult, model: MeasurementModel | None = None
 ) -> FloatArray:
     """Per-particle weight factors (n,) float32 of the occupancy measurement model (see module doc)."""
     m = model if model is not None else MeasurementModel()
     p = particles
-    ax, ay = scan.start
     ux, uy = scan.direction
-    px = p[:, 0] - np.float32(ax)
-    py = p[:, 1] - np.float32(ay)
-    along = px * np.float32(ux) + py * np.float32(uy)
-    perp = px * np.float32(uy) - py * np.float32(ux)
-    if scan.contact is None:
-        t_end = float(np.hypot(scan.end[0] - ax, scan.end[1] - ay))
-    else:
-        t_end = scan.swept_length
+    along, left = _line_frame(p, scan)
+    perp = -left
+    t_end = scan.swept_length if scan.contact is not None else _line_length(scan)
     overshoot = along - np.clip(along, np.float32(0.0), np.float32(t_end))
     free = overshoot * overshoot + perp * perp < np.float32(m.free_radius * m.free_radius)
     if scan.contact is not None:
@@ -307,12 +313,9 @@ def disk_likelihood(particles: FloatArray, radii: FloatArray, scan: ScanResult, 
         raise ValueError(f"scan.finger {scan.finger} is not a sensor of the model ({len(model.sensors)} sensors)")
     ax, ay = scan.start
     ux, uy = scan.direction
-    px = particles[:, 0] - np.float32(ax)
-    py = particles[:, 1] - np.float32(ay)
-    along = px * np.float32(ux) + py * np.float32(uy)
-    left = py * np.float32(ux) - px * np.float32(uy)
+    along, left = _line_frame(particles, scan)
     if scan.contact is None:
-        t_stop = float(np.hypot(scan.end[0] - ax, scan.end[1] - ay))
+        t_stop = _line_length(scan)
     else:
         f = model.sensors[scan.finger]
         t_stop = (scan.contact[0] - ax) * ux + (scan.contact[1] - ay) * uy + f.back
