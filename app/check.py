@@ -50,6 +50,14 @@ def _reason(e: HalError, where: str) -> str:
     return text
 
 
+def _disconnect_quietly(device: Any) -> None:
+    """Disconnect after a check; a failure there is dropped: the problem that matters is already reported."""
+    try:
+        device.disconnect()
+    except HalError:
+        pass
+
+
 def _say(status: str, text: str) -> None:
     print(f"  {status:<4}{text}", flush=True)
 
@@ -72,10 +80,7 @@ def check_arm(arm: Any, *, fail: Callable[[str], CheckFailed]) -> None:
     except HalError as e:
         raise fail(_reason(e, arm.where)) from e
     finally:
-        try:
-            arm.disconnect()
-        except HalError:
-            pass  # the problem that matters is already being reported
+        _disconnect_quietly(arm)
         arm.close()
 
 
@@ -111,10 +116,7 @@ def check_gripper(gripper: Any, *, activate: bool, fail: Callable[[str], CheckFa
     except HalError as e:
         raise fail(_reason(e, gripper.where)) from e
     finally:
-        try:
-            gripper.disconnect()
-        except HalError:
-            pass  # the problem that matters is already being reported
+        _disconnect_quietly(gripper)
 
 
 def check_sensors(sensors: Any, *, seconds: float, fail: Callable[[str], CheckFailed]) -> None:
@@ -158,10 +160,7 @@ def check_sensors(sensors: Any, *, seconds: float, fail: Callable[[str], CheckFa
     except HalError as e:
         raise fail(_reason(e, "")) from e
     finally:
-        try:
-            sensors.disconnect()
-        except HalError:
-            pass
+        _disconnect_quietly(sensors)
 
 
 def run_checks(cfg: Config, *, seconds: float, activate: bool, only: str | None) -> int:

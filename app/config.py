@@ -115,7 +115,7 @@ class LocalizationConfig:
     free_weight: float = spec(0.1, lo=1e-6, hi=1.0, doc="factor for particles on the free path")
     contact_weight: float = spec(30.0, lo=1.0, hi=1000.0, doc="factor for particles near the contact")
     contact_offset: float = spec(0.03, lo=0.0, hi=0.2, doc="m past the contact for the up-weighted disc (0 = paper)")
-    model: str = spec("occupancy", choices=("occupancy", "disk"),
+    model: str = spec("disk", choices=("occupancy", "disk"),
                       doc="measurement model: the paper's occupancy bands, or object disks with a radius")
     radius_min: float = spec(0.01, lo=0.001, hi=0.2, doc="disk model: smallest object radius, m")
     radius_max: float = spec(0.07, lo=0.001, hi=0.3, doc="disk model: largest object radius, m")
@@ -148,7 +148,7 @@ class ScanSection:
     rest_s: float = spec(0.2, lo=0.0, hi=5.0, doc="s at the hover after the tare: the sensors' rest reading")
     target_spread: float = spec(0.03, lo=0.0, hi=1.0, doc="m: scan on (by information) while the belief is wider")
     push_drift: float = spec(0.1, lo=0.0, hi=10.0, doc="N: push detector (CUSUM) drift, about half the push")
-    push_alarm: float = spec(0.0, lo=0.0, hi=100.0, doc="N: push detector alarm (0 = off)")
+    push_alarm: float = spec(2.0, lo=0.0, hi=100.0, doc="N: push detector alarm (0 = off)")
     max_scans: int = spec(14, lo=1, hi=500, doc="lines of one localization at most, extra ones included")
 
 

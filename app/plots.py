@@ -15,6 +15,18 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
 
+def _save(fig: Any, path: str | Path, title: str, dpi: int) -> Path:
+    """Title, layout, write the PNG (its folder made as needed), close the figure."""
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def plot_beliefs(path: str | Path, probes: Sequence[Mapping[str, Any]], beliefs: Sequence[Any],
                  box_center: Sequence[float], box_size: Sequence[float],
                  true_xy: Sequence[float] | None = None, title: str = "",
@@ -60,14 +72,7 @@ def plot_beliefs(path: str | Path, probes: Sequence[Mapping[str, Any]], beliefs:
         ax.set_xlim(cx - sx / 2 - 0.02, cx + sx / 2 + 0.02)
         ax.set_ylim(cy - sy / 2 - 0.02, cy + sy / 2 + 0.02)
         ax.tick_params(labelsize=6)
-    if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, title, dpi=110)
 
 
 FINGERS = ("A", "B", "C")
@@ -110,11 +115,4 @@ def plot_interactions(path: str | Path, interactions: Sequence[Mapping[str, Any]
             if img is not None:
                 fa.imshow(img)
             fa.set_title(ev, fontsize=8)
-    if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(fig, path, title, dpi=90)

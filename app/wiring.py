@@ -27,10 +27,10 @@ DEVICES = ("arm", "gripper", "sensors", "camera")
 
 
 def episode_rng(seed: int, index: int) -> np.random.Generator:
-    """The random stream of episode ``index`` of a run with ``seed``: object placement and policies. Its
-    own stream per episode, so episode i meets the same object at the same pose whatever the policies
-    drew before it (runs of two pipelines compare episode by episode), and one episode can be re-run
-    alone."""
+    """The random stream of episode ``index`` of a run with ``seed``: object placement, policies and (in
+    simulation) the sensor noise. Its own stream per episode, so episode i meets the same object at the
+    same pose whatever the policies drew before it (runs of two pipelines compare episode by episode),
+    and one episode can be re-run alone."""
     return np.random.default_rng([int(seed), int(index)])
 
 

@@ -88,14 +88,20 @@ class ProbeMotion:
     """N: the push detector, a one-sided CUSUM per finger on the force along its push axis (less the rest
     reading), S = max(0, S + f - push_drift); about half the smallest push to detect."""
     push_alarm: float = 0.0
-    """N: a touch when that sum passes this (0 = no push detector). With the 0.2 N sensor noise, 2.0 N
-    gives a false touch about once in 1,400 s of sweeping per finger and finds a steady 0.2 N push
-    in about 0.2 s."""
+    """N: a touch when that sum passes this (0 = no push detector). With the simulator's 0.2 N sensor
+    noise, 2.0 N feels a steady 0.2 N push after 0.18 s (median) and gives one false touch per 760-910 s
+    of sweeping per finger (``bench/bench_push_detector.py``)."""
     target_spread: float = 0.0
     """m: after the planned lines, keep scanning (the most informative line each time) while the belief's
     spread is above this, e.g. when the object rolled away after a touch; 0 = never."""
     max_scans: int = 0
     """The most lines of a localization, the extra ones included."""
+
+
+def push_cusum(total: np.ndarray, push: np.ndarray, drift: float) -> np.ndarray:
+    """One step of the push detector, a one-sided CUSUM per finger: S = max(0, S + push - drift), with
+    ``push`` the force along each finger's push axis less its rest reading (N)."""
+    return np.maximum(0.0, total + push - drift)
 
 
 def clip_line(line: ScanLine, lo: tuple[float, float], hi: tuple[float, float], probe: ProbeGeometry,
@@ -127,6 +133,11 @@ def clip_line(line: ScanLine, lo: tuple[float, float], hi: tuple[float, float], 
     return ScanLine((sx + t_lo * ux, sy + t_lo * uy), (sx + t_hi * ux, sy + t_hi * uy), line.z)
 
 
+def _forces(sample: Any) -> np.ndarray:
+    """(Fx, Fy, Fz) of each finger A, B, C, (3, 3), from a 12-value sample (F, Fx, Fy, Fz per finger)."""
+    return sample.values.reshape(3, 4)[:, 1:]
+
+
 class ScanWorkspace(HardwareBehaviour):
     """Scan: line scans of the scan plane until contact (fingertip force above the threshold) or the end
     of the line, each folded into the particle filter. The next line comes from the planner (the paper's
@@ -154,6 +165,8 @@ class ScanWorkspace(HardwareBehaviour):
         self.motion = motion or ProbeMotion()
         self.box_center, self.box_size, self.floor_z = box_center, box_size, floor_z
         self.probe_index = "ABC".index(scan_cfg.probe_finger)
+        use_push = bool(probe.push_axes) and self.motion.push_alarm > 0
+        self.push_axes = np.asarray(probe.push_axes, float) if use_push else None
         self.keys(write=("belief", "probes", "beliefs", "estimate", "spread"))
         self.rng: np.random.Generator | None = None
 
@@ -232,11 +245,10 @@ class ScanWorkspace(HardwareBehaviour):
                 self.rest_until = self.robot.clock.now() + self.motion.rest_s
                 self.phase = "rest"
         elif self.phase == "rest":  # the rest reading: what the sensors read with nothing touching
-            self.rest += [smp.values.reshape(3, 4)[:, 1:] for smp in sensors.read()]
+            self.rest += [_forces(smp) for smp in sensors.read()]
             if self.robot.clock.now() >= self.rest_until:
-                self.baseline = np.mean(self.rest, axis=0) if self.rest else np.zeros((3, 3))
+                self.baseline = self._rest_reading(np.zeros((3, 3)))
                 self.window: deque[np.ndarray] = deque(maxlen=max(1, self.motion.light_window))
-                self.cusum = np.zeros(3)
                 assert self.line is not None
                 self.goal = self._palm_xyz(*self.line.start)
                 self._move(self.goal, self.motion.descent_speed)
@@ -254,7 +266,7 @@ class ScanWorkspace(HardwareBehaviour):
             elif not arm.is_moving():
                 assert self.line is not None
                 # nothing touched on the way down: those samples join the rest reading
-                self.baseline = np.mean(self.rest, axis=0) if self.rest else self.baseline
+                self.baseline = self._rest_reading(self.baseline)
                 self.cusum = np.zeros(3)
                 self.path = [self._tip()]
                 self.goal = self._palm_xyz(*self.line.end)
@@ -315,24 +327,27 @@ class ScanWorkspace(HardwareBehaviour):
             return finger
         k = self.window.maxlen or 1
         m = self.motion
-        axes = np.asarray(self.probe.push_axes, float) if self.probe.push_axes and m.push_alarm > 0 else None
         for smp in samples:
-            vec = smp.values.reshape(3, 4)[:, 1:]
+            vec = _forces(smp)
             if rest:
                 self.rest.append(vec)
-            self.window.append(vec - self.baseline)
+            rel = vec - self.baseline
+            self.window.append(rel)
             if len(self.window) >= k:
                 mean = np.linalg.norm(np.mean(self.window, axis=0), axis=1)
                 finger = int(np.argmax(mean))
                 if mean[finger] > m.light_threshold:
                     return finger
-            if axes is not None and not rest:
-                push = np.einsum("fk,fk->f", vec - self.baseline, axes)
-                self.cusum = np.maximum(0.0, self.cusum + push - m.push_drift)
+            if self.push_axes is not None and not rest:
+                self.cusum = push_cusum(self.cusum, np.einsum("fk,fk->f", rel, self.push_axes), m.push_drift)
                 finger = int(np.argmax(self.cusum))
                 if self.cusum[finger] > m.push_alarm:
                     return finger
         return None
+
+    def _rest_reading(self, default: np.ndarray) -> np.ndarray:
+        """The mean of the samples taken with nothing touching (the rest, then the descent), per finger."""
+        return np.mean(self.rest, axis=0) if self.rest else default
 
     def _tip(self) -> tuple[float, float]:
         assert self.robot is not None

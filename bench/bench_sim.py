@@ -72,7 +72,7 @@ def measure(names: tuple[str, ...], n: int, seed: int) -> list[Timing]:
         spent[0] += time.perf_counter() - t
 
     world.client.stepSimulation = timed_step  # instance attribute: world.step() picks it up
-    out = []
+    out: list[Timing] = []
     try:
         for name in names:
             rng = np.random.default_rng([seed, len(out)])

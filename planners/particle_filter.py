@@ -157,12 +157,12 @@ def systematic_resample(
 
 
 def reflect_into_box(xy: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
-    """Reflect points (n, 2) at the box walls into [lo, hi], in place (returned).
+    """Reflect points (n, d) at the box walls into [lo, hi] (d values each), in place (returned).
 
     One reflection per wall, then a clip for the rare point that would need two (a jump larger than the
-    box). Works column by column, so a (2, n) array seen as its transpose is processed contiguously.
+    box). Works column by column, so a (d, n) array seen as its transpose is processed contiguously.
     """
-    for k in range(2):
+    for k in range(xy.shape[1]):
         col = xy[:, k]
         a, b = np.float32(lo[k]), np.float32(hi[k])
         np.subtract(col, a, out=col)
@@ -548,12 +548,12 @@ class ParticleFilter:
     def predict(self, sigma: float | None = None) -> None:
         """Motion model: x_t ~ N(x_{t-1}, sigma^2 I) (default ``motion_sigma``), reflected at the walls."""
         sigma = self.motion_sigma if sigma is None else float(sigma)
-        if self._r is not None and isinstance(self.model, DiskModel) and self.model.radius_sigma > 0:
-            lo, hi = (np.float32(v) for v in self.model.radius_range)
+        if isinstance(self.model, DiskModel) and self.model.radius_sigma > 0:
+            assert self._r is not None
             r = self._r + np.float32(self.model.radius_sigma) * self.rng.standard_normal(
                 self.n_particles, dtype=np.float32)
-            r = lo + np.abs(r - lo)  # reflected into the range
-            self._r = np.clip(hi - np.abs(hi - r), lo, hi)
+            lo, hi = self.model.radius_range
+            self._r = reflect_into_box(r[:, None], np.array([lo], np.float32), np.array([hi], np.float32))[:, 0]
         if sigma == 0.0:
             return
         noise = self.rng.standard_normal((2, self.n_particles), dtype=np.float32)
