@@ -82,7 +82,7 @@ scan:
   light_window: 15          # samples (0.15 s at 100 Hz): 0.05 N of noise left in that mean
   rest_s: 0.2               # s resting at the hover after the tare: with the descent's samples, the rest reading
   push_drift: 0.1           # N: the push detector, a CUSUM per finger on the force along its push axis
-  push_alarm: 2.0           # N: that sum's touch level (0 = off): finds a steady 0.2 N push in 0.2 s
+  push_alarm: 2.0           # N: that sum's touch level (0 = off): a 0.2 N push felt in 0.18 s (bench/)
   target_spread: 0.03       # m: after the n_scans lines, scan on (most informative line) while the belief is wider
   max_scans: 14             # lines of one localization at most, those extra ones included
 
