@@ -63,7 +63,9 @@ def test_collision_model_knows_the_table_the_walls_and_the_robot(mp: MotionPlann
 
 @pytest.mark.parametrize("planner", ["rrtconnect", "est"])
 def test_plans_from_the_tuck_around_the_walls_to_grasp_poses(planner: str, mp: MotionPlanner) -> None:
-    planner_ = mp if planner == "rrtconnect" else _planner("est")
+    # EST's paths are checked here, not its speed (bench/bench_planning.py): a wall-clock budget of 1 s per
+    # attempt failed 1 run in 5 on a busy 2-core machine (3 attempts used up), so it gets 5 s
+    planner_ = mp if planner == "rrtconnect" else _planner("est", time_limit=5.0)
     try:
         q = np.array(STOW)
         for goal in GOALS[:3] if planner == "rrtconnect" else GOALS[:2]:
