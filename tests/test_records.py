@@ -33,7 +33,7 @@ def episode(rng: np.random.Generator, eid: str = "0001") -> EpisodeEntry:
                          object_pose=(0.7, 0.0, 0.75, 0.5 + j))
         for j, k in enumerate(["initial", "regrasp"])
     ]
-    probes = [{"start": (0.55, -0.1), "end": (0.55, 0.1), "z": 0.74, "contact": (0.55, 0.02),
+    probes = [{"start": (0.55, -0.1), "end": (0.55, 0.1), "z": 0.74, "contact": (0.55, 0.02), "finger": "B",
                "path": np.array([[0.55, -0.1], [0.55, 0.02]], np.float32)},
               {"start": (0.6, 0.1), "end": (0.6, -0.1), "z": 0.74, "contact": None,
                "path": np.array([[0.6, 0.1], [0.6, 0.0], [0.6, -0.1]], np.float32)}]
@@ -55,6 +55,7 @@ def test_what_is_written_reads_back_equal(tmp_path: Path) -> None:
     assert e["localization_error"] == pytest.approx(0.014)
     np.testing.assert_allclose(e["probes"]["contact"][0], (0.55, 0.02))
     assert np.isnan(e["probes"]["contact"][1]).all()
+    assert e["probes"]["finger"].tolist() == [b"B", b""]  # the second probe has no finger: a free scan
     idx = e["probes"]["path_index"]
     np.testing.assert_array_equal(e["probes"]["path"][idx[1]:idx[2]], ep.probes[1]["path"])
     np.testing.assert_array_equal(e["beliefs"]["particles"][0], ep.beliefs[0].particles)

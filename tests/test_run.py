@@ -63,6 +63,10 @@ def test_an_episode_runs_end_to_end_and_is_recorded(tmp_path: Path, short, capsy
     assert record["n_trials"] == ep["trials"] and record["outcome"] == ep["outcome"]
     scans = record["probes"]["start"].shape[0]
     assert 1 <= scans <= 4 and record["beliefs"]["particles"].shape == (scans, 1000, 2)
+    touched = ~np.isnan(record["probes"]["contact"][:, 0])
+    fingers = record["probes"]["finger"]
+    assert touched.any() and all(f in (b"A", b"B", b"C") for f in fingers[touched])  # who felt each contact
+    assert all(f == b"" for f in fingers[~touched])
     first = record["interactions"][0]
     assert first["kind"] == "initial" and first["haptics"].shape[1] == 12 and first["haptics"].shape[0] > 300
     assert (Path(report["run_dir"]) / "run.log").read_text().count("episode 0") == 1
