@@ -14,6 +14,21 @@ BOUNDS_TOLERANCE = 0.002
 must not be refused because closing fingers nudged the palm a fraction of a millimetre past a bound."""
 
 
+TRANSIT_CLEARANCE = 0.02
+"""m the open fingertips keep above the walls and the object when the hand crosses the box."""
+
+
+def transit_palm_z(table_z: float, transit_height: float, wall_top_z: float, finger_reach: float,
+                   max_palm_height: float, object_top_z: float | None = None) -> float:
+    """The palm-underside height for crossing the box, the same for every arm: ``transit_height`` above the
+    table, raised until the open fingertips (``finger_reach`` below the palm) clear the walls and, when it
+    is known, the object's top by ``TRANSIT_CLEARANCE``; at most ``max_palm_height`` above the table."""
+    z = max(table_z + transit_height, wall_top_z + finger_reach + TRANSIT_CLEARANCE)
+    if object_top_z is not None:
+        z = max(z, object_top_z + finger_reach + TRANSIT_CLEARANCE)
+    return min(z, table_z + max_palm_height)
+
+
 def box_bounds(workspace: Any) -> tuple[float, float, float, float]:
     """Inner extent of the packaging box of a :class:`~gws.app.config.WorkspaceConfig`: x0, x1, y0, y1."""
     (cx, cy), (sx, sy) = workspace.center, workspace.size
