@@ -4,7 +4,7 @@
 
 1. Frames per second of :class:`gws.hal.optoforce.frames.StreamParser` against a straightforward parser in the
    same run (one ``struct.unpack`` and one ``sum`` per frame, byte-by-byte header search, as the small
-   ``optoforce`` package does), fed in chunks of 2, 10 and 100 frames (a reader thread that wakes every 2 ms
+   ``optoforce`` package does), fed in chunks of 1, 2, 10 and 100 frames (a reader thread that wakes every 2 ms
    gets ~2 frames of a 1 kHz DAQ; a slow consumer gets many). Printed: frames/s of both, the ratio, and the
    share of one core that 3 sensors at 1 kHz (3000 frames/s) take. The same for the whole decode path of the
    driver (parse, timestamp, counts to newtons, align, samples).
@@ -153,7 +153,8 @@ class ReplayClock:
 
 def driver_frames_per_second(chunk: int, seconds: float) -> float:
     """The whole driver on a 1 kHz 4-channel stream: pump per chunk (the reader thread's share), read()
-    every 10 ms of stream (the consumer's share: decode, stamp, newtons, samples)."""
+    every 10 ms of stream (the consumer's share: decode, stamp, newtons, samples). ``read()`` pumps once
+    itself, so ``every - 1`` pumps go before it: ``every`` chunks of ``chunk`` frames = 10 ms per read()."""
     data = b"".join(encode_frame(Layout.FOUR_CHANNELS, i, 0, [100 + i % 7] * 12) for i in range(65536))
     clock = ReplayClock()
     link = ReplayLink(data, chunk * FRAME_34, clock)
@@ -163,7 +164,7 @@ def driver_frames_per_second(chunk: int, seconds: float) -> float:
     every = max(1, 10 // chunk)
     n, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
-        for _ in range(every):
+        for _ in range(every - 1):
             port.pump()
         n += len(sensors.read())
     fps = n / (time.perf_counter() - t0)

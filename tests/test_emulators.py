@@ -42,8 +42,7 @@ class FakeTime:
 
 
 def send(model: Kinematic3F, cmd: Command) -> Status:
-    model.write(0, cmd.registers() if not (cmd.individual_fingers or cmd.individual_scissor) else
-                Command.decode(cmd.encode()).registers())
+    model.write(0, cmd.registers())
     return status(model)
 
 
@@ -162,8 +161,9 @@ def test_daq_emulator_protocol_and_the_double_zero_quirk() -> None:
         return parser.feed(b"".join(emu.sample(np.array([f])) for _ in range(n)))[0].values
 
     assert np.abs(frames([1.0, 2.0, 3.0])).max() <= 2  # zeroed at the (15 Hz-filtered) load
-    assert emu.receive(DaqConfig(10, 0, ZERO_SET).encode()) == ConfigReply(0).encode()
-    assert frames([3.0, 3.0, 3.0])[-1].tolist() == [200, 100, 0]  # the second "zero" did not re-tare
+    assert frames([2.0, 2.0, 2.0])[-1].tolist() == [100, 0, -100]  # another load (filter 0: at once) ...
+    assert emu.receive(DaqConfig(10, 0, ZERO_SET).encode()) == ConfigReply(0).encode()  # ... and "zero" again
+    assert frames([3.0, 3.0, 3.0])[-1].tolist() == [200, 100, 0]  # still the first zero (a re-tare: 100 each)
     emu.receive(DaqConfig(10, 0, ZERO_CLEAR).encode())
     emu.receive(DaqConfig(10, 0, ZERO_SET).encode())
     assert frames([3.0, 3.0, 3.0])[-1].tolist() == [0, 0, 0]  # clear then set does

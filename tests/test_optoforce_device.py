@@ -127,7 +127,6 @@ def test_zero_on_connect_clears_then_sets_and_tare_zeroes_on_the_host() -> None:
         assert daqs[0].emulator.configs == [DaqConfig(10, 0, ZERO_CLEAR), DaqConfig(10, 0, ZERO_SET)]
         clock.sleep(0.1)
         np.testing.assert_allclose(s.latest().values, 0.0, atol=0.01)  # the DAQs took the load as zero
-        daqs[0].emulator.config = DaqConfig(10, 0, ZERO_CLEAR)
         clock.forces = constant(FORCES * 2)
         clock.sleep(0.1)
         assert s.latest().values[1] == pytest.approx(1.0, abs=0.01)  # A's Fx: 2 - 1 N

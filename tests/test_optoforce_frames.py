@@ -9,12 +9,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gws.hal.optoforce.frames import (
+    VECTOR_MIN,
     ConfigReply,
     DaqConfig,
     Layout,
     SerialNumber,
     StreamParser,
     checksum,
+    checksum_ok,
     decode_status,
     encode_frame,
     encode_status,
@@ -34,7 +36,8 @@ def test_headers_sizes_and_checksum_are_the_documented_ones() -> None:
     f = encode_frame(ONE, 0x0102, 0x0304, [1, -1, 256])
     assert f == bytes([0xAA, 0x07, 0x08, 0x0A, 0x01, 0x02, 0x03, 0x04, 0x00, 0x01, 0xFF, 0xFF, 0x01, 0x00]) + \
         checksum(f[:14]).to_bytes(2, "big")
-    assert len(f) == 16 and checksum(f[:14]) == sum(f[:14])
+    assert len(f) == 16 and checksum(f[:14]) == sum(f[:14]) and checksum_ok(f)
+    assert not checksum_ok(f[:-1] + bytes([f[-1] ^ 0x01])) and not checksum_ok(f[1:])
     assert encode_frame(FOUR, 0, 0, list(range(12)))[:4] == bytes([170, 7, 8, 28]) and FOUR.size == 34
     assert Layout.SIX_AXES.header == bytes([170, 7, 8, 16]) and Layout.SIX_AXES.size == 22
     with pytest.raises(ValueError, match="carry 3 values"):
@@ -66,14 +69,15 @@ def test_status_word_fields() -> None:
 
 
 def test_frames_split_anywhere_parse_the_same() -> None:
-    frames = frames_of(ONE, 20)
+    n = VECTOR_MIN + 6  # the whole stream at once takes the vectorised path, byte by byte the scalar one
+    frames = frames_of(ONE, n)
     data = b"".join(frames)
     whole = StreamParser(ONE).feed(data)[0]
     p = StreamParser(ONE)
     parts = [p.feed(data[i:i + 1])[0] for i in range(len(data))]
     counters = np.concatenate([x.counter for x in parts])
     values = np.concatenate([x.values for x in parts])
-    assert counters.tolist() == whole.counter.tolist() == [10 * i for i in range(20)]
+    assert counters.tolist() == whole.counter.tolist() == [10 * i for i in range(n)]
     assert np.array_equal(values, whole.values) and whole.values.dtype == np.int16
 
 
@@ -109,55 +113,106 @@ def test_long_runs_take_the_vectorised_path_and_agree_with_the_scalar_one() -> N
     assert 500 not in fast.counter.tolist() and len(fast) == 99
 
 
+LONGEST = max(lay.size for lay in Layout)
+"""What the parser may hold back between calls: less than the longest frame (an incomplete one of any layout)."""
+
+
 def test_the_buffer_never_grows_without_bound() -> None:
-    p = StreamParser(ONE, max_buffer=64)
-    p.feed(b"\xaa\x00\x50\x01")  # a reply header waiting for its rest
-    for _ in range(10):
-        p.feed(b"\xaa\x07\x08\x0a" + b"\x00" * 10)  # never complete frames with bad checksums
-    assert len(p._buf) <= 64
+    rng = np.random.default_rng(7)
+    heads = [lay.header for lay in Layout] + [b"\xaa\x00\x50\x01", b"\xaa\x00\x12\x08", b"\xaa"]
+    for layout in (ONE, FOUR):
+        p = StreamParser(layout)
+        p.feed(b"\xaa\x00\x50\x01")  # a reply header waiting for its rest
+        good = b"".join(frames_of(FOUR, 5) + frames_of(ONE, 5))
+        most = 0
+        for k in range(3000):
+            pick = rng.integers(4)
+            if pick == 0:  # random bytes, a third of them header bytes
+                raw = rng.integers(256, size=int(rng.integers(1, 80)), dtype=np.uint8)
+                raw[rng.random(raw.size) < 0.33] = 0xAA
+                part = raw.tobytes()
+            elif pick == 1:  # a header of any kind, cut anywhere
+                head = heads[int(rng.integers(len(heads)))]
+                part = (head + rng.bytes(40))[:int(rng.integers(1, 40))]
+            else:  # valid frames of both layouts, cut anywhere
+                a, b = sorted(rng.integers(len(good) + 1, size=2))
+                part = good[a:b]
+            p.feed(part)
+            most = max(most, len(p._buf))
+            assert len(p._buf) < LONGEST, (layout, k, bytes(p._buf).hex(" "))
+        assert most >= layout.size - 4  # the input did leave cut frames behind
+    assert LONGEST == FOUR.size
 
 
 layouts = st.sampled_from([ONE, FOUR])
 
 
-@settings(max_examples=200, deadline=None, derandomize=True)
-@given(layouts, st.binary(max_size=400), st.integers(1, 50))
-def test_arbitrary_bytes_never_raise_and_only_valid_frames_come_out(layout: Layout, data: bytes, chunk: int) -> None:
-    p = StreamParser(layout)
-    for i in range(0, len(data), chunk):
-        frames, replies = p.feed(data[i:i + chunk])
-        for k in range(len(frames)):
-            raw = encode_frame(layout, int(frames.counter[k]), int(frames.status[k]), frames.values[k].tolist())
-            assert raw in data  # a frame is accepted only as it stands in the input, checksum and all
+def flipped(frame: bytes) -> bytes:
+    """``frame`` with its checksum's low byte changed (every other byte as it was)."""
+    return frame[:-1] + bytes([frame[-1] ^ 0x5A])
 
 
 frame_lists = st.lists(st.tuples(st.integers(0, 0xFFFF), st.integers(0, 0xFFFF),
-                                 st.lists(st.integers(-32768, 32767), min_size=12, max_size=12)),
-                       min_size=1, max_size=12)
-clean_garbage = st.binary(max_size=20).map(lambda b: b.replace(b"\xaa", b"\x55"))
+                                 st.lists(st.integers(-32768, 32767), min_size=12, max_size=12),
+                                 st.sampled_from([False, False, False, True])),
+                       min_size=VECTOR_MIN + 6, max_size=VECTOR_MIN + 16)
+"""Frame specs (counter, status, values, bad): ``bad`` frames go out with a wrong checksum (about one in four);
+at least 30 frames, so that runs of them reach the vectorised check."""
+
+
+def encode_specs(layout: Layout, specs: list) -> tuple[list[bytes], list[bytes]]:
+    """The frames as sent (bad ones with a wrong checksum), and the valid ones."""
+    sent = [encode_frame(layout, c, s, v[:layout.values]) for c, s, v, _ in specs]
+    return ([flipped(f) if bad else f for f, (*_, bad) in zip(sent, specs, strict=True)],
+            [f for f, (*_, bad) in zip(sent, specs, strict=True) if not bad])
+
+
+def accepted(layout: Layout, frames: list) -> list[bytes]:
+    """The frames a parser returned, encoded again (with their correct checksum)."""
+    return [encode_frame(layout, int(f.counter[k]), int(f.status[k]), f.values[k].tolist())
+            for f in frames for k in range(len(f))]
 
 
 @settings(max_examples=200, deadline=None, derandomize=True)
-@given(layouts, frame_lists, st.lists(clean_garbage, min_size=12, max_size=12))
+@given(layouts, frame_lists, st.lists(st.binary(max_size=40), min_size=VECTOR_MIN + 16, max_size=VECTOR_MIN + 16),
+       st.integers(1, 50) | st.just(1 << 20))
+def test_arbitrary_bytes_never_raise_and_only_valid_frames_come_out(layout: Layout, specs: list, gaps: list[bytes],
+                                                                    chunk: int) -> None:
+    sent, valid = encode_specs(layout, specs)
+    gaps = [g if i % 3 == 0 else b"" for i, g in enumerate(gaps)]  # arbitrary bytes before every third frame
+    # the zeros at the end complete whatever a cut header in the garbage waits for (it would hold back the rest)
+    data = b"".join(g + f for g, f in zip(gaps, sent, strict=False)) + bytes(LONGEST)
+    p = StreamParser(layout)
+    got = accepted(layout, [p.feed(data[i:i + chunk])[0] for i in range(0, len(data), chunk)])
+    for raw in got:
+        assert raw in data  # a frame is accepted only as it stands in the input, checksum and all
+    assert set(valid) <= set(got)  # and every valid frame is (garbage before a frame does not hide it)
+
+
+clean_garbage = st.binary(max_size=20).map(lambda b: b.replace(b"\xaa", b"\x55"))
+gap_lists = st.lists(clean_garbage | st.just(b""), min_size=VECTOR_MIN + 16, max_size=VECTOR_MIN + 16)
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(layouts, frame_lists, gap_lists)
 def test_every_frame_is_found_between_garbage(layout: Layout, specs: list, gaps: list[bytes]) -> None:
-    frames = [encode_frame(layout, c, s, v[:layout.values]) for c, s, v in specs]
-    data = b"".join(g + f for g, f in zip(gaps, frames, strict=False))
-    got = StreamParser(layout).feed(data)[0]
-    assert got.counter.tolist() == [c for c, _, _ in specs]
-    assert got.values.tolist() == [v[:layout.values] for _, _, v in specs]
+    sent, valid = encode_specs(layout, specs)
+    data = b"".join(g + f for g, f in zip(gaps, sent, strict=False))
+    p = StreamParser(layout)
+    got = p.feed(data)[0]
+    assert accepted(layout, [got]) == valid  # in order, and none of the frames with a wrong checksum
+    assert got.values.tolist() == [v[:layout.values] for _, _, v, bad in specs if not bad]
+    assert p.stats.bad_checksums >= len(sent) - len(valid)
 
 
 @settings(max_examples=200, deadline=None, derandomize=True)
 @given(layouts, frame_lists, st.data())
 def test_dropped_bytes_lose_at_most_the_frames_they_touch(layout: Layout, specs: list, data: st.DataObject) -> None:
-    frames = [encode_frame(layout, c, s, v[:layout.values]) for c, s, v in specs]
-    stream = bytearray(b"".join(frames))
+    sent, valid = encode_specs(layout, specs)
+    stream = bytearray(b"".join(sent))
     drops = sorted(set(data.draw(st.lists(st.integers(0, len(stream) - 1), max_size=3))), reverse=True)
     for d in drops:
         del stream[d]
-    got = StreamParser(layout).feed(bytes(stream))[0]
-    originals = {(c, s, tuple(v[:layout.values])) for c, s, v in specs}
-    accepted = [(int(c), int(s), tuple(v.tolist())) for c, s, v in zip(got.counter, got.status, got.values,
-                                                                         strict=True)]
-    assert all(a in originals for a in accepted)  # never a wrong frame
-    assert len(accepted) >= len(frames) - 2 * len(drops)  # a cut frame, and at most the next one
+    got = accepted(layout, [StreamParser(layout).feed(bytes(stream))[0]])
+    assert all(a in valid for a in got)  # never a wrong frame, nor one with a wrong checksum
+    assert len(got) >= len(valid) - 2 * len(drops)  # a cut frame, and at most the next one

@@ -14,11 +14,10 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
 import yaml
 
 from gws.hal.emulators import serve_until_stopped
-from gws.hal.emulators.optoforce_pty import DaqEmulator, StreamingDaq, noise_source
+from gws.hal.emulators.optoforce_pty import StreamingDaq, noise_daqs
 from gws.hal.emulators.robotiq_model import Kinematic3F, KinematicSettings
 from gws.hal.emulators.robotiq_server import RobotiqServer
 
@@ -53,11 +52,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"emulators: {e}", file=sys.stderr)
         return 1
     channels, count = (4, 1) if args.quad else (1, 3)
-    daqs = []
-    for i in range(count):
-        link = args.daq_link if count == 1 else f"{args.daq_link}-{'abc'[i]}"
-        emu = DaqEmulator(channels, np.full((channels, 3), SENSITIVITY), serial=f"EMU{i + 1:05d}")
-        daqs.append(StreamingDaq(emu, noise_source(channels, args.noise, np.random.default_rng(i)), link).start())
+    daqs = noise_daqs(channels, count, args.daq_link, SENSITIVITY, args.noise)
     print(f"robotiq 3F emulator: {server.address}", flush=True)
     for d in daqs:
         print(f"optoforce DAQ emulator: {d.port} (pty {d.pty.path})", flush=True)

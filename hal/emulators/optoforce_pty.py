@@ -46,7 +46,7 @@ from gws.hal.optoforce.frames import (
     DaqConfig,
     Layout,
     SerialNumber,
-    checksum,
+    checksum_ok,
     encode_frame,
     encode_status,
 )
@@ -145,7 +145,7 @@ class DaqEmulator:
                 del rx[:size]
                 if header == CONFIG_HEADER:
                     out += self._configure(frame).encode()
-                elif checksum(frame[:4]) == int.from_bytes(frame[4:], "big"):
+                elif checksum_ok(frame):
                     out += SerialNumber(self.serial).encode()
         return bytes(out)
 
@@ -168,10 +168,6 @@ class DaqEmulator:
         return ConfigReply(0)
 
     # --- sampling -------------------------------------------------------------------------------------------------
-    @property
-    def rate_hz(self) -> float:
-        return SPEEDS.get(self.config.speed, 0.0)
-
     def sample(self, forces: np.ndarray) -> bytes:
         """One internal 1 kHz sample of ``forces`` (N, shape (channels, 3)); returns a frame when one is due."""
         return self.sample_many(np.asarray(forces, dtype=np.float64).reshape(1, self.channels, 3))
@@ -200,9 +196,7 @@ class DaqEmulator:
             ch = int(np.argmax(saturated.any(axis=1)))
             status = encode_status(overload=tuple(bool(v) for v in saturated[ch]), sensor=ch + 1 if self.channels > 1
                                    else 0)
-        flat = [0] * self.layout.values
-        flat[:values.size] = values.reshape(-1).tolist()
-        frame = bytearray(encode_frame(self.layout, self._counter, status, flat))
+        frame = bytearray(encode_frame(self.layout, self._counter, status, values.reshape(-1).tolist()))
         self._frames += 1
         if self._corrupt_every and self._frames % self._corrupt_every == 0:
             frame[-1] ^= 0x5A
@@ -322,6 +316,17 @@ def noise_source(channels: int, std: float, rng: np.random.Generator | None = No
     return lambda t: offset + std * gen.standard_normal((channels, 3))
 
 
+def noise_daqs(channels: int, count: int, link: str | None, sensitivity: float, noise: float) -> list[StreamingDaq]:
+    """``count`` started :class:`StreamingDaq` of white noise (``noise`` N) around zero force, serial numbers
+    EMU00001, EMU00002 ...; with ``link``, their ptys are linked at ``link`` (one DAQ) or ``link``-a, -b ..."""
+    daqs: list[StreamingDaq] = []
+    for i in range(count):
+        path = None if link is None else link if count == 1 else f"{link}-{'abcdefgh'[i]}"
+        emu = DaqEmulator(channels, np.full((channels, 3), sensitivity), serial=f"EMU{i + 1:05d}")
+        daqs.append(StreamingDaq(emu, noise_source(channels, noise, np.random.default_rng(i)), path).start())
+    return daqs
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m gws.hal.emulators.optoforce_pty",
                                  description="OptoForce DAQ emulators on ptys (noise around zero force).")
@@ -332,13 +337,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--noise", type=float, default=0.5, help="N, white noise per axis at 1 kHz (default 0.5)")
     args = ap.parse_args(argv)
     count = args.count or (3 if args.channels == 1 else 1)
-    daqs: list[StreamingDaq] = []
-    for i in range(count):
-        link = None
-        if args.link:
-            link = args.link if count == 1 else f"{args.link}-{'abcdefgh'[i]}"
-        emu = DaqEmulator(args.channels, np.full((args.channels, 3), args.sensitivity), serial=f"EMU{i + 1:05d}")
-        daqs.append(StreamingDaq(emu, noise_source(args.channels, args.noise, np.random.default_rng(i)), link).start())
+    daqs = noise_daqs(args.channels, count, args.link or None, args.sensitivity, args.noise)
     for d in daqs:
         print(f"optoforce DAQ emulator ({args.channels} channel{'s' if args.channels > 1 else ''}): {d.port} "
               f"(pty {d.pty.path})", flush=True)

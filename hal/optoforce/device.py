@@ -48,7 +48,10 @@ from gws.hal.errors import DeviceConnectionError, DeviceFault, DeviceTimeout, Ha
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.optoforce.frames import (
     COUNTER_HZ,
+    DAQ_ERROR_MASK,
     OVERLOAD_MASK,
+    SENSOR_ERROR_MASK,
+    SENSOR_MASK,
     SPEEDS,
     ZERO_CLEAR,
     ZERO_SET,
@@ -64,6 +67,7 @@ from gws.hal.optoforce.frames import (
 from gws.hal.optoforce.transport import DAQ_BAUDRATE, SerialLink
 from gws.hal.protocols import Clock
 from gws.hal.types import FINGERS, TactileSample
+from gws.hal.wait import wait_until
 
 log = logging.getLogger(__name__)
 
@@ -159,6 +163,9 @@ class DaqPort:
         self.clock = clock
         self.read_timeout = read_timeout
         self.parser = StreamParser(layout)
+        self.reports_used = np.zeros(SENSOR_MASK + 1, dtype=bool)
+        """Indexed by a status word's sensor field: 0 (no sensor named) or one of ``channels`` (1-based)."""
+        self.reports_used[[0, *(c + 1 for c in channels)]] = True
         self.counter_clock = CounterClock()
         self._lock = threading.Lock()
         self._raw: list[tuple[float, bytes]] = []
@@ -169,9 +176,13 @@ class DaqPort:
         self.last_arrival: float | None = None
         self.newest: float | None = None
         """HAL-clock stamp of the newest frame."""
-        self.frames = 0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+
+    @property
+    def frames(self) -> int:
+        """Valid data frames received since the port was made (the parser's count)."""
+        return self.parser.stats.frames
 
     @property
     def label(self) -> str:
@@ -222,7 +233,6 @@ class DaqPort:
                 raw = runs[0] if len(runs) == 1 else b"".join(runs)
                 self._raw.append((now, raw))
                 self.last_arrival = now
-                self.frames += len(raw) // self.layout.size
             self._replies.extend(replies)
 
     def decode(self) -> None:
@@ -272,17 +282,21 @@ class DaqPort:
 
     def wait_reply(self, kind: type, timeout: float, what: str, device: str) -> Reply:
         """Polls (on the HAL clock) for a reply of ``kind``; raises :class:`DeviceTimeout` after ``timeout``."""
-        deadline = self.clock.now() + timeout
-        while True:
+        got: list[Reply] = []
+
+        def replied() -> bool:
             self.sync()
             self.check(device)
             reply = self.take_reply(kind)
             if reply is not None:
-                return reply
-            if self.clock.now() >= deadline:
-                raise DeviceTimeout(f"{self.label}: no reply to {what} within {timeout:.2f} s "
-                                    f"(is it an OptoForce DAQ, at {self.link.baudrate} bd?)", device=device)
-            self.clock.sleep(POLL_S)
+                got.append(reply)
+            return bool(got)
+
+        message = _literal(f"{self.label}: no reply to {what} within ") + "{timeout}" + \
+            _literal(f" (is it an OptoForce DAQ, at {self.link.baudrate} bd?)")
+        wait_until(self.clock, replied, timeout, what=f"the reply to {what}", device=device, period=POLL_S,
+                   message=message)
+        return got[0]
 
     def check(self, device: str) -> None:
         """Raises the port's failure, if any, naming the port and its finger."""
@@ -330,11 +344,18 @@ class SensorSettings:
         return out
 
 
+def _literal(text: str) -> str:
+    """``text`` as a part of a ``str.format`` string that comes out unchanged (braces doubled)."""
+    return text.replace("{", "{{").replace("}", "}}")
+
+
 class _Aligner:
     """Combines per-port streams of (t, xyz per finger) into 3-finger samples (module docstring)."""
 
     def __init__(self, groups: list[tuple[int, ...]], period: float) -> None:
         self.groups = groups
+        self._rows = [list(g) for g in groups]
+        """Per port: the rows (fingers) of a (3, 3) sample it fills."""
         self.tol = period / 2
         self.max_lag = 3 * period
         self.queues: list[deque[tuple[float, np.ndarray]]] = [deque() for _ in groups]
@@ -363,12 +384,12 @@ class _Aligner:
                 break
             primary.popleft()
             row = np.zeros((3, 3))
-            row[list(self.groups[0])] = v0
+            row[self._rows[0]] = v0
             for j in others:
                 q = self.queues[j]
                 while q and q[0][0] <= t0 + self.tol:
                     self.held[j] = q.popleft()[1]
-                row[list(self.groups[j])] = self.held[j]
+                row[self._rows[j]] = self.held[j]
             out.append((t0, row))
         return out
 
@@ -406,7 +427,9 @@ class OptoForceSensors(Lifecycle):
             self.ports = [DaqPort(links[0], Layout.FOUR_CHANNELS, (0, 1, 2), tuple(c - 1 for c in s.channels), clock,
                                   s.read_timeout_s)]
         self._rate = SPEEDS.get(s.speed, 100.0)
-        self._scale = 1.0 / np.asarray(s.sensitivity, dtype=np.float64)  # (3 fingers, 3 axes): N per count
+        scale = 1.0 / np.asarray(s.sensitivity, dtype=np.float64)  # (3 fingers, 3 axes): N per count
+        self._port_scale = [scale[list(p.fingers)][None, :, :] for p in self.ports]
+        """Per port: N per count of its fingers, shape (1, fingers, 3)."""
         self._aligner = _Aligner([p.fingers for p in self.ports], 1.0 / self._rate)
         self._buf: deque[TactileSample] = deque(maxlen=int(BUFFER_S * self._rate) + 1)
         self._recent: deque[np.ndarray] = deque(maxlen=TARE_SAMPLES)
@@ -455,20 +478,23 @@ class OptoForceSensors(Lifecycle):
 
     def _wait_first_frames(self) -> None:
         s = self.settings
-        deadline = self.clock.now() + s.config_timeout_s
         marks = {id(p): p.frames for p in self.ports}
-        while True:
+        silent: list[DaqPort] = []
+
+        def anchored() -> bool:
             for port in self.ports:
                 port.sync()
                 port.check(self.name)
-            silent = [p for p in self.ports if p.frames - marks[id(p)] < ANCHOR_FRAMES]
-            if not silent:
-                return
-            if self.clock.now() >= deadline:
-                names = ", ".join(p.label for p in silent)
-                raise DeviceTimeout(f"no data frames from {names} within {s.config_timeout_s:.2f} s after the "
-                                    f"configuration", device=self.name)
-            self.clock.sleep(POLL_S)
+            silent[:] = [p for p in self.ports if p.frames - marks[id(p)] < ANCHOR_FRAMES]
+            return not silent
+
+        try:
+            wait_until(self.clock, anchored, s.config_timeout_s, what="the first data frames", device=self.name,
+                       period=POLL_S)
+        except DeviceTimeout:  # which ports stayed silent is known only now
+            names = ", ".join(p.label for p in silent)
+            raise DeviceTimeout(f"no data frames from {names} within {s.config_timeout_s:.2f} s after the "
+                                f"configuration", device=self.name) from None
 
     def _reset_buffers(self) -> None:
         for port in self.ports:
@@ -580,12 +606,10 @@ class OptoForceSensors(Lifecycle):
     def _screen(self, i: int, port: DaqPort, chunk: _Chunk) -> np.ndarray:
         """Mask of the frames without errors; updates the fault and overload state."""
         status = chunk.status.astype(np.int64)
-        sensor_no = status & 0x7
-        sensor_err = ((status >> 10) & 0x7) != 0
-        daq_err = ((status >> 13) & 0x7) != 0
+        sensor_err = (status & SENSOR_ERROR_MASK) != 0
+        daq_err = (status & DAQ_ERROR_MASK) != 0
         if port.layout is Layout.FOUR_CHANNELS:
-            used = np.isin(sensor_no - 1, port.channels) | (sensor_no == 0)
-            sensor_err &= used
+            sensor_err &= port.reports_used[status & SENSOR_MASK]
         err = daq_err | sensor_err
         n_err = int(err.sum())
         self._stats.error_frames += n_err
@@ -618,7 +642,7 @@ class OptoForceSensors(Lifecycle):
     def _push(self, i: int, port: DaqPort, t: np.ndarray, values: np.ndarray) -> None:
         n = len(t)
         per_channel = values.reshape(n, port.layout.channels, 3)[:, list(port.channels), :]
-        xyz = per_channel * self._scale[list(port.fingers)][None, :, :]
+        xyz = per_channel * self._port_scale[i]
         self._aligner.push(i, t, xyz)
 
     def _emit(self, rows: list[tuple[float, np.ndarray]]) -> None:

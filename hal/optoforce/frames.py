@@ -62,8 +62,10 @@ SERIAL_REPLY_SIZE = 14
 
 SPEEDS = {1: 1000.0, 3: 333.0, 10: 100.0, 33: 30.0, 100: 10.0}
 """Speed code -> frames per second (the code is the sample period in ms); 0 stops the stream."""
-FILTERS = {0: "none", 1: "500 Hz", 2: "150 Hz", 3: "50 Hz", 4: "15 Hz", 5: "5 Hz", 6: "1.5 Hz"}
 FILTER_HZ = {0: 0.0, 1: 500.0, 2: 150.0, 3: 50.0, 4: 15.0, 5: 5.0, 6: 1.5}
+"""Filter code -> low-pass cut-off (Hz); 0 = no filter."""
+FILTERS = {code: f"{hz:g} Hz" if hz else "none" for code, hz in FILTER_HZ.items()}
+"""Filter code -> its name ("none", "500 Hz", ... "1.5 Hz")."""
 ZERO_SET = 255
 """Zero code: take the current reading as zero (tare) ..."""
 ZERO_CLEAR = 0
@@ -75,6 +77,11 @@ COUNTER_HZ = 1000.0
 def checksum(data: bytes | bytearray | memoryview) -> int:
     """The u16 sum of ``data``'s bytes."""
     return sum(data) & 0xFFFF
+
+
+def checksum_ok(frame: bytes | bytearray | memoryview) -> bool:
+    """Whether ``frame`` ends in the u16 (big-endian) checksum of the bytes before it."""
+    return len(frame) >= 2 and checksum(frame[:-2]) == int.from_bytes(frame[-2:], "big")
 
 
 def _with_checksum(body: bytes) -> bytes:
@@ -130,23 +137,33 @@ class SensorStatus:
 AXES = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
 DAQ_ERRORS = {1: "DAQ error", 2: "communication error"}
 SENSOR_ERRORS = {1: "sensor not detected", 2: "sensor failure", 3: "temperature error"}
-ERROR_MASK = 0xFC00
-"""Bits 15-10: a frame with any of these set carries no valid forces."""
+DAQ_ERROR_SHIFT = 13
+DAQ_ERROR_MASK = 0x7 << DAQ_ERROR_SHIFT
+"""Bits 15-13: the DAQ error code."""
+SENSOR_ERROR_SHIFT = 10
+SENSOR_ERROR_MASK = 0x7 << SENSOR_ERROR_SHIFT
+"""Bits 12-10: the sensor error code. A frame with any DAQ or sensor error bit set carries no valid forces."""
 OVERLOAD_MASK = 0x03F0
+"""Bits 9-4: overload on Fx, Fy, Fz, Tx, Ty, Tz."""
+MULTIPLE_BIT = 0x0008
+SENSOR_MASK = 0x0007
+"""Bits 2-0: the sensor (1-4) an error or overload is about; 0 = not given."""
 
 
 def decode_status(word: int) -> SensorStatus:
     """Any 16-bit word is a valid status (example [SPI]: 514 = Fx overload on sensor #2)."""
     w = int(word) & 0xFFFF
     overload = tuple(bool(w & (1 << bit)) for bit in range(9, 3, -1))
-    return SensorStatus((w >> 13) & 0x7, (w >> 10) & 0x7, overload,  # type: ignore[arg-type]
-                        bool(w & 0x8), w & 0x7)
+    return SensorStatus((w & DAQ_ERROR_MASK) >> DAQ_ERROR_SHIFT, (w & SENSOR_ERROR_MASK) >> SENSOR_ERROR_SHIFT,
+                        overload, bool(w & MULTIPLE_BIT), w & SENSOR_MASK)  # type: ignore[arg-type]
 
 
 def encode_status(daq_error: int = 0, sensor_error: int = 0, overload: tuple[bool, ...] = (), multiple: bool = False,
                   sensor: int = 0) -> int:
     """The status word from its fields (for emulators and tests)."""
-    word = ((daq_error & 0x7) << 13) | ((sensor_error & 0x7) << 10) | (int(multiple) << 3) | (sensor & 0x7)
+    word = (daq_error << DAQ_ERROR_SHIFT) & DAQ_ERROR_MASK
+    word |= (sensor_error << SENSOR_ERROR_SHIFT) & SENSOR_ERROR_MASK
+    word |= (MULTIPLE_BIT if multiple else 0) | (sensor & SENSOR_MASK)
     for i, on in enumerate(overload[:6]):
         if on:
             word |= 1 << (9 - i)
@@ -173,7 +190,7 @@ class DaqConfig:
         """Parses a configuration frame; raises ``ValueError`` for a wrong header, length or checksum."""
         if len(frame) != CONFIG_SIZE or frame[:4] != CONFIG_HEADER:
             raise ValueError(f"not a configuration frame: {frame.hex(' ')}")
-        if checksum(frame[:-2]) != struct.unpack(">H", frame[-2:])[0]:
+        if not checksum_ok(frame):
             raise ValueError(f"configuration frame with a bad checksum: {frame.hex(' ')}")
         return cls(frame[4], frame[5], frame[6])
 
@@ -243,12 +260,10 @@ class StreamParser:
     ``feed(data)`` returns ``(frames, replies)``; incomplete bytes at the end wait for the next call.
     Frames of another data layout are skipped (counted in ``stats.skipped_bytes``)."""
 
-    def __init__(self, layout: Layout, max_buffer: int = 1 << 16) -> None:
+    def __init__(self, layout: Layout) -> None:
         self.layout = layout
         self.stats = ParserStats()
         self._buf = bytearray()
-        self._max = max_buffer
-        self._size = layout.size
         n = layout.values
         self._dtype = np.dtype([("h", "V4"), ("counter", ">u2"), ("status", ">u2"), ("values", ">i2", (n,)),
                                 ("cs", ">u2")])
@@ -306,10 +321,7 @@ class StreamParser:
             if taken < 0:
                 break  # a reply or frame that is not complete yet
             pos += taken
-        del buf[:pos]
-        if len(buf) > self._max:  # never grows without bound, whatever arrives
-            self.stats.skipped_bytes += len(buf) - self._max
-            del buf[:len(buf) - self._max]
+        del buf[:pos]  # what is left is shorter than the largest frame: the buffer never grows without bound
         return runs, replies
 
     def decode(self, runs: list[bytes]) -> Frames:
@@ -323,7 +335,7 @@ class StreamParser:
 
     def _scalar_run(self, buf: bytes | bytearray, pos: int, avail: int) -> int:
         """How many frames from ``pos`` have our header and a correct checksum, checked one by one."""
-        size, header = self._size, self.layout.header
+        size, header = self.layout.size, self.layout.header
         cs = size - 2
         i, end = pos, pos + avail * size
         while i < end:
@@ -356,7 +368,7 @@ class StreamParser:
         if end - pos < size:
             return -1
         frame = bytes(buf[pos:pos + size])
-        if checksum(frame[:-2]) != struct.unpack(">H", frame[-2:])[0]:
+        if not checksum_ok(frame):
             self.stats.bad_checksums += 1
             self.stats.skipped_bytes += 1
             return 1
