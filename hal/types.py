@@ -7,6 +7,7 @@ maps registers onto them one to one and the simulator reports the same states.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from enum import IntEnum
 
@@ -86,6 +87,22 @@ class ObjectStatus(IntEnum):
     CONTACT_CLOSING = 2
     AT_REQUEST = 3
 
+    @property
+    def in_contact(self) -> bool:
+        """Stopped by an object, opening or closing."""
+        return self in (ObjectStatus.CONTACT_OPENING, ObjectStatus.CONTACT_CLOSING)
+
+
+def motion_status(objects: Iterable[ObjectStatus]) -> MotionStatus:
+    """gSTA from the fingers' gDTx: moving while any finger moves, else at the request, or all / some fingers
+    stopped early (in contact)."""
+    objs = list(objects)
+    if ObjectStatus.MOVING in objs:
+        return MotionStatus.MOVING
+    early = sum(o.in_contact for o in objs)
+    return (MotionStatus.AT_REQUEST if early == 0 else
+            MotionStatus.ALL_STOPPED_EARLY if early == len(objs) else MotionStatus.SOME_STOPPED_EARLY)
+
 
 @dataclass(frozen=True)
 class FingerStatus:
@@ -98,7 +115,7 @@ class FingerStatus:
 
     @property
     def in_contact(self) -> bool:
-        return self.object in (ObjectStatus.CONTACT_OPENING, ObjectStatus.CONTACT_CLOSING)
+        return self.object.in_contact
 
 
 @dataclass(frozen=True)

@@ -29,14 +29,13 @@ from gws.hal.emulators.robotiq_model import (
     FAULT_AUTO_RELEASE_DONE,
     FAULT_AUTO_RELEASE_RUNNING,
     FAULT_MODE_CHANGE_DELAYED,
-    FAULT_NOT_ACTIVATED,
     SCISSOR_POSITIONS,
     GripperRegisters,
     interpret,
 )
 from gws.hal.emulators.robotiq_server import RobotiqServer
 from gws.hal.optoforce.device import OptoForceSensors, SensorSettings, check_settings, make_sensors
-from gws.hal.robotiq.codec import AxisStatus, Command, FaultClass, Status, fault_info
+from gws.hal.robotiq.codec import AxisStatus, Command, Status
 from gws.hal.robotiq.device import DriverSettings, Robotiq3F
 from gws.hal.robotiq.transport import rtu_transport, tcp_transport
 from gws.hal.types import InitStatus, MotionStatus, ObjectStatus
@@ -60,7 +59,6 @@ class SimGripperRegisters(GripperRegisters):
         self.world = world
         self.sim = gripper
         self._prev = Command()
-        self._fault = 0
         self._releasing = False
         world.add_pre_step(self._apply)  # before the SimGripper's own controller, which connect() registers
         gripper.connect()
@@ -82,19 +80,13 @@ class SimGripperRegisters(GripperRegisters):
     def _act(self, cmd: Command) -> None:
         sim = self.sim
         act = interpret(self._prev, cmd, sim.mode)
+        if not self.gate(act, self.world.time):
+            return
         if act.reset:
             if sim.is_active:
                 sim.deactivate()
-            self._fault, self._releasing = act.refused, False
-            self.clear_injected()
+            self._releasing = False
             return
-        if fault_info(self.injected_fault(self.world.time)).kind is FaultClass.MAJOR:
-            return  # a major fault ignores everything but a reset
-        if self._fault in (FAULT_AUTO_RELEASE_DONE, FAULT_NOT_ACTIVATED) and not (
-                self._fault == FAULT_NOT_ACTIVATED and act.activate):
-            return  # only a reset (or, after 0x07, an activation) is heard
-        if self._fault == FAULT_NOT_ACTIVATED:
-            self._fault = 0
         if act.auto_release:
             if sim.is_active:
                 sim.go_to(0, 255, 255)
@@ -113,9 +105,9 @@ class SimGripperRegisters(GripperRegisters):
             sim.stop()
         if act.go is not None:
             a = act.go[0]
-            if sim.status().init is not InitStatus.READY:
-                self._fault = (FAULT_ACTIVATION_DELAYED if sim.status().init is InitStatus.ACTIVATING
-                               else FAULT_MODE_CHANGE_DELAYED)
+            init = sim.status().init
+            if init is not InitStatus.READY:
+                self._fault = FAULT_ACTIVATION_DELAYED if init is InitStatus.ACTIVATING else FAULT_MODE_CHANGE_DELAYED
             sim.go_to(a.position, a.speed, a.force)  # the SimGripper itself delays it until it is ready
 
     # --- main thread: post-step ----------------------------------------------------------------------------

@@ -33,8 +33,8 @@ from gws.hal.types import (
     GripperMode,
     GripperStatus,
     InitStatus,
-    MotionStatus,
     ObjectStatus,
+    motion_status,
 )
 from gws.sim_backend.gripper_model import (
     J1_LIMITS,
@@ -262,8 +262,6 @@ class SimGripper(Lifecycle):
         states = self._get_joints(self._bid, self._all_joints)
         ready = s.init is InitStatus.READY
         fingers = []
-        early = 0
-        moving = False
         for fi in range(3):
             a, b, c = states[3 * fi], states[3 * fi + 1], states[3 * fi + 2]
             u = 2.0 * a[0] + b[0] + c[0] - L1
@@ -274,17 +272,10 @@ class SimGripper(Lifecycle):
                 obj = ObjectStatus.MOVING
             else:
                 obj = s.fingers[fi].status
-            if obj is ObjectStatus.MOVING:
-                moving = True
-            elif obj is not ObjectStatus.AT_REQUEST:
-                early += 1
             pos = int(round(min(max(u * _POS_SCALE, 0.0), 255.0)))
             fingers.append(FingerStatus(s.requested, pos, min(255, int(round(torque))), obj))
-        if moving or not s.go_to:
-            motion = MotionStatus.MOVING if s.go_to else MotionStatus.AT_REQUEST
-        else:
-            motion = (MotionStatus.AT_REQUEST if early == 0 else
-                      MotionStatus.ALL_STOPPED_EARLY if early == 3 else MotionStatus.SOME_STOPPED_EARLY)
+        # without a go-to every finger reads AT_REQUEST, and so does gSTA
+        motion = motion_status(f.object for f in fingers)
         return GripperStatus(self.is_active, s.mode, s.go_to, s.init, motion,
                              (fingers[0], fingers[1], fingers[2]), 0)
 

@@ -223,11 +223,18 @@ def test_a_repeated_go_to_restarts_a_finger_stopped_on_contact(tcp_emulated) -> 
     g.connect()
     g.activate()
     g.go_to(255)
-    assert g.wait_motion().contacts == (True, True, True)
+    st = g.wait_motion()
+    assert st.positions == (100, 100, 100) and st.contacts == (True, True, True)
+    model.settings.obstacles = [None, None, None]  # the object is gone: a stopped finger stays stopped ...
+    time.sleep(0.05)
+    st = g.status()
+    assert st.positions == (100, 100, 100) and st.contacts == (True, True, True)
     writes = model.writes
-    g.go_to(255)  # identical: rGTO is cleared and set again
+    g.go_to(255)  # ... until the identical request again: rGTO is cleared and set again
     assert model.writes == writes + 2
-    assert g.wait_motion().contacts == (True, True, True)
+    st = g.wait_motion()
+    assert st.positions == (255, 255, 255) and st.contacts == (False, False, False)
+    assert st.motion is MotionStatus.AT_REQUEST
 
 
 def test_force_is_capped_by_the_safety_limit(tcp_emulated) -> None:

@@ -32,7 +32,7 @@ from gws.hal.robotiq.codec import (
     from_registers,
     to_registers,
 )
-from gws.hal.types import GripperMode, InitStatus, MotionStatus, ObjectStatus
+from gws.hal.types import GripperMode, InitStatus, ObjectStatus, motion_status
 
 SCISSOR_POSITIONS = {GripperMode.WIDE: 40, GripperMode.BASIC: 137, GripperMode.PINCH: 220, GripperMode.SCISSOR: 137}
 """gPOS the emulators report per mode. 137 in basic mode is the manual's example [M14 p.84]; the others are
@@ -88,8 +88,9 @@ class GripperRegisters:
         self._queue: deque[Command] = deque()
         self._status = bytes(FRAME_BYTES)
         self._injected: tuple[int, float] | None = None
+        self._fault = 0
+        """The fault the commands themselves raised (gFLT unless an injected fault shows); see :meth:`gate`."""
         self.writes = 0
-        self.reads = 0
 
     # --- the server's side ----------------------------------------------------------------------------
     def write(self, offset: int, values: list[int]) -> None:
@@ -106,7 +107,6 @@ class GripperRegisters:
         """``count`` status registers from ``offset``."""
         self.before_read()
         with self._lock:
-            self.reads += 1
             return to_registers(self._status)[offset:offset + count]
 
     def command_registers(self, offset: int, count: int) -> list[int]:
@@ -157,6 +157,24 @@ class GripperRegisters:
         with self._lock:
             self._injected = None
 
+    def gate(self, act: Actions, now: float) -> bool:
+        """The manual's fault rules for a new command's actions ``act`` at time ``now``: whether the gripper
+        hears it. A reset always is: it sets the fault to ``act.refused`` and clears injected faults. Else a
+        major injected fault ignores everything, and after 0x0D, 0x0F or 0x07 only a reset (or, after 0x07,
+        an activation, which clears it) is heard."""
+        if act.reset:
+            self._fault = act.refused
+            self.clear_injected()
+            return True
+        if fault_info(self.injected_fault(now)).kind is FaultClass.MAJOR:
+            return False
+        if self._fault in (FAULT_ACTIVATION, FAULT_AUTO_RELEASE_DONE, FAULT_NOT_ACTIVATED):
+            if self._fault == FAULT_NOT_ACTIVATED and act.activate:
+                self._fault = 0
+            else:
+                return False
+        return True
+
 
 @dataclass
 class _Finger:
@@ -188,7 +206,6 @@ class Kinematic3F(GripperRegisters):
         self._model = threading.Lock()
         """Guards the model state (the register file has its own lock)."""
         self.settings = settings or KinematicSettings()
-        self._clock = clock
         self._t = clock()
         self._prev = Command()
         self.activated = False
@@ -201,7 +218,6 @@ class Kinematic3F(GripperRegisters):
         self.force = 0
         self._busy_until = 0.0
         self._delayed: tuple[AxisCommand, AxisCommand, AxisCommand] | None = None
-        self._fault = 0
         self._auto_release = False
         self.fail_next_activation = False
         self.publish(self._status_now())
@@ -209,7 +225,7 @@ class Kinematic3F(GripperRegisters):
     # --- hooks -------------------------------------------------------------------------------------------
     def on_write(self) -> None:
         with self._model:
-            self._advance(self._clock())
+            self._advance(self._now())
             for cmd in self.take_commands():
                 self._apply(cmd)
                 self._prev = cmd
@@ -217,28 +233,21 @@ class Kinematic3F(GripperRegisters):
 
     def before_read(self) -> None:
         with self._model:
-            self._advance(self._clock())
+            self._advance(self._now())
             self.publish(self._status_now())
 
     # --- commands --------------------------------------------------------------------------------------------
     def _apply(self, cmd: Command) -> None:
         act = interpret(self._prev, cmd, self.mode)
         now = self._t
+        if not self.gate(act, now):
+            return
         if act.reset:
             self.activated, self.init, self.go = False, InitStatus.RESET, False
             self._delayed, self._auto_release = None, False
-            self._fault = act.refused
-            self.clear_injected()
             for f in self.fingers:
                 f.target = int(round(f.position))
             return
-        if fault_info(self.injected_fault(now)).kind is FaultClass.MAJOR:
-            return  # a major fault ignores everything but a reset
-        if self._fault in (FAULT_ACTIVATION, FAULT_AUTO_RELEASE_DONE, FAULT_NOT_ACTIVATED):
-            if self._fault == FAULT_NOT_ACTIVATED and act.activate:
-                self._fault = 0
-            else:
-                return
         if act.auto_release:
             self._auto_release, self.go, self._delayed = True, False, None
             self._fault = FAULT_AUTO_RELEASE_RUNNING
@@ -350,18 +359,12 @@ class Kinematic3F(GripperRegisters):
         go = self.go and ready and not self._auto_release
         # with gGTO = 0 the 3F reports gSTA = 0 and gDTx = 0 (the manual's 0x31 0x00 after activation)
         dets = [f.detection if go else ObjectStatus.MOVING for f in self.fingers]
-        early = sum(d in (ObjectStatus.CONTACT_CLOSING, ObjectStatus.CONTACT_OPENING) for d in dets)
-        if ObjectStatus.MOVING in dets:
-            motion = MotionStatus.MOVING
-        else:
-            motion = (MotionStatus.AT_REQUEST if early == 0 else
-                      MotionStatus.ALL_STOPPED_EARLY if early == 3 else MotionStatus.SOME_STOPPED_EARLY)
+        motion = motion_status(dets)
         cmd = self._prev
         echo = [cmd.finger(i).position if (i == 0 or cmd.individual_fingers) else 0 for i in range(3)]
         axes = []
         for f, d, e in zip(self.fingers, dets, echo, strict=True):
-            touching = d in (ObjectStatus.CONTACT_CLOSING, ObjectStatus.CONTACT_OPENING)
-            current = int(round(0.4 * self.force)) if touching else (10 if d is ObjectStatus.MOVING else 0)
+            current = int(round(0.4 * self.force)) if d.in_contact else (10 if d is ObjectStatus.MOVING else 0)
             axes.append(AxisStatus(e, int(round(f.position)), current, d))
         scissor = AxisStatus(cmd.s.position if cmd.individual_scissor else 0, int(round(self.scissor)), 0,
                              ObjectStatus.AT_REQUEST if go else ObjectStatus.MOVING)

@@ -33,6 +33,8 @@ from typing import Any
 
 import numpy as np
 
+from gws.hal.emulators import serve_until_stopped
+
 log = logging.getLogger(__name__)
 
 ARM = ("shoulder_pan_joint", "shoulder_lift_joint", "upperarm_roll_joint", "elbow_flex_joint",
@@ -334,14 +336,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO)
     emu = RosbridgeEmulator(host=args.host, port=args.port, rate_hz=args.rate).start()
     print(f"rosbridge emulator on {emu.url} (Ctrl-C to stop)", flush=True)
-    try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        emu.stop()
-    return 0
+    return serve_until_stopped(emu.stop)
 
 
 if __name__ == "__main__":

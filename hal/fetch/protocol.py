@@ -24,7 +24,6 @@ import numpy as np
 
 TRAJECTORY_ACTION = "control_msgs/FollowJointTrajectoryAction"
 JOINT_STATES = ("/joint_states", "sensor_msgs/JointState")
-TORSO_JOINT = "torso_lift_joint"
 
 
 class GoalStatus(IntEnum):
@@ -67,9 +66,8 @@ def op_advertise(topic: str, msg_type: str, op_id: str) -> dict[str, Any]:
     return {"op": "advertise", "id": op_id, "topic": topic, "type": msg_type}
 
 
-def op_subscribe(topic: str, msg_type: str, op_id: str, throttle_rate: int = 0) -> dict[str, Any]:
-    return {"op": "subscribe", "id": op_id, "topic": topic, "type": msg_type, "throttle_rate": int(throttle_rate),
-            "queue_length": 1}
+def op_subscribe(topic: str, msg_type: str, op_id: str) -> dict[str, Any]:
+    return {"op": "subscribe", "id": op_id, "topic": topic, "type": msg_type, "throttle_rate": 0, "queue_length": 1}
 
 
 def op_publish(topic: str, msg: dict[str, Any]) -> dict[str, Any]:
@@ -92,8 +90,8 @@ def seconds(stamp: dict[str, Any]) -> float:
     return float(stamp.get("secs", 0)) + 1e-9 * float(stamp.get("nsecs", 0))
 
 
-def header(stamp: float = 0.0, frame_id: str = "") -> dict[str, Any]:
-    return {"seq": 0, "stamp": ros_time(stamp), "frame_id": frame_id}
+def header(stamp: float = 0.0) -> dict[str, Any]:
+    return {"seq": 0, "stamp": ros_time(stamp), "frame_id": ""}
 
 
 def trajectory_goal(joint_names: Sequence[str], times: np.ndarray, positions: np.ndarray,
@@ -134,27 +132,28 @@ class GoalState:
         return f"{self.status.name.lower()}{detail}" + (f" ({text})" if text else "")
 
 
+def _goal_status(st: dict[str, Any]) -> GoalStatus:
+    """The ``status`` of an actionlib_msgs/GoalStatus; LOST when it is missing or unknown."""
+    try:
+        return GoalStatus(int(st.get("status", 9)))
+    except ValueError:
+        return GoalStatus.LOST
+
+
 def parse_status_array(msg: dict[str, Any]) -> dict[str, GoalState]:
     """actionlib_msgs/GoalStatusArray -> goal id -> state."""
     out = {}
     for st in msg.get("status_list", []) or []:
         gid = (st.get("goal_id") or {}).get("id", "")
-        try:
-            status = GoalStatus(int(st.get("status", 9)))
-        except ValueError:
-            status = GoalStatus.LOST
-        out[gid] = GoalState(status, str(st.get("text", "")))
+        out[gid] = GoalState(_goal_status(st), str(st.get("text", "")))
     return out
 
 
 def parse_result(msg: dict[str, Any]) -> tuple[str, GoalState]:
     """``<Action>Result`` -> (goal id, state with the result)."""
     st = msg.get("status") or {}
-    try:
-        status = GoalStatus(int(st.get("status", 9)))
-    except ValueError:
-        status = GoalStatus.LOST
-    return (st.get("goal_id") or {}).get("id", ""), GoalState(status, str(st.get("text", "")), msg.get("result"))
+    return (st.get("goal_id") or {}).get("id", ""), GoalState(_goal_status(st), str(st.get("text", "")),
+                                                               msg.get("result"))
 
 
 @dataclass(frozen=True)

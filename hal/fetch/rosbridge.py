@@ -40,22 +40,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from gws.app.config import FetchRosbridgeConfig, SafetyConfig, WorkspaceConfig
-from gws.hal.builders import BuildContext
+from gws.hal.builders import BuildContext, WallClock
 from gws.hal.errors import DeviceConnectionError, DeviceTimeout, HalError, MotionError
 from gws.hal.fetch import protocol as proto
 from gws.hal.fetch.transport import ActionClient, RosbridgeLink
 from gws.hal.lifecycle import Lifecycle
-from gws.hal.limits import check_target, checked_speed
+from gws.hal.limits import check_target, checked_speed, transit_palm_z
 from gws.hal.protocols import Clock
 from gws.hal.types import GraspPose, wrap_angle
+from gws.hal.wait import wait_until
+from gws.planners.grasp_sampler import DEFAULT_FINGER_REACH
 from gws.planners.kinematics import ARM_JOINTS, TORSO, FetchKinematics
 from gws.planners.motion import JointTrajectory, MotionPlanner, PlannerSettings, PlanningError, box_scene
 
 log = logging.getLogger(__name__)
 
-FINGER_REACH = 0.117
-"""m the open 3F fingertips reach below the palm (the transit height keeps them above the walls)."""
-TRANSIT_CLEARANCE = 0.02
 TORSO_TOLERANCE = 0.005
 """m: a torso this close to ``torso_height`` is left where it is."""
 TABLE_FAR = 0.6
@@ -242,12 +241,11 @@ class FetchRosbridgeArm(Lifecycle):
 
     # --- extras ------------------------------------------------------------------------------------------
     def transit_z(self) -> float:
-        """The palm-underside height for crossing the box: ``transit_height`` above the table, at least the
-        open fingertips ``TRANSIT_CLEARANCE`` above the walls, at most the safety ceiling."""
-        ws, table = self.workspace, float(self.workspace.table_height)
-        z = max(table + float(self.cfg.transit_height),
-                table + float(ws.wall_height) + FINGER_REACH + TRANSIT_CLEARANCE)
-        return min(z, table + float(self.safety.max_palm_height))
+        """The palm-underside height for crossing the box (:func:`~gws.hal.limits.transit_palm_z`): the open
+        3F fingertips (``DEFAULT_FINGER_REACH`` below the palm) clear the walls; no object top is known."""
+        table = float(self.workspace.table_height)
+        return transit_palm_z(table, float(self.cfg.transit_height), table + float(self.workspace.wall_height),
+                              DEFAULT_FINGER_REACH, float(self.safety.max_palm_height))
 
     def joint_positions(self) -> np.ndarray:
         """The seven arm joints now (dry run: the planned ones)."""
@@ -399,11 +397,8 @@ class FetchRosbridgeArm(Lifecycle):
             self.link.reconnect()
 
     def _wait(self, done, timeout: float, what: str) -> None:  # noqa: ANN001 - a predicate
-        deadline = time.monotonic() + timeout
-        while not done():
-            if time.monotonic() > deadline:
-                raise DeviceTimeout(f"no {what} within {timeout:g} s (is /joint_states published?)", device=self.name)
-            time.sleep(POLL_S)
+        wait_until(WallClock(), done, timeout, what=what, device=self.name, period=POLL_S,
+                   message=f"no {what} within {{timeout}} (is /joint_states published?)")
 
     def _speed(self, speed: float | None) -> float:
         return checked_speed(speed, self.cfg.speed, self.safety, self.name)

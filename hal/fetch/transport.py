@@ -44,7 +44,6 @@ class RosbridgeLink:
         self._closing = False
         self.lost = threading.Event()
         """Set when the connection dropped (not by :meth:`close`)."""
-        self.drops = 0
 
     @property
     def connected(self) -> bool:
@@ -163,7 +162,6 @@ class RosbridgeLink:
             except Exception:  # noqa: BLE001 - closing a broken socket
                 pass
         if not self._closing and ws is self._ws:
-            self.drops += 1
             self.lost.set()
             log.error("rosbridge: the link to %s dropped", self.url)
 

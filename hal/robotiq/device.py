@@ -145,7 +145,6 @@ class Robotiq3F(Lifecycle):
                 raise DeviceTimeout(f"{self.where}: activation did not complete within {s.activation_timeout_s:.1f} s "
                                     f"(last status: {status.summary()})", device=self.name)
             self.clock.sleep(s.poll_s)
-        self._cmd = activation
         self._pending = None
         self._fault = None
 

@@ -61,8 +61,8 @@ class ModbusTransport:
         self.device_id = device_id
         self.where = where
         self.device = device
-        self.requests = 0
-        """Requests sent since construction (for statistics)."""
+        self._read: Any = None
+        """The client's status read (FC04 or FC03 by the register map), bound once per connection."""
 
     @property
     def connected(self) -> bool:
@@ -90,6 +90,8 @@ class ModbusTransport:
             reason = catcher.message.rpartition(" failed: ")[2] or "no reply"
             raise self._error(f"cannot connect: {reason}")
         self._client = client
+        self._read = client.read_input_registers if self.registers.status_function == 4 else \
+            client.read_holding_registers
 
     def close(self) -> None:
         self._wanted = False
@@ -97,7 +99,7 @@ class ModbusTransport:
 
     def _drop(self) -> None:
         if self._client is not None:
-            client, self._client = self._client, None
+            client, self._client, self._read = self._client, None, None
             try:
                 client.close()
             except (ModbusException, OSError):
@@ -110,43 +112,51 @@ class ModbusTransport:
             self.connect()  # the link dropped on an earlier request: one new attempt, which raises if it fails
         return self._client
 
-    def _check(self, reply: Any, what: str) -> Any:
+    def _failure(self, reply: Any) -> str:
+        """Why ``reply`` is not a success; "" when it is."""
         if reply is None:
-            raise self._error(f"{what}: no reply")
+            return "no reply"
         if reply.isError():
             code = getattr(reply, "exception_code", None)
-            raise self._error(f"{what}: the device answered with Modbus exception {code} "
-                              f"(check the id {self.device_id} and the register map)")
-        return reply
+            return (f"the device answered with Modbus exception {code} "
+                    f"(check the id {self.device_id} and the register map)")
+        return ""
+
+    # The request descriptions below are for error messages only: built when a request fails, not per request.
+    def _write_what(self, count: int) -> str:
+        return f"writing {count} command registers at 0x{self.registers.command_address:04X}"
+
+    def _read_what(self) -> str:
+        return (f"reading the status registers at 0x{self.registers.status_address:04X} "
+                f"(FC{self.registers.status_function:02d})")
 
     def write_command(self, registers: Sequence[int]) -> None:
         """FC16 of ``registers`` at the command address."""
         client = self._require()
-        self.requests += 1
-        what = f"writing {len(registers)} command registers at 0x{self.registers.command_address:04X}"
         try:
             reply = client.write_registers(self.registers.command_address, list(registers),
                                            device_id=self.device_id)
         except (ModbusException, OSError) as e:
             self._drop()
-            raise self._error(f"{what}: {e}") from e
-        self._check(reply, what)
+            raise self._error(f"{self._write_what(len(registers))}: {e}") from e
+        bad = self._failure(reply)
+        if bad:
+            raise self._error(f"{self._write_what(len(registers))}: {bad}")
 
     def read_status(self) -> bytes:
         """The 16 status bytes (8 registers from the status address)."""
-        client = self._require()
-        self.requests += 1
-        address = self.registers.status_address
-        what = f"reading the status registers at 0x{address:04X} (FC{self.registers.status_function:02d})"
-        read = client.read_input_registers if self.registers.status_function == 4 else client.read_holding_registers
+        self._require()  # (re)connects, which binds self._read
         try:
-            reply = read(address, count=FRAME_REGISTERS, device_id=self.device_id)
+            reply = self._read(self.registers.status_address, count=FRAME_REGISTERS, device_id=self.device_id)
         except (ModbusException, OSError) as e:
             self._drop()
-            raise self._error(f"{what}: {e}") from e
-        regs = self._check(reply, what).registers
+            raise self._error(f"{self._read_what()}: {e}") from e
+        bad = self._failure(reply)
+        if bad:
+            raise self._error(f"{self._read_what()}: {bad}")
+        regs = reply.registers
         if len(regs) != FRAME_REGISTERS:
-            raise self._error(f"{what}: got {len(regs)} registers, expected {FRAME_REGISTERS}")
+            raise self._error(f"{self._read_what()}: got {len(regs)} registers, expected {FRAME_REGISTERS}")
         return from_registers(regs)
 
 
