@@ -30,7 +30,7 @@ from rich.progress import (
 )
 
 from gws.app.config import ConfigError, load_config
-from gws.data.collect import CollectError, collect, default_workers
+from gws.data.collect import CollectError, collect
 from gws.data.records import RecordError
 
 
@@ -69,17 +69,16 @@ def main(argv: list[str] | None = None) -> int:
         err.print(f"gws-collect: {e}", markup=False, highlight=False)
         return 2
     seed = cfg.sim.seed if args.seed is None else args.seed
-    workers = args.workers or cfg.collect.workers or default_workers()
     live = console.is_terminal and not args.plain
     progress = Progress(TextColumn("[bold]collecting"), BarColumn(), MofNCompleteColumn(), TaskProgressColumn(),
                         TextColumn("{task.fields[rate]}"), TimeElapsedColumn(), TextColumn("ETA"),
                         TimeRemainingColumn(), console=console, disable=not live)
     state = _State(time.perf_counter())
 
-    def on_start(todo: int, total: int) -> None:
+    def on_start(todo: int, total: int, workers: int | None) -> None:
+        on = "Ray workers" if workers is None else f"{workers} {'worker' if workers == 1 else 'workers'}"
         console.print(f"gws-collect: {args.out}: {total} interactions in the plan, {total - todo} already "
-                      f"collected, {todo} to go on {workers if args.ray is None else 'Ray'} "
-                      f"{'worker' if workers == 1 else 'workers'} (seed {seed})", highlight=False)
+                      f"collected, {todo} to go on {on} (seed {seed})", highlight=False)
         state.task = progress.add_task("collect", total=todo, rate="")
 
     def on_progress(n: int) -> None:
@@ -94,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         with progress:
-            result = collect(cfg, args.out, seed, workers=workers, repair=args.repair, ray_address=args.ray,
+            result = collect(cfg, args.out, seed, workers=args.workers, repair=args.repair, ray_address=args.ray,
                              on_start=on_start, on_progress=on_progress)
     except KeyboardInterrupt:
         err.print("gws-collect: interrupted; the finished shards are kept: re-run the same command to continue",

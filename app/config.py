@@ -182,8 +182,10 @@ class CollectSet:
 
     objects: str = spec("train.yaml", doc="object set: a path, or the name of a shipped set")
     only: list[str] = spec([], doc="names of the set's objects to use; empty: all")
-    grasps: list[int] = spec([50, 55], length=2, doc="initial grasps per object: drawn uniformly in [lo, hi]")
-    regrasps: list[int] = spec([1, 1], length=2, doc="random re-grasps after each initial grasp, in [lo, hi]")
+    grasps: list[int] = spec([50, 55], length=2, lo=0,
+                             doc="initial grasps per object: drawn uniformly in [lo, hi] (lo <= hi)")
+    regrasps: list[int] = spec([1, 1], length=2, lo=0,
+                               doc="random re-grasps after each initial grasp, in [lo, hi] (lo <= hi)")
 
 
 @dataclass(frozen=True)

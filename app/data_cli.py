@@ -20,7 +20,7 @@ from rich.table import Table
 
 from gws.data.atomic import write_json
 from gws.data.dataset import content_digest, dataset_files, summarize
-from gws.data.records import RecordError, read_episodes
+from gws.data.records import RecordError, open_record, read_episodes
 
 
 def print_summary(console: Console, path: str | Path, *, digest: bool = False,
@@ -55,13 +55,16 @@ def plot_episode(path: str | Path, episode: str, out: str | Path, interaction: i
     from gws.app.plots import plot_interactions
 
     for f in dataset_files(path):
-        for ep in read_episodes(f):
-            if ep["id"] == episode:
-                its = ep["interactions"] if interaction is None else ep["interactions"][interaction:interaction + 1]
-                if not its:
-                    raise RecordError(f"{f}: episode {episode} has no interaction {interaction}")
-                title = f"{episode}: {ep['object_name']} ({ep['object_material']})"
-                return plot_interactions(out, its, title)
+        with open_record(f) as h:
+            if episode not in h["episodes"]:  # the group names are the episode ids: nothing is read here
+                continue
+        # only this file is read, up to the episode (gws.data.records has no reader of one episode)
+        ep = next(e for e in read_episodes(f) if e["id"] == episode)
+        its = ep["interactions"] if interaction is None else ep["interactions"][interaction:interaction + 1]
+        if not its:
+            raise RecordError(f"{f}: episode {episode} has no interaction {interaction}")
+        title = f"{episode}: {ep['object_name']} ({ep['object_material']})"
+        return plot_interactions(out, its, title)
     raise RecordError(f"{path}: no episode {episode!r} (gws-data info lists the files; ids are "
                       "<shard>-<index>, e.g. set1-000-lego-brick-000-003)")
 

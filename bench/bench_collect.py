@@ -20,6 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _timing import StepTimer
+
 from gws.app.config import load_config
 from gws.data.collect import ShardCollector, collect, make_plan
 
@@ -39,22 +41,14 @@ def raw_rate(cfg, seed: int) -> tuple[int, float, float]:  # noqa: ANN001
     interactions, wall, stepping = 0, 0.0, 0.0
     for shard in make_plan(cfg, seed):
         collector = ShardCollector(cfg, shard)
-        client = collector.world.client
-        raw, spent = client.stepSimulation, [0.0]
-
-        def timed(raw=raw, spent=spent) -> None:  # noqa: ANN001
-            t = time.perf_counter()
-            raw()
-            spent[0] += time.perf_counter() - t
-
-        client.stepSimulation = timed
+        timer = StepTimer(collector.world.client)
         t0 = time.perf_counter()
         try:
             for ep in shard.episodes:
                 interactions += len(collector.episode(ep).interactions)
         finally:
             wall += time.perf_counter() - t0
-            stepping += spent[0]
+            stepping += timer.seconds
             collector.close()
     return interactions, wall, stepping
 

@@ -21,6 +21,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
+from _timing import StepTimer
 
 from gws.app.config import load_config
 from gws.app.sim_cli import GraspBench
@@ -63,23 +64,15 @@ def measure(names: tuple[str, ...], n: int, seed: int) -> list[Timing]:
     specs = {s.name: s for s in load_object_set("test").objects}
     bench = GraspBench(cfg, seed=seed)
     world = bench.world
-    spent = [0.0]
-    raw = world.client.stepSimulation
-
-    def timed_step() -> None:
-        t = time.perf_counter()
-        raw()
-        spent[0] += time.perf_counter() - t
-
-    world.client.stepSimulation = timed_step  # instance attribute: world.step() picks it up
+    timer = StepTimer(world.client)
     out: list[Timing] = []
     try:
         for name in names:
             rng = np.random.default_rng([seed, len(out)])
             bench.run_object(specs[name], 1, 0, rng)  # warm-up: caches, first spawn
-            spent[0], s0, t0 = 0.0, world.step_count, time.perf_counter()
+            timer.seconds, s0, t0 = 0.0, world.step_count, time.perf_counter()
             res = bench.run_object(specs[name], n, 0, rng)
-            out.append(Timing(name, res.grasps, world.step_count - s0, time.perf_counter() - t0, spent[0]))
+            out.append(Timing(name, res.grasps, world.step_count - s0, time.perf_counter() - t0, timer.seconds))
     finally:
         bench.close()
     return out

@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from gws.app.config import CollectSet, Config
+from gws.app.config import CollectSet, Config, ConfigError
 from gws.data.atomic import write_json
 from gws.data.records import EpisodeEntry, InteractionEntry, RecordError, open_record, write_episodes
 from gws.hal.types import mode_index
@@ -102,31 +102,36 @@ def _seed(*parts: int) -> int:
     return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(2, np.uint32).view(np.uint64)[0] >> 1)
 
 
-def _select(cset: CollectSet, where: str) -> list[tuple[int, str]]:
+def _check_set(cfg: Config, cset: CollectSet, where: str) -> list[tuple[int, str]]:
+    """The (index, name) of the set's objects to collect; :class:`ConfigError` (naming the key and
+    ``cfg.source``) for a [lo, hi] with lo > hi or an ``only`` name the object set does not hold: what
+    the schema cannot check by itself (it checks each count >= 0)."""
     from gws.sim_backend.objects import load_object_set
 
-    objects = load_object_set(cset.objects).objects
-    names = [o.name for o in objects]
+    for key in ("grasps", "regrasps"):
+        lo, hi = getattr(cset, key)
+        if lo > hi:
+            raise ConfigError(cfg.source, f"{where}.{key}", getattr(cset, key), "[lo, hi] with lo <= hi",
+                              "is not a range")
+    names = [o.name for o in load_object_set(cset.objects).objects]
     if not cset.only:
         return list(enumerate(names))
     missing = [n for n in cset.only if n not in names]
     if missing:
-        raise CollectError(f"{where}.only names {', '.join(missing)}, which {cset.objects} does not hold "
-                           f"(it has {', '.join(names)})")
+        raise ConfigError(cfg.source, f"{where}.only", cset.only, f"names of objects of {cset.objects} "
+                          f"({', '.join(names)})", f"names {', '.join(missing)}, which {cset.objects} does not hold")
     return [(names.index(n), n) for n in cset.only]
 
 
 def make_plan(cfg: Config, seed: int) -> list[ShardPlan]:
-    """Every shard of the protocol, in a fixed order, from the config and the seed alone."""
+    """Every shard of the protocol, in a fixed order, from the config and the seed alone. Raises
+    :class:`ConfigError` for a set the schema passed but that cannot be collected (see :func:`_check_set`)."""
     shards: list[ShardPlan] = []
     per_shard = int(cfg.collect.shard_episodes)
     for set_i, set_name in enumerate(SET_NAMES):
         cset: CollectSet = getattr(cfg.collect, set_name)
         (g_lo, g_hi), (r_lo, r_hi) = cset.grasps, cset.regrasps
-        if g_lo > g_hi or r_lo > r_hi or g_lo < 0 or r_lo < 0:
-            raise CollectError(f"collect.{set_name}: grasps {cset.grasps} and regrasps {cset.regrasps} must be "
-                               "[lo, hi] with 0 <= lo <= hi")
-        for obj_i, name in _select(cset, f"collect.{set_name}"):
+        for obj_i, name in _check_set(cfg, cset, f"collect.{set_name}"):
             rng = np.random.default_rng(_seed(seed, set_i, obj_i))
             n = int(rng.integers(g_lo, g_hi + 1))
             eps = [EpisodePlan(k, int(rng.integers(r_lo, r_hi + 1)), _seed(seed, set_i, obj_i, k))
@@ -286,8 +291,8 @@ def _init_worker(progress: Any) -> None:
     logging.getLogger("gws").setLevel(logging.WARNING)
 
 
-def collect_shard(cfg: Config, shard: ShardPlan, out: str, digest: str) -> dict[str, Any]:
-    """Collects ``shard`` and writes ``out/<shard id>.h5`` atomically; returns its counts."""
+def collect_shard(cfg: Config, shard: ShardPlan, out: str, digest: str) -> None:
+    """Collects ``shard`` and writes ``out/<shard id>.h5`` atomically."""
     collector = ShardCollector(cfg, shard)
     episodes = []
     try:
@@ -301,7 +306,6 @@ def collect_shard(cfg: Config, shard: ShardPlan, out: str, digest: str) -> dict[
     write_episodes(path, episodes, yaml.safe_dump(asdict(cfg), sort_keys=False),
                    attrs={"dataset": DATASET_FORMAT, "shard_id": shard.id, "plan_digest": digest,
                           "n_episodes": len(shard.episodes)})
-    return {"id": shard.id, "interactions": shard.interactions}
 
 
 # --- the whole collection ----------------------------------------------------------------------------------
@@ -389,22 +393,24 @@ def default_workers() -> int:
 
 
 def collect(cfg: Config, out: str | Path, seed: int, *, workers: int | None = None, repair: bool = False,
-            ray_address: str | None = None, on_start: Callable[[int, int], None] | None = None,
+            ray_address: str | None = None, on_start: Callable[[int, int, int | None], None] | None = None,
             on_progress: Callable[[int], None] | None = None) -> CollectResult:
-    """Collects what the plan still lacks in ``out``. ``on_start(interactions to do, interactions in all)``
-    is called once; ``on_progress(n)`` as each episode's ``n`` interactions finish."""
+    """Collects what the plan still lacks in ``out`` on ``workers`` processes (default ``collect.workers``,
+    0 there: one per core; never more than the shards to collect). ``on_start(interactions to do,
+    interactions in all, worker processes used)`` is called once (the workers are ``None`` on Ray);
+    ``on_progress(n)`` as each episode's ``n`` interactions finish."""
     t0 = time.perf_counter()
     out = Path(out)
     plan, todo, digest, repaired = pending_shards(cfg, out, seed, repair=repair)
     total = sum(s.interactions for s in plan)
     n_todo = sum(s.interactions for s in todo)
+    n_workers = min(workers or cfg.collect.workers or default_workers(), len(todo))
     if on_start is not None:
-        on_start(n_todo, total)
-    n_workers = workers or cfg.collect.workers or default_workers()
+        on_start(n_todo, total, None if ray_address is not None else n_workers)
     if ray_address is not None:
         _collect_ray(cfg, todo, out, digest, ray_address, on_progress)
     elif todo:
-        _collect_local(cfg, todo, out, digest, min(n_workers, len(todo)), on_progress)
+        _collect_local(cfg, todo, out, digest, n_workers, on_progress)
     return CollectResult(out, len(plan), len(todo), n_todo, time.perf_counter() - t0, repaired)
 
 
@@ -457,7 +463,7 @@ def _collect_ray(cfg: Config, todo: list[ShardPlan], out: Path, digest: str, add
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             for ref in done:
-                ray.get(ref)
+                ray.get(ref)  # raises what the task raised
                 if on_progress is not None:
                     on_progress(refs[ref].interactions)
     finally:

@@ -23,12 +23,11 @@ import h5py
 import numpy as np
 
 from gws.data.records import RecordError, open_record
-from gws.hal.types import MATERIAL_CLASSES
+from gws.sim_backend.materials import material_index
 
 RATE_HZ = 100.0
 VOLATILE_ATTRS = frozenset({"created_utc", "gws_version", "wall_time_s", "config"})
 """Attributes that differ between two runs of the same collection (times, versions): not content."""
-MATERIAL_NAMES = MATERIAL_CLASSES
 
 
 def dataset_files(path: str | Path) -> list[Path]:
@@ -165,7 +164,7 @@ class HapticDataset:
     Arrays (N interactions): ``haptics`` (N, W, 12) N of force; ``controls`` (N, W, 6) = mode one-hot
     (pinch, normal, wide) and finger A, B, C positions / 255; ``lengths`` (N,) valid samples;
     ``success`` (N,) 0/1; ``pose`` (N, 4); ``adjustment`` (N, 4) (NaN for initial grasps);
-    ``material`` (N,) index into :data:`MATERIAL_NAMES` (-1 unknown); ``mode`` (N,) index into
+    ``material`` (N,) index into :data:`~gws.hal.types.MATERIAL_CLASSES` (-1 unknown); ``mode`` (N,) index into
     GRASP_MODES; ``previous`` (N,) the interaction a re-grasp adjusted (-1 for initial grasps);
     ``episode`` (N,) episode number; and the lists ``episode_ids``, ``objects`` (per interaction)."""
 
@@ -202,8 +201,7 @@ class HapticDataset:
                 g = h["episodes"][eid]
                 ep_no = len(self.episode_ids)
                 self.episode_ids.append(str(eid))
-                material = str(g.attrs["object_material"])
-                mat = MATERIAL_NAMES.index(material) if material in MATERIAL_NAMES else -1
+                mat = material_index(str(g.attrs["object_material"]), unknown=-1)
                 prev = -1
                 for j in sorted(g["interactions"]):
                     ig = g["interactions"][j]

@@ -29,6 +29,23 @@ DEFAULT_DZ_RANGE = (-0.025, 0.085)
 DEFAULT_FINGER_REACH = 0.117
 """m below the palm underside that the open fingertips reach (the simulated 3F: 57 + 38 + 22 mm)."""
 
+DEFAULT_CLEARANCE = 0.018
+"""m above the table where the open fingertips stop at the nominal height (FEASIBILITY.md section 3)."""
+
+OBJECT_TOP_CLEARANCE = 0.005
+"""m between a known object's top and the palm underside at the nominal height."""
+
+
+def nominal_palm_z(table_height: float, finger_reach: float, clearance: float,
+                   object_height: float | None = None) -> float:
+    """The nominal palm-underside height of a top-down grasp: the open fingertips (``finger_reach`` below
+    the palm) ``clearance`` above the table, or the palm ``OBJECT_TOP_CLEARANCE`` above the object's top
+    when its height is known and that is higher. Shared by the random and the vision grasp policies."""
+    z = table_height + finger_reach + clearance
+    if object_height is not None:
+        z = max(z, table_height + float(object_height) + OBJECT_TOP_CLEARANCE)
+    return z
+
 
 @dataclass(frozen=True)
 class GraspSample:
@@ -54,7 +71,7 @@ class RandomGraspPolicy:
     (NOTES_sim_core.md)."""
 
     def __init__(self, table_height: float, *, finger_reach: float = DEFAULT_FINGER_REACH,
-                 clearance: float = 0.018, dxy: float = 0.025,
+                 clearance: float = DEFAULT_CLEARANCE, dxy: float = 0.025,
                  dz: float | tuple[float, float] = DEFAULT_DZ_RANGE,
                  modes: tuple[GripperMode, ...] = GRASP_MODES, rng: np.random.Generator | None = None,
                  seed: int | None = None, z_limits: tuple[float, float] | None = None) -> None:
@@ -73,11 +90,8 @@ class RandomGraspPolicy:
         self.z_limits = z_limits
 
     def nominal_z(self, object_height: float | None = None) -> float:
-        """The palm-underside height before the dz offset."""
-        z = self.table_height + self.finger_reach + self.clearance
-        if object_height is not None:
-            z = max(z, self.table_height + float(object_height) + 0.005)
-        return z
+        """The palm-underside height before the dz offset (:func:`nominal_palm_z`)."""
+        return nominal_palm_z(self.table_height, self.finger_reach, self.clearance, object_height)
 
     def sample(self, x: float, y: float, object_height: float | None = None, *,
                rng: np.random.Generator | None = None) -> GraspSample:

@@ -263,17 +263,15 @@ class FetchKinematics:
 
     # --- inverse kinematics ----------------------------------------------------------------------------
     def ik(self, position: np.ndarray, rotation: np.ndarray, seed: np.ndarray, *,
-           preferred: np.ndarray | None = None, rng: np.random.Generator | None = None, restarts: int = 8,
-           max_iter: int = 150, tol_position: float = 1e-4, tol_rotation: float = 1e-3) -> np.ndarray | None:
+           rng: np.random.Generator | None = None, restarts: int = 8, max_iter: int = 150,
+           tol_position: float = 1e-4, tol_rotation: float = 1e-3) -> np.ndarray | None:
         """Joint angles that put the tool at ``position`` with ``rotation``, or None.
 
-        Tries ``seed`` first, then ``preferred`` (if given), then ``restarts`` random postures drawn from
-        ``rng``; each run is damped least squares with a null-space pull towards its own start, so a
-        solution near the seed comes out when one exists there."""
+        Tries ``seed`` first, then ``restarts`` random postures drawn from ``rng``; each run is damped least
+        squares with a null-space pull towards its own start, so a solution near the seed comes out when one
+        exists there."""
         position = np.asarray(position, dtype=np.float64)
         starts = [np.asarray(seed, dtype=np.float64)]
-        if preferred is not None:
-            starts.append(np.asarray(preferred, dtype=np.float64))
         gen = rng if rng is not None else np.random.default_rng(0)
         starts += [gen.uniform(self.lower, self.upper) for _ in range(restarts)]
         for start in starts:
@@ -305,15 +303,11 @@ class FetchKinematics:
         roll = wrap_angle(pan + self.base_yaw - pose.theta)  # the tool's z axis turns against the roll
         return self.clip(np.array([pan, lift, 0.0, elbow, 0.0, flex, roll]))
 
-    def ik_grasp(self, pose: GraspPose, seed: np.ndarray, **kw: object) -> np.ndarray | None:
-        """IK of a top-down grasp pose (tool at x, y, z pointing down, yaw theta); see :meth:`ik`."""
-        return self.ik(np.array([pose.x, pose.y, pose.z]), top_down(pose.theta), seed, **kw)  # type: ignore[arg-type]
-
     def _dls(self, pt: np.ndarray, rt: np.ndarray, q: np.ndarray, max_iter: int, tol_p: float,
              tol_r: float) -> np.ndarray | None:
         rest = q.copy()
         damping2 = 1e-4
-        eye6 = np.eye(6)
+        eye6, eye7 = np.eye(6), np.eye(7)
         for _ in range(max_iter):
             jac, p, r = self.jacobian(q)
             ep = pt - p
@@ -323,11 +317,11 @@ class FetchKinematics:
             err = np.concatenate([ep, 0.3 * er])  # 0.3 m per rad: the tool's size
             jw = jac.copy()
             jw[3:] *= 0.3
-            jjt = jw @ jw.T
-            dq = jw.T @ np.linalg.solve(jjt + damping2 * eye6, err)
+            # the damped pseudo-inverse jw^T (jw jw^T + d^2 I)^-1, one solve per iteration
+            pinv = jw.T @ np.linalg.solve(jw @ jw.T + damping2 * eye6, eye6)
+            dq = pinv @ err
             # null space: stay near the start posture (keeps the elbow where it was)
-            pinv = jw.T @ np.linalg.solve(jjt + damping2 * eye6, eye6)
-            dq += (np.eye(7) - pinv @ jw) @ (0.1 * (rest - q))
+            dq += (eye7 - pinv @ jw) @ (0.1 * (rest - q))
             step = float(np.max(np.abs(dq)))
             if step > 0.4:
                 dq *= 0.4 / step

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -286,38 +286,40 @@ class CollisionModel:
         self._reset(self.body, self.joints, [[float(v)] for v in q])
 
     def _valid(self, q: Sequence[float] | np.ndarray, mode: list[tuple[int, frozenset[int]]]) -> bool:
-        body = self.body
         self._put(q)
         self._detect()
-        contacts = self._contacts
+        for _ in self._hits(mode):
+            return False
+        return True
+
+    def _hits(self, mode: list[tuple[int, frozenset[int]]]) -> Iterator[int]:
+        """What the arm, as it was last put and detected, touches: each obstacle of ``mode`` that one of its
+        links of that obstacle's set penetrates (once), then the robot's own body id if a checked link pair
+        penetrates. Lazy: :meth:`_valid` stops at the first."""
+        body, contacts = self.body, self._contacts
         for obstacle, links in mode:
             for pt in contacts(body, obstacle):
                 if pt[8] < 0.0 and pt[3] in links:
-                    return False
+                    yield obstacle
+                    break
         pairs = self._self_pairs
         for pt in contacts(body, body):
             if pt[8] < 0.0:
                 a, b = pt[3], pt[4]
                 if (a, b) in pairs or (b, a) in pairs:
-                    return False
-        return True
+                    yield body
+                    return
 
     def colliding(self, q: Sequence[float] | np.ndarray, mode: str = "transit") -> list[str]:
         """Names of what the arm at ``q`` touches in ``mode`` (for error messages)."""
         names = {self.table_id: "table", self.table_exact: "table", self.walls_id: "box walls",
                  self.walls_exact: "box walls", self.keepout_id: "space over the box (below the transit height)",
-                 self.footprint_id: "object footprint"}
-        body = self.body
+                 self.footprint_id: "object footprint", self.body: "the robot itself"}
         if mode != self._active:
             self._activate(mode)
         self._put(q)
         self._detect()
-        hit = [names[o] for o, links in self.modes[mode]
-               if any(pt[8] < 0 and pt[3] in links for pt in self._contacts(body, o))]
-        if any(pt[8] < 0 and ((pt[3], pt[4]) in self._self_pairs or (pt[4], pt[3]) in self._self_pairs)
-               for pt in self._contacts(body, body)):
-            hit.append("the robot itself")
-        return hit
+        return [names[o] for o in self._hits(self.modes[mode])]
 
     def close(self) -> None:
         try:
@@ -339,10 +341,6 @@ class JointTrajectory:
     @property
     def duration(self) -> float:
         return float(self.times[-1])
-
-    @property
-    def start(self) -> np.ndarray:
-        return self.positions[0]
 
     @property
     def end(self) -> np.ndarray:

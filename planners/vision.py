@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gws.hal.types import GRASP_MODES, CameraFrame, GraspPose, GripperMode, wrap_angle
-from gws.planners.grasp_sampler import DEFAULT_FINGER_REACH
+from gws.planners.grasp_sampler import DEFAULT_CLEARANCE, DEFAULT_FINGER_REACH, nominal_palm_z
 
 MIN_POINTS = 12
 """Fewer object pixels than this and the image is taken to show no object."""
@@ -90,7 +90,7 @@ class VisionGraspPolicy:
 
     def __init__(self, table_height: float, *, xy_sigma: float = 0.01, theta_sigma: float = 0.3,
                  z_sigma: float = 0.015, explore: float = 0.25, finger_reach: float = DEFAULT_FINGER_REACH,
-                 clearance: float = 0.018, z_limits: tuple[float, float] | None = None) -> None:
+                 clearance: float = DEFAULT_CLEARANCE, z_limits: tuple[float, float] | None = None) -> None:
         if min(xy_sigma, theta_sigma, z_sigma) < 0 or not 0 <= explore <= 1:
             raise ValueError(f"noise must be >= 0 and explore in [0, 1] (xy {xy_sigma}, theta {theta_sigma}, "
                              f"z {z_sigma}, explore {explore})")
@@ -101,8 +101,8 @@ class VisionGraspPolicy:
         self.z_limits = z_limits
 
     def nominal_z(self, view: ObjectView) -> float:
-        z = self.table_height + self.finger_reach + self.clearance
-        return max(z, self.table_height + view.height + 0.005)
+        """The palm-underside height before the noise (:func:`~gws.planners.grasp_sampler.nominal_palm_z`)."""
+        return nominal_palm_z(self.table_height, self.finger_reach, self.clearance, view.height)
 
     def __call__(self, view: ObjectView, rng: np.random.Generator, *,
                  turned: bool = False) -> tuple[GraspPose, GripperMode]:

@@ -47,12 +47,12 @@ from gws.hal.errors import MotionError
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.limits import check_target, checked_speed
 from gws.hal.types import GraspPose, wrap_angle
-from gws.planners.kinematics import HOME, STOW, FetchKinematics
+from gws.planners.kinematics import DOWN, HOME, STOW, FetchKinematics
 from gws.planners.motion import JointTrajectory, MotionPlanner, PlannerSettings, PlanningError, box_scene
 from gws.sim_backend.fetch_model import PALM_IN_WRIST, FetchBody, load_fetch, planning_robot
-from gws.sim_backend.gripper_model import FINGER_REACH, PALM_HALF_HEIGHT, GripperBody
+from gws.sim_backend.gripper_model import PALM_HALF_HEIGHT, GripperBody
 from gws.sim_backend.world import TABLE_SIZE, SimWorld
-from gws.sim_backend.wrist import SETTLE_TIMEOUT, SETTLE_TOLERANCE, TRANSIT_CLEARANCE, guard_forces
+from gws.sim_backend.wrist import SETTLE_TIMEOUT, SETTLE_TOLERANCE, guard_forces, world_transit_z
 
 
 @dataclass
@@ -143,9 +143,7 @@ class SimFetchArm(Lifecycle):
     def pose(self) -> GraspPose:
         """The palm's actual pose: its underside's centre and the yaw of its x axis."""
         self.require_connected()
-        pos, orn = self.world.client.getBasePositionAndOrientation(self.body.body_id)
-        r = np.array(self.world.client.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        under = np.asarray(pos) - PALM_HALF_HEIGHT * r[:, 2]
+        _, _, under, r = self._palm_now()
         return GraspPose(float(under[0]), float(under[1]), float(under[2]), math.atan2(r[1, 0], r[0, 0]))
 
     def is_moving(self) -> bool:
@@ -195,16 +193,9 @@ class SimFetchArm(Lifecycle):
 
     def transit_z(self) -> float:
         """The palm-underside height for crossing the box, as the wrist computes it: the configured transit
-        height, raised until the open fingertips clear the walls and the object by ``TRANSIT_CLEARANCE``."""
-        w = self.world
-        z = max(w.table_z + float(self.cfg.transit_height), w.wall_top_z + FINGER_REACH + TRANSIT_CLEARANCE)
-        if w.object is not None:
-            top = w.table_z + w.object.height
-            pose = w.object_pose()
-            if pose is not None:
-                top = max(top, float(pose[0][2]) + w.object.height)
-            z = max(z, top + FINGER_REACH + TRANSIT_CLEARANCE)
-        return min(z, w.table_z + float(self.safety.max_palm_height))
+        height, raised until the open fingertips clear the walls and the object
+        (:func:`~gws.sim_backend.wrist.world_transit_z`)."""
+        return world_transit_z(self.world, float(self.cfg.transit_height), float(self.safety.max_palm_height))
 
     def teleport(self, pose: GraspPose) -> None:
         """Puts the arm (by IK) and the palm at ``pose`` at once, no dynamics: for scene set-up."""
@@ -252,6 +243,13 @@ class SimFetchArm(Lifecycle):
                                     targetPositions=[float(v) for v in q])
         self._q = np.asarray(q, dtype=np.float64).copy()
 
+    def _palm_now(self) -> tuple[tuple[float, ...], tuple[float, ...], np.ndarray, np.ndarray]:
+        """Where the 3F's palm actually is: its body pose (position, quaternion), the centre of its
+        underside and its rotation matrix."""
+        pos, orn = self.world.client.getBasePositionAndOrientation(self.body.body_id)
+        r = np.array(self.world.client.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        return pos, orn, np.asarray(pos) - PALM_HALF_HEIGHT * r[:, 2], r
+
     def _palm_target(self) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
         """The palm pose on the arm's wrist_roll_link now."""
         c = self.world.client
@@ -270,12 +268,8 @@ class SimFetchArm(Lifecycle):
         self._motion = None
         self._settle_until = None
         if self.is_connected:
-            c = self.world.client
-            pos, orn = c.getBasePositionAndOrientation(self.body.body_id)
-            r = np.array(c.getMatrixFromQuaternion(orn)).reshape(3, 3)
-            tool = np.asarray(pos) - PALM_HALF_HEIGHT * r[:, 2]
-            tool_r = r @ np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # wrist = palm Ry(pi/2)
-            q = self.kin.ik(tool, tool_r, self._q, restarts=0)
+            pos, orn, tool, r = self._palm_now()
+            q = self.kin.ik(tool, r @ DOWN, self._q, restarts=0)  # wrist = palm Ry(pi/2)
             if q is not None and np.max(np.abs(q - self._q)) < 0.2:
                 self._set_joints(q, np.zeros(7))
             else:

@@ -157,11 +157,10 @@ def fetch_urdf(*, gripper_envelope: bool = False) -> str:
         if joint is not TORSO:
             out.append(_link(joint.child, _arm_shape(joint.child)))
         axis = ("1 0 0", "0 1 0", "0 0 1")[joint.axis]
-        kind = "continuous" if joint.kind == "continuous" else joint.kind
-        limit = (f'<limit effort="{joint.effort}" velocity="{joint.velocity}"/>' if kind == "continuous" else
+        limit = (f'<limit effort="{joint.effort}" velocity="{joint.velocity}"/>' if joint.kind == "continuous" else
                  f'<limit lower="{joint.lower}" upper="{joint.upper}" effort="{joint.effort}" '
                  f'velocity="{joint.velocity}"/>')
-        out.append(f'<joint name="{joint.name}" type="{kind}"><parent link="{joint.parent}"/>'
+        out.append(f'<joint name="{joint.name}" type="{joint.kind}"><parent link="{joint.parent}"/>'
                    f'<child link="{joint.child}"/>{_origin(joint.origin)}<axis xyz="{axis}"/>{limit}'
                    f'<dynamics damping="{joint.damping}" friction="0.0"/></joint>')
     if gripper_envelope:
@@ -170,14 +169,14 @@ def fetch_urdf(*, gripper_envelope: bool = False) -> str:
     return "\n".join(out)
 
 
-def fetch_urdf_path(*, gripper_envelope: bool = False, cache_dir: str | Path | None = None) -> Path:
-    """Writes the URDF (once per content) to ``cache_dir`` (default: the temp dir) and returns its path."""
-    return cached_urdf(fetch_urdf(gripper_envelope=gripper_envelope), "fetch", cache_dir)
+def fetch_urdf_path(*, gripper_envelope: bool = False) -> Path:
+    """Writes the URDF (once per content) to the temp dir and returns its path."""
+    return cached_urdf(fetch_urdf(gripper_envelope=gripper_envelope), "fetch")
 
 
-def planning_robot(cache_dir: str | Path | None = None) -> RobotDescription:
+def planning_robot() -> RobotDescription:
     """The planner's view of our Fetch: the URDF with the open-3F envelope; base and torso do not move."""
-    return RobotDescription(fetch_urdf_path(gripper_envelope=True, cache_dir=cache_dir),
+    return RobotDescription(fetch_urdf_path(gripper_envelope=True),
                             ("base_link", "torso_lift_link"), ENVELOPE_LINKS[1:], FINGER_REACH + 0.005)
 
 
@@ -197,18 +196,15 @@ class FetchBody:
 
 
 def load_fetch(client: BulletClient, base_xy: tuple[float, float], base_yaw: float, torso_height: float,
-               q: np.ndarray, *, gripper_envelope: bool = False, self_collision: bool = False,
-               cache_dir: str | Path | None = None) -> FetchBody:
+               q: np.ndarray, *, gripper_envelope: bool = False) -> FetchBody:
     """Loads the Fetch with a fixed base at ``base_xy``/``base_yaw``, the torso at ``torso_height`` and the
     arm at ``q``; the joint motors hold that posture (position control at the URDF efforts)."""
     import pybullet as p
 
-    flags = p.URDF_USE_INERTIA_FROM_FILE
-    if self_collision:
-        flags |= p.URDF_USE_SELF_COLLISION
-    path = fetch_urdf_path(gripper_envelope=gripper_envelope, cache_dir=cache_dir)
+    path = fetch_urdf_path(gripper_envelope=gripper_envelope)
     orn = (0.0, 0.0, math.sin(base_yaw / 2), math.cos(base_yaw / 2))
-    body = client.loadURDF(str(path), [base_xy[0], base_xy[1], 0.0], orn, useFixedBase=True, flags=flags)
+    body = client.loadURDF(str(path), [base_xy[0], base_xy[1], 0.0], orn, useFixedBase=True,
+                           flags=p.URDF_USE_INERTIA_FROM_FILE)
     names = {client.getJointInfo(body, j)[1].decode(): j for j in range(client.getNumJoints(body))}
     links = {client.getJointInfo(body, j)[12].decode(): j for j in range(client.getNumJoints(body))}
     links["base_link"] = -1

@@ -24,8 +24,12 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from pybullet_utils.bullet_client import BulletClient
+from gws.hal.types import MATERIAL_CLASSES
+
+if TYPE_CHECKING:
+    from pybullet_utils.bullet_client import BulletClient
 
 
 @dataclass(frozen=True)
@@ -132,15 +136,22 @@ MATERIALS: dict[str, Material] = {m.name: m for m in (
     METAL, HARD_PLASTIC, ELASTIC_PLASTIC, STUFFED_FABRIC, WOOD, GLASS, CERAMIC)}
 """The seven classes of the paper, keyed by name, in the paper's order."""
 
-MATERIAL_NAMES: tuple[str, ...] = tuple(MATERIALS)
-"""The names of the seven classes; the index is the class label."""
+MATERIAL_NAMES: tuple[str, ...] = MATERIAL_CLASSES
+"""The names of the seven classes (:data:`gws.hal.types.MATERIAL_CLASSES`); the index is the class label."""
+
+if tuple(MATERIALS) != MATERIAL_NAMES:
+    raise ImportError(f"sim_backend.materials.MATERIALS holds {', '.join(MATERIALS)}; hal.types.MATERIAL_CLASSES "
+                      f"names {', '.join(MATERIAL_NAMES)}: the same classes in the same order are required")
 
 
-def material_index(name: str) -> int:
-    """The class label (0..6) of a material name; raises ``KeyError`` with the allowed names."""
+def material_index(name: str, unknown: int | None = None) -> int:
+    """The class label (0..6) of a material name; for a name that is none of them ``unknown`` when given,
+    else ``KeyError`` with the allowed names."""
     try:
         return MATERIAL_NAMES.index(name)
     except ValueError:
+        if unknown is not None:
+            return unknown
         raise KeyError(f"unknown material {name!r}: expected one of {', '.join(MATERIAL_NAMES)}") from None
 
 

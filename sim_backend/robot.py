@@ -8,6 +8,7 @@ import numpy as np
 
 from gws.app.config import Config, SimCameraConfig, SimGripperConfig, SimSensorsConfig, SimWristArmConfig
 from gws.hal.builders import BuildContext, build_devices
+from gws.hal.limits import TRANSIT_CLEARANCE
 from gws.hal.robot import Robot
 from gws.hal.types import GraspPose
 from gws.sim_backend.camera import SimCamera
@@ -16,7 +17,7 @@ from gws.sim_backend.gripper import SimGripper
 from gws.sim_backend.gripper_model import FINGER_REACH, PALM_HALF_HEIGHT, load_gripper
 from gws.sim_backend.tactile import SimTactileSensors
 from gws.sim_backend.world import SimWorld
-from gws.sim_backend.wrist import TRANSIT_CLEARANCE, SimWristArm
+from gws.sim_backend.wrist import SimWristArm
 
 log = logging.getLogger(__name__)
 

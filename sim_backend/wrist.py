@@ -32,14 +32,12 @@ import pybullet as p
 from gws.app.config import SafetyConfig, SimWristArmConfig
 from gws.hal.errors import MotionError
 from gws.hal.lifecycle import Lifecycle
-from gws.hal.limits import check_target, checked_speed
+from gws.hal.limits import check_target, checked_speed, transit_palm_z
 from gws.hal.types import GraspPose, wrap_angle
 from gws.sim_backend.gripper_model import FINGER_REACH, PALM_HALF_HEIGHT, GripperBody
 from gws.sim_backend.tactile import pad_forces_world
 from gws.sim_backend.world import SimWorld
 
-TRANSIT_CLEARANCE = 0.02
-"""m the open fingertips keep above the wall tops and the object's top in transit."""
 SWEEP_MARGIN = 0.005
 """m of clearance the sweep test demands for a teleport."""
 SWEEP_RANGE = 0.10
@@ -67,6 +65,19 @@ class _Segment:
 
 def _quat(yaw: float) -> tuple[float, float, float, float]:
     return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
+
+
+def world_transit_z(world: SimWorld, transit_height: float, max_palm_height: float) -> float:
+    """The palm-underside height for crossing the box in ``world``, the wrist's and the simulated Fetch's:
+    :func:`~gws.hal.limits.transit_palm_z` with the object's top taken as the higher of the table plus its
+    height and its origin's z plus its height (lifted or toppled: be generous)."""
+    top = None
+    if world.object is not None:
+        top = world.table_z + world.object.height
+        pose = world.object_pose()
+        if pose is not None:
+            top = max(top, float(pose[0][2]) + world.object.height)
+    return transit_palm_z(world.table_z, transit_height, world.wall_top_z, FINGER_REACH, max_palm_height, top)
 
 
 class SimWristArm(Lifecycle):
@@ -192,17 +203,8 @@ class SimWristArm(Lifecycle):
     # --- extras for the simulation -----------------------------------------------------------------------
     def transit_z(self) -> float:
         """The palm-underside height used to cross the box: the configured transit height, raised until the
-        open fingertips clear the walls and the object by ``TRANSIT_CLEARANCE``."""
-        w = self.world
-        z = w.table_z + float(self.cfg.transit_height)
-        z = max(z, w.wall_top_z + FINGER_REACH + TRANSIT_CLEARANCE)
-        if w.object is not None:
-            top = w.table_z + w.object.height
-            pose = w.object_pose()
-            if pose is not None:
-                top = max(top, float(pose[0][2]) + w.object.height)  # lifted or toppled: be generous
-            z = max(z, top + FINGER_REACH + TRANSIT_CLEARANCE)
-        return min(z, w.table_z + float(self.safety.max_palm_height))
+        open fingertips clear the walls and the object (see :func:`world_transit_z`)."""
+        return world_transit_z(self.world, float(self.cfg.transit_height), float(self.safety.max_palm_height))
 
     def teleport(self, pose: GraspPose) -> None:
         """Puts the palm at ``pose`` at once (no dynamics, no checks but the limits): for scene set-up."""

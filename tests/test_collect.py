@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gws.app.config import load_config
+from gws.app.config import ConfigError, load_config
 from gws.data.collect import CollectError, collect, make_plan
 from gws.data.dataset import HapticDataset, content_digest, summarize
-from gws.data.records import RecordError
+from gws.data.records import RecordError, open_record
 
 TINY = """
 collect:
@@ -72,11 +72,32 @@ def test_set2_spans_the_seven_materials() -> None:
     assert sorted(materials[n] for n in cfg.collect.set2.only) == sorted(MATERIAL_CLASSES)
 
 
-def test_an_unknown_object_is_named(tmp_path: Path) -> None:
+def test_an_unknown_object_is_a_config_error_naming_key_file_and_object(tmp_path: Path) -> None:
     path = tmp_path / "c.yaml"
     path.write_text("collect: {set2: {only: [metal-cylinder, no-such-thing]}}\n")
-    with pytest.raises(CollectError, match="no-such-thing"):
+    with pytest.raises(ConfigError, match="no-such-thing") as info:
         make_plan(load_config(path), seed=0)
+    assert info.value.file == str(path) and info.value.key == "collect.set2.only"
+    assert str(info.value).startswith(f"{path}: collect.set2.only = ") and "\n" not in str(info.value)
+
+
+def test_a_range_with_lo_above_hi_is_a_config_error_and_exit_code_2(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    from gws.app.collect import main
+
+    monkeypatch.setenv("COLUMNS", "1000")  # rich: no line wrapping of the message
+
+    path = tmp_path / "c.yaml"
+    path.write_text("collect: {set1: {grasps: [5, 3]}}\n")
+    with pytest.raises(ConfigError) as info:
+        make_plan(load_config(path), seed=0)
+    err = info.value
+    assert err.file == str(path) and err.key == "collect.set1.grasps" and err.value == [5, 3]
+    assert str(err).startswith(f"{path}: collect.set1.grasps = [5, 3]") and "lo <= hi" in str(err)
+    out = tmp_path / "data"
+    assert main(["--out", str(out), "--config", str(path), "--plain"]) == 2
+    assert f"gws-collect: {path}: collect.set1.grasps = [5, 3] is not a range" in capsys.readouterr().err
+    assert not out.exists()  # refused before anything was written
 
 
 def test_same_seed_same_dataset_whatever_the_workers(tiny_cfg, reference: Path, tmp_path: Path) -> None:
@@ -198,7 +219,8 @@ def test_another_plan_in_the_folder_is_refused(tiny_cfg, reference: Path, tmp_pa
     assert result.collected == 0 and {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")} == before
 
 
-def test_gws_data_info_and_plot(reference: Path, tmp_path: Path, capsys) -> None:
+def test_gws_data_info_and_plot(reference: Path, tmp_path: Path, capsys, monkeypatch) -> None:
+    from gws.app import data_cli
     from gws.app.data_cli import main
 
     assert main(["info", str(reference), "--json", str(tmp_path / "s.json")]) == 0
@@ -214,6 +236,16 @@ def test_gws_data_info_and_plot(reference: Path, tmp_path: Path, capsys) -> None
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
     assert main(["plot", str(reference), "--episode", "nope"]) == 1
     assert "no episode 'nope'" in capsys.readouterr().err
+    # only the file that holds the episode is read (no other file's haptics and frames decompressed)
+    read: list[Path] = []
+    real = data_cli.read_episodes
+    monkeypatch.setattr(data_cli, "read_episodes", lambda f: (read.append(Path(f)), real(f))[1])
+    last = sorted(reference.glob("*.h5"))[-1]
+    with open_record(last) as h:
+        (last_episode,) = h["episodes"]
+    assert main(["plot", str(reference), "--episode", last_episode, "--out", str(tmp_path / "last.png")]) == 0
+    assert read == [last]
+    assert main(["plot", str(reference), "--episode", "nope"]) == 1 and read == [last]
     with pytest.raises(RecordError, match="no such dataset"):
         summarize(tmp_path / "missing")
 

@@ -45,6 +45,8 @@ def test_overlay_changes_only_what_the_file_names(tmp_path: Path) -> None:
         ("sim:\n  gui: 1\n", "sim.gui", "wrong type"),
         ("gripper:\n  type: robotiq_ethercat\n", "gripper.type", "not a known device type"),
         ("safety: 3\n", "safety", "not a mapping"),
+        ("collect:\n  set1: {grasps: [-1, 3]}\n", "collect.set1.grasps[0]", "out of range"),
+        ("collect:\n  set2: {regrasps: [2, -3]}\n", "collect.set2.regrasps[1]", "out of range"),
     ],
 )
 def test_each_error_names_file_key_value_and_what_is_allowed(tmp_path: Path, text: str, key: str,

@@ -4,6 +4,10 @@ and against pybullet on our URDF, IK round trips, the planar seed, joint limits,
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 from xml.etree import ElementTree
 
 import numpy as np
@@ -24,7 +28,6 @@ from gws.planners.kinematics import (
     top_down,
 )
 from gws.sim_backend.fetch_model import fetch_urdf, load_fetch, set_posture
-from gws.sim_backend.gripper_model import PALM_SIZE
 
 # HARDWARE.md C.2, summed by hand: torso origin x, then pan 0.119525, lift 0.117, upper arm 0.219 + 0.133,
 # forearm 0.197 + 0.1245, wrist roll 0.1385; heights torso 0.37743 + pan 0.34858 + lift 0.06.
@@ -100,8 +103,19 @@ def test_urdf_carries_the_c2_limits_velocities_efforts_and_masses() -> None:
     links = {link.get("name"): link for link in ElementTree.fromstring(fetch_urdf()).iter("link")}
     for name, inertial in LINK_INERTIALS.items():  # the base too (pybullet reports a fixed base as massless)
         assert float(links[name].find("inertial/mass").get("value")) == pytest.approx(inertial.mass)
-    assert fetch_urdf() == fetch_urdf()  # deterministic text (cache key)
-    assert PALM_SIZE[2] == pytest.approx(TOOL_LENGTH - 0.06)
+
+
+def test_urdf_text_is_the_same_in_every_process(tmp_path: Path) -> None:
+    """The text is the cache key of the written URDF: it must not depend on set or dict order, which
+    moves with the hash seed of the process."""
+    script = ("import pathlib, sys; from gws.sim_backend.fetch_model import fetch_urdf; "
+              "pathlib.Path(sys.argv[1]).write_text(fetch_urdf() + '\\0' + fetch_urdf(gripper_envelope=True))")
+    here = fetch_urdf() + "\0" + fetch_urdf(gripper_envelope=True)
+    for hash_seed in ("1", "2"):
+        out = tmp_path / f"urdf_{hash_seed}.txt"
+        subprocess.run([sys.executable, "-c", script, str(out)], env={**os.environ, "PYTHONHASHSEED": hash_seed},
+                       check=True, capture_output=True, timeout=120)
+        assert out.read_text() == here, f"PYTHONHASHSEED={hash_seed} gives another URDF"
 
 
 def test_ik_round_trips_within_the_joint_limits(kin: FetchKinematics) -> None:
