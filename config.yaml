@@ -86,11 +86,11 @@ scan:
   target_spread: 0.03       # m: after the n_scans lines, scan on (most informative line) while the belief is wider
   max_scans: 14             # lines of one localization at most, those extra ones included
 
-policy:                     # the paper's baselines until learned models are configured
-  initial: random
-  stability: lift_test
-  regrasp: random
-  encoder: none
+policy:                     # the decision makers, each a type (the paper's baselines until learned models are configured)
+  initial: {type: random}   # the initial grasp around the location estimate
+  encoder: {type: none}     # Encode: haptic features H (none: the baselines need none)
+  stability: {type: lift_test}  # Stability?: the lift test
+  regrasp: {type: random}   # Adjust: uniform adjustments within the SPEC ranges
   p_threshold: 0.5
   max_trials: 4             # T_max, the initial grasp included
 

@@ -18,17 +18,17 @@ import statistics
 import sys
 import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from gws.app.config import Config, ConfigError, load_config
+from gws.app.config import Config, ConfigError, add_config_argument, load_config
 from gws.hal.builders import BuildContext, WallClock, builder_of, is_simulated
 from gws.hal.errors import HalError
 from gws.hal.optoforce.frames import FILTERS
 from gws.hal.robotiq.codec import FaultClass
 from gws.hal.types import FINGERS
+from gws.planners.planned_arm import PlannedArm
 
 RTT_READS = 20
 RATE_TOLERANCE = 0.1
@@ -165,7 +165,7 @@ def check_sensors(sensors: Any, *, seconds: float, fail: Callable[[str], CheckFa
 
 def run_checks(cfg: Config, *, seconds: float, activate: bool, only: str | None) -> int:
     """Checks every configured real device; returns how many were checked. Raises :class:`CheckFailed`."""
-    ctx = BuildContext(config=cfg, clock=WallClock(), rng=np.random.default_rng(0))
+    ctx = BuildContext(config=cfg, clock=WallClock(), rng=np.random.default_rng(0), plan_arm=PlannedArm)
     checked = 0
     for section in CHECKED_SECTIONS:
         if only and section != only:
@@ -196,7 +196,7 @@ def run_checks(cfg: Config, *, seconds: float, activate: bool, only: str | None)
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="gws-check", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--config", type=Path, help="a YAML file laid over the default config.yaml")
+    add_config_argument(ap)
     ap.add_argument("--seconds", type=float, default=1.0, help="how long to sample the sensors (default 1 s)")
     ap.add_argument("--activate", action="store_true", help="also run the gripper's activation (it moves)")
     ap.add_argument("--only", choices=CHECKED_SECTIONS, help="check one device only")

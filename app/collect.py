@@ -29,8 +29,9 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from gws.app.config import ConfigError, load_config
-from gws.data.collect import CollectError, collect
+from gws.app.collection import collect
+from gws.app.config import ConfigError, add_config_argument, load_config
+from gws.data.plan import CollectError
 from gws.data.records import RecordError
 
 
@@ -45,7 +46,7 @@ class _State:
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="gws-collect", description=__doc__.split("\n\n")[0].replace("``", ""))
     ap.add_argument("--out", required=True, help="dataset folder (created; an existing one is resumed)")
-    ap.add_argument("--config", help="a YAML file laid over the shipped config.yaml")
+    add_config_argument(ap)
     ap.add_argument("--seed", type=int, help="the dataset's seed (default: sim.seed of the config)")
     ap.add_argument("--workers", type=int, help="worker processes (default: collect.workers, 0 = one per core)")
     ap.add_argument("--ray", metavar="ADDRESS", help="run the shards on a Ray cluster ('auto' or host:port)")

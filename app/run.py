@@ -29,7 +29,7 @@ from py_trees.common import Status
 from rich.console import Console
 from rich.table import Table
 
-from gws.app.config import Config, ConfigError, load_config
+from gws.app.config import Config, ConfigError, add_config_argument, load_config
 from gws.app.display import TreeView, rich_tree
 from gws.app.tree import create_root
 from gws.app.wiring import Session, episode_rng, open_session, tree_parts
@@ -209,7 +209,7 @@ def totals_line(summaries: list[EpisodeSummary]) -> str:
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="gws-run", description=__doc__.split("\n\n")[0])
     ap.add_argument("--sim", action="store_true", help="run on the simulated robot (pybullet)")
-    ap.add_argument("--config", type=Path, help="a YAML file laid over the default config.yaml")
+    add_config_argument(ap)
     ap.add_argument("--episodes", type=int, default=1, help="episodes to run (default 1)")
     ap.add_argument("--objects", help="object set for --sim: a shipped name (test, set_a, ...) or a file")
     ap.add_argument("--seed", type=int, help="seed of object placement and policies (default: sim.seed)")

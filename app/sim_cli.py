@@ -29,7 +29,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from gws.app.config import Config, ConfigError, load_config
+from gws.app.config import Config, ConfigError, add_config_argument, load_config
 from gws.data.atomic import write_json
 
 JITTER_XYZ = 0.001
@@ -77,7 +77,7 @@ class GraspBench:
         self.robot.clock.sleep(0.25)
 
     def grasp(self, pose: Any, mode: Any) -> Any:
-        from gws.hal.interaction import run_grasp
+        from gws.skills.interaction import run_grasp
 
         return run_grasp(self.robot, pose, mode, self.cfg.grasp, self.session.judge)
 
@@ -125,7 +125,7 @@ def _object_seed(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng([seed, index])
 
 
-def _worker(cfg_path: str | None, set_name: str, index: int, n: int, flips: int, seed: int) -> ObjectResult:
+def _worker(cfg_path: list[str] | None, set_name: str, index: int, n: int, flips: int, seed: int) -> ObjectResult:
     from gws.sim_backend.objects import load_object_set
 
     cfg = load_config(cfg_path)
@@ -171,7 +171,7 @@ def grasps_main(args: argparse.Namespace, console: Console) -> int:
         if args.jobs > 1 and not args.gui:
             index = {s.name: i for i, s in enumerate(objects.objects)}
             with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-                futures = [pool.submit(_worker, None if args.config is None else str(args.config),
+                futures = [pool.submit(_worker, None if args.config is None else [str(p) for p in args.config],
                                        str(objects.path), index[s.name], args.n, args.flips, seed)
                            for s in specs]
                 for fut in as_completed(futures):
@@ -234,7 +234,7 @@ def localize_main(args: argparse.Namespace, console: Console) -> int:
                 truth = session.begin_episode(i, rng)
                 parts = tree_parts(cfg)
                 scan = ScanWorkspace(parts.scan, parts.make_filter, parts.box_center, parts.box_size,
-                                     parts.floor_z, parts.probe, parts.probe_motion)
+                                     parts.floor_z, parts.probe)
                 scan.setup(robot=session.robot, rng=rng)
                 t0 = session.robot.clock.now()
                 while True:
@@ -305,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--seed", type=int, help="seed (default: sim.seed of the config)")
     g.add_argument("--jobs", type=int, default=1, help="worker processes, one object each (default 1)")
     g.add_argument("--gui", action="store_true", help="watch in the pybullet GUI (forces --jobs 1)")
-    g.add_argument("--config", type=Path, help="a YAML file laid over the default config.yaml")
+    add_config_argument(g)
     g.add_argument("--report", type=Path, help="write the figures as JSON to this file")
     loc = sub.add_parser("localize", help="touch localization alone: error of the estimate per episode")
     loc.add_argument("--objects", help="object set: shipped name or a YAML file")
@@ -315,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
     loc.add_argument("--plots", type=Path, help="write the belief after each scan per episode (PNG) here")
     loc.add_argument("--seed", type=int, help="seed (default: sim.seed of the config)")
     loc.add_argument("--gui", action="store_true", help="watch in the pybullet GUI")
-    loc.add_argument("--config", type=Path, help="a YAML file laid over the default config.yaml")
+    add_config_argument(loc)
     loc.add_argument("--report", type=Path, help="write the figures as JSON to this file")
     args = ap.parse_args(argv)
     console = Console()

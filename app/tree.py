@@ -31,30 +31,30 @@ from dataclasses import dataclass
 import numpy as np
 import py_trees
 
-from gws.app.config import GraspConfig
 from gws.behaviors.decide import Encode, FreshGrasp, Stability
 from gws.behaviors.grasp import Adjust, InitialGrasp, LiftAndVerify
 from gws.behaviors.safety import SafeStop, StageTimeout, fault_guard
-from gws.behaviors.scan import Localize, ProbeGeometry, ProbeMotion, ScanWorkspace
+from gws.behaviors.scan import Localize, ScanWorkspace
 from gws.hal.types import GraspPose
 from gws.planners.particle_filter import ParticleFilter
-from gws.planners.policies import HapticEncoder, RegraspPolicy, StabilityEstimator
-from gws.planners.scan import ScanConfig
+from gws.planners.scan import ScanSettings
+from gws.skills.decisions import HapticEncoder, InitialGraspPolicy, RegraspPolicy, StabilityEstimator
+from gws.skills.interaction import GraspConfig
+from gws.skills.probe import ProbeGeometry
 
 
 @dataclass(frozen=True)
 class TreeParts:
     """Everything the tree is built from: configuration and decision makers, no hardware."""
 
-    scan: ScanConfig
+    scan: ScanSettings
     make_filter: Callable[[np.random.Generator], ParticleFilter]
     box_center: tuple[float, float]
     box_size: tuple[float, float]
     floor_z: float
     probe: ProbeGeometry
-    probe_motion: ProbeMotion
     grasp: GraspConfig
-    initial_policy: object
+    initial_policy: InitialGraspPolicy
     encoder: HapticEncoder
     stability: StabilityEstimator
     regrasp: RegraspPolicy
@@ -107,7 +107,7 @@ def create_root(parts: TreeParts) -> py_trees.behaviour.Behaviour:
     g = parts.grasp
     leaves = Leaves(
         scan=ScanWorkspace(parts.scan, parts.make_filter, parts.box_center, parts.box_size, parts.floor_z,
-                           parts.probe, parts.probe_motion),
+                           parts.probe),
         localize=Localize(),
         initial=InitialGrasp(parts.initial_policy, g),
         fresh=FreshGrasp(),

@@ -9,21 +9,28 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from gws.app.config import Config
+from gws.app.config import Config, build_policy
 from gws.app.tree import TreeParts
-from gws.behaviors.scan import ProbeGeometry, ProbeMotion
-from gws.hal.builders import BuildContext, WallClock, build_devices, is_simulated
+from gws.description.hand import (
+    HAND_HALF_WIDTH,
+    HAND_REAR,
+    PROBE_DEPTH,
+    PROBE_LEAD,
+    PROBE_POSITION,
+    PUSH_AXES,
+    SENSOR_REACH,
+    TOUCH_POINTS,
+)
+from gws.hal.builders import SECTIONS, BuildContext, WallClock, assemble_robot, is_simulated
 from gws.hal.robot import Robot
 from gws.hal.types import GraspPose, GripperMode
 from gws.planners.particle_filter import DiskModel, MeasurementModel, ParticleFilter, Sensor
-from gws.planners.policies import LiftTest, NoEncoder, RandomRegrasp
-from gws.planners.scan import ScanConfig
-
-DEVICES = ("arm", "gripper", "sensors", "camera")
+from gws.planners.planned_arm import PlannedArm
+from gws.skills.decisions import InitialGraspPolicy
+from gws.skills.probe import ProbeGeometry
 
 
 def episode_rng(seed: int, index: int) -> np.random.Generator:
@@ -34,31 +41,10 @@ def episode_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng([int(seed), int(index)])
 
 
-# --- the gripper's geometry, as the tree needs it ---------------------------------------------------------
-# The 3F at position 15 in basic mode, fingers hanging vertical (open, position 0, splays them 0.3 rad),
-# in the palm frame: finger A's sensor shell on the back of its distal leads at y = +73 mm, 118 mm below
-# the palm's underside; the pads of B and C face forward at y = -43 mm, x = +-33 mm; the hand ends at
-# y = -75 mm and is 110 mm wide. With the fingers vertical, the 4 mm shell and the 6 mm pads stand proud
-# of the phalanges, so a scan touches sensors first. Measured on sim_backend.gripper_model.
-PROBE_POSITION = 15
-PROBE_LEAD = 0.073
-PROBE_REACH = 0.118
-HAND_REAR = 0.150
-HAND_HALF_WIDTH = 0.055
-TOUCH_POINTS = ((0.0, PROBE_LEAD), (0.033, -0.043), (-0.033, -0.043))
-"""Where each finger's sensor is touched during a scan: A on its back shell, B and C on their pads, which
-face forward (towards A) and sweep the bands beside the probe."""
-PUSH_AXES = ((0.0, 0.0, -1.0), (0.0, 0.0, 1.0), (0.0, 0.0, 1.0))
-"""In each sensor's frame (z = the dome's outward normal), the force it reads pushing an object ahead: A
-meets it with the shell on its back (-z), B and C with their pads (+z)."""
-SENSOR_REACH = 0.01
-"""m: how far from a sensor's centre line an object is touched by it (the shell's and pads' half width)."""
-
-
 def probe_geometry() -> ProbeGeometry:
     """Finger A is the probe: fingers vertical in basic mode, the palm yawed so that A leads the scan with
     the sensor shell on its back; B and C trail it, pads forward."""
-    return ProbeGeometry(offset=(0.0, PROBE_LEAD, PROBE_REACH), lead=math.pi / 2, mode=GripperMode.BASIC,
+    return ProbeGeometry(offset=(0.0, PROBE_LEAD, PROBE_DEPTH), lead=math.pi / 2, mode=GripperMode.BASIC,
                          position=PROBE_POSITION, rear=HAND_REAR, half_width=HAND_HALF_WIDTH,
                          touch_points=TOUCH_POINTS, push_axes=PUSH_AXES)
 
@@ -68,16 +54,6 @@ def scan_sensors() -> tuple[Sensor, ...]:
     the palm yawed so that its +y leads, a palm-frame point (x, y) is ``PROBE_LEAD - y`` behind the tip
     and ``-x`` to the left of the line. A's shell and the pads touch with about 1 cm."""
     return tuple(Sensor(back=PROBE_LEAD - y, side=-x, radius=SENSOR_REACH) for x, y in TOUCH_POINTS)
-
-
-def probe_motion(cfg: Config) -> ProbeMotion:
-    """How the probe moves and when a touch counts, from ``cfg.scan``."""
-    s = cfg.scan
-    return ProbeMotion(hover_height=s.hover_height, descent_speed=s.descent_speed, rise_speed=s.rise_speed,
-                       backoff=s.backoff, stop_force=s.stop_force, light_threshold=s.light_threshold,
-                       light_window=s.light_window, rest_s=s.rest_s, push_drift=s.push_drift,
-                       push_alarm=s.push_alarm, target_spread=s.target_spread,
-                       max_scans=s.max_scans)
 
 
 def pose_limits(cfg: Config):  # noqa: ANN201 - returns a clipping function
@@ -92,13 +68,6 @@ def pose_limits(cfg: Config):  # noqa: ANN201 - returns a clipping function
                          float(np.clip(p.z, z_lo, z_hi)), p.theta)
 
     return clip
-
-
-def scan_config(cfg: Config) -> ScanConfig:
-    s = cfg.scan
-    return ScanConfig(pattern=s.pattern, n_scans=s.n_scans, speed=s.speed, force_threshold=s.force_threshold,
-                      probe_height=s.probe_height, margin=s.margin, fixed_axis=s.fixed_axis,
-                      object_radius=s.object_radius)
 
 
 def filter_factory(cfg: Config):  # noqa: ANN201
@@ -121,20 +90,19 @@ def filter_factory(cfg: Config):  # noqa: ANN201
     return make
 
 
-def initial_policy(cfg: Config) -> Any:
-    from gws.planners.grasp_sampler import RandomGraspPolicy
-
-    return RandomGraspPolicy(cfg.workspace.table_height)
+def initial_policy(cfg: Config) -> InitialGraspPolicy:
+    """The initial-grasp policy ``policy.initial`` names."""
+    return build_policy(cfg.policy.initial, cfg)
 
 
 def tree_parts(cfg: Config) -> TreeParts:
     """Everything :func:`gws.app.tree.create_root` needs, from the configuration (no hardware)."""
     return TreeParts(
-        scan=scan_config(cfg), make_filter=filter_factory(cfg), box_center=tuple(cfg.workspace.center),
+        scan=cfg.scan, make_filter=filter_factory(cfg), box_center=tuple(cfg.workspace.center),
         box_size=tuple(cfg.workspace.size), floor_z=cfg.workspace.table_height, probe=probe_geometry(),
-        probe_motion=probe_motion(cfg),
-        grasp=cfg.grasp, initial_policy=initial_policy(cfg), encoder=NoEncoder(), stability=LiftTest(),
-        regrasp=RandomRegrasp(), limits=pose_limits(cfg), p_threshold=cfg.policy.p_threshold,
+        grasp=cfg.grasp, initial_policy=initial_policy(cfg), encoder=build_policy(cfg.policy.encoder, cfg),
+        stability=build_policy(cfg.policy.stability, cfg), regrasp=build_policy(cfg.policy.regrasp, cfg),
+        limits=pose_limits(cfg), p_threshold=cfg.policy.p_threshold,
         max_trials=cfg.policy.max_trials, scan_timeout_s=cfg.run.scan_timeout_s,
         grasp_timeout_s=cfg.run.grasp_timeout_s, verify_s=cfg.run.verify_s)
 
@@ -190,7 +158,7 @@ class SimSession(Session):
 
     def __init__(self, cfg: Config, *, gui: bool, seed: int, objects: str | None) -> None:
         from gws.sim_backend.objects import load_object_set
-        from gws.sim_backend.robot import make_sim_robot
+        from gws.sim_backend.sim_robot import make_sim_robot
 
         self.object_set = load_object_set(objects or cfg.sim.objects)
         super().__init__(make_sim_robot(cfg, gui=gui, seed=seed))
@@ -235,16 +203,9 @@ def open_session(cfg: Config, *, sim: bool, gui: bool = False, seed: int = 0,
     """The simulated robot with ``sim``; otherwise the real devices named in the config, on the wall clock."""
     if sim:
         return SimSession(cfg, gui=gui, seed=seed, objects=objects)
-    simulated = [f"{k}.type={getattr(cfg, k).type}" for k in DEVICES if is_simulated(getattr(cfg, k).type)]
+    simulated = [f"{k}.type={getattr(cfg, k).type}" for k in SECTIONS if is_simulated(getattr(cfg, k).type)]
     if simulated:
         raise ValueError(f"{cfg.source}: gws-run without --sim needs real device types, but "
                          f"{', '.join(simulated)} name simulated devices; add --sim to run in simulation")
-    ctx = BuildContext(config=cfg, clock=WallClock(), rng=np.random.default_rng(seed))
-    try:
-        parts = build_devices(cfg, ctx)
-    except BaseException:
-        for closer in reversed(ctx.closers):
-            closer()
-        raise
-    return Session(Robot(arm=parts["arm"], gripper=parts["gripper"], sensors=parts["sensors"], clock=ctx.clock,
-                         camera=parts["camera"], closers=list(ctx.closers)))
+    ctx = BuildContext(config=cfg, clock=WallClock(), rng=np.random.default_rng(seed), plan_arm=PlannedArm)
+    return Session(assemble_robot(cfg, ctx))

@@ -6,7 +6,7 @@ import py_trees
 from py_trees.common import Status
 
 from gws.behaviors.base import blackboard
-from gws.planners.policies import HapticEncoder, StabilityEstimator
+from gws.skills.decisions import HapticEncoder, StabilityEstimator
 
 
 class _Deciding(py_trees.behaviour.Behaviour):

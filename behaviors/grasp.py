@@ -1,7 +1,8 @@
 """Behaviours that grasp: InitialGrasp, Adjust (a re-grasp) and LiftAndVerify, over one grasp interaction.
 
-Each drives :class:`gws.hal.interaction.GraspInteraction` one control period per tick, so a tick never
-blocks, and records every interaction on the blackboard for the run record.
+Each drives the grasp skill (:class:`gws.skills.interaction.GraspInteraction`) one control period per tick,
+so a tick never blocks, and records every interaction on the blackboard for the run record; a held object
+is put down by the release skill (:meth:`gws.skills.release.Release.put_down`).
 """
 
 from __future__ import annotations
@@ -12,51 +13,17 @@ from typing import Any
 import numpy as np
 from py_trees.common import Status
 
-from gws.app.config import GraspConfig
 from gws.behaviors.base import HardwareBehaviour
 from gws.hal.errors import MotionError
-from gws.hal.interaction import GraspInteraction
 from gws.hal.types import GraspPose, GripperMode
-from gws.planners.policies import RegraspPolicy
+from gws.skills.decisions import RegraspPolicy
+from gws.skills.interaction import GraspConfig, GraspInteraction
+from gws.skills.release import Release
 
 MAX_ATTEMPTS = 25
 """Poses drawn for one trial before giving up when the arm refuses them (fingers into a wall)."""
 
 TRIAL_KEYS = ("grasp", "mode", "trial", "record", "records", "evaluated", "holding", "adjustment")
-
-
-class _Release:
-    """Puts a held object back down: straight down to the grasp height, open, rise to the approach height.
-    Where the arm refuses the way down (a wall beside the closed hand) it opens where it is."""
-
-    def __init__(self, robot: Any, pose: GraspPose, cfg: GraspConfig) -> None:
-        self.robot, self.pose, self.cfg = robot, pose, cfg
-        self.phase = "lower"
-        here = robot.arm.pose()
-        try:
-            robot.arm.move_linear(here.x, here.y, pose.z + 0.01)
-        except MotionError:  # the way down is refused (a wall beside the closed hand): let go from here
-            self.lowered = False
-        else:
-            self.lowered = True
-
-    def update(self) -> bool:
-        arm, gripper = self.robot.arm, self.robot.gripper
-        if self.phase == "lower" and not arm.is_moving():
-            gripper.go_to(0, speed=255, force=self.cfg.close_force)
-            self.phase, self.t_open = "open", self.robot.clock.now()
-        elif self.phase == "open":
-            done = not gripper.status().moving or self.robot.clock.now() - self.t_open > self.cfg.close_s
-            if done:
-                here = arm.pose()
-                try:
-                    arm.move_linear(here.x, here.y, max(here.z, self.pose.z + self.cfg.approach_height))
-                except MotionError:
-                    return True  # already as high as allowed
-                self.phase = "rise"
-        elif self.phase == "rise" and not arm.is_moving():
-            return True
-        return False
 
 
 class GraspBehaviour(HardwareBehaviour):
@@ -132,6 +99,11 @@ class GraspBehaviour(HardwareBehaviour):
         super().halt()
         self.interaction = None
 
+    def _put_down(self) -> Release:
+        assert self.robot is not None
+        return Release.put_down(self.robot, self.bb.grasp, self.cfg.close_force, self.cfg.approach_height,
+                                self.cfg.close_s)
+
 
 class InitialGrasp(GraspBehaviour):
     """g1 from the initial-grasp policy around the location estimate (the paper's random policy, or a
@@ -166,7 +138,7 @@ class Adjust(GraspBehaviour):
         super().__init__(name, grasp_cfg)
         self.policy, self.limits = policy, limits
         self.keys(read=("features",))
-        self.release: _Release | None = None
+        self.release: Release | None = None
 
     def initialise(self) -> None:
         super().initialise()
@@ -176,7 +148,7 @@ class Adjust(GraspBehaviour):
         assert self.robot is not None
         if self.interaction is None:
             if self.release is None and self.get("holding", False):
-                self.release = _Release(self.robot, self.bb.grasp, self.cfg)
+                self.release = self._put_down()
                 self.feedback_message = "putting the object down"
             if self.release is not None and not self.release.update():
                 return Status.RUNNING
@@ -199,7 +171,7 @@ class LiftAndVerify(GraspBehaviour):
         super().__init__(name, grasp_cfg)
         self.verify_s = verify_s
         self.keys(write=("success",))
-        self.release: _Release | None = None
+        self.release: Release | None = None
         self.t_end: float | None = None
 
     def initialise(self) -> None:
@@ -219,7 +191,7 @@ class LiftAndVerify(GraspBehaviour):
                 return Status.RUNNING
             self.bb.success = bool(self.judge())
             self.feedback_message = "held: success" if self.bb.success else "dropped: failure"
-            self.release = _Release(self.robot, self.bb.grasp, self.cfg)
+            self.release = self._put_down()
         if not self.release.update():
             return Status.RUNNING
         self.bb.holding = False

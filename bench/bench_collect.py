@@ -5,7 +5,7 @@ grasp timings) three ways, in the same run:
 
 1. in this process with every ``stepSimulation`` timed: the *raw* simulation rate of these interactions
    (interactions per second of physics stepping alone) and the collection rate of one core;
-2. through ``gws.data.collect.collect`` with 1 worker process (start-up, HDF5 writing included);
+2. through ``gws.app.collection.collect`` with 1 worker process (start-up, HDF5 writing included);
 3. the same with 2 worker processes: the scaling ratio against 1.
 
 It prints interactions/s per worker against the raw rate (ratio), the 1 -> 2 worker scaling, and the
@@ -22,8 +22,9 @@ from pathlib import Path
 
 from _timing import StepTimer
 
+from gws.app.collection import ShardCollector, collect
 from gws.app.config import load_config
-from gws.data.collect import ShardCollector, collect, make_plan
+from gws.data.plan import make_plan
 
 SLICE = """
 collect:

@@ -20,7 +20,7 @@ from collections.abc import Callable
 import numpy as np
 
 from gws.planners.particle_filter import ParticleFilter, ScanResult, systematic_resample
-from gws.planners.scan import ScanConfig, ScanPlanner
+from gws.planners.scan import ScanPlanner, ScanSettings
 
 CENTER = (0.70, 0.0)
 SIZE = (0.40, 0.30)
@@ -101,7 +101,7 @@ def info_gain_row(n: int, reps: int) -> tuple[str, str, str, str, str, str]:
     """Timing of the info-gain choice of the next line, with the belief after one scan."""
     pf = ParticleFilter(CENTER, SIZE, n, rng=0)
     pf.update(SCANS[0])
-    planner = ScanPlanner(ScanConfig(pattern="info_gain"), CENTER, SIZE, rng=0)
+    planner = ScanPlanner(ScanSettings(pattern="info_gain"), CENTER, SIZE, rng=0)
 
     def choose() -> None:
         planner.best_line(pf.particles, pf.weights)

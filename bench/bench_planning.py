@@ -31,10 +31,11 @@ import time
 import numpy as np
 
 from gws.app.config import SafetyConfig, SimFetchArmConfig, load_config
+from gws.description.fetch import HOME, STOW
 from gws.hal.types import GraspPose
-from gws.planners.kinematics import HOME, STOW, FetchKinematics
-from gws.planners.motion import KEEPOUT_MARGIN, MotionPlanner, PlannerSettings, PlanningError, box_scene
-from gws.sim_backend.fetch_model import planning_robot
+from gws.planners.collision import box_scene, planning_robot
+from gws.planners.kinematics import FetchKinematics
+from gws.planners.motion import KEEPOUT_MARGIN, MotionPlanner, PlannerSettings, PlanningError
 
 TRANSIT_Z = 0.917
 """m: sim_fetch's transit height of the palm underside over the default box (the open fingertips 2 cm over

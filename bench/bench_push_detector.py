@@ -2,7 +2,7 @@
 
 Draws the noise of ``config.yaml``'s sensor model (white, ``sensors.noise_std`` per axis, after the
 tare) for many sweeps of one finger, with the rest reading taken from the rest and descent samples as
-the scan does, and measures for the push detector (``behaviors.scan.push_cusum`` with ``scan.push_drift``
+the scan does, and measures for the push detector (``skills.probe.push_cusum`` with ``scan.push_drift``
 / ``scan.push_alarm``) and, as the baseline, the mean-force detector (``scan.light_window`` samples above
 ``scan.light_threshold``):
 
@@ -18,7 +18,7 @@ import argparse
 import numpy as np
 
 from gws.app.config import load_config
-from gws.behaviors.scan import push_cusum
+from gws.skills.probe import push_cusum
 
 RATE_HZ = 100.0
 SWEEP_S = 4.0

@@ -23,11 +23,13 @@ import h5py
 import numpy as np
 
 from gws.data.records import RecordError, open_record
-from gws.sim_backend.materials import material_index
+from gws.hal.types import material_index
 
 RATE_HZ = 100.0
-VOLATILE_ATTRS = frozenset({"created_utc", "gws_version", "wall_time_s", "config"})
-"""Attributes that differ between two runs of the same collection (times, versions): not content."""
+VOLATILE_ATTRS = frozenset({"created_utc", "gws_version", "wall_time_s", "config", "plan_digest"})
+"""Attributes that are not content: times and versions (they differ between two runs of the same
+collection), and the configuration the data was made with (its YAML, and ``plan_digest``, a hash of it): a
+change of the config's layout that leaves every recorded value the same leaves the content digest too."""
 
 
 def dataset_files(path: str | Path) -> list[Path]:
@@ -129,8 +131,9 @@ def summarize(path: str | Path) -> Summary:
 
 
 def content_digest(path: str | Path) -> str:
-    """A hash of everything a dataset holds except times and versions (:data:`VOLATILE_ATTRS`): two
-    collections with the same seed and config have the same digest, whatever the workers or resumes."""
+    """A hash of everything a dataset holds except times, versions and the config it was made with
+    (:data:`VOLATILE_ATTRS`): two collections with the same seed and config have the same digest, whatever
+    the workers or resumes."""
     h = hashlib.sha256()
 
     def feed(name: str, node: h5py.HLObject) -> None:

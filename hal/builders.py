@@ -1,6 +1,6 @@
 """From a device section of the config to a device: one builder per backend type.
 
-Each device options dataclass in :mod:`gws.app.config` names its builder in the class attribute
+Each device options dataclass (beside its backend) names its builder in the class attribute
 ``BACKEND = "module:function"``; the function is called as ``build(options, ctx)`` with a
 :class:`BuildContext` and returns the device (created, not connected). Builders are imported only when
 used, so a backend's optional dependencies (pymodbus, pyserial, roslibpy) load only when configured.
@@ -12,15 +12,16 @@ server, a thread) goes into ``ctx.closers``; :class:`~gws.hal.robot.Robot` runs 
 
 from __future__ import annotations
 
-import importlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
+from gws.config import builder_of
 from gws.hal.protocols import Clock
+from gws.hal.robot import Robot
 
 SECTIONS = ("arm", "gripper", "sensors", "camera")
 
@@ -49,6 +50,10 @@ class BuildContext:
     """The simulated gripper body (:class:`~gws.sim_backend.gripper_model.GripperBody`) when simulated."""
     parts: dict[str, Any] = field(default_factory=dict)
     closers: list[Callable[[], None]] = field(default_factory=list)
+    plan_arm: Callable[..., Any] | None = None
+    """Puts the motion planner in front of a trajectory executor (given by whoever assembles the robot: the
+    planners layer sits above the HAL): ``plan_arm(executor, options, seed=...)`` -> the Arm
+    (:class:`gws.planners.planned_arm.PlannedArm`)."""
 
     def need_world(self, section: str, options: Any) -> Any:
         if self.world is None:
@@ -61,17 +66,17 @@ def is_simulated(type_name: str) -> bool:
     return type_name == "sim" or type_name.startswith("sim_")
 
 
+@dataclass(frozen=True)
+class NoCameraConfig:
+    """No camera: the real robot runs without one (the method is tactile only)."""
+
+    BACKEND: ClassVar[str] = "gws.hal.builders:build_nothing"
+    type: str = "none"
+
+
 def build_nothing(options: Any, ctx: BuildContext) -> None:
     """The builder of an absent optional device (``camera: {type: none}``: the method is tactile only)."""
     return None
-
-
-def builder_of(options: Any) -> Callable[[Any, BuildContext], Any]:
-    path = getattr(type(options), "BACKEND", None)
-    if not path or ":" not in path:
-        raise TypeError(f"{type(options).__name__} names no BACKEND = 'module:function'")
-    module, name = path.split(":", 1)
-    return getattr(importlib.import_module(module), name)
 
 
 def build_devices(config: Any, ctx: BuildContext) -> dict[str, Any]:
@@ -80,3 +85,18 @@ def build_devices(config: Any, ctx: BuildContext) -> dict[str, Any]:
         options = getattr(config, section)
         ctx.parts[section] = builder_of(options)(options, ctx)
     return ctx.parts
+
+
+def assemble_robot(config: Any, ctx: BuildContext, *, after: tuple[Callable[[], None], ...] = ()) -> Robot:
+    """The one robot assembly, real or simulated: every device built by its builder into a
+    :class:`~gws.hal.robot.Robot` whose closers are the builders' and then ``after`` (e.g. the simulated
+    world's close). When a builder fails, what the others started is stopped, then ``after``, and the
+    error goes on."""
+    try:
+        parts = build_devices(config, ctx)
+    except BaseException:
+        for closer in [*reversed(ctx.closers), *after]:
+            closer()
+        raise
+    return Robot(arm=parts["arm"], gripper=parts["gripper"], sensors=parts["sensors"], clock=ctx.clock,
+                 camera=parts["camera"], closers=[*ctx.closers, *after])

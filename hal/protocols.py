@@ -8,7 +8,10 @@ the physics.
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from collections.abc import Callable
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
 
 from gws.hal.lifecycle import DeviceState
 from gws.hal.types import CameraFrame, GraspPose, GripperMode, GripperStatus, TactileSample
@@ -67,6 +70,58 @@ class Arm(Device, Protocol):
     def is_moving(self) -> bool: ...
 
     def pose(self) -> GraspPose: ...
+
+
+@runtime_checkable
+class TrajectoryExecutor(Device, Protocol):
+    """Runs the timed joint trajectories of an arm whose motions are planned above the HAL: a planned arm
+    (:class:`gws.planners.planned_arm.PlannedArm`) puts the motion planner in front of one and is then an
+    :class:`Arm`. The simulated and the real Fetch each implement it.
+
+    Joint vectors are the arm's joints in the planner's order (the Fetch: ``ARM_JOINTS``); a trajectory is
+    a :class:`gws.planners.trajectory.JointTrajectory` (``times``, ``positions``, ``velocities``, at rest at
+    both ends). ``execute`` starts it and returns; ``is_moving()`` is polled and ``last_stop`` says why the
+    last motion ended (``done``, ``force``, ``stopped``). The executor also knows the limits and the place:
+    ``safety`` and ``workspace`` (the config sections), ``table_extent`` (x of the table's far edge and its
+    width, m, for the planner's scene) and :meth:`transit_z`."""
+
+    safety: Any
+    workspace: Any
+    table_extent: tuple[float, float]
+    last_stop: str
+
+    def require_connected(self) -> None: ...
+
+    def require_active(self) -> None: ...
+
+    def current_q(self) -> np.ndarray:
+        """The joints now (where the arm is, or is commanded to be)."""
+        ...
+
+    def start_q(self) -> np.ndarray:
+        """Where a new motion starts: a running one is stopped first."""
+        ...
+
+    def execute(self, trajectory: Any, what: str, *, guarded: bool = False, force_limit: float = 0.0,
+                jacobian: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
+        """Starts ``trajectory`` (``what`` it does, for the log). ``guarded``: it stops when a contact
+        force rises by more than ``force_limit`` (N); ``jacobian(q)`` (the tool's 6 x 7 Jacobian) is there
+        for an executor that estimates the force from joint efforts."""
+        ...
+
+    def is_moving(self) -> bool: ...
+
+    def stop(self) -> None: ...
+
+    def transit_z(self) -> float:
+        """The palm-underside height (m) for crossing the box."""
+        ...
+
+    def measured_pose(self) -> GraspPose | None:
+        """The tool pose as measured, or None where only the joints are (the pose is then theirs)."""
+        ...
+
+    def close(self) -> None: ...
 
 
 @runtime_checkable

@@ -13,8 +13,7 @@ from enum import IntEnum
 
 import numpy as np
 
-FINGERS = ("A", "B", "C")
-"""Finger names of the 3F: A is the thumb, opposite B and C (which share one side)."""
+from gws.description.hand import FINGERS  # the hand's finger names, defined once
 
 TACTILE_CHANNELS = tuple(f"{f}_{c}" for f in FINGERS for c in ("F", "Fx", "Fy", "Fz"))
 """Names of the 12 haptic channels, in the order of :attr:`TactileSample.values`."""
@@ -54,6 +53,17 @@ GRASP_MODES = (GripperMode.PINCH, GripperMode.BASIC, GripperMode.WIDE)
 
 MATERIAL_CLASSES = ("metal", "hard_plastic", "elastic_plastic", "stuffed_fabric", "wood", "glass", "ceramic")
 """The paper's seven material labels (SPEC section 6), in the order of material indices in datasets."""
+
+
+def material_index(name: str, unknown: int | None = None) -> int:
+    """The class label (0..6) of a material name; for a name that is none of them ``unknown`` when given,
+    else ``KeyError`` with the allowed names."""
+    try:
+        return MATERIAL_CLASSES.index(name)
+    except ValueError:
+        if unknown is not None:
+            return unknown
+        raise KeyError(f"unknown material {name!r}: expected one of {', '.join(MATERIAL_CLASSES)}") from None
 
 
 def mode_index(mode: GripperMode) -> int:

@@ -15,19 +15,46 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 
+from gws.description.hand import FINGER_REACH
 from gws.hal.types import GRASP_MODES, GraspPose, GripperMode, wrap_angle
 
 REGRASP_LIMITS = np.array([0.025, 0.025, 0.025, math.pi / 4])
 """Half-ranges of the re-grasp adjustment (dx, dy, dz in m, dtheta in rad), SPEC.md section 4."""
 
+REGRASP_BINS = 5
+"""Bins per adjustment dimension of the learned re-grasp policy (SPEC.md section 4): the range
+[-limit, +limit] of each dimension cut into this many equal bins."""
+
+
+def bin_centres(limits: np.ndarray = REGRASP_LIMITS, bins: int = REGRASP_BINS) -> np.ndarray:
+    """(4, bins): the centre of each bin of each dimension, lowest first."""
+    width = 2 * np.asarray(limits, float) / bins
+    return -np.asarray(limits, float)[:, None] + width[:, None] * (np.arange(bins)[None, :] + 0.5)
+
+
+def adjustment_bins(adjustment: np.ndarray, limits: np.ndarray = REGRASP_LIMITS,
+                    bins: int = REGRASP_BINS) -> np.ndarray:
+    """The bin index (0..bins-1) of each dimension of an adjustment (..., 4); values at or past a limit
+    fall into the outermost bin."""
+    lim = np.asarray(limits, float)
+    frac = (np.asarray(adjustment, float) + lim) / (2 * lim)
+    return np.clip(np.floor(frac * bins).astype(np.int64), 0, bins - 1)
+
+
+def bins_adjustment(indices: np.ndarray, limits: np.ndarray = REGRASP_LIMITS, bins: int = REGRASP_BINS) -> np.ndarray:
+    """The adjustment (..., 4) at the centres of the bins ``indices`` (..., 4)."""
+    idx = np.asarray(indices, np.int64)
+    if np.any(idx < 0) or np.any(idx >= bins):
+        raise ValueError(f"bin indices must lie in 0..{bins - 1}, got {idx.tolist()}")
+    return np.take_along_axis(np.broadcast_to(bin_centres(limits, bins), (*idx.shape[:-1], 4, bins)),
+                              idx[..., None], axis=-1)[..., 0]
+
 DEFAULT_DZ_RANGE = (-0.025, 0.085)
 """m: the z offset about the nominal height (see :class:`RandomGraspPolicy`)."""
-
-DEFAULT_FINGER_REACH = 0.117
-"""m below the palm underside that the open fingertips reach (the simulated 3F: 57 + 38 + 22 mm)."""
 
 DEFAULT_CLEARANCE = 0.018
 """m above the table where the open fingertips stop at the nominal height (FEASIBILITY.md section 3)."""
@@ -70,7 +97,7 @@ class RandomGraspPolicy:
     and with +-2.5 cm the simulated test set succeeded 65 % of the time against the paper's 24 %
     (NOTES_sim_core.md)."""
 
-    def __init__(self, table_height: float, *, finger_reach: float = DEFAULT_FINGER_REACH,
+    def __init__(self, table_height: float, *, finger_reach: float = FINGER_REACH,
                  clearance: float = DEFAULT_CLEARANCE, dxy: float = 0.025,
                  dz: float | tuple[float, float] = DEFAULT_DZ_RANGE,
                  modes: tuple[GripperMode, ...] = GRASP_MODES, rng: np.random.Generator | None = None,
@@ -123,3 +150,15 @@ def random_regrasp(pose: GraspPose, rng: np.random.Generator,
     """``pose`` moved by a uniform random adjustment within the SPEC ranges; returns (new pose, delta)."""
     d = sample_adjustment(rng, limits)
     return pose.offset(float(d[0]), float(d[1]), float(d[2]), float(d[3])), d
+
+
+@dataclass(frozen=True)
+class RandomInitialOptions:
+    """``policy.initial: {type: random}``: the paper's random initial grasp around the location estimate."""
+
+    BACKEND: ClassVar[str] = "gws.planners.grasp_sampler:build_random_initial"
+    type: str = "random"
+
+
+def build_random_initial(options: RandomInitialOptions, config: Any) -> RandomGraspPolicy:
+    return RandomGraspPolicy(config.workspace.table_height)

@@ -1,10 +1,7 @@
-"""Kinematics of the Fetch arm with the 3F gripper: the joint table, forward kinematics, Jacobian, IK.
+"""Kinematics of the Fetch arm with the 3F gripper: forward kinematics, Jacobian, IK.
 
-The numbers are those of HARDWARE.md section C.2, read from ``fetch_description/robots/fetch.urdf``
-([FR] ZebraDevs/fetch_ros@9c38de6): joint origins (every rpy is 0), axes, limits, velocity limits,
-efforts and link masses; the velocity/acceleration limits used for trajectories are MoveIt's
-``joint_limits.yaml`` of the same repository. No file of fetch_description is copied: the chain below is
-written out from that table, and :mod:`gws.sim_backend.fetch_model` writes our own URDF from it.
+The joint table (HARDWARE.md section C.2) and the tool frame's numbers are the robot description's
+(:mod:`gws.description.fetch`); this module is the math on them.
 
 Frames: ``base_link`` stands on the floor (z = 0) at ``base_xy`` in the world with yaw ``base_yaw``. The
 torso is prismatic along z; the seven arm joints follow (``ARM_JOINTS``). The 3F is mounted on
@@ -21,109 +18,11 @@ approximate answer.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from gws.description.fetch import ARM, TOOL_LENGTH, TORSO
 from gws.hal.types import GraspPose, wrap_angle
-
-
-@dataclass(frozen=True)
-class JointSpec:
-    """One joint of the chain, as in the URDF: ``axis`` is 0, 1 or 2 (x, y, z of the parent frame after the
-    origin offset), ``lower``/``upper`` the limits (continuous joints: the planning bounds, +-pi for the
-    two roll joints of the arm and +-2 pi for the wrist roll, so that a change of yaw never needs the long
-    way round),
-    ``velocity``/``effort`` the URDF limits and ``max_velocity``/``max_acceleration`` MoveIt's."""
-
-    name: str
-    kind: str  # "prismatic", "revolute" or "continuous"
-    parent: str
-    child: str
-    origin: tuple[float, float, float]
-    axis: int
-    lower: float
-    upper: float
-    velocity: float
-    effort: float
-    damping: float
-    max_velocity: float
-    max_acceleration: float
-
-
-@dataclass(frozen=True)
-class LinkInertial:
-    """URDF ``<inertial>``: mass (kg), centre of mass in the link frame (m), inertia diagonal (kg m^2);
-    ``None`` where HARDWARE.md C.2 has no value (the URDF writer then uses a box estimate)."""
-
-    mass: float
-    com: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    inertia: tuple[float, float, float] | None = None
-
-
-_PI = math.pi
-# name, kind, parent -> child, origin xyz, axis, lower, upper, URDF velocity, effort, damping,
-# MoveIt max velocity, MoveIt max acceleration  (HARDWARE.md C.2)
-JOINTS: tuple[JointSpec, ...] = (
-    JointSpec("torso_lift_joint", "prismatic", "base_link", "torso_lift_link", (-0.086875, 0.0, 0.37743), 2,
-              0.0, 0.38615, 0.1, 450.0, 100.0, 0.1, 0.5),
-    JointSpec("shoulder_pan_joint", "revolute", "torso_lift_link", "shoulder_pan_link", (0.119525, 0.0, 0.34858), 2,
-              -1.6056, 1.6056, 1.256, 33.82, 1.0, 1.256, 1.5),
-    JointSpec("shoulder_lift_joint", "revolute", "shoulder_pan_link", "shoulder_lift_link", (0.117, 0.0, 0.06), 1,
-              -1.221, 1.518, 1.454, 131.76, 1.0, 1.0, 1.0),
-    JointSpec("upperarm_roll_joint", "continuous", "shoulder_lift_link", "upperarm_roll_link", (0.219, 0.0, 0.0), 0,
-              -_PI, _PI, 1.571, 76.94, 5.0, 1.57, 1.5),
-    JointSpec("elbow_flex_joint", "revolute", "upperarm_roll_link", "elbow_flex_link", (0.133, 0.0, 0.0), 1,
-              -2.251, 2.251, 1.521, 66.18, 1.0, 1.5, 1.5),
-    JointSpec("forearm_roll_joint", "continuous", "elbow_flex_link", "forearm_roll_link", (0.197, 0.0, 0.0), 0,
-              -_PI, _PI, 1.571, 29.35, 5.0, 1.57, 1.5),
-    JointSpec("wrist_flex_joint", "revolute", "forearm_roll_link", "wrist_flex_link", (0.1245, 0.0, 0.0), 1,
-              -2.16, 2.16, 2.268, 25.7, 1.0, 2.26, 2.5),
-    JointSpec("wrist_roll_joint", "continuous", "wrist_flex_link", "wrist_roll_link", (0.1385, 0.0, 0.0), 0,
-              -2 * _PI, 2 * _PI, 2.268, 7.36, 5.0, 2.26, 2.5),
-)
-"""The torso and the seven arm joints, base to wrist (C.2; velocity/acceleration: MoveIt joint_limits.yaml)."""
-
-TORSO = JOINTS[0]
-ARM = JOINTS[1:]
-ARM_JOINTS: tuple[str, ...] = tuple(j.name for j in ARM)
-"""The seven joints of ``arm_controller`` in its order (HARDWARE.md C.3 example)."""
-
-LINK_INERTIALS: dict[str, LinkInertial] = {
-    "base_link": LinkInertial(70.1294),
-    "torso_lift_link": LinkInertial(10.7796, (-0.0013, -0.0009, 0.2935)),
-    "shoulder_pan_link": LinkInertial(2.5587, (0.0927, -0.0056, 0.0564), (0.0043, 0.0087, 0.0087)),
-    "shoulder_lift_link": LinkInertial(2.6615, (0.1432, 0.0072, -0.0001), (0.0028, 0.0111, 0.0112)),
-    "upperarm_roll_link": LinkInertial(2.3311, (0.1165, 0.0014, 0.0), (0.0019, 0.0045, 0.0047)),
-    "elbow_flex_link": LinkInertial(2.1299, (0.1279, 0.0073, 0.0), (0.0024, 0.0082, 0.0084)),
-    "forearm_roll_link": LinkInertial(1.6563, (0.1097, -0.0266, 0.0), (0.0016, 0.003, 0.0035)),
-    "wrist_flex_link": LinkInertial(1.725, (0.0882, 0.0009, -0.0001), (0.0018, 0.0042, 0.0042)),
-    "wrist_roll_link": LinkInertial(0.1354, (0.0095, 0.0004, -0.0002), (0.0001, 0.0001, 0.0001)),
-}
-"""Masses, centres of mass and inertia diagonals of C.2 (none were collected for base and torso)."""
-
-TUCK: tuple[float, ...] = (1.32, 1.40, -0.2, 1.72, 0.0, 1.66, 0.0)
-"""The arm's tuck pose, from fetch_teleop ``tuck_arm.py`` (C.1; its torso value 0.05 is not used here)."""
-
-STOW: tuple[float, ...] = (1.32, 1.40, -0.2, 1.72, 0.0, 1.40, 0.0)
-"""Our tuck for the 3F: the stock tuck with the wrist flexed 1.40 rad instead of 1.66, so that the open
-3F (larger than the stock gripper the tuck was made for) clears the torso and the shoulder by 2.6 cm
-instead of 5 mm."""
-
-HOME: tuple[float, ...] = (0.0, -1.0, 0.0, 1.6, 0.0, 0.971, 0.0)
-"""Elbow up, the arm in the plane of the pan, the tool pointing down 0.6 m in front of the pan axis and
-0.13 m below the shoulder (near the box centre in the default set-up): the posture the planner's IK
-prefers (its null-space pull and posture cost lean towards it) and sim_fetch's ``start: home``."""
-
-FLANGE_OFFSET = 0.06
-"""m from the ``wrist_roll_link`` origin to the top face of the 3F palm: the roll link's flange plus the
-adapter. Not in the URDF (HARDWARE.md "Not found"); our assumption, to be measured on the robot."""
-
-PALM_THICKNESS = 0.05
-"""m, the 3F palm's height along the tool axis (the simulated palm: ``gripper_model.PALM_SIZE[2]``)."""
-
-TOOL_LENGTH = FLANGE_OFFSET + PALM_THICKNESS
-"""m from ``wrist_roll_link`` to the palm's underside centre: the tool frame of every GraspPose."""
 
 DOWN = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
 """``Ry(pi/2)``: the tool frame of a top-down grasp at yaw 0 (tool x down, tool z = world x)."""

@@ -1,54 +1,21 @@
-"""The decisions the grasping tree delegates, as Protocols, and the paper's baselines for them.
+"""The paper's baselines for the decisions the tree delegates (:mod:`gws.skills.decisions`), each with its
+``policy:`` options dataclass and builder.
 
-The tree's behaviours (InitialGrasp, Encode, Stability?, Adjust) call these; the learned models of
-``gws.models`` implement the same Protocols and plug into the same behaviours. numpy only.
-
-SPEC section 5: g1 from the initial policy; then per trial H = encoder(O), p = stability(H); stop when
-p > threshold, else g <- g + regrasp(H).
+``policy.encoder: {type: none}`` (:class:`NoEncoder`), ``policy.stability: {type: lift_test}``
+(:class:`LiftTest`) and ``policy.regrasp: {type: random}`` (:class:`RandomRegrasp`); the initial grasp's
+random baseline is :class:`gws.planners.grasp_sampler.RandomGraspPolicy`. The learned models of
+``gws.models`` implement the same Protocols and plug in through the same ``type:`` mechanism.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, ClassVar
 
 import numpy as np
 
 from gws.planners.grasp_sampler import REGRASP_LIMITS, sample_adjustment
-
-
-@runtime_checkable
-class InitialGraspPolicy(Protocol):
-    """g1 around the location estimate (x, y): the paper's random policy, or a vision policy."""
-
-    def __call__(self, x: float, y: float, *, rng: np.random.Generator) -> tuple[Any, Any]: ...
-
-
-@runtime_checkable
-class HapticEncoder(Protocol):
-    """Features H of one grasp interaction's haptics (and controls); ``None`` if the policy needs none."""
-
-    name: str
-
-    def encode(self, record: Any) -> np.ndarray | None: ...
-
-
-@runtime_checkable
-class StabilityEstimator(Protocol):
-    """The probability that the current grasp holds the object."""
-
-    name: str
-
-    def probability(self, features: np.ndarray | None, record: Any) -> float: ...
-
-
-@runtime_checkable
-class RegraspPolicy(Protocol):
-    """The adjustment (dx, dy, dz, dtheta) to apply to the current grasp."""
-
-    name: str
-
-    def adjustment(self, features: np.ndarray | None, record: Any, rng: np.random.Generator) -> np.ndarray: ...
+from gws.skills.interaction import GraspRecord
 
 
 @dataclass(frozen=True)
@@ -57,7 +24,7 @@ class NoEncoder:
 
     name: str = "none (baseline)"
 
-    def encode(self, record: Any) -> np.ndarray | None:
+    def encode(self, record: GraspRecord) -> np.ndarray | None:
         return None
 
 
@@ -67,7 +34,7 @@ class LiftTest:
 
     name: str = "lift test (baseline)"
 
-    def probability(self, features: np.ndarray | None, record: Any) -> float:
+    def probability(self, features: np.ndarray | None, record: GraspRecord) -> float:
         return 1.0 if record.success else 0.0
 
 
@@ -78,5 +45,42 @@ class RandomRegrasp:
     limits: tuple[float, float, float, float] = tuple(REGRASP_LIMITS)  # type: ignore[assignment]
     name: str = "random re-grasp (baseline)"
 
-    def adjustment(self, features: np.ndarray | None, record: Any, rng: np.random.Generator) -> np.ndarray:
+    def adjustment(self, features: np.ndarray | None, record: GraspRecord, rng: np.random.Generator) -> np.ndarray:
         return sample_adjustment(rng, np.asarray(self.limits))
+
+
+# --- policy options and builders (the ``policy:`` section's types) -------------------------------------------
+@dataclass(frozen=True)
+class NoEncoderOptions:
+    """``policy.encoder: {type: none}``: no haptic features (the baselines decide without them)."""
+
+    BACKEND: ClassVar[str] = "gws.planners.policies:build_no_encoder"
+    type: str = "none"
+
+
+@dataclass(frozen=True)
+class LiftTestOptions:
+    """``policy.stability: {type: lift_test}``: the lift test of the grasp interaction."""
+
+    BACKEND: ClassVar[str] = "gws.planners.policies:build_lift_test"
+    type: str = "lift_test"
+
+
+@dataclass(frozen=True)
+class RandomRegraspOptions:
+    """``policy.regrasp: {type: random}``: uniform adjustments within the SPEC ranges."""
+
+    BACKEND: ClassVar[str] = "gws.planners.policies:build_random_regrasp"
+    type: str = "random"
+
+
+def build_no_encoder(options: NoEncoderOptions, config: Any) -> NoEncoder:
+    return NoEncoder()
+
+
+def build_lift_test(options: LiftTestOptions, config: Any) -> LiftTest:
+    return LiftTest()
+
+
+def build_random_regrasp(options: RandomRegraspOptions, config: Any) -> RandomRegrasp:
+    return RandomRegrasp()

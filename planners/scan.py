@@ -4,7 +4,7 @@ One finger is the probe. It moves along a straight line in a fixed horizontal pl
 until the fingertip force magnitude exceeds a threshold (contact) or the line ends (free); the result
 is a :class:`~gws.planners.particle_filter.ScanResult` for the particle filter.
 
-Two patterns (``ScanConfig.pattern``):
+Two patterns (``ScanSettings.pattern``):
 
 * ``fixed`` — the paper's: parallel sweeps across the box (along x at evenly spaced y by default),
   alternating in direction so that the probe meets the object from both sides;
@@ -29,6 +29,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+from gws.config import spec
 from gws.planners.particle_filter import (
     BeliefSnapshot,
     ParticleFilter,
@@ -46,50 +47,47 @@ _EPS = 1e-9
 
 # --------------------------------------------------------------------------- configuration
 @dataclass(frozen=True)
-class ScanConfig:
-    """Knobs of the scan stage (the app maps ``config.yaml`` onto these).
+class ScanSettings:
+    """The scan stage, the ``scan:`` section of the config: where the lines go (the planner), how the probe
+    moves along them and what counts as a touch (the Scan behaviour and the probe-line skill), and when to
+    stop scanning. One dataclass for the schema, the planner and the behaviour.
 
     Lengths in metres, speed in m/s, force in newtons, angles in degrees.
     """
 
-    pattern: Pattern = "fixed"
-    """``fixed`` (the paper's parallel sweeps) or ``info_gain`` (next line by expected information)."""
-    n_scans: int = 8
-    """Number of line scans per localization."""
-    speed: float = 0.1
-    """Probe speed along the line."""
-    force_threshold: float = 1.0
-    """Fingertip force magnitude above which the probe stops: contact."""
-    probe_height: float = 0.02
-    """Height of the scan plane above the box floor."""
-    probe_finger: str = "A"
-    """The finger used as the probe (its fingertip is the probe point)."""
-    probe_radius: float = 0.008
-    """Radius of the fingertip, for the predictive model and the geometry helpers."""
-    margin: float = 0.015
-    """Clearance kept between the scan lines and the box walls."""
-    fixed_axis: Axis = "x"
-    """``fixed`` pattern: the lines run along this axis, evenly spaced across the other one. Along x
-    (the box's long side) spaces 8 lines 3.4 cm apart over its 0.3 m width, which localizes better
-    (about 1.0 cm mean error on synthetic 2-4.5 cm objects) than along y (4.6 cm apart, about 1.9 cm)."""
-    alternate: bool = True
-    """``fixed`` pattern: reverse every other line (boustrophedon), so contacts come from both sides."""
-    object_radius: float = 0.03
-    """``info_gain``: prior object radius of the predictive model (each particle = a disk this size)."""
-    candidate_angles_deg: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0)
-    """``info_gain``: directions of the candidate lines; each is also tried in the opposite sense."""
-    candidate_offsets: int = 21
-    """``info_gain``: parallel lines per direction, evenly spread across the box."""
-    bin_size: float = 0.02
-    """``info_gain``: resolution of the predicted first-contact position along a line."""
-    max_eval_particles: int = 2000
-    """``info_gain``: the belief is subsampled (systematically) to at most this many particles."""
-    length_cost: float = 0.0
-    """``info_gain``: nats subtracted per metre of line, to prefer short scans (0 = pure information)."""
-    min_line_length: float = 0.05
-    """Candidate lines shorter than this (corners of diagonals) are dropped."""
-    allow_repeats: bool = False
-    """``info_gain``: may a localization scan the same candidate line twice."""
+    pattern: str = spec("fixed", choices=("fixed", "info_gain"), doc="the paper's sweeps, or by information")
+    n_scans: int = spec(8, lo=1, hi=200, doc="line scans per localization (the planned ones)")
+    speed: float = spec(0.07, lo=0.005, hi=1.0, doc="m/s along the line")
+    force_threshold: float = spec(1.0, lo=0.05, hi=50.0, doc="N on one sample of a fingertip: contact")
+    probe_height: float = spec(0.02, lo=0.0, hi=0.3, doc="m above the box floor: the scan plane")
+    margin: float = spec(0.005, lo=0.0, hi=0.2,
+                         doc="m from the walls to the scan lines (plus the hand's half width at the sides)")
+    fixed_axis: str = spec("x", choices=("x", "y"), doc="fixed pattern: lines run along this axis")
+    object_radius: float = spec(0.03, lo=0.0, hi=0.2, doc="info_gain: prior object radius")
+    hover_height: float = spec(0.15, lo=0.0, hi=0.4, doc="m, probe tip above the floor at a descent's start")
+    descent_speed: float = spec(0.05, lo=0.005, hi=1.0, doc="m/s of the guarded descent to the scan plane")
+    rise_speed: float = spec(0.2, lo=0.005, hi=1.0, doc="m/s of the rise after a line")
+    backoff: float = spec(0.01, lo=0.0, hi=0.1, doc="m back along the line after a touch, before the rise")
+    stop_force: float = spec(5.0, lo=0.1, hi=60.0, doc="N: guarded moves stop on this rise of pad force or effort")
+    light_threshold: float = spec(0.35, lo=0.01, hi=50.0, doc="N: a touch, as the mean over light_window samples")
+    light_window: int = spec(15, lo=1, hi=1000, doc="samples of that mean")
+    rest_s: float = spec(0.2, lo=0.0, hi=5.0, doc="s at the hover after the tare: the sensors' rest reading")
+    target_spread: float = spec(0.03, lo=0.0, hi=1.0, doc="m: scan on (by information) while the belief is wider")
+    push_drift: float = spec(0.1, lo=0.0, hi=10.0, doc="N: push detector (CUSUM) drift, about half the push")
+    push_alarm: float = spec(2.0, lo=0.0, hi=100.0, doc="N: push detector alarm (0 = off)")
+    max_scans: int = spec(14, lo=1, hi=500, doc="lines of one localization at most, extra ones included")
+    # the planner's finer knobs: rarely changed, so config.yaml leaves them at these defaults
+    probe_finger: str = spec("A", choices=("A", "B", "C"), doc="the finger whose fingertip is the probe point")
+    probe_radius: float = spec(0.008, lo=0.0, hi=0.05, doc="m, fingertip radius of the predictive model")
+    alternate: bool = spec(True, doc="fixed pattern: reverse every other line, so contacts come from both sides")
+    candidate_angles_deg: list[float] = spec([0.0, 45.0, 90.0, 135.0], lo=-360.0, hi=360.0,
+                                             doc="info_gain: directions of the candidate lines (each both senses)")
+    candidate_offsets: int = spec(21, lo=1, hi=1000, doc="info_gain: parallel lines per direction")
+    bin_size: float = spec(0.02, lo=1e-4, hi=1.0, doc="info_gain: resolution of the predicted first contact, m")
+    max_eval_particles: int = spec(2000, lo=1, hi=1_000_000, doc="info_gain: belief subsampled to at most this")
+    length_cost: float = spec(0.0, lo=0.0, hi=100.0, doc="info_gain: nats per metre of line (0 = information only)")
+    min_line_length: float = spec(0.05, lo=0.0, hi=1.0, doc="m: shorter candidate lines are dropped")
+    allow_repeats: bool = spec(False, doc="info_gain: may a localization scan the same candidate line twice")
 
     def __post_init__(self) -> None:
         def bad(key: str, value: object, allowed: str) -> ValueError:
@@ -292,7 +290,7 @@ class ScanPlanner:
 
     def __init__(
         self,
-        config: ScanConfig,
+        config: ScanSettings,
         box_center: Sequence[float],
         box_size: Sequence[float],
         *,

@@ -16,8 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gws.description.hand import FINGER_REACH
 from gws.hal.types import GRASP_MODES, CameraFrame, GraspPose, GripperMode, wrap_angle
-from gws.planners.grasp_sampler import DEFAULT_CLEARANCE, DEFAULT_FINGER_REACH, nominal_palm_z
+from gws.planners.grasp_sampler import DEFAULT_CLEARANCE, nominal_palm_z
 
 MIN_POINTS = 12
 """Fewer object pixels than this and the image is taken to show no object."""
@@ -89,7 +90,7 @@ class VisionGraspPolicy:
     (the caller's fallback when the preferred grasp would put the fingers into a wall)."""
 
     def __init__(self, table_height: float, *, xy_sigma: float = 0.01, theta_sigma: float = 0.3,
-                 z_sigma: float = 0.015, explore: float = 0.25, finger_reach: float = DEFAULT_FINGER_REACH,
+                 z_sigma: float = 0.015, explore: float = 0.25, finger_reach: float = FINGER_REACH,
                  clearance: float = DEFAULT_CLEARANCE, z_limits: tuple[float, float] | None = None) -> None:
         if min(xy_sigma, theta_sigma, z_sigma) < 0 or not 0 <= explore <= 1:
             raise ValueError(f"noise must be >= 0 and explore in [0, 1] (xy {xy_sigma}, theta {theta_sigma}, "

@@ -18,12 +18,14 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
-from gws.app.config import SimCameraConfig
+from gws.config import spec
 from gws.hal.errors import DeviceConnectionError
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.protocols import Clock
@@ -153,3 +155,24 @@ class SimCamera(Lifecycle):
         t = self._clock.now() if self._clock is not None else time.monotonic()
         return CameraFrame(t=t, rgb=rgb, depth=depth, intrinsics=self._intrinsics.copy(),
                            camera_to_world=self._camera_to_world.copy())
+
+
+# --- options and builder (``camera: {type: sim}``) --------------------------------------------------------
+@dataclass(frozen=True)
+class SimCameraConfig:
+    """A head-mounted RGB-D camera looking down at the box."""
+
+    BACKEND: ClassVar[str] = "gws.sim_backend.camera:build_camera"
+    type: str = "sim"
+    width: int = spec(160, lo=8, hi=4096)
+    height: int = spec(120, lo=8, hi=4096)
+    fov_deg: float = spec(55.0, lo=5.0, hi=150.0, doc="vertical field of view")
+    eye: list[float] = spec([0.15, 0.0, 1.45], length=3, doc="camera position (Fetch head, roughly)")
+    target: list[float] = spec([0.70, 0.0, 0.72], length=3, doc="point the camera looks at")
+    near: float = spec(0.05, lo=0.001, hi=10.0)
+    far: float = spec(3.0, lo=0.01, hi=100.0)
+
+
+def build_camera(options: SimCameraConfig, ctx: Any) -> SimCamera:
+    world = ctx.need_world("camera", options)
+    return SimCamera(world.client, options, clock=ctx.clock)

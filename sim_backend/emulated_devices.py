@@ -18,11 +18,11 @@ passed; the driver's waits run on the HAL clock (simulated time), whose sleep st
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
-from gws.app.config import SimGripperConfig, SimSensorsConfig
+from gws.config import spec
 from gws.hal.emulators.optoforce_pty import DaqEmulator, PtyDaq
 from gws.hal.emulators.robotiq_model import (
     FAULT_ACTIVATION_DELAYED,
@@ -37,11 +37,11 @@ from gws.hal.emulators.robotiq_server import RobotiqServer
 from gws.hal.optoforce.device import OptoForceSensors, SensorSettings, check_settings, make_sensors
 from gws.hal.robotiq.codec import AxisStatus, Command, Status
 from gws.hal.robotiq.device import DriverSettings, Robotiq3F
+from gws.hal.robotiq.options import RobotiqDriverOptions
 from gws.hal.robotiq.transport import rtu_transport, tcp_transport
 from gws.hal.types import InitStatus, MotionStatus, ObjectStatus
-from gws.sim_backend.gripper import SimGripper
-from gws.sim_backend.robot import build_gripper, build_sensors
-from gws.sim_backend.tactile import SimTactileSensors
+from gws.sim_backend.gripper import SimGripper, SimGripperConfig, build_gripper
+from gws.sim_backend.tactile import SimSensorsConfig, SimTactileSensors, build_sensors
 from gws.sim_backend.world import SimWorld
 
 OPEN_POSITION = 5
@@ -232,3 +232,40 @@ def build_sim_optoforce(options: Any, ctx: Any) -> OptoForceSensors:
     bridge = SimDaqBridge(world, sim, daqs, settings.channels)
     ctx.closers.append(bridge.close)
     return make_sensors([d.port for d in daqs], settings, ctx.clock)
+
+
+# --- options (``gripper: {type: sim_robotiq}``, ``sensors: {type: sim_optoforce}``) --------------------------
+@dataclass(frozen=True)
+class SimRobotiqConfig(RobotiqDriverOptions):
+    """The simulated 3F served by the Modbus emulator and driven by the real driver (times are simulated)."""
+
+    BACKEND: ClassVar[str] = "gws.sim_backend.emulated_devices:build_sim_robotiq"
+    type: str = "sim_robotiq"
+    link: str = spec("tcp", choices=("tcp", "rtu"), doc="Modbus TCP on 127.0.0.1, or Modbus RTU on a pty")
+    activation_s: float = spec(0.2, lo=0.0, hi=10.0, doc="time the simulated activation takes")
+    mode_change_s: float = spec(0.3, lo=0.0, hi=10.0, doc="time a simulated mode change takes")
+    # the emulated links answer from this process: shorter waits than a real 3F needs
+    timeout_s: float = spec(0.5, lo=0.01, hi=10.0, doc="per request (wall clock)")
+    activation_timeout_s: float = spec(5.0, lo=0.1, hi=300.0)
+    mode_change_timeout_s: float = spec(5.0, lo=0.1, hi=300.0)
+    ack_timeout_s: float = spec(0.5, lo=0.01, hi=10.0)
+
+
+@dataclass(frozen=True)
+class SimOptoForceConfig:
+    """Simulated fingertip forces sampled at 1 kHz, sent as DAQ frames on ptys, read by the real driver."""
+
+    BACKEND: ClassVar[str] = "gws.sim_backend.emulated_devices:build_sim_optoforce"
+    type: str = "sim_optoforce"
+    layout: str = spec("single", choices=("single", "quad"), doc="3 single-channel DAQs, or one 4-channel DAQ")
+    channels: list[int] = spec([1, 2, 3], length=3, lo=1, hi=4, doc="quad: the channels of fingers A, B, C")
+    sensitivity: list[list[float]] = spec([[400.0, 400.0, 400.0]] * 3, length=3, lo=-1e6, hi=1e6,
+                                          doc="counts/N per finger and axis (emulator and driver alike)")
+    speed: int = spec(10, lo=1, hi=100, doc="1, 3, 10, 33 or 100 = 1000, 333, 100, 30, 10 samples/s")
+    filter: int = spec(4, lo=0, hi=6, doc="the emulated DAQ's low-pass (first order) at 1 kHz")
+    zero_on_connect: bool = spec(True)
+    read_timeout_s: float = spec(0.05, lo=0.001, hi=5.0)
+    dead_timeout_s: float = spec(0.5, lo=0.01, hi=60.0, doc="simulated seconds")
+    config_timeout_s: float = spec(1.0, lo=0.01, hi=60.0, doc="simulated seconds")
+    noise_std: float = spec(0.9, lo=0.0, hi=10.0, doc="N per axis at 1 kHz: about 0.2 N after the 15 Hz filter")
+    bias_std: float = spec(0.05, lo=0.0, hi=10.0, doc="N, per-axis offset drawn once")

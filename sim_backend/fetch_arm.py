@@ -1,8 +1,11 @@
 """The simulated Fetch arm: our Fetch model in the world, carrying the simulated 3F, moving along planned
 joint trajectories.
 
-:class:`SimFetchArm` conforms to :class:`gws.hal.protocols.Arm` with the semantics of the kinematic wrist
-(:mod:`gws.sim_backend.wrist`): poses are the palm underside's centre and yaw; ``move_to`` goes over the
+:class:`SimFetchExecutor` is the simulated Fetch's :class:`gws.hal.protocols.TrajectoryExecutor`; the
+builder (:func:`build_fetch_arm`, ``arm: {type: sim_fetch}``, options :class:`SimFetchArmConfig`)
+puts the motion planner in front of it (:class:`gws.planners.planned_arm.PlannedArm`, the same planned arm
+as the real Fetch's), which makes it an :class:`gws.hal.protocols.Arm` with the semantics of the kinematic
+wrist (:mod:`gws.sim_backend.wrist`): poses are the palm underside's centre and yaw; ``move_to`` goes over the
 box walls (up out of the box, across above them, down); ``move_linear`` is a straight line that stops when
 a contact force rises above its limit; targets outside the box or the safety heights raise
 :class:`~gws.hal.errors.MotionError`, and so does a motion the planner cannot find.
@@ -14,10 +17,10 @@ How it moves (and why):
   to the trajectory's sample (position and velocity): the arm is an ideal position-controlled arm, as the
   Fetch's trajectory controllers hold the arm within millimetres and a fingertip force of tens of newtons
   barely bends it.
-- The simulated 3F stays the body that :func:`~gws.sim_backend.robot.make_sim_robot` made (so the
+- The simulated 3F stays the body that :func:`~gws.sim_backend.sim_robot.make_sim_robot` made (so the
   gripper controller and the sensors work unchanged). It is carried exactly as the wrist carries it, by a
   fixed constraint whose target, each step, is the palm pose on the arm's ``wrist_roll_link``
-  (``fetch_model.PALM_IN_WRIST``), with ``max_force`` as the mount's strength. So the grasp physics, and
+  (``description.fetch.PALM_IN_WRIST``), with ``max_force`` as the mount's strength. So the grasp physics, and
   the labels, are those of the wrist; what the arm adds is its reach, its joint limits and velocity
   limits, the planned routes and the time they take. (A constraint between the arm's link and the 3F would
   couple the 4.2 kg simulated hand, heavier than a real 3F, into the dynamics of an arm held by joint
@@ -36,23 +39,40 @@ the table/walls' push on the 3F, or of the object's push on the links without a 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 import pybullet as p
 
-from gws.app.config import SafetyConfig, SimFetchArmConfig
+from gws.config import SafetyConfig, spec
+from gws.description.fetch import HOME, PALM_IN_WRIST, STOW
+from gws.description.hand import PALM_HALF_HEIGHT
 from gws.hal.builders import BuildContext
-from gws.hal.errors import MotionError
+from gws.hal.fetch.options import FetchArmOptions, keys_in_order, plan_arm
 from gws.hal.lifecycle import Lifecycle
-from gws.hal.limits import check_target, checked_speed
-from gws.hal.types import GraspPose, wrap_angle
-from gws.planners.kinematics import DOWN, HOME, STOW, FetchKinematics
-from gws.planners.motion import JointTrajectory, MotionPlanner, PlannerSettings, PlanningError, box_scene
-from gws.sim_backend.fetch_model import PALM_IN_WRIST, FetchBody, load_fetch, planning_robot
-from gws.sim_backend.gripper_model import PALM_HALF_HEIGHT, GripperBody
+from gws.hal.types import GraspPose
+from gws.planners.kinematics import DOWN, FetchKinematics
+from gws.planners.trajectory import JointTrajectory
+from gws.sim_backend.fetch_model import FetchBody, load_fetch
+from gws.sim_backend.gripper_model import GripperBody
 from gws.sim_backend.world import TABLE_SIZE, SimWorld
 from gws.sim_backend.wrist import SETTLE_TIMEOUT, SETTLE_TOLERANCE, guard_forces, world_transit_z
+
+
+@keys_in_order("type", "planner", "planning_time", "planning_attempts", "velocity_scaling", "acceleration_scaling",
+               "collision_padding", "torso_height", "base_position", "base_yaw", "table_edge", "start", "speed",
+               "transit_height", "max_force")
+@dataclass(frozen=True)
+class SimFetchArmConfig(FetchArmOptions):
+    """The simulated Fetch arm: our Fetch model beside the table carrying the 3F, moving by IK and OMPL-planned
+    joint trajectories within its joint velocity limits (slower than sim_wrist, which teleports transits)."""
+
+    BACKEND: ClassVar[str] = "gws.sim_backend.fetch_arm:build_fetch_arm"
+    type: str = "sim_fetch"
+    start: str = spec("tuck", choices=("tuck", "home"), doc="arm posture at start: tucked, or over the box")
+    max_force: float = spec(400.0, lo=1.0, hi=5000.0, doc="N the mount constraint may exert on the 3F body")
 
 
 @dataclass
@@ -64,25 +84,24 @@ class _Motion:
     baseline: np.ndarray | None = None
 
 
-class SimFetchArm(Lifecycle):
-    """The simulated Fetch arm carrying the simulated 3F (see the module docstring)."""
+class SimFetchExecutor(Lifecycle):
+    """The simulated Fetch arm carrying the simulated 3F: it runs joint trajectories (see the module
+    docstring); :class:`~gws.planners.planned_arm.PlannedArm` plans them."""
 
     name = "arm"
 
     def __init__(self, world: SimWorld, body: GripperBody, cfg: SimFetchArmConfig | None = None,
-                 safety: SafetyConfig | None = None, name: str | None = None, seed: int = 0) -> None:
+                 safety: SafetyConfig | None = None, name: str | None = None) -> None:
         super().__init__(name)
         self.world, self.body = world, body
         self.cfg = cfg or SimFetchArmConfig()
         self.safety = safety or SafetyConfig()
+        self.workspace = world.workspace
         c = self.cfg
+        self.table_extent = (float(self.workspace.center[0]) + TABLE_SIZE[0] / 2, TABLE_SIZE[1])
+        """The world's table for the planner's scene: x of its far edge, its width (m)."""
         self.kin = FetchKinematics(c.torso_height, (c.base_position[0], c.base_position[1]), c.base_yaw)
-        ws = world.workspace
-        scene = box_scene(ws, c.table_edge, float(ws.center[0]) + TABLE_SIZE[0] / 2, TABLE_SIZE[1])
-        settings = PlannerSettings(planner=c.planner, time_limit=c.planning_time, attempts=c.planning_attempts,
-                                   velocity_scaling=c.velocity_scaling, acceleration_scaling=c.acceleration_scaling,
-                                   seed=seed)
-        self.planner = MotionPlanner(self.kin, planning_robot(), scene, settings, padding=c.collision_padding)
+        """The arm's kinematics, for where it stands and for the hold after a stop (the planned arm has its own)."""
         self._q = np.array(STOW if c.start == "tuck" else HOME, dtype=np.float64)
         self.fetch: FetchBody = load_fetch(world.client, self.kin.base_xy, self.kin.base_yaw, c.torso_height,
                                            self._q)
@@ -96,8 +115,6 @@ class SimFetchArm(Lifecycle):
         self._pad_index = {link: i for i, link in enumerate(body.pad_links)}
         self.last_stop = "none"
         """Why the last motion ended: ``done``, ``force`` (a force limit), ``stopped`` (``stop()``)."""
-        self.trajectories: list[JointTrajectory] = []
-        """Every trajectory started, in order (for measurements and plots)."""
 
     def _filter_collisions(self) -> None:
         c, fb = self.world.client, self.fetch.body_id
@@ -108,8 +125,7 @@ class SimFetchArm(Lifecycle):
                 c.setCollisionFilterPair(fb, self.body.body_id, a, b, 0)
 
     def close(self) -> None:
-        """Frees the planner's collision world (the builder registers this with the robot's closers)."""
-        self.planner.close()
+        """Nothing to free: the Fetch's body goes with the world."""
 
     # --- lifecycle hooks -------------------------------------------------------------------------------
     def _on_connect(self) -> None:
@@ -139,8 +155,8 @@ class SimFetchArm(Lifecycle):
             self.world.remove_callback(self._on_step)
             self._registered = False
 
-    # --- the Arm Protocol ------------------------------------------------------------------------------
-    def pose(self) -> GraspPose:
+    # --- the TrajectoryExecutor ---------------------------------------------------------------------------
+    def measured_pose(self) -> GraspPose:
         """The palm's actual pose: its underside's centre and the yaw of its x axis."""
         self.require_connected()
         _, _, under, r = self._palm_now()
@@ -155,41 +171,23 @@ class SimFetchArm(Lifecycle):
         self.require_active()
         self._hold_here("stopped")
 
-    def move_to(self, pose: GraspPose, speed: float | None = None) -> None:
-        """Plans and starts the route over the walls to ``pose`` (see
-        :meth:`gws.planners.motion.MotionPlanner.move_to`); MotionError when there is none."""
-        self.require_active()
-        self._check_target(pose.x, pose.y, pose.z)
-        goal = GraspPose(pose.x, pose.y, pose.z, wrap_angle(pose.theta))
-        try:
-            traj = self.planner.move_to(self._start_q(), goal, self.transit_z(), self._speed(speed),
-                                        float(self.safety.max_yaw_rate))
-        except PlanningError as e:
-            raise MotionError(f"move_to ({pose.x:.3f}, {pose.y:.3f}, {pose.z:.3f}, yaw {pose.theta:.2f}): {e}",
-                              device=self.name) from e
-        self._start(traj, False, 0.0)
-
-    def move_linear(self, x: float, y: float, z: float, speed: float | None = None, *,
-                    force_limit: float | None = None) -> None:
-        """A straight line of the palm to (x, y, z) keeping the yaw, at ``speed`` (m/s), by IK along the line;
-        it stops when a contact force rises by more than ``force_limit`` (N, default and ceiling
-        ``safety.max_fingertip_force``)."""
-        self.require_active()
-        self._check_target(x, y, z)
-        limit = float(self.safety.max_fingertip_force)
-        if force_limit is not None:
-            limit = min(limit, float(force_limit))
-        try:
-            traj = self.planner.line_to(self._start_q(), x, y, z, self._speed(speed), float(self.safety.max_yaw_rate))
-        except PlanningError as e:
-            raise MotionError(f"move_linear to ({x:.3f}, {y:.3f}, {z:.3f}): {e}", device=self.name) from e
-        self._start(traj, True, limit)
-
-    # --- extras for the simulation -----------------------------------------------------------------------
-    @property
-    def joint_positions(self) -> np.ndarray:
+    def current_q(self) -> np.ndarray:
         """The seven arm joints as commanded now (the arm follows them exactly)."""
         return self._q.copy()
+
+    def start_q(self) -> np.ndarray:
+        """Where a new motion starts: a running one is stopped where the arm is first."""
+        if self._motion is not None:
+            self._hold_here("stopped")
+        return self._q.copy()
+
+    def execute(self, trajectory: JointTrajectory, what: str, *, guarded: bool = False, force_limit: float = 0.0,
+                jacobian: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
+        """Starts ``trajectory`` on the next physics step; ``guarded``: it stops when a contact force (the
+        pads', the table/walls' push on the 3F, the object's push on the links) rises by ``force_limit``."""
+        self._motion = _Motion(trajectory, guarded, force_limit)
+        self._settle_until = None
+        self.last_stop = "none"
 
     def transit_z(self) -> float:
         """The palm-underside height for crossing the box, as the wrist computes it: the configured transit
@@ -197,14 +195,8 @@ class SimFetchArm(Lifecycle):
         (:func:`~gws.sim_backend.wrist.world_transit_z`)."""
         return world_transit_z(self.world, float(self.cfg.transit_height), float(self.safety.max_palm_height))
 
-    def teleport(self, pose: GraspPose) -> None:
-        """Puts the arm (by IK) and the palm at ``pose`` at once, no dynamics: for scene set-up."""
-        self.require_connected()
-        self._check_target(pose.x, pose.y, pose.z)
-        try:
-            q = self.planner.ik(GraspPose(pose.x, pose.y, pose.z, wrap_angle(pose.theta)), self._q)
-        except PlanningError as e:
-            raise MotionError(f"teleport: {e}", device=self.name) from e
+    def teleport_joints(self, q: np.ndarray) -> None:
+        """Puts the arm at ``q`` and the palm on its wrist at once, no dynamics: for scene set-up."""
         self._motion, self._settle_until = None, None
         self._set_joints(q, np.zeros(7))
         pos, orn = self._palm_target()
@@ -218,24 +210,6 @@ class SimFetchArm(Lifecycle):
         self.last_stop = "done"
 
     # --- internals -------------------------------------------------------------------------------------
-    def _speed(self, speed: float | None) -> float:
-        return checked_speed(speed, self.cfg.speed, self.safety, self.name)
-
-    def _check_target(self, x: float, y: float, z: float) -> None:
-        check_target(x, y, z, workspace=self.world.workspace, safety=self.safety, device=self.name)
-
-    def _start_q(self) -> np.ndarray:
-        """Where a new motion starts: a running one is stopped where the arm is first."""
-        if self._motion is not None:
-            self._hold_here("stopped")
-        return self._q.copy()
-
-    def _start(self, traj: JointTrajectory, stop_on_force: bool, limit: float) -> None:
-        self._motion = _Motion(traj, stop_on_force, limit)
-        self._settle_until = None
-        self.last_stop = "none"
-        self.trajectories.append(traj)
-
     def _set_joints(self, q: np.ndarray, dq: np.ndarray) -> None:
         c, fb = self.world.client, self.fetch
         c.resetJointStatesMultiDof(fb.body_id, list(fb.arm), [[float(v)] for v in q], [[float(v)] for v in dq])
@@ -321,11 +295,8 @@ class SimFetchArm(Lifecycle):
             self._apply(*target)
 
 
-def build_fetch_arm(options: SimFetchArmConfig, ctx: BuildContext) -> SimFetchArm:
-    """``arm: {type: sim_fetch}``: the Fetch in the simulated world, carrying the simulated 3F."""
+def build_fetch_arm(options: SimFetchArmConfig, ctx: BuildContext) -> Any:
+    """``arm: {type: sim_fetch}``: the Fetch in the simulated world, carrying the simulated 3F, with the motion
+    planner in front (``ctx.plan_arm``)."""
     world = ctx.need_world("arm", options)
-    arm = SimFetchArm(world, ctx.gripper_body, options, ctx.config.safety,
-                      seed=int(ctx.rng.integers(2**31 - 1)))
-    ctx.closers.append(arm.close)
-    return arm
-
+    return plan_arm(ctx, SimFetchExecutor(world, ctx.gripper_body, options, ctx.config.safety), options)

@@ -21,11 +21,13 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import numpy as np
 import pybullet as p
 
-from gws.app.config import SafetyConfig, SimGripperConfig
+from gws.config import SafetyConfig, spec
+from gws.description.hand import J1_LIMITS, J2_LIMITS, J3_LIMITS, SCISSOR_ANGLES
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.types import (
     FINGERS,
@@ -36,13 +38,7 @@ from gws.hal.types import (
     ObjectStatus,
     motion_status,
 )
-from gws.sim_backend.gripper_model import (
-    J1_LIMITS,
-    J2_LIMITS,
-    J3_LIMITS,
-    SCISSOR_ANGLES,
-    GripperBody,
-)
+from gws.sim_backend.gripper_model import GripperBody
 from gws.sim_backend.world import SimWorld
 
 MAX_TORQUE = (2.0, 1.2, 0.6)
@@ -197,7 +193,7 @@ class SimGripper(Lifecycle):
         s.init = InitStatus.ACTIVATING
         s.busy_from, s.busy_until = now, now + float(self.cfg.activation_s)
         s.scissor_from = self._scissor_angle()
-        s.scissor_to = SCISSOR_ANGLES[s.mode]
+        s.scissor_to = SCISSOR_ANGLES[s.mode.name.lower()]
         s.go_to, s.requested = True, 0
         s.pending = None
         self._start_opening(0)
@@ -226,7 +222,7 @@ class SimGripper(Lifecycle):
         s.mode = mode
         s.init = InitStatus.MODE_CHANGE if s.init is not InitStatus.ACTIVATING else s.init
         s.scissor_from = self._scissor_angle()
-        s.scissor_to = SCISSOR_ANGLES[mode]
+        s.scissor_to = SCISSOR_ANGLES[mode.name.lower()]
         s.busy_from = now
         s.busy_until = max(s.busy_until, now + float(self.cfg.mode_change_s))
 
@@ -304,7 +300,7 @@ class SimGripper(Lifecycle):
         for js in self._finger_joints:
             for j, q in zip(js, open_q, strict=True):
                 c.resetJointState(self._bid, j, q, 0.0)
-        ang = SCISSOR_ANGLES[self._s.mode]
+        ang = SCISSOR_ANGLES[self._s.mode.name.lower()]
         c.resetJointState(self._bid, self._scissor_joints[0], ang, 0.0)
         c.resetJointState(self._bid, self._scissor_joints[1], -ang, 0.0)
         s = self._s
@@ -538,3 +534,16 @@ class SimGripper(Lifecycle):
         cmds = dict(snap[1])
         self._sent.clear()
         self._send(cmds)
+
+
+# --- options and builder (``gripper: {type: sim}``) -------------------------------------------------------
+@dataclass(frozen=True)
+class SimGripperConfig:
+    BACKEND: ClassVar[str] = "gws.sim_backend.gripper:build_gripper"
+    type: str = "sim"
+    activation_s: float = spec(0.2, lo=0.0, hi=10.0, doc="time the activation takes")
+    mode_change_s: float = spec(0.3, lo=0.0, hi=10.0, doc="time a mode change takes")
+
+
+def build_gripper(options: SimGripperConfig, ctx: Any) -> SimGripper:
+    return SimGripper(ctx.need_world("gripper", options), ctx.gripper_body, options, ctx.config.safety)

@@ -1,178 +1,25 @@
-"""The simulated Robotiq 3-Finger gripper: a URDF generated from a few dimensions, and its loader.
+"""The simulated Robotiq 3-Finger gripper: its body loaded from the description's URDF, and the handles
+(joint and link indices) the controller and the sensors use.
 
-Layout (FEASIBILITY.md, "Prototype gripper"), in the palm frame (origin at the palm's centre, z up, the
-fingers hanging along -z):
-
-- palm: a 0.11 x 0.14 x 0.05 m box; its inertial origin is the link origin (pybullet's base frame is the
-  COM, so anything else shifts every pose the wrist commands);
-- thumb finger A at y = +0.055 closing towards -y; fingers B (x = +0.033) and C (x = -0.033) at
-  y = -0.055 closing towards +y, each on a scissor joint about z: +angle turns B and C towards each
-  other (pinch, +28 deg), -angle spreads them (wide, -25 deg), 0 is basic/normal (scissor mode maps to
-  basic geometry);
-- per finger three revolute phalanges (57 / 38 / 22 mm long, 30 mm wide, 20 mm thick) about the finger's
-  local x axis, positive = closing; open (position 0) is proximal -0.3 rad (splayed), distal vertical;
-  and a fingertip pad on a FIXED joint (the sensor): a 26 x 22 x 6 mm rubber pad on the distal's inner
-  face, flush with the tip. The pad frame has z along the pad's outward normal (into the grasp), y along
-  the finger towards the tip, x = y cross z.
-
-Masses are realistic (palm 0.6 kg; per finger knuckle 0.1, proximal 0.5, medial 0.35, distal 0.2, pad
-0.05 kg: 4.2 kg in all, a real 3F is 2.3 kg): FEASIBILITY found 5-50 g links chaotic at 240 Hz/50.
+The dimensions, limits and the URDF text are the robot description's (:mod:`gws.description.hand`).
 Self-collision stays off (the fingers interleave when closing on nothing, as A passes between B and C).
 """
 
 from __future__ import annotations
 
-import hashlib
-import math
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 from pybullet_utils.bullet_client import BulletClient
 
-from gws.hal.types import FINGERS, GripperMode
-
-# --- dimensions (m, kg) --------------------------------------------------------------------------------
-PALM_SIZE = (0.11, 0.14, 0.05)
-PALM_MASS = 0.6
-FINGER_BASES = {"A": (0.0, 0.055), "B": (0.033, -0.055), "C": (-0.033, -0.055)}
-PHALANX_LENGTHS = (0.057, 0.038, 0.022)
-PHALANX_MASSES = (0.5, 0.35, 0.2)
-PHALANX_WIDTH = 0.030
-PHALANX_THICKNESS = 0.020
-KNUCKLE_MASS = 0.1
-PAD_SIZE = (0.026, 0.022, 0.006)  # across the finger, along the finger, thickness
-PAD_MASS = 0.05
-CAP_THICKNESS = 0.004
-"""The sensor also covers the distal's back (outer) face with a 4 mm shell, as a fingertip-mounted
-OptoForce dome is loaded by a touch from behind: the finger used as a scanning probe leads with it."""
-
-FINGER_REACH = sum(PHALANX_LENGTHS)
-"""How far the open fingertips reach below the palm's underside (m)."""
-
-PALM_HALF_HEIGHT = PALM_SIZE[2] / 2
-"""The palm link origin sits this far above the palm's underside (the GraspPose z)."""
-
-# Joint limits (rad). j1 proximal, j2 medial, j3 distal (negative keeps the distal parallel to the palm
-# normal while j1 closes). These are also the controller's software end-stops.
-J1_LIMITS = (-0.30, 1.22)
-"""The open posture (position 0) splays the proximal 0.3 rad outwards, distal vertical: the pads then
-stand about 13.5 cm apart (a real 3F opens to 155 mm)."""
-J2_LIMITS = (0.0, 1.57)
-J3_LIMITS = (-1.25, 1.05)
-SCISSOR_LIMITS = (-0.5, 0.5)
-OPEN_POSTURE = (J1_LIMITS[0], 0.0, -J1_LIMITS[0])
-"""Joint angles (proximal, medial, distal) of an open finger: position 0."""
-
-SCISSOR_ANGLES = {
-    GripperMode.BASIC: 0.0,
-    GripperMode.PINCH: math.radians(28.0),
-    GripperMode.WIDE: math.radians(-25.0),
-    GripperMode.SCISSOR: 0.0,
-}
-"""Scissor angle of B per mode (C mirrors it); scissor mode uses the basic geometry."""
-
-FRICTION_PAD = 1.0
-"""Pads carry 1.0 so the product with a material's coefficient is that coefficient (materials.py)."""
-FRICTION_LINK = 0.8
-FRICTION_PALM = 0.5
-
-
-def _box_inertia(m: float, sx: float, sy: float, sz: float) -> tuple[float, float, float]:
-    return (m * (sy * sy + sz * sz) / 12.0, m * (sx * sx + sz * sz) / 12.0, m * (sx * sx + sy * sy) / 12.0)
-
-
-def _inertial(m: float, size: tuple[float, float, float], xyz: tuple[float, float, float]) -> str:
-    ixx, iyy, izz = _box_inertia(m, *size)
-    return (f'<inertial><origin xyz="{xyz[0]:.6f} {xyz[1]:.6f} {xyz[2]:.6f}" rpy="0 0 0"/>'
-            f'<mass value="{m}"/><inertia ixx="{ixx:.3e}" ixy="0" ixz="0" iyy="{iyy:.3e}" iyz="0" '
-            f'izz="{izz:.3e}"/></inertial>')
-
-
-def _box_geom(tag: str, size: tuple[float, float, float], xyz: tuple[float, float, float],
-              rgba: str | None = None) -> str:
-    mat = (f'<material name="c{rgba.replace(" ", "_").replace(".", "")}"><color rgba="{rgba}"/></material>'
-           if rgba else "")
-    return (f'<{tag}><origin xyz="{xyz[0]:.6f} {xyz[1]:.6f} {xyz[2]:.6f}" rpy="0 0 0"/>'
-            f'<geometry><box size="{size[0]:.6f} {size[1]:.6f} {size[2]:.6f}"/></geometry>{mat}</{tag}>')
-
-
-def _link(name: str, mass: float, size: tuple[float, float, float], xyz: tuple[float, float, float],
-          rgba: str, collide: bool = True) -> str:
-    body = _inertial(mass, size, xyz) + _box_geom("visual", size, xyz, rgba)
-    if collide:
-        body += _box_geom("collision", size, xyz)
-    return f'<link name="{name}">{body}</link>'
-
-
-def _joint(name: str, kind: str, parent: str, child: str, xyz: tuple[float, float, float],
-           rpy: tuple[float, float, float] = (0.0, 0.0, 0.0), axis: str = "1 0 0",
-           limits: tuple[float, float] | None = None, effort: float = 10.0, velocity: float = 5.0) -> str:
-    lim = (f'<limit lower="{limits[0]:.6f}" upper="{limits[1]:.6f}" effort="{effort}" velocity="{velocity}"/>'
-           if limits else "")
-    ax = f'<axis xyz="{axis}"/>' if kind != "fixed" else ""
-    return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
-            f'<origin xyz="{xyz[0]:.6f} {xyz[1]:.6f} {xyz[2]:.6f}" rpy="{rpy[0]:.6f} {rpy[1]:.6f} '
-            f'{rpy[2]:.6f}"/>{ax}{lim}<dynamics damping="0.0" friction="0.0"/></joint>')
-
-
-def _pad_link(name: str) -> str:
-    """The sensor link: the pad on the distal's inner face and a thin shell on its back face. In the pad
-    frame (z out of the inner face) the back face of the distal lies at z = -(pad/2 + phalanx thickness)."""
-    back_z = -(PAD_SIZE[2] / 2 + PHALANX_THICKNESS + CAP_THICKNESS / 2)
-    cap = (PAD_SIZE[0], PAD_SIZE[1], CAP_THICKNESS)
-    body = _inertial(PAD_MASS, PAD_SIZE, (0.0, 0.0, 0.0))
-    for xyz, size in (((0.0, 0.0, 0.0), PAD_SIZE), ((0.0, 0.0, back_z), cap)):
-        body += _box_geom("visual", size, xyz, "0.1 0.1 0.1 1") + _box_geom("collision", size, xyz)
-    return f'<link name="{name}">{body}</link>'
-
-
-def gripper_urdf() -> str:
-    """The URDF text of the gripper (deterministic: the same text on every call)."""
-    parts = ['<?xml version="1.0"?>', '<robot name="gws_robotiq_3f">']
-    parts.append(_link("palm", PALM_MASS, PALM_SIZE, (0.0, 0.0, 0.0), "0.25 0.25 0.28 1"))
-    for f in FINGERS:
-        bx, by = FINGER_BASES[f]
-        yaw0 = math.pi if f == "A" else 0.0  # each finger's local +y is its closing direction
-        base = f"{f}_base"
-        parts.append(_link(base, KNUCKLE_MASS, (0.03, 0.02, 0.01), (0.0, 0.0, 0.0), "0.2 0.2 0.2 1",
-                           collide=False))
-        kind = "fixed" if f == "A" else "revolute"
-        parts.append(_joint(f"{f}_scissor", kind, "palm", base, (bx, by, -PALM_HALF_HEIGHT),
-                            (0.0, 0.0, yaw0), axis="0 0 1", limits=SCISSOR_LIMITS, effort=20.0))
-        parent, origin = base, (0.0, 0.0, 0.0)
-        limits = (J1_LIMITS, J2_LIMITS, J3_LIMITS)
-        for k, (length, mass) in enumerate(zip(PHALANX_LENGTHS, PHALANX_MASSES, strict=True)):
-            link = f"{f}_phalanx{k + 1}"
-            size = (PHALANX_WIDTH, PHALANX_THICKNESS, length)
-            parts.append(_link(link, mass, size, (0.0, 0.0, -length / 2), "0.55 0.55 0.6 1"))
-            parts.append(_joint(f"{f}_joint{k + 1}", "revolute", parent, link, origin, limits=limits[k]))
-            parent, origin = link, (0.0, 0.0, -length)
-        # pad on the distal's inner (+y) face, flush with the tip; pad z = distal +y, pad y = distal -z
-        pad_xyz = (0.0, PHALANX_THICKNESS / 2 + PAD_SIZE[2] / 2, -PHALANX_LENGTHS[2] + PAD_SIZE[1] / 2)
-        parts.append(_pad_link(f"{f}_pad"))
-        parts.append(_joint(f"{f}_pad_joint", "fixed", parent, f"{f}_pad", pad_xyz, (-math.pi / 2, 0.0, 0.0)))
-    parts.append("</robot>")
-    return "\n".join(parts)
-
-
-def cached_urdf(text: str, stem: str, cache_dir: str | Path | None = None) -> Path:
-    """Writes a generated URDF once per content to ``cache_dir`` (default: the temp dir) as
-    ``<stem>_<digest>.urdf`` (temporary file, then rename) and returns its path."""
-    digest = hashlib.sha1(text.encode()).hexdigest()[:12]
-    folder = Path(cache_dir) if cache_dir is not None else Path(tempfile.gettempdir()) / "gws_sim"
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{stem}_{digest}.urdf"
-    if not path.exists():
-        tmp = path.with_suffix(f".{id(text)}.tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
-    return path
-
-
-def gripper_urdf_path(cache_dir: str | Path | None = None) -> Path:
-    """The 3F's URDF written (once per content) to ``cache_dir``; its path."""
-    return cached_urdf(gripper_urdf(), "robotiq3f", cache_dir)
+from gws.description.hand import (
+    FINGERS,
+    FRICTION_LINK,
+    FRICTION_PAD,
+    FRICTION_PALM,
+    OPEN_POSTURE,
+    gripper_urdf_path,
+)
 
 
 @dataclass(frozen=True)

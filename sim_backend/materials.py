@@ -144,17 +144,6 @@ if tuple(MATERIALS) != MATERIAL_NAMES:
                       f"names {', '.join(MATERIAL_NAMES)}: the same classes in the same order are required")
 
 
-def material_index(name: str, unknown: int | None = None) -> int:
-    """The class label (0..6) of a material name; for a name that is none of them ``unknown`` when given,
-    else ``KeyError`` with the allowed names."""
-    try:
-        return MATERIAL_NAMES.index(name)
-    except ValueError:
-        if unknown is not None:
-            return unknown
-        raise KeyError(f"unknown material {name!r}: expected one of {', '.join(MATERIAL_NAMES)}") from None
-
-
 def apply_material(client: BulletClient, body_id: int, material: Material,
                    links: Iterable[int] | None = None) -> None:
     """Writes ``material``'s contact parameters onto the base (-1) and every link of ``body_id``.

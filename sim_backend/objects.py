@@ -20,7 +20,7 @@ and a URDF's visual override) and ``note`` (free text).
 
 :func:`load_object_set` validates a whole file and raises :class:`ObjectSetError` (a
 :class:`~gws.app.config.ConfigError`) naming the file, the object, the key, the value and what is
-expected. The shipped sets live in ``sim_backend/objects/``: ``train.yaml`` (52 objects), ``test.yaml``
+expected. The shipped sets live in ``sim_backend/object_sets/``: ``train.yaml`` (52 objects), ``test.yaml``
 (20 = ``set_a.yaml`` + ``set_b.yaml``). ``random_urdfs`` 900-999 are reserved for external evaluation and
 rejected everywhere.
 
@@ -43,10 +43,10 @@ import pybullet
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
-from gws.app.config import ConfigError, read_yaml
+from gws.config import ConfigError, read_yaml
 from gws.sim_backend.materials import MATERIAL_NAMES, MATERIALS, apply_material
 
-SHIPPED_DIR = Path(__file__).resolve().parent / "objects"
+SHIPPED_DIR = Path(__file__).resolve().parent / "object_sets"
 """Folder of the shipped object sets; a bare set name resolves here."""
 
 PYBULLET_DATA_PREFIX = "pybullet_data:"

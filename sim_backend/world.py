@@ -26,7 +26,7 @@ import numpy as np
 import pybullet as p
 from pybullet_utils.bullet_client import BulletClient
 
-from gws.app.config import PhysicsConfig, WorkspaceConfig
+from gws.config import PhysicsConfig, WorkspaceConfig
 from gws.hal.errors import DeviceConnectionError, HalError
 from gws.hal.limits import box_bounds
 

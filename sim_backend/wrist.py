@@ -25,16 +25,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 import pybullet as p
 
-from gws.app.config import SafetyConfig, SimWristArmConfig
+from gws.config import SafetyConfig, spec
+from gws.description.hand import FINGER_REACH, PALM_HALF_HEIGHT
 from gws.hal.errors import MotionError
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.limits import check_target, checked_speed, transit_palm_z
 from gws.hal.types import GraspPose, wrap_angle
-from gws.sim_backend.gripper_model import FINGER_REACH, PALM_HALF_HEIGHT, GripperBody
+from gws.sim_backend.gripper_model import GripperBody
 from gws.sim_backend.tactile import pad_forces_world
 from gws.sim_backend.world import SimWorld
 
@@ -366,3 +368,19 @@ def guard_forces(world: SimWorld, body_id: int, pad_index: dict[int, int]) -> np
     if obj is not None:
         out[4] = sum(c[9] for c in contacts if c[2] == obj.body_id and c[3] not in pad_index)
     return out
+
+
+# --- options and builder (``arm: {type: sim_wrist}``) ----------------------------------------------------
+@dataclass(frozen=True)
+class SimWristArmConfig:
+    """A kinematic wrist (the gripper's palm driven by a constraint); it never enters the table or walls."""
+
+    BACKEND: ClassVar[str] = "gws.sim_backend.wrist:build_wrist"
+    type: str = "sim_wrist"
+    speed: float = spec(0.25, lo=0.001, hi=2.0, doc="default Cartesian speed, m/s")
+    transit_height: float = spec(0.12, lo=0.02, hi=0.5, doc="m above the table for moves over the walls")
+    max_force: float = spec(400.0, lo=1.0, hi=5000.0, doc="N the wrist constraint may exert")
+
+
+def build_wrist(options: SimWristArmConfig, ctx: Any) -> SimWristArm:
+    return SimWristArm(ctx.need_world("arm", options), ctx.gripper_body, options, ctx.config.safety)

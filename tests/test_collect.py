@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gws.app.collection import collect
 from gws.app.config import ConfigError, load_config
-from gws.data.collect import CollectError, collect, make_plan
 from gws.data.dataset import HapticDataset, content_digest, summarize
+from gws.data.plan import CollectError, make_plan
 from gws.data.records import RecordError, open_record
 
 TINY = """
@@ -251,7 +252,7 @@ def test_gws_data_info_and_plot(reference: Path, tmp_path: Path, capsys, monkeyp
 
 
 def test_an_episode_whose_regrasps_are_all_refused_keeps_what_it_has(tiny_cfg, monkeypatch) -> None:
-    from gws.data import collect as collect_mod
+    from gws.app import collection as collect_mod
 
     monkeypatch.setattr(collect_mod, "MAX_REGRASP_DRAWS", 3)
     shard = next(s for s in make_plan(tiny_cfg[1], seed=7) if s.collection == "set1")

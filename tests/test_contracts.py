@@ -19,7 +19,7 @@ from gws.hal.wait import wait_until
 
 def _sim() -> Robot:
     from gws.app.config import load_config
-    from gws.sim_backend.robot import make_sim_robot
+    from gws.sim_backend.sim_robot import make_sim_robot
 
     return make_sim_robot(load_config(), seed=0)
 
@@ -27,7 +27,7 @@ def _sim() -> Robot:
 def _emulated(link: str, layout: str) -> Robot:
     """The simulator behind the device emulators, driven through the real Robotiq and OptoForce drivers."""
     from gws.app.config import SimOptoForceConfig, SimRobotiqConfig, load_config
-    from gws.sim_backend.robot import make_sim_robot
+    from gws.sim_backend.sim_robot import make_sim_robot
 
     cfg = load_config().with_overrides(gripper=SimRobotiqConfig(link=link), sensors=SimOptoForceConfig(layout=layout))
     return make_sim_robot(cfg, seed=0)
@@ -36,7 +36,7 @@ def _emulated(link: str, layout: str) -> Robot:
 def _sim_fetch() -> Robot:
     """The simulated Fetch arm (planned joint trajectories) instead of the wrist, starting over the box."""
     from gws.app.config import SimFetchArmConfig, load_config
-    from gws.sim_backend.robot import make_sim_robot
+    from gws.sim_backend.sim_robot import make_sim_robot
 
     return make_sim_robot(load_config().with_overrides(arm=SimFetchArmConfig(start="home")), seed=0)
 

@@ -14,7 +14,7 @@ from gws.planners.particle_filter import (
     disk_likelihood,
     disks_touching,
 )
-from gws.planners.scan import Disk, Rectangle, ScanConfig, ScanLine, ScanPlanner, localize, simulate_scan
+from gws.planners.scan import Disk, Rectangle, ScanLine, ScanPlanner, ScanSettings, localize, simulate_scan
 
 CENTER = (0.70, 0.0)
 SIZE = (0.40, 0.30)
@@ -108,7 +108,7 @@ def test_objects_of_many_sizes_are_localized_and_disks_sized() -> None:
     model's gain is on the simulated hand, README), and each disk's radius within 1.5 cm."""
     errs, radius_errs = [], []
     for k, obj in enumerate(objects(24)):
-        planner = ScanPlanner(ScanConfig(n_scans=8, probe_radius=PROBE_R), CENTER, SIZE, rng=k)
+        planner = ScanPlanner(ScanSettings(n_scans=8, probe_radius=PROBE_R, margin=0.015), CENTER, SIZE, rng=k)
         pf = ParticleFilter(CENTER, SIZE, 5000, model=DiskModel(sensors=(Sensor(radius=PROBE_R),)), rng=k)
         localize(planner, pf, lambda line, o=obj: simulate_scan(line, o, PROBE_R))
         errs.append(float(np.hypot(pf.estimate[0] - obj.center[0], pf.estimate[1] - obj.center[1])))

@@ -199,7 +199,7 @@ def test_null_modem_relays_both_ways() -> None:
 
 # --- the simulator behind the emulators, through the real drivers ---------------------------------------------
 def emulated_robot(link: str, layout: str):  # noqa: ANN201 - a Robot
-    from gws.sim_backend.robot import make_sim_robot
+    from gws.sim_backend.sim_robot import make_sim_robot
 
     cfg = load_config().with_overrides(gripper=load_config("config.emulated.yaml").gripper,
                                        sensors=load_config("config.emulated.yaml").sensors)
@@ -223,10 +223,10 @@ def rtu_quad():
 
 
 def test_a_grasp_in_simulation_through_the_drivers(tcp_single) -> None:
-    from gws.hal.interaction import run_grasp
     from gws.hal.types import GraspPose
     from gws.planners.grasp_sampler import RandomGraspPolicy
     from gws.sim_backend.objects import load_object_set
+    from gws.skills.interaction import run_grasp
 
     r = tcp_single
     world, cfg = r.extras["world"], load_config()

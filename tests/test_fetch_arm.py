@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 
 from gws.app.config import SimFetchArmConfig, load_config
+from gws.description.fetch import PALM_IN_WRIST, STOW
 from gws.hal.errors import MotionError
-from gws.hal.interaction import run_grasp
 from gws.hal.types import GraspPose, GripperMode
 from gws.hal.wait import wait_until
-from gws.planners.kinematics import STOW
-from gws.sim_backend.fetch_arm import SimFetchArm
-from gws.sim_backend.fetch_model import PALM_IN_WRIST
+from gws.planners.planned_arm import PlannedArm
+from gws.sim_backend.fetch_arm import SimFetchExecutor
 from gws.sim_backend.objects import load_object_set
-from gws.sim_backend.robot import make_sim_robot
+from gws.sim_backend.sim_robot import make_sim_robot
+from gws.skills.interaction import run_grasp
 
 
 def _robot(**arm: object):
@@ -40,8 +40,8 @@ def _wait(robot, timeout: float) -> None:
 
 
 def test_first_move_leaves_the_tuck_and_reaches_the_pose_in_simulated_time(robot) -> None:
-    arm: SimFetchArm = robot.arm
-    assert isinstance(arm, SimFetchArm)
+    arm: PlannedArm = robot.arm
+    assert isinstance(arm.executor, SimFetchExecutor)
     np.testing.assert_allclose(arm.joint_positions, STOW)
     start = robot.clock.now()
     goal = GraspPose(0.66, 0.03, 0.93, 0.7)
@@ -57,10 +57,10 @@ def test_first_move_leaves_the_tuck_and_reaches_the_pose_in_simulated_time(robot
     rv, ra = traj.limit_ratios(arm.kin.max_velocity, arm.kin.max_acceleration)
     assert rv <= 1.0 + 1e-6 and ra <= 1.0 + 1e-6
     # the 3F body sits on the arm's wrist: palm frame = wrist_roll_link * PALM_IN_WRIST
-    c = arm.world.client
-    ls = c.getLinkState(arm.fetch.body_id, arm.fetch.wrist_link, computeForwardKinematics=True)
+    c = arm.executor.world.client
+    ls = c.getLinkState(arm.executor.fetch.body_id, arm.executor.fetch.wrist_link, computeForwardKinematics=True)
     want = c.multiplyTransforms(ls[4], ls[5], *PALM_IN_WRIST)[0]
-    have = c.getBasePositionAndOrientation(arm.body.body_id)[0]
+    have = c.getBasePositionAndOrientation(arm.executor.body.body_id)[0]
     assert math.dist(want, have) < 0.003
 
 
@@ -68,7 +68,7 @@ def test_guarded_line_stops_on_the_table(robot) -> None:
     arm = robot.arm
     arm.move_to(GraspPose(0.70, 0.0, 0.90, 0.0))
     _wait(robot, 30.0)
-    floor = arm.world.table_z + 0.006
+    floor = arm.executor.world.table_z + 0.006
     arm.move_linear(0.70, 0.0, floor, speed=0.05, force_limit=5.0)  # the open fingertips meet the floor first
     _wait(robot, 10.0)
     assert arm.last_stop == "force"

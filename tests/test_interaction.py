@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from gws.app.config import GraspConfig, load_config
+from gws.description.hand import FINGER_REACH
 from gws.hal.fake import fake_robot
-from gws.hal.interaction import PHASES, GraspInteraction, run_grasp
 from gws.hal.types import GRASP_MODES, GraspPose, GripperMode
 from gws.planners.grasp_sampler import REGRASP_LIMITS, RandomGraspPolicy, random_regrasp
-from gws.sim_backend.gripper_model import FINGER_REACH
 from gws.sim_backend.objects import ObjectSpec
-from gws.sim_backend.robot import make_sim_robot
+from gws.sim_backend.sim_robot import make_sim_robot
+from gws.skills.interaction import PHASES, GraspInteraction, run_grasp
 
 BOX = ObjectSpec(name="box-5x6x8", urdf=None, primitive={"shape": "box", "size": [0.05, 0.06, 0.08]},
                  scale=1.0, material="wood", mass=0.2)

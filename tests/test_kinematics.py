@@ -15,19 +15,10 @@ import pybullet as p
 import pytest
 from pybullet_utils.bullet_client import BulletClient
 
+from gws.description.fetch import ARM, HOME, JOINTS, LINK_INERTIALS, STOW, TOOL_LENGTH, TORSO, fetch_urdf
 from gws.hal.types import GraspPose
-from gws.planners.kinematics import (
-    ARM,
-    HOME,
-    JOINTS,
-    LINK_INERTIALS,
-    STOW,
-    TOOL_LENGTH,
-    TORSO,
-    FetchKinematics,
-    top_down,
-)
-from gws.sim_backend.fetch_model import fetch_urdf, load_fetch, set_posture
+from gws.planners.kinematics import FetchKinematics, top_down
+from gws.sim_backend.fetch_model import load_fetch, set_posture
 
 # HARDWARE.md C.2, summed by hand: torso origin x, then pan 0.119525, lift 0.117, upper arm 0.219 + 0.133,
 # forearm 0.197 + 0.1245, wrist roll 0.1385; heights torso 0.37743 + pan 0.34858 + lift 0.06.
@@ -108,7 +99,7 @@ def test_urdf_carries_the_c2_limits_velocities_efforts_and_masses() -> None:
 def test_urdf_text_is_the_same_in_every_process(tmp_path: Path) -> None:
     """The text is the cache key of the written URDF: it must not depend on set or dict order, which
     moves with the hash seed of the process."""
-    script = ("import pathlib, sys; from gws.sim_backend.fetch_model import fetch_urdf; "
+    script = ("import pathlib, sys; from gws.description.fetch import fetch_urdf; "
               "pathlib.Path(sys.argv[1]).write_text(fetch_urdf() + '\\0' + fetch_urdf(gripper_envelope=True))")
     here = fetch_urdf() + "\0" + fetch_urdf(gripper_envelope=True)
     for hash_seed in ("1", "2"):

@@ -10,18 +10,13 @@ import numpy as np
 import pytest
 
 from gws.app.config import load_config
+from gws.description.fetch import HOME, STOW, TUCK
 from gws.hal.types import GraspPose
-from gws.planners.kinematics import HOME, STOW, TUCK, FetchKinematics, top_down
-from gws.planners.motion import (
-    MotionPlanner,
-    PlannerSettings,
-    PlanningError,
-    box_scene,
-    densify,
-    est,
-    time_parameterize,
-)
-from gws.sim_backend.fetch_model import planning_robot
+from gws.planners.collision import box_scene, planning_robot
+from gws.planners.est import est
+from gws.planners.kinematics import FetchKinematics, top_down
+from gws.planners.motion import MotionPlanner, PlannerSettings, PlanningError
+from gws.planners.trajectory import densify, time_parameterize
 
 TRANSIT_Z = 0.917
 """Palm height over the default box: fingertips 2 cm over the wall tops (as the wrist's)."""

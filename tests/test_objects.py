@@ -1,4 +1,4 @@
-"""Object sets, materials and spawning (sim_backend/objects.py, materials.py, objects/*.yaml)."""
+"""Object sets, materials and spawning (sim_backend/objects.py, materials.py, object_sets/*.yaml)."""
 
 from __future__ import annotations
 

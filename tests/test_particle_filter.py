@@ -16,7 +16,7 @@ from gws.planners.particle_filter import (
     reflect_into_box,
     systematic_resample,
 )
-from gws.planners.scan import Disk, Rectangle, ScanConfig, ScanPlanner, localize, simulate_scan
+from gws.planners.scan import Disk, Rectangle, ScanPlanner, ScanSettings, localize, simulate_scan
 
 CENTER = (0.70, 0.0)
 SIZE = (0.40, 0.30)
@@ -30,7 +30,8 @@ def error(pf: ParticleFilter, pos: tuple[float, float]) -> float:
 def run_localization(
     footprint: Disk | Rectangle, pattern: str, seed: int, n_scans: int = 8
 ) -> ParticleFilter:
-    cfg = ScanConfig(pattern=pattern, n_scans=n_scans, probe_radius=PROBE_R)  # type: ignore[arg-type]
+    # the planner's standalone margin these cases were written for (the app's is 0.005 plus the hand)
+    cfg = ScanSettings(pattern=pattern, n_scans=n_scans, probe_radius=PROBE_R, margin=0.015)
     planner = ScanPlanner(cfg, CENTER, SIZE, rng=seed)
     pf = ParticleFilter(CENTER, SIZE, 5000, rng=seed)
     localize(planner, pf, lambda line: simulate_scan(line, footprint, PROBE_R))

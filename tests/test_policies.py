@@ -7,7 +7,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from gws.planners.policies import HapticEncoder, LiftTest, NoEncoder, RandomRegrasp, RegraspPolicy, StabilityEstimator
+from gws.planners.policies import LiftTest, NoEncoder, RandomRegrasp
+from gws.skills.decisions import HapticEncoder, RegraspPolicy, StabilityEstimator
 
 
 def test_random_regrasp_is_uniform_within_the_spec_ranges() -> None:

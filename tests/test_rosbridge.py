@@ -11,23 +11,25 @@ import numpy as np
 import pytest
 
 from gws.app.config import FetchRosbridgeConfig, load_config
+from gws.description.fetch import HOME
 from gws.hal.builders import WallClock
 from gws.hal.emulators.rosbridge_server import ARM, TORSO, RosbridgeEmulator
 from gws.hal.errors import DeviceConnectionError, DeviceTimeout, MotionError, NotActivated
-from gws.hal.fetch import protocol as proto
-from gws.hal.fetch.rosbridge import FetchRosbridgeArm
+from gws.hal.fetch import messages
+from gws.hal.fetch.rosbridge import FetchRosbridgeExecutor
 from gws.hal.types import GraspPose
-from gws.planners.kinematics import HOME
+from gws.planners.planned_arm import PlannedArm
 
 CFG = load_config()
 AT_HOME = {TORSO: 0.38, **dict(zip(ARM, HOME, strict=True))}
 
 
-def _arm(port: int, **kw: object) -> FetchRosbridgeArm:
+def _arm(port: int, **kw: object) -> PlannedArm:
     opts = dict(port=port, host="127.0.0.1", base_position=[0.08, 0.0], table_edge=0.35, velocity_scaling=1.0,
                 acceleration_scaling=1.0, connect_timeout=1.0, server_timeout=0.5, goal_slack=0.5, speed=0.2)
     opts.update(kw)
-    return FetchRosbridgeArm(FetchRosbridgeConfig(**opts), CFG.safety, CFG.workspace, WallClock())  # type: ignore[arg-type]
+    cfg = FetchRosbridgeConfig(**opts)  # type: ignore[arg-type]
+    return PlannedArm(FetchRosbridgeExecutor(cfg, CFG.safety, CFG.workspace, WallClock()), cfg)
 
 
 @pytest.fixture
@@ -55,7 +57,7 @@ def _soon(done, timeout: float = 1.0) -> None:  # noqa: ANN001 - a predicate
         time.sleep(0.005)
 
 
-def _run(arm: FetchRosbridgeArm, timeout: float) -> float:
+def _run(arm: PlannedArm, timeout: float) -> float:
     t0 = time.monotonic()
     while arm.is_moving():
         assert time.monotonic() - t0 < timeout, "the goal did not finish"
@@ -64,22 +66,22 @@ def _run(arm: FetchRosbridgeArm, timeout: float) -> float:
 
 
 def test_codec_builds_and_reads_the_ros_messages() -> None:
-    assert proto.ros_time(1.25) == {"secs": 1, "nsecs": 250_000_000}
-    assert proto.ros_time(0.9999999999) == {"secs": 1, "nsecs": 0}
-    assert proto.seconds({"secs": 2, "nsecs": 5}) == pytest.approx(2.000000005)
-    topics = proto.action_topics("arm_controller/follow_joint_trajectory", proto.TRAJECTORY_ACTION)
+    assert messages.ros_time(1.25) == {"secs": 1, "nsecs": 250_000_000}
+    assert messages.ros_time(0.9999999999) == {"secs": 1, "nsecs": 0}
+    assert messages.seconds({"secs": 2, "nsecs": 5}) == pytest.approx(2.000000005)
+    topics = messages.action_topics("arm_controller/follow_joint_trajectory", messages.TRAJECTORY_ACTION)
     assert topics["goal"] == ("/arm_controller/follow_joint_trajectory/goal",
                               "control_msgs/FollowJointTrajectoryActionGoal")
     assert topics["cancel"][1] == "actionlib_msgs/GoalID" and topics["status"][1] == "actionlib_msgs/GoalStatusArray"
-    goal = proto.trajectory_goal(["a", "b"], np.array([0.0, 0.5]), np.zeros((2, 2)), np.ones((2, 2)))
+    goal = messages.trajectory_goal(["a", "b"], np.array([0.0, 0.5]), np.zeros((2, 2)), np.ones((2, 2)))
     assert goal["trajectory"]["points"][1]["time_from_start"] == {"secs": 0, "nsecs": 500_000_000}
     assert goal["trajectory"]["joint_names"] == ["a", "b"]
-    states = proto.parse_status_array({"status_list": [{"goal_id": {"id": "g1"}, "status": 4, "text": "boom"}]})
-    assert states["g1"].status is proto.GoalStatus.ABORTED and states["g1"].status.terminal
-    gid, st = proto.parse_result({"status": {"goal_id": {"id": "g2"}, "status": 4, "text": ""},
-                                  "result": {"error_code": -4, "error_string": "tolerance"}})
+    states = messages.parse_status_array({"status_list": [{"goal_id": {"id": "g1"}, "status": 4, "text": "boom"}]})
+    assert states["g1"].status is messages.GoalStatus.ABORTED and states["g1"].status.terminal
+    gid, st = messages.parse_result({"status": {"goal_id": {"id": "g2"}, "status": 4, "text": ""},
+                                     "result": {"error_code": -4, "error_string": "tolerance"}})
     assert gid == "g2" and "PATH_TOLERANCE_VIOLATED" in st.describe() and "tolerance" in st.describe()
-    js = proto.parse_joint_state({"name": ["x", "y"], "position": [1.0, 2.0], "effort": [3.0]})
+    js = messages.parse_joint_state({"name": ["x", "y"], "position": [1.0, 2.0], "effort": [3.0]})
     assert js["y"].position == 2.0 and js["x"].effort == 3.0 and js["y"].effort == 0.0
 
 
@@ -233,7 +235,7 @@ def test_arm_with_torso_controller_holds_the_torso_in_the_goal(emu) -> None:
 def test_an_idle_drop_reconnects_on_the_next_command(emu, arm) -> None:
     emu.drop_connections()
     time.sleep(0.1)
-    assert arm.link.lost.is_set()
+    assert arm.executor.link.lost.is_set()
     here = arm.pose()  # stale states: it reconnects and reads fresh ones
     arm.move_linear(here.x, here.y, here.z - 0.01, speed=0.1)
     _run(arm, 2.0)

@@ -12,9 +12,9 @@ from gws.planners.particle_filter import ParticleFilter
 from gws.planners.scan import (
     Disk,
     Rectangle,
-    ScanConfig,
     ScanLine,
     ScanPlanner,
+    ScanSettings,
     candidate_lines,
     expected_information_gain,
     first_contact,
@@ -66,7 +66,7 @@ def test_fixed_pattern_without_alternation_keeps_one_direction() -> None:
 
 
 def test_planner_fixed_gives_n_scans_lines_then_none() -> None:
-    planner = ScanPlanner(ScanConfig(n_scans=3), CENTER, SIZE, floor_z=0.72)
+    planner = ScanPlanner(ScanSettings(n_scans=3), CENTER, SIZE, floor_z=0.72)
     got = [planner.next_line() for _ in range(4)]
     assert got[3] is None and all(isinstance(g, ScanLine) for g in got[:3])
     assert got[:3] == planner.fixed_lines() and got[0] is not None and got[0].z == pytest.approx(0.74)
@@ -76,9 +76,9 @@ def test_planner_fixed_gives_n_scans_lines_then_none() -> None:
 
 def test_config_errors_name_the_key() -> None:
     with pytest.raises(ValueError, match="scan.pattern"):
-        ScanConfig(pattern="spiral")  # type: ignore[arg-type]
+        ScanSettings(pattern="spiral")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="scan.n_scans"):
-        ScanConfig(n_scans=0)
+        ScanSettings(n_scans=0)
 
 
 # --------------------------------------------------------------------------- candidates
@@ -156,7 +156,7 @@ def blob(center: tuple[float, float], n: int = 3000, std: float = 0.01, seed: in
 
 
 def test_info_gain_picks_a_line_through_the_belief_mass() -> None:
-    planner = ScanPlanner(ScanConfig(pattern="info_gain"), CENTER, SIZE, rng=0)
+    planner = ScanPlanner(ScanSettings(pattern="info_gain"), CENTER, SIZE, rng=0)
     for c in [(0.58, 0.08), (0.82, -0.09), (0.70, 0.0)]:
         line = planner.best_line(blob(c))
         # the line passes within an object radius of the blob: its outcome is uncertain
@@ -180,7 +180,7 @@ def test_info_gain_is_the_outcome_entropy() -> None:
 
 
 def test_info_gain_planner_needs_particles_and_does_not_repeat_lines() -> None:
-    planner = ScanPlanner(ScanConfig(pattern="info_gain", n_scans=5), CENTER, SIZE, rng=0)
+    planner = ScanPlanner(ScanSettings(pattern="info_gain", n_scans=5), CENTER, SIZE, rng=0)
     with pytest.raises(ValueError, match="particles"):
         planner.next_line()
     pf = ParticleFilter(CENTER, SIZE, 3000, rng=0)

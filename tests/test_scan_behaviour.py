@@ -12,11 +12,12 @@ from py_trees.common import Status
 
 from gws.app.config import load_config
 from gws.app.wiring import probe_geometry, tree_parts
-from gws.behaviors.scan import ProbeGeometry, ProbeMotion, ScanWorkspace, clip_line
+from gws.behaviors.scan import ScanWorkspace, clip_line
 from gws.hal.fake import fake_robot
 from gws.hal.types import GraspPose
 from gws.planners.particle_filter import MeasurementModel, ParticleFilter
-from gws.planners.scan import ScanConfig, ScanLine
+from gws.planners.scan import ScanLine, ScanSettings
+from gws.skills.probe import ProbeGeometry
 
 BOX_CENTER, BOX_SIZE, FLOOR = (0.70, 0.0), (0.40, 0.30), 0.72
 
@@ -42,7 +43,7 @@ def run_scan(scan: ScanWorkspace, robot, max_ticks: int = 20000, on_tick=None) -
 # --- (1) in the simulator ----------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def sim():
-    from gws.sim_backend.robot import make_sim_robot
+    from gws.sim_backend.sim_robot import make_sim_robot
 
     cfg = load_config()
     robot = make_sim_robot(cfg, seed=3)
@@ -67,7 +68,7 @@ def test_scan_localizes_a_box_in_the_simulator_without_pushing_it(sim, pose) -> 
     before = world.object_pose()[0][:2].copy()
     parts = tree_parts(cfg)
     scan = ScanWorkspace(parts.scan, parts.make_filter, parts.box_center, parts.box_size, parts.floor_z,
-                         parts.probe, parts.probe_motion)
+                         parts.probe)
     scan.setup(robot=robot, rng=np.random.default_rng(7))
     run_scan(scan, robot)
     after = world.object_pose()[0][:2]
@@ -87,7 +88,7 @@ POST = (0.655, 0.0, 0.02)
 there, and the line run from its other end meets it."""
 
 
-def fake_setup(n_scans: int = 2, post: bool = False, motion: ProbeMotion | None = None, light: bool = False):
+def fake_setup(n_scans: int = 2, post: bool = False, motion: dict | None = None, light: bool = False):
     probe = probe_geometry()
     robot = fake_robot(speed=0.1)
     robot.connect()
@@ -132,12 +133,14 @@ def fake_setup(n_scans: int = 2, post: bool = False, motion: ProbeMotion | None 
         move_to(pose, speed)
 
     arm.move_linear, arm.move_to = log_linear, log_to
-    cfg = ScanConfig(n_scans=n_scans, margin=0.005, probe_height=0.02)
+    # the settings these cases were written for: 0.1 m/s, no push detector, no extra lines (then ``motion``)
+    settings = {"push_alarm": 0.0, "target_spread": 0.0, **(motion or {})}
+    cfg = ScanSettings(n_scans=n_scans, margin=0.005, probe_height=0.02, speed=0.1, **settings)
 
     def make(rng: np.random.Generator) -> ParticleFilter:
         return ParticleFilter(BOX_CENTER, BOX_SIZE, 2000, model=MeasurementModel(), rng=rng)
 
-    scan = ScanWorkspace(cfg, make, BOX_CENTER, BOX_SIZE, FLOOR, probe, motion)
+    scan = ScanWorkspace(cfg, make, BOX_CENTER, BOX_SIZE, FLOOR, probe)
     scan.setup(robot=robot, rng=np.random.default_rng(0))
     return scan, robot, probe, targets
 
@@ -157,10 +160,10 @@ def test_fake_scan_runs_posture_hover_descend_probe_rise_and_books_the_contact()
     scan, robot, probe, targets = fake_setup(n_scans=2)
     seen = phases_of(scan, robot)
     assert seen[:2] == ["posture-mode", "posture-wait"]  # (phases as left by each tick)
-    line = ["next", "hover", "rest", "descend", "probe"]
+    line = ["next", "hover", "rest", "descend", "sweep"]
     # the first line (y = -0.045) misses the disk: free, rise; the second runs back through the disk:
     # contact, back-off, rise
-    assert seen[2:] == [*line, "retreat", *line, "backoff", "retreat", "next"]
+    assert seen[2:] == [*line, "rise", *line, "backoff", "rise", "next"]
     probes = scan.bb.probes
     assert len(probes) == 2 and probes[0]["contact"] is None
     assert robot.gripper.position == probe.position
@@ -174,15 +177,15 @@ def test_fake_scan_runs_posture_hover_descend_probe_rise_and_books_the_contact()
     assert kinds[:4] == ["to", "linear", "linear", "linear"]
     z_plane = FLOOR + 0.02 + probe.offset[2]
     assert targets[1][1][2] == pytest.approx(z_plane)
-    assert targets[0][1][2] == pytest.approx(FLOOR + ProbeMotion().hover_height + probe.offset[2])
+    assert targets[0][1][2] == pytest.approx(FLOOR + ScanSettings().hover_height + probe.offset[2])
 
 
 def test_fake_scan_blocked_descent_retries_the_line_reversed() -> None:
     scan, robot, probe, targets = fake_setup(n_scans=1, post=True)
     seen = phases_of(scan, robot)
     # the descent onto the post rises at once and sweeps the line from its other end, into the post
-    assert seen[2:] == ["next", "hover", "rest", "descend", "retreat", "next", "hover", "rest", "descend",
-                        "probe", "backoff", "retreat", "next"]
+    assert seen[2:] == ["next", "hover", "rest", "descend", "rise", "next", "hover", "rest", "descend",
+                        "sweep", "backoff", "rise", "next"]
     (p,) = scan.bb.probes
     assert p["start"][0] > p["end"][0]  # the reversed line: +x to -x
     assert p["start"][0] == pytest.approx(BOX_CENTER[0] + BOX_SIZE[0] / 2 - 0.005 - probe.rear)
@@ -197,7 +200,7 @@ def test_fake_scan_blocked_descent_retries_the_line_reversed() -> None:
 def test_a_light_push_below_both_thresholds_is_felt_by_the_push_detector_only(alarm: float) -> None:
     """0.2 N along A's push axis: under the 1 N and the 0.35 N (mean) thresholds; the CUSUM with a 0.1 N
     drift passes 2.0 after 20 samples (0.2 s, 2 cm at 0.1 m/s)."""
-    scan, robot, probe, _ = fake_setup(n_scans=2, motion=ProbeMotion(push_alarm=alarm), light=True)
+    scan, robot, probe, _ = fake_setup(n_scans=2, motion={"push_alarm": alarm}, light=True)
     phases_of(scan, robot)
     hit = scan.bb.probes[1]["contact"]
     if alarm == 0.0:
@@ -233,7 +236,7 @@ def test_clip_line_too_close_to_a_side_wall_is_none() -> None:
 def test_scanning_goes_on_while_the_belief_is_wide(target: float, lines: int) -> None:
     """After the 2 planned lines, more (the most informative ones) while the spread is above the target:
     off (0), up to max_scans (3 cm: two lines leave a wide belief), or none needed (50 cm)."""
-    scan, robot, _, _ = fake_setup(n_scans=2, motion=ProbeMotion(target_spread=target, max_scans=5))
+    scan, robot, _, _ = fake_setup(n_scans=2, motion={"target_spread": target, "max_scans": 5})
     run_scan(scan, robot)
     assert len(scan.bb.probes) + scan.skipped == lines
     assert scan.extra_scans == lines - 2

@@ -11,7 +11,7 @@ from gws.hal.types import GraspPose, GripperMode, InitStatus, MotionStatus, Obje
 from gws.hal.wait import wait_until
 from gws.sim_backend.gripper import TRAVEL, free_configuration, progress, progress_to_position
 from gws.sim_backend.objects import ObjectSpec
-from gws.sim_backend.robot import make_sim_robot
+from gws.sim_backend.sim_robot import make_sim_robot
 
 BOX5 = ObjectSpec(name="box-5cm", urdf=None, primitive={"shape": "box", "size": [0.05, 0.05, 0.08]},
                   scale=1.0, material="wood", mass=0.2)

@@ -12,7 +12,7 @@ from gws.hal.errors import DeviceConnectionError, MotionError
 from gws.hal.types import GraspPose
 from gws.sim_backend.clock import SimClock
 from gws.sim_backend.objects import ObjectSpec
-from gws.sim_backend.robot import make_sim_robot
+from gws.sim_backend.sim_robot import make_sim_robot
 from gws.sim_backend.world import SimWorld
 
 BOX = ObjectSpec(name="box-5x6x8", urdf=None, primitive={"shape": "box", "size": [0.05, 0.06, 0.08]},

@@ -7,7 +7,7 @@ import pybullet as p
 import pytest
 
 from gws.app.config import load_config
-from gws.sim_backend.robot import make_sim_robot
+from gws.sim_backend.sim_robot import make_sim_robot
 
 
 def _robot(seed: int = 0, gravity: float | None = None, **sensors):

@@ -1,11 +1,13 @@
 """The real Fetch arm through rosbridge: motions planned here, executed by the robot's trajectory controller.
 
-:class:`FetchRosbridgeArm` conforms to :class:`gws.hal.protocols.Arm` with the semantics of the simulated
-arms. It plans with :class:`gws.planners.motion.MotionPlanner` (the same planner, collision model and
-timing as ``sim_fetch``), sends each trajectory as one ``control_msgs/FollowJointTrajectory`` goal to
-``arm_controller`` (7 joints) or ``arm_with_torso_controller`` (the torso held, 8 joints), and reads the
-arm from ``/joint_states``. No ROS on this machine: the link is rosbridge v2 JSON over a websocket
-(:mod:`gws.hal.fetch.transport`).
+:class:`FetchRosbridgeExecutor` is the real Fetch's :class:`gws.hal.protocols.TrajectoryExecutor`: it sends
+each trajectory as one ``control_msgs/FollowJointTrajectory`` goal to ``arm_controller`` (7 joints) or
+``arm_with_torso_controller`` (the torso held, 8 joints), and reads the arm from ``/joint_states``. No ROS
+on this machine: the link is rosbridge v2 JSON over a websocket (:mod:`gws.hal.fetch.transport`). The
+builder (:func:`build`, ``arm: {type: fetch_rosbridge}``, options in :mod:`gws.hal.fetch.options`) puts the
+motion planner in front of it (:class:`gws.planners.planned_arm.PlannedArm`: the same planned arm,
+planner, collision model and timing as ``sim_fetch``), which makes it an :class:`gws.hal.protocols.Arm`
+with the semantics of the simulated arms.
 
 Behaviour and errors (every one a :class:`~gws.hal.errors.HalError`, so the tree's safe stop handles it):
 
@@ -13,7 +15,8 @@ Behaviour and errors (every one a :class:`~gws.hal.errors.HalError`, so the tree
   state within it too, and the action server's status within ``server_timeout`` (:class:`DeviceTimeout`).
 - ``activate()``: raises the torso to ``torso_height`` (``torso_controller``) when it is elsewhere, and
   waits for it; the planner's model assumes that height.
-- ``move_to`` / ``move_linear``: plan (or :class:`MotionError`), then send the goal; they return at once.
+- ``move_to`` / ``move_linear``: the planned arm plans (or :class:`MotionError`), then the goal is sent;
+  they return at once.
 - ``is_moving()``: polls the goal. An aborted or rejected goal raises :class:`MotionError` with the
   controller's text; a goal still running ``goal_slack`` s past its trajectory's end is cancelled and
   raises :class:`DeviceTimeout`; a link that dropped mid-goal is reconnected (within ``connect_timeout``),
@@ -35,23 +38,24 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from gws.app.config import FetchRosbridgeConfig, SafetyConfig, WorkspaceConfig
+from gws.config import SafetyConfig, WorkspaceConfig
+from gws.description.fetch import ARM_JOINTS, TORSO
+from gws.description.hand import FINGER_REACH
 from gws.hal.builders import BuildContext, WallClock
 from gws.hal.errors import DeviceConnectionError, DeviceTimeout, HalError, MotionError
-from gws.hal.fetch import protocol as proto
+from gws.hal.fetch import messages
+from gws.hal.fetch.options import FetchRosbridgeConfig, plan_arm
 from gws.hal.fetch.transport import ActionClient, RosbridgeLink
 from gws.hal.lifecycle import Lifecycle
-from gws.hal.limits import check_target, checked_speed, transit_palm_z
+from gws.hal.limits import transit_palm_z
 from gws.hal.protocols import Clock
-from gws.hal.types import GraspPose, wrap_angle
 from gws.hal.wait import wait_until
-from gws.planners.grasp_sampler import DEFAULT_FINGER_REACH
-from gws.planners.kinematics import ARM_JOINTS, TORSO, FetchKinematics
-from gws.planners.motion import JointTrajectory, MotionPlanner, PlannerSettings, PlanningError, box_scene
 
 log = logging.getLogger(__name__)
 
@@ -66,47 +70,44 @@ POLL_S = 0.01
 @dataclass
 class _Goal:
     gid: str
-    trajectory: JointTrajectory
+    trajectory: Any
+    """The :class:`~gws.planners.trajectory.JointTrajectory` sent."""
     sent: float
     """time.monotonic() when sent."""
     guarded: bool = False
     force_limit: float = 0.0
+    jacobian: Callable[[np.ndarray], np.ndarray] | None = None
+    """The tool's 6 x 7 Jacobian at q (a guarded goal's force estimate)."""
     baseline: np.ndarray | None = None
     stopped_by: str = ""
 
 
-class FetchRosbridgeArm(Lifecycle):
-    """The Fetch arm over rosbridge (see the module docstring)."""
+class FetchRosbridgeExecutor(Lifecycle):
+    """The Fetch arm over rosbridge: it runs joint trajectories (see the module docstring);
+    :class:`~gws.planners.planned_arm.PlannedArm` plans them."""
 
     name = "arm"
 
     def __init__(self, cfg: FetchRosbridgeConfig, safety: SafetyConfig, workspace: WorkspaceConfig,
-                 clock: Clock, *, seed: int = 0, name: str | None = None) -> None:
+                 clock: Clock, *, name: str | None = None) -> None:
         super().__init__(name)
         self.cfg, self.safety, self.workspace, self.clock = cfg, safety, workspace, clock
-        self.kin = FetchKinematics(cfg.torso_height, (cfg.base_position[0], cfg.base_position[1]), cfg.base_yaw)
         far = float(workspace.center[0]) + float(workspace.size[0]) / 2 + TABLE_FAR
-        settings = PlannerSettings(planner=cfg.planner, time_limit=cfg.planning_time, attempts=cfg.planning_attempts,
-                                   velocity_scaling=cfg.velocity_scaling,
-                                   acceleration_scaling=cfg.acceleration_scaling, seed=seed)
-        from gws.sim_backend.fetch_model import planning_robot  # the robot description (URDF), no simulation
-
-        self.planner = MotionPlanner(self.kin, planning_robot(), box_scene(workspace, cfg.table_edge, far, TABLE_WIDTH),
-                                     settings, padding=cfg.collision_padding)
+        self.table_extent = (far, TABLE_WIDTH)
+        """The table the planner's scene assumes: x of its far edge, its width (m)."""
         self.link = RosbridgeLink(f"ws://{cfg.host}:{cfg.port}", connect_timeout=cfg.connect_timeout,
                                   device=self.name)
         self.action = ActionClient(self.link, f"{cfg.controller}/follow_joint_trajectory")
         self.torso_action = ActionClient(self.link, "torso_controller/follow_joint_trajectory")
         self._state_lock = threading.Lock()
-        self._joints: dict[str, proto.JointSample] = {}
+        self._joints: dict[str, messages.JointSample] = {}
         self._stamp = -math.inf
         self._goal: _Goal | None = None
-        self._dry: tuple[JointTrajectory, float] | None = None
+        self._dry: tuple[Any, float] | None = None
+        """The dry run's trajectory and when it started (on the clock)."""
         self._dry_q: np.ndarray | None = None
         self.last_stop = "none"
         """Why the last motion ended: ``done``, ``force``, ``stopped``."""
-        self.trajectories: list[JointTrajectory] = []
-        """Every trajectory sent (or, dry, planned), in order."""
 
     @property
     def where(self) -> str:
@@ -114,13 +115,12 @@ class FetchRosbridgeArm(Lifecycle):
         return self.link.url
 
     def close(self) -> None:
-        """Closes the link and the planner's collision world (registered with the robot's closers)."""
+        """Closes the link (the planned arm's ``close``, registered with the robot's closers, calls it)."""
         self.link.close()
-        self.planner.close()
 
     # --- lifecycle hooks -------------------------------------------------------------------------------
     def _on_connect(self) -> None:
-        self.link.subscribe(*proto.JOINT_STATES, self._on_joint_state)
+        self.link.subscribe(*messages.JOINT_STATES, self._on_joint_state)
         self.action.setup()
         self.torso_action.setup()
         self.link.connect()
@@ -144,15 +144,15 @@ class FetchRosbridgeArm(Lifecycle):
                         self.cfg.torso_height)
             return
         duration = abs(self.cfg.torso_height - torso) / (TORSO.max_velocity * 0.8) + 0.5
-        goal = proto.trajectory_goal([TORSO.name], np.array([0.0, duration]),
-                                     np.array([[torso], [self.cfg.torso_height]]), np.zeros((2, 1)))
+        goal = messages.trajectory_goal([TORSO.name], np.array([0.0, duration]),
+                                        np.array([[torso], [self.cfg.torso_height]]), np.zeros((2, 1)))
         self.torso_action.wait_for_server(self.cfg.server_timeout)
         gid = self.torso_action.send(goal)
         deadline = time.monotonic() + duration + self.cfg.goal_slack
         while True:
             st = self.torso_action.state(gid)
             if st is not None and st.status.terminal:
-                if st.status is not proto.GoalStatus.SUCCEEDED:
+                if st.status is not messages.GoalStatus.SUCCEEDED:
                     raise MotionError(f"raising the torso to {self.cfg.torso_height:.3f} m: {st.describe()}",
                                       device=self.name)
                 return
@@ -172,11 +172,26 @@ class FetchRosbridgeArm(Lifecycle):
         self._dry = None
         self.link.close()
 
-    # --- the Arm Protocol ------------------------------------------------------------------------------
-    def pose(self) -> GraspPose:
-        """The tool (palm underside) pose from the joint states (dry run: from the planned motion)."""
+    # --- the TrajectoryExecutor ---------------------------------------------------------------------------
+    def measured_pose(self) -> None:
+        """None: the pose is the joint states' (dry run: the planned motion's), by forward kinematics."""
+        return None
+
+    def current_q(self) -> np.ndarray:
+        """The seven arm joints now (dry run: the planned ones)."""
         self.require_connected()
-        return self.kin.grasp_pose(self._current_q())
+        return self._current_q()
+
+    def start_q(self) -> np.ndarray:
+        """Where a new motion starts; a running one is cancelled first (and the arm read after it holds)."""
+        if self.cfg.dry_run:
+            q = self._current_q()
+            self._dry, self._dry_q = None, q
+            return q
+        self._ensure_link()
+        if self._goal is not None:
+            self._cancel("stopped")
+        return self._current_q()
 
     def is_moving(self) -> bool:
         self.require_connected()
@@ -194,10 +209,10 @@ class FetchRosbridgeArm(Lifecycle):
         if st is not None and st.status.terminal:
             self._goal = None
             self.action.forget(g.gid)
-            if st.status is proto.GoalStatus.SUCCEEDED:
+            if st.status is messages.GoalStatus.SUCCEEDED:
                 self.last_stop = "done"
                 return False
-            if st.status in (proto.GoalStatus.PREEMPTED, proto.GoalStatus.RECALLED) and g.stopped_by:
+            if st.status in (messages.GoalStatus.PREEMPTED, messages.GoalStatus.RECALLED) and g.stopped_by:
                 self.last_stop = g.stopped_by
                 return False
             raise MotionError(f"the trajectory goal ended {st.describe()}", device=self.name)
@@ -213,48 +228,46 @@ class FetchRosbridgeArm(Lifecycle):
         self.require_active()
         self._cancel("stopped")
 
-    def move_to(self, pose: GraspPose, speed: float | None = None) -> None:
-        self.require_active()
-        self._check_target(pose.x, pose.y, pose.z)
-        q0 = self._start_q()
-        goal = GraspPose(pose.x, pose.y, pose.z, wrap_angle(pose.theta))
-        try:
-            traj = self.planner.move_to(q0, goal, self.transit_z(), self._speed(speed), float(self.safety.max_yaw_rate))
-        except PlanningError as e:
-            raise MotionError(f"move_to ({pose.x:.3f}, {pose.y:.3f}, {pose.z:.3f}, yaw {pose.theta:.2f}): {e}",
-                              device=self.name) from e
-        self._execute(traj, f"move_to {goal}")
-
-    def move_linear(self, x: float, y: float, z: float, speed: float | None = None, *,
-                    force_limit: float | None = None) -> None:
-        self.require_active()
-        self._check_target(x, y, z)
-        limit = float(self.safety.max_fingertip_force)
-        if force_limit is not None:
-            limit = min(limit, float(force_limit))
-        limit = max(limit, float(self.cfg.min_force_limit))
-        try:
-            traj = self.planner.line_to(self._start_q(), x, y, z, self._speed(speed), float(self.safety.max_yaw_rate))
-        except PlanningError as e:
-            raise MotionError(f"move_linear to ({x:.3f}, {y:.3f}, {z:.3f}): {e}", device=self.name) from e
-        self._execute(traj, f"move_linear to ({x:.3f}, {y:.3f}, {z:.3f})", guarded=True, limit=limit)
+    def execute(self, trajectory: Any, what: str, *, guarded: bool = False, force_limit: float = 0.0,
+                jacobian: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
+        """Sends ``trajectory`` as one goal (dry run: logs it and follows it on the clock). ``guarded``: the
+        goal is cancelled when the contact force estimated from the joint efforts with ``jacobian`` rises
+        by more than ``force_limit`` (never less than ``min_force_limit``, the estimate's noise floor)."""
+        if guarded:
+            if jacobian is None:
+                raise ValueError("a guarded trajectory needs the tool Jacobian for its force estimate")
+            force_limit = max(force_limit, float(self.cfg.min_force_limit))
+        traj = trajectory
+        fastest = int(np.argmax(np.max(np.abs(traj.velocities), axis=0)))
+        log.info("%s%s: %.2f s, %d points, fastest joint %s at %.2f rad/s", "dry run: " if self.cfg.dry_run else "",
+                 what, traj.duration, len(traj.times), ARM_JOINTS[fastest], float(np.max(np.abs(traj.velocities))))
+        self.last_stop = "none"
+        if self.cfg.dry_run:
+            self._dry = (traj, self.clock.now())
+            return
+        names = list(ARM_JOINTS)
+        positions, velocities = traj.positions, traj.velocities
+        if self.cfg.controller == "arm_with_torso_controller":  # the torso is held where it is
+            names = [TORSO.name, *names]
+            torso = self._sample()[TORSO.name].position
+            positions = np.hstack([np.full((len(traj.times), 1), torso), positions])
+            velocities = np.hstack([np.zeros((len(traj.times), 1)), velocities])
+        goal = messages.trajectory_goal(names, traj.times, positions, velocities)
+        gid = self.action.send(goal)
+        self._goal = _Goal(gid, traj, time.monotonic(), guarded, force_limit, jacobian)
 
     # --- extras ------------------------------------------------------------------------------------------
     def transit_z(self) -> float:
         """The palm-underside height for crossing the box (:func:`~gws.hal.limits.transit_palm_z`): the open
-        3F fingertips (``DEFAULT_FINGER_REACH`` below the palm) clear the walls; no object top is known."""
+        3F fingertips (``FINGER_REACH`` below the palm) clear the walls; no object top is known."""
         table = float(self.workspace.table_height)
         return transit_palm_z(table, float(self.cfg.transit_height), table + float(self.workspace.wall_height),
-                              DEFAULT_FINGER_REACH, float(self.safety.max_palm_height))
+                              FINGER_REACH, float(self.safety.max_palm_height))
 
-    def joint_positions(self) -> np.ndarray:
-        """The seven arm joints now (dry run: the planned ones)."""
-        self.require_connected()
-        return self._current_q()
-
-    def self_check(self) -> list[tuple[str, bool, str]]:
-        """Start-up checks for ``gws-check``: (what, passed, detail) for the link, the joint states, the
-        action server, the torso height, the joint limits and a test plan to above the box."""
+    def device_checks(self) -> tuple[list[tuple[str, bool, str]], np.ndarray | None]:
+        """Start-up checks for ``gws-check``, (what, passed, detail), of the link, the joint states, the action
+        server and the torso height; and the arm's joints from the joint states (None when they are stale).
+        The planned arm's ``self_check`` adds the joint limits and a test plan."""
         out: list[tuple[str, bool, str]] = []
         out.append(("rosbridge link", self.link.connected, self.link.url))
         fresh = self._fresh(self.cfg.state_timeout)
@@ -262,27 +275,17 @@ class FetchRosbridgeArm(Lifecycle):
         server = self.action.heard
         out.append((f"action server {self.action.server}", server, "status heard" if server else "no status"))
         if not fresh:
-            return out
+            return out, None
         js = self._sample()
         torso = js[TORSO.name].position
         there = abs(torso - self.cfg.torso_height) <= TORSO_TOLERANCE
         out.append(("torso height", True, f"{torso:.3f} m" + ("" if there else
                     f", raised to {self.cfg.torso_height:.3f} m when the arm is activated")))
-        q = np.array([js[j].position for j in ARM_JOINTS])
-        inside = self.kin.within_limits(q, tol=0.01)
-        out.append(("joint limits", inside, np.array2string(np.round(q, 3))))
-        cx, cy = self.workspace.center
-        try:
-            traj = self.planner.move_to(q, GraspPose(float(cx), float(cy), self.transit_z(), 0.0), self.transit_z(),
-                                        self._speed(None), float(self.safety.max_yaw_rate))
-            out.append(("plan to above the box", True, f"{traj.duration:.1f} s, {len(traj.times)} points"))
-        except PlanningError as e:
-            out.append(("plan to above the box", False, str(e)))
-        return out
+        return out, np.array([js[j].position for j in ARM_JOINTS])
 
     # --- internals -------------------------------------------------------------------------------------
     def _on_joint_state(self, msg: dict) -> None:
-        js = proto.parse_joint_state(msg)
+        js = messages.parse_joint_state(msg)
         with self._state_lock:
             self._joints.update(js)
             self._stamp = time.monotonic()
@@ -301,7 +304,8 @@ class FetchRosbridgeArm(Lifecycle):
         if g.baseline is None:
             g.baseline = tau
             return
-        jac = self.kin.jacobian(q)[0]
+        assert g.jacobian is not None  # execute() sends no guarded goal without one
+        jac = g.jacobian(q)
         force = np.linalg.lstsq(jac.T, tau - g.baseline, rcond=None)[0][:3]
         if float(np.linalg.norm(force)) > g.force_limit:
             g.stopped_by = "force"
@@ -312,7 +316,7 @@ class FetchRosbridgeArm(Lifecycle):
             except HalError as e:
                 log.error("guarded move: the cancel failed: %s", e)
 
-    def _sample(self) -> dict[str, proto.JointSample]:
+    def _sample(self) -> dict[str, messages.JointSample]:
         with self._state_lock:
             return dict(self._joints)
 
@@ -331,37 +335,6 @@ class FetchRosbridgeArm(Lifecycle):
             self._wait(lambda: self._fresh(self.cfg.state_timeout), self.cfg.connect_timeout, "fresh joint states")
         js = self._sample()
         return np.array([js[j].position for j in ARM_JOINTS])
-
-    def _start_q(self) -> np.ndarray:
-        """Where a new motion starts; a running one is cancelled first (and the arm read after it holds)."""
-        if self.cfg.dry_run:
-            q = self._current_q()
-            self._dry, self._dry_q = None, q
-            return q
-        self._ensure_link()
-        if self._goal is not None:
-            self._cancel("stopped")
-        return self._current_q()
-
-    def _execute(self, traj: JointTrajectory, what: str, *, guarded: bool = False, limit: float = 0.0) -> None:
-        self.trajectories.append(traj)
-        fastest = int(np.argmax(np.max(np.abs(traj.velocities), axis=0)))
-        log.info("%s%s: %.2f s, %d points, fastest joint %s at %.2f rad/s", "dry run: " if self.cfg.dry_run else "",
-                 what, traj.duration, len(traj.times), ARM_JOINTS[fastest], float(np.max(np.abs(traj.velocities))))
-        self.last_stop = "none"
-        if self.cfg.dry_run:
-            self._dry = (traj, self.clock.now())
-            return
-        names = list(ARM_JOINTS)
-        positions, velocities = traj.positions, traj.velocities
-        if self.cfg.controller == "arm_with_torso_controller":  # the torso is held where it is
-            names = [TORSO.name, *names]
-            torso = self._sample()[TORSO.name].position
-            positions = np.hstack([np.full((len(traj.times), 1), torso), positions])
-            velocities = np.hstack([np.zeros((len(traj.times), 1)), velocities])
-        goal = proto.trajectory_goal(names, traj.times, positions, velocities)
-        gid = self.action.send(goal)
-        self._goal = _Goal(gid, traj, time.monotonic(), guarded, limit)
 
     def _cancel(self, why: str) -> None:
         if self.cfg.dry_run:
@@ -400,16 +373,8 @@ class FetchRosbridgeArm(Lifecycle):
         wait_until(WallClock(), done, timeout, what=what, device=self.name, period=POLL_S,
                    message=f"no {what} within {{timeout}} (is /joint_states published?)")
 
-    def _speed(self, speed: float | None) -> float:
-        return checked_speed(speed, self.cfg.speed, self.safety, self.name)
 
-    def _check_target(self, x: float, y: float, z: float) -> None:
-        check_target(x, y, z, workspace=self.workspace, safety=self.safety, device=self.name)
-
-
-def build(options: FetchRosbridgeConfig, ctx: BuildContext) -> FetchRosbridgeArm:
-    """``arm: {type: fetch_rosbridge}``: the Fetch through rosbridge at ``host:port``."""
-    arm = FetchRosbridgeArm(options, ctx.config.safety, ctx.config.workspace, ctx.clock,
-                            seed=int(ctx.rng.integers(2**31 - 1)))
-    ctx.closers.append(arm.close)
-    return arm
+def build(options: FetchRosbridgeConfig, ctx: BuildContext) -> Any:
+    """``arm: {type: fetch_rosbridge}``: the Fetch through rosbridge at ``host:port``, with the motion planner
+    in front (``ctx.plan_arm``)."""
+    return plan_arm(ctx, FetchRosbridgeExecutor(options, ctx.config.safety, ctx.config.workspace, ctx.clock), options)

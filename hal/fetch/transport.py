@@ -23,7 +23,7 @@ from collections.abc import Callable
 from typing import Any
 
 from gws.hal.errors import DeviceConnectionError, DeviceTimeout
-from gws.hal.fetch import protocol as proto
+from gws.hal.fetch import messages
 
 log = logging.getLogger(__name__)
 
@@ -71,9 +71,9 @@ class RosbridgeLink:
         self._reader = threading.Thread(target=self._read, args=(ws,), name="rosbridge-reader", daemon=True)
         self._reader.start()
         for topic, msg_type in self._adverts.items():
-            self._send(proto.op_advertise(topic, msg_type, f"advertise:{topic}:{next(self._ids)}"))
+            self._send(messages.op_advertise(topic, msg_type, f"advertise:{topic}:{next(self._ids)}"))
         for topic, (msg_type, _) in self._subs.items():
-            self._send(proto.op_subscribe(topic, msg_type, f"subscribe:{topic}:{next(self._ids)}"))
+            self._send(messages.op_subscribe(topic, msg_type, f"subscribe:{topic}:{next(self._ids)}"))
 
     def reconnect(self) -> None:
         """Drops the current socket, if any, and connects again (see :meth:`connect`)."""
@@ -103,7 +103,7 @@ class RosbridgeLink:
         """Advertises now when connected, and after every (re)connect."""
         self._adverts[topic] = msg_type
         if self.connected:
-            self._send(proto.op_advertise(topic, msg_type, f"advertise:{topic}:{next(self._ids)}"))
+            self._send(messages.op_advertise(topic, msg_type, f"advertise:{topic}:{next(self._ids)}"))
 
     def subscribe(self, topic: str, msg_type: str, callback: Callback) -> None:
         """Subscribes now when connected, and after every (re)connect; ``callback(msg)`` runs on the reader
@@ -112,12 +112,12 @@ class RosbridgeLink:
         if entry is None:
             self._subs[topic] = (msg_type, [callback])
             if self.connected:
-                self._send(proto.op_subscribe(topic, msg_type, f"subscribe:{topic}:{next(self._ids)}"))
+                self._send(messages.op_subscribe(topic, msg_type, f"subscribe:{topic}:{next(self._ids)}"))
         else:
             entry[1].append(callback)
 
     def publish(self, topic: str, msg: dict[str, Any]) -> None:
-        self._send(proto.op_publish(topic, msg))
+        self._send(messages.op_publish(topic, msg))
 
     def _send(self, obj: dict[str, Any]) -> None:
         ws = self._ws
@@ -170,11 +170,11 @@ class ActionClient:
     """A ROS 1 action client over rosbridge topics (as roslibpy's ``ActionClient``): goals, cancels, the
     status array and results, tracked per goal id. Callbacks run on the link's reader thread."""
 
-    def __init__(self, link: RosbridgeLink, server: str, action_type: str = proto.TRAJECTORY_ACTION) -> None:
+    def __init__(self, link: RosbridgeLink, server: str, action_type: str = messages.TRAJECTORY_ACTION) -> None:
         self.link, self.server = link, "/" + server.strip("/")
-        self.topics = proto.action_topics(server, action_type)
+        self.topics = messages.action_topics(server, action_type)
         self._lock = threading.Lock()
-        self._states: dict[str, proto.GoalState] = {}
+        self._states: dict[str, messages.GoalState] = {}
         self._status_seen = threading.Event()
         self._ids = itertools.count(1)
 
@@ -203,14 +203,14 @@ class ActionClient:
         """Publishes a goal; returns its id."""
         gid = f"gws_{next(self._ids)}_{int(time.time() * 1000)}"
         with self._lock:
-            self._states[gid] = proto.GoalState(proto.GoalStatus.PENDING)
-        self.link.publish(self.topics["goal"][0], proto.action_goal(gid, goal, time.time()))
+            self._states[gid] = messages.GoalState(messages.GoalStatus.PENDING)
+        self.link.publish(self.topics["goal"][0], messages.action_goal(gid, goal, time.time()))
         return gid
 
     def cancel(self, gid: str) -> None:
-        self.link.publish(self.topics["cancel"][0], proto.goal_id(gid))
+        self.link.publish(self.topics["cancel"][0], messages.goal_id(gid))
 
-    def state(self, gid: str) -> proto.GoalState | None:
+    def state(self, gid: str) -> messages.GoalState | None:
         with self._lock:
             return self._states.get(gid)
 
@@ -220,7 +220,7 @@ class ActionClient:
 
     def _on_status(self, msg: dict[str, Any]) -> None:
         self._status_seen.set()
-        states = proto.parse_status_array(msg)
+        states = messages.parse_status_array(msg)
         with self._lock:
             for gid, st in states.items():
                 old = self._states.get(gid)
@@ -228,7 +228,7 @@ class ActionClient:
                     self._states[gid] = st
 
     def _on_result(self, msg: dict[str, Any]) -> None:
-        gid, st = proto.parse_result(msg)
+        gid, st = messages.parse_result(msg)
         with self._lock:
             if gid in self._states:
                 self._states[gid] = st

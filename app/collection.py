@@ -1,4 +1,4 @@
-"""The visio-haptic grasping dataset: the paper's collection protocol in simulation (SPEC section 6).
+"""Collecting the visio-haptic grasping dataset: the paper's collection protocol in simulation (SPEC section 6).
 
 A collection is a *plan* and a folder of *shards*. The plan follows from the config's ``collect`` section
 and the seed alone: for each set (Set 1: every training object, 50-55 initial grasps each, one random
@@ -26,14 +26,10 @@ closed), ``after`` (lifted and held).
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import logging
-import math
 import multiprocessing
 import os
 import queue as queue_mod
-import shutil
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -45,112 +41,27 @@ from typing import Any
 import numpy as np
 import yaml
 
-from gws.app.config import CollectSet, Config, ConfigError
-from gws.data.atomic import write_json
-from gws.data.records import EpisodeEntry, InteractionEntry, RecordError, open_record, write_episodes
+from gws.app.config import Config
+from gws.app.wiring import SimSession, pose_limits
+from gws.data.plan import (
+    DATASET_FORMAT,
+    EVENTS,
+    MAX_DRAWS,
+    MAX_PLACEMENTS,
+    MAX_REGRASP_DRAWS,
+    CollectError,
+    EpisodePlan,
+    ShardPlan,
+    pending_shards,
+)
+from gws.data.records import EpisodeEntry, InteractionEntry, write_episodes
 from gws.hal.types import mode_index
+from gws.planners.grasp_sampler import random_regrasp
+from gws.planners.vision import VisionGraspPolicy, segment_object
+from gws.sim_backend.camera import SimCamera
+from gws.skills.interaction import run_grasp
 
 log = logging.getLogger(__name__)
-
-MANIFEST = "manifest.json"
-DATASET_FORMAT = "gws-dataset"
-SET_NAMES = ("set1", "set2")
-EVENTS = ("scene", "before", "during", "after")
-MAX_PLACEMENTS = 10
-"""Placements of an object tried until the camera sees it (it can roll against a wall)."""
-MAX_DRAWS = 30
-"""Vision grasps redrawn while the arm refuses the pose (fingers into a wall), per placement."""
-MAX_REGRASP_DRAWS = 100
-"""Adjustments redrawn while the arm refuses the re-grasp (a refusal costs no physics, only a sweep test).
-When none is reachable (the previous grasp lies against a wall, turned so that no dtheta within +-pi/4
-frees the fingers) the episode keeps the interactions it has, and says so in its ``fault`` attribute."""
-
-
-class CollectError(RuntimeError):
-    """Collection cannot go on: the folder holds another plan, a shard is damaged, a worker died."""
-
-
-@dataclass(frozen=True)
-class EpisodePlan:
-    index: int
-    """Initial-grasp index within the object."""
-    regrasps: int
-    seed: int
-
-
-@dataclass(frozen=True)
-class ShardPlan:
-    id: str
-    collection: str
-    objects: str
-    object_index: int
-    object_name: str
-    seed: int
-    episodes: tuple[EpisodePlan, ...]
-
-    @property
-    def interactions(self) -> int:
-        return sum(1 + e.regrasps for e in self.episodes)
-
-    @property
-    def filename(self) -> str:
-        return f"{self.id}.h5"
-
-
-def _seed(*parts: int) -> int:
-    """A 63-bit seed from integers, through numpy's SeedSequence (stable across versions)."""
-    return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(2, np.uint32).view(np.uint64)[0] >> 1)
-
-
-def _check_set(cfg: Config, cset: CollectSet, where: str) -> list[tuple[int, str]]:
-    """The (index, name) of the set's objects to collect; :class:`ConfigError` (naming the key and
-    ``cfg.source``) for a [lo, hi] with lo > hi or an ``only`` name the object set does not hold: what
-    the schema cannot check by itself (it checks each count >= 0)."""
-    from gws.sim_backend.objects import load_object_set
-
-    for key in ("grasps", "regrasps"):
-        lo, hi = getattr(cset, key)
-        if lo > hi:
-            raise ConfigError(cfg.source, f"{where}.{key}", getattr(cset, key), "[lo, hi] with lo <= hi",
-                              "is not a range")
-    names = [o.name for o in load_object_set(cset.objects).objects]
-    if not cset.only:
-        return list(enumerate(names))
-    missing = [n for n in cset.only if n not in names]
-    if missing:
-        raise ConfigError(cfg.source, f"{where}.only", cset.only, f"names of objects of {cset.objects} "
-                          f"({', '.join(names)})", f"names {', '.join(missing)}, which {cset.objects} does not hold")
-    return [(names.index(n), n) for n in cset.only]
-
-
-def make_plan(cfg: Config, seed: int) -> list[ShardPlan]:
-    """Every shard of the protocol, in a fixed order, from the config and the seed alone. Raises
-    :class:`ConfigError` for a set the schema passed but that cannot be collected (see :func:`_check_set`)."""
-    shards: list[ShardPlan] = []
-    per_shard = int(cfg.collect.shard_episodes)
-    for set_i, set_name in enumerate(SET_NAMES):
-        cset: CollectSet = getattr(cfg.collect, set_name)
-        (g_lo, g_hi), (r_lo, r_hi) = cset.grasps, cset.regrasps
-        for obj_i, name in _check_set(cfg, cset, f"collect.{set_name}"):
-            rng = np.random.default_rng(_seed(seed, set_i, obj_i))
-            n = int(rng.integers(g_lo, g_hi + 1))
-            eps = [EpisodePlan(k, int(rng.integers(r_lo, r_hi + 1)), _seed(seed, set_i, obj_i, k))
-                   for k in range(n)]
-            for c in range(math.ceil(n / per_shard)):
-                chunk = tuple(eps[c * per_shard:(c + 1) * per_shard])
-                shards.append(ShardPlan(f"{set_name}-{obj_i:03d}-{name}-{c:03d}", set_name, cset.objects, obj_i,
-                                        name, _seed(seed, set_i, obj_i, 1_000_000 + c), chunk))
-    return shards
-
-
-def plan_digest(cfg: Config, seed: int, plan: list[ShardPlan]) -> str:
-    """What makes two collections the same dataset: the whole config but for how it runs, and the plan."""
-    data = asdict(cfg)
-    data.pop("source", None)
-    data["collect"].pop("workers", None)
-    data["run"] = {}
-    text = json.dumps({"config": data, "seed": seed, "plan": [asdict(s) for s in plan]}, sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 # --- one shard, in a worker process ------------------------------------------------------------------------
@@ -177,9 +88,6 @@ class ShardCollector:
     """One fresh simulated robot collecting the episodes of one shard."""
 
     def __init__(self, cfg: Config, shard: ShardPlan) -> None:
-        from gws.app.wiring import SimSession, pose_limits
-        from gws.planners.vision import VisionGraspPolicy
-
         self.cfg, self.shard = cfg, shard
         self.session = SimSession(cfg, gui=False, seed=shard.seed, objects=shard.objects)
         self.session.start()
@@ -189,8 +97,6 @@ class ShardCollector:
         c = cfg.collect
         # the recorded frames come from a second camera at the stored resolution (rendering costs per
         # pixel); the robot's camera, at full resolution, is the vision policy's
-        from gws.sim_backend.camera import SimCamera
-
         small = dataclasses.replace(cfg.camera, width=max(8, cfg.camera.width // c.frame_scale),
                                     height=max(8, cfg.camera.height // c.frame_scale))
         self.recording_camera = SimCamera(self.world.client, small, clock=self.robot.clock)
@@ -214,8 +120,6 @@ class ShardCollector:
 
     def _grasp(self, pose: Any, mode: Any, kind: str, adjustment: Any,
                scene: dict[str, np.ndarray] | None = None) -> tuple[Any, InteractionEntry | None]:
-        from gws.hal.interaction import run_grasp
-
         rec = _Recorder(self.recording_camera, bool(self.cfg.collect.depth))
         object_pose = self._object_pose()
         if scene is None:
@@ -234,9 +138,6 @@ class ShardCollector:
         return record, entry
 
     def episode(self, ep: EpisodePlan) -> EpisodeEntry:
-        from gws.planners.grasp_sampler import random_regrasp
-        from gws.planners.vision import segment_object
-
         rng = np.random.default_rng(ep.seed)
         ws = self.cfg.workspace
         t_sim, t_wall = self.robot.clock.now(), time.perf_counter()
@@ -318,74 +219,6 @@ class CollectResult:
     interactions: int
     wall_s: float
     repaired: list[str] = field(default_factory=list)
-
-
-def check_shard(path: Path, shard: ShardPlan, digest: str) -> str | None:
-    """``None`` when ``path`` is a complete shard of this plan, else what is wrong with it."""
-    try:
-        with open_record(path) as f:
-            if f.attrs.get("plan_digest") != digest:
-                return f"belongs to another plan (digest {f.attrs.get('plan_digest')!r}, expected {digest!r})"
-            if f.attrs.get("shard_id") != shard.id:
-                return f"holds shard {f.attrs.get('shard_id')!r}"
-            n = len(f["episodes"])
-            if n != len(shard.episodes):
-                return f"holds {n} episodes, the plan has {len(shard.episodes)}"
-            for eid in f["episodes"]:
-                for j in f["episodes"][eid]["interactions"]:
-                    f["episodes"][eid]["interactions"][j]["haptics"][-1:]
-    except (RecordError, OSError, KeyError) as e:
-        return f"cannot be read ({e})"
-    return None
-
-
-def _read_manifest(out: Path) -> dict[str, Any] | None:
-    path = out / MANIFEST
-    if not path.exists():
-        return None
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise CollectError(f"{path}: not a readable manifest ({e}); move it away to start afresh") from e
-    if data.get("format") != DATASET_FORMAT:
-        raise CollectError(f"{path}: format {data.get('format')!r}, expected {DATASET_FORMAT!r}")
-    return data
-
-
-def pending_shards(cfg: Config, out: Path, seed: int, *,
-                   repair: bool = False) -> tuple[list[ShardPlan], list[ShardPlan], str, list[str]]:
-    """Checks the folder against the plan: the plan, the shards still to collect, the digest, the repaired
-    names."""
-    plan = make_plan(cfg, seed)
-    digest = plan_digest(cfg, seed, plan)
-    manifest = _read_manifest(out)
-    if manifest is not None and manifest.get("plan_digest") != digest:
-        raise CollectError(f"{out}: holds a dataset of another plan (seed {manifest.get('seed')}, digest "
-                           f"{manifest.get('plan_digest')}; now seed {seed}, digest {digest}): the config or seed "
-                           "changed. Use another --out, or restore that config.")
-    out.mkdir(parents=True, exist_ok=True)
-    for stale in out.glob(".*.part"):
-        stale.unlink()
-    write_json(out / MANIFEST, {"format": DATASET_FORMAT, "seed": seed, "plan_digest": digest,
-                                "shards": len(plan), "interactions": sum(s.interactions for s in plan),
-                                "config": yaml.safe_dump(asdict(cfg), sort_keys=False)})
-    todo, repaired = [], []
-    for shard in plan:
-        path = out / shard.filename
-        if not path.exists():
-            todo.append(shard)
-            continue
-        problem = check_shard(path, shard, digest)
-        if problem is None:
-            continue
-        if not repair:
-            raise CollectError(f"{path}: damaged shard: {problem}. Re-run with --repair to move it to "
-                               f"{out / 'damaged'}/ and collect it again.")
-        (out / "damaged").mkdir(exist_ok=True)
-        shutil.move(str(path), str(out / "damaged" / shard.filename))
-        repaired.append(shard.filename)
-        todo.append(shard)
-    return plan, todo, digest, repaired
 
 
 def default_workers() -> int:

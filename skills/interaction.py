@@ -1,11 +1,11 @@
-"""One grasp interaction (approach, close, lift, hold) over the HAL Protocols, for any backend.
+"""The grasp skill: one grasp interaction (approach, close, lift, hold) over the HAL Protocols, any backend.
 
 :class:`GraspInteraction` is a non-blocking state machine: ``start()`` sends the first commands and every
 ``update()`` does one control period of work (read the sensors and the gripper, record, advance the phase)
 and returns True when the interaction is over, so a behaviour-tree leaf can tick it. :func:`run_grasp`
 drives one to the end with ``robot.clock.sleep``.
 
-The sequence (times from :class:`~gws.app.config.GraspConfig`; about 3.3-3.5 s recorded):
+The sequence (times from :class:`GraspConfig`, the ``grasp:`` section; about 3.3-3.5 s recorded):
 
 1. prepare: set the mode, open the gripper, then ``arm.move_to`` the pose raised by
    ``approach_height``; ``on_event('before')``, tare the sensors;
@@ -13,7 +13,8 @@ The sequence (times from :class:`~gws.app.config.GraspConfig`; about 3.3-3.5 s r
 3. ``close``: ``go_to(255, close_speed, close_force)`` for ``close_s``; ``on_event('during')``;
 4. ``lift``: ``move_linear`` up by ``lift_height`` in ``lift_s``;
 5. ``hold``: ``hold_s``; then ``end``: the judge labels the grasp, ``on_event('after')``;
-6. release: open the gripper and raise it (skipped with ``release=False``).
+6. release: open the gripper while rising (:meth:`gws.skills.release.Release.drop`; skipped with
+   ``release=False``).
 
 Recording runs from ``approach`` to ``end`` at the sensor rate: the 12-D haptics of every sample and,
 per sample, the gripper controls [mode index in :data:`~gws.hal.types.GRASP_MODES`, finger A, B, C
@@ -26,28 +27,39 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from gws.hal.errors import DeviceTimeout, HalError, MotionError
+from gws.config import spec
+from gws.hal.errors import DeviceTimeout, MotionError
 from gws.hal.robot import Robot
 from gws.hal.types import GRASP_MODES, GraspPose, GripperMode, mode_index
-
-if TYPE_CHECKING:  # the HAL does not import the app at run time; any object with these fields works
-    from gws.app.config import GraspConfig
+from gws.skills.release import RELEASE_S, Release
 
 PHASES = ("approach", "close", "lift", "hold", "end")
 """Event names every record carries, in order."""
 
 PREPARE_TIMEOUT_S = 30.0
 """Seconds of robot time the prepare phase (mode change, opening, move_to) may take."""
-RELEASE_S = 0.4
-"""Seconds given to opening and raising after the hold."""
 PHASE_SLACK_S = 30.0
 """A move that has not finished this long after its nominal duration raises DeviceTimeout. The arm paces
 its own lines (the real Fetch at 0.3 of its joint limits takes 1.7 s for the 5 cm, 0.3 s approach) and has
 its own goal deadline; this bound only catches an arm that never reports the end of a move."""
+
+
+@dataclass(frozen=True)
+class GraspConfig:
+    """The grasp interaction (approach, close, lift, hold) shared by the tree, collection and evaluation."""
+
+    approach_s: float = spec(0.3, lo=0.0, hi=5.0, doc="descent to the grasp pose")
+    approach_height: float = spec(0.05, lo=0.0, hi=0.3, doc="m above the grasp pose where descent starts")
+    close_s: float = spec(1.5, lo=0.1, hi=10.0, doc="time given to the fingers to close")
+    lift_height: float = spec(0.15, lo=0.01, hi=0.5, doc="m")
+    lift_s: float = spec(1.0, lo=0.1, hi=10.0)
+    hold_s: float = spec(0.5, lo=0.0, hi=10.0)
+    close_speed: int = spec(255, lo=0, hi=255)
+    close_force: int = spec(150, lo=0, hi=255)
+    success_height: float = spec(0.08, lo=0.01, hi=0.5, doc="m the object must rise to count as lifted")
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,7 +89,9 @@ class GraspRecord:
         return int(self.t.shape[0])
 
 
-class _Phase(Enum):
+class GraspPhase(Enum):
+    """Where a :class:`GraspInteraction` is."""
+
     IDLE = "idle"
     PREPARE = "prepare"
     APPROACH = "approach"
@@ -107,7 +121,7 @@ class GraspInteraction:
         self.judge = judge
         self.on_event = on_event
         self.release = release
-        self._phase = _Phase.IDLE
+        self._phase = GraspPhase.IDLE
         self._phase_t = 0.0
         self._t0 = 0.0
         self._events: dict[str, float] = {}
@@ -116,6 +130,7 @@ class GraspInteraction:
         self._controls: list[tuple[float, float, float, float]] = []
         self._ctrl = (float(mode_index(self.mode)), 0.0, 0.0, 0.0)
         self._success = False
+        self._release: Release | None = None
         self._result: GraspRecord | None = None
         self._lift_z = 0.0
         self._moved = False
@@ -127,7 +142,7 @@ class GraspInteraction:
 
     @property
     def done(self) -> bool:
-        return self._phase is _Phase.DONE
+        return self._phase is GraspPhase.DONE
 
     @property
     def result(self) -> GraspRecord:
@@ -148,21 +163,21 @@ class GraspInteraction:
             r.gripper.set_mode(self.mode)
         r.gripper.go_to(0, speed=255, force=int(self.cfg.close_force))
         self._moved = False
-        self._enter(_Phase.PREPARE)
+        self._enter(GraspPhase.PREPARE)
 
     def update(self) -> bool:
         """One control period: record, advance the phase. True once the interaction is over."""
         ph = self._phase
-        if ph is _Phase.DONE:
+        if ph is GraspPhase.DONE:
             return True
-        if ph is _Phase.IDLE:
+        if ph is GraspPhase.IDLE:
             self.start()
             return False
         r = self.robot
         now = r.clock.now()
         elapsed = now - self._phase_t
         cfg = self.cfg
-        if ph is _Phase.PREPARE:
+        if ph is GraspPhase.PREPARE:
             st = r.gripper.status()
             gripper_ready = st.ready and not st.moving and st.mode is self.mode
             if gripper_ready and not self._moved:
@@ -183,19 +198,19 @@ class GraspInteraction:
                     r.arm.move_linear(p.x, p.y, p.z, speed=speed)
                 except MotionError as e:
                     return self._unreachable(str(e))
-                self._enter(_Phase.APPROACH)
+                self._enter(GraspPhase.APPROACH)
             elif elapsed > PREPARE_TIMEOUT_S:
                 raise DeviceTimeout(f"grasp preparation did not finish within {PREPARE_TIMEOUT_S:.1f} s")
             return False
         self._record()
-        if ph is _Phase.APPROACH:
+        if ph is GraspPhase.APPROACH:
             if elapsed >= float(cfg.approach_s) - 1e-9 and not r.arm.is_moving():
                 self._event("close", now)
                 r.gripper.go_to(255, speed=int(cfg.close_speed), force=int(cfg.close_force))
-                self._enter(_Phase.CLOSE)
+                self._enter(GraspPhase.CLOSE)
             elif elapsed > float(cfg.approach_s) + PHASE_SLACK_S:
                 raise DeviceTimeout("the approach did not finish")
-        elif ph is _Phase.CLOSE:
+        elif ph is GraspPhase.CLOSE:
             if elapsed >= float(cfg.close_s) - 1e-9:
                 self._emit("during")
                 self._event("during", now)
@@ -204,19 +219,20 @@ class GraspInteraction:
                 self._lift_z = cur.z + float(cfg.lift_height)
                 speed = float(cfg.lift_height) / max(float(cfg.lift_s), 1e-3)
                 r.arm.move_linear(cur.x, cur.y, self._lift_z, speed=speed)
-                self._enter(_Phase.LIFT)
-        elif ph is _Phase.LIFT:
+                self._enter(GraspPhase.LIFT)
+        elif ph is GraspPhase.LIFT:
             if elapsed >= float(cfg.lift_s) - 1e-9 and not r.arm.is_moving():
                 self._event("hold", now)
-                self._enter(_Phase.HOLD)
+                self._enter(GraspPhase.HOLD)
             elif elapsed > float(cfg.lift_s) + PHASE_SLACK_S:
                 raise DeviceTimeout("the lift did not finish")
-        elif ph is _Phase.HOLD:
+        elif ph is GraspPhase.HOLD:
             if elapsed >= float(cfg.hold_s) - 1e-9:
                 self._finish(now)
-        elif ph is _Phase.RELEASE:
-            if elapsed >= RELEASE_S - 1e-9 or (not r.arm.is_moving() and not r.gripper.status().moving):
-                self._phase = _Phase.DONE
+        elif ph is GraspPhase.RELEASE:
+            assert self._release is not None
+            if self._release.update():
+                self._phase = GraspPhase.DONE
                 return True
         return False
 
@@ -227,10 +243,10 @@ class GraspInteraction:
         self._result = GraspRecord(pose=self.pose, mode=self.mode, t=empty, haptics=np.zeros((0, 12), np.float32),
                                    controls=np.zeros((0, 4), np.float32), events={}, success=False,
                                    t0=self.robot.clock.now(), reachable=False, note=why)
-        self._phase = _Phase.DONE
+        self._phase = GraspPhase.DONE
         return True
 
-    def _enter(self, phase: _Phase) -> None:
+    def _enter(self, phase: GraspPhase) -> None:
         self._phase = phase
         self._phase_t = self.robot.clock.now()
 
@@ -265,16 +281,10 @@ class GraspInteraction:
             controls=np.asarray(self._controls, dtype=np.float32).reshape(n, 4),
             events=dict(self._events), success=self._success, t0=self._t0)
         if not self.release:
-            self._phase = _Phase.DONE
+            self._phase = GraspPhase.DONE
             return
-        r = self.robot
-        r.gripper.go_to(0, speed=255, force=int(self.cfg.close_force))
-        cur = r.arm.pose()
-        try:
-            r.arm.move_linear(cur.x, cur.y, max(cur.z, self._lift_z) + 0.02, speed=0.3)
-        except HalError:
-            pass  # already at the height limit: opening alone releases
-        self._enter(_Phase.RELEASE)
+        self._release = Release.drop(self.robot, self._lift_z, int(self.cfg.close_force))
+        self._enter(GraspPhase.RELEASE)
 
 
 def run_grasp(robot: Robot, pose: GraspPose, mode: GripperMode | str, grasp_cfg: GraspConfig,

@@ -1,0 +1,95 @@
+"""Golden content digest of a small ``gws-collect`` plan, through the command lines only.
+
+What the digest covers (``gws-data info DIR --digest``): every shard's file name, every HDF5 attribute but
+``created_utc``, ``gws_version``, ``wall_time_s`` and the config the data was made with (``config``, its YAML,
+and ``plan_digest``, a hash of it), and the raw bytes of every array: haptics (float32), controls, times,
+poses, adjustments, success labels, event times, RGB-D frames, camera intrinsics and poses.
+
+So a new digest means the collected content changed: behaviour (physics, policies, the order of draws
+from an episode's random stream, sensor noise), the record layout, or the platform (pybullet build,
+floating point, numpy's generators). It does not depend on the number of workers, the output folder or
+how the config is laid out. Explain a change before updating GOLDEN. (The content last changed at
+9522720: SimSession.begin_episode draws the sensor-noise seed from the episode's stream, which shifts every
+later draw of the episode; that commit also added the probes/finger array. The layering refactor after
+4b14f91 left every recorded value the same and took the config-derived plan_digest out of the digest.)
+
+The plan: seed 0; Set 1: metal-cylinder and plush-roll, 2 initial grasps each, 1 re-grasp each; Set 2:
+glass-vial, 2 initial grasps, 2 re-grasps each: 6 episodes, 14 interactions (a few seconds on one core).
+Its episode and shard seeds are those of the same objects' first episodes in the default plan.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+GOLDEN = "16164ff6955c6393c85aa652856cea4d"
+"""gws-data's content digest of PLAN (pybullet 3.2.7, numpy 2.4, h5py 3.16, x86-64 Linux); the same values
+as 4b14f91 collected (whose digest, c81492f5..., still hashed plan_digest)."""
+GOLDEN_PLAN = "ffed414518b60a6b"
+"""The same run's plan digest (manifest.json): the config, seed and plan alone, no simulation. Only named in
+the failure message: when it moved too, a config key or default that shapes the data changed."""
+GOLDEN_COUNTS = {"episodes": 6, "interactions": 14, "initial": (6, 3), "regrasp": (8, 1)}
+"""The same run's counts, (interactions, successes) per kind: checked first, a coarser hint of what moved."""
+
+PLAN = """\
+collect:
+  set1:
+    only: [metal-cylinder, plush-roll]
+    grasps: [2, 2]
+    regrasps: [1, 1]
+  set2:
+    only: [glass-vial]
+    grasps: [2, 2]
+    regrasps: [2, 2]
+  workers: 1
+"""
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_SCRIPTS = {"gws-collect": "gws.app.collect:main", "gws-data": "gws.app.data_cli:main"}
+
+
+def _command(script: str) -> list[str]:
+    """The console script ``script`` as pyproject.toml declares it, run by this interpreter (so that it
+    imports the same gws as the tests, whether or not the package was reinstalled since a move)."""
+    target = DEFAULT_SCRIPTS[script]
+    try:
+        target = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"][script]
+    except (OSError, KeyError, tomllib.TOMLDecodeError):
+        pass
+    module, func = target.split(":")
+    return [sys.executable, "-c", f"import sys; from {module} import {func}; sys.exit({func}())"]
+
+
+def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
+    proc = subprocess.run(args, cwd=cwd, env=dict(os.environ), capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, f"{' '.join(args[3:])}: exit {proc.returncode}\n{proc.stdout}\n{proc.stderr}"
+    return proc
+
+
+@pytest.mark.slow
+def test_small_plan_collects_the_golden_digest(tmp_path: Path) -> None:
+    plan, out, summary = tmp_path / "plan.yaml", tmp_path / "ds", tmp_path / "summary.json"
+    plan.write_text(PLAN)
+    _run(_command("gws-collect") + ["--out", str(out), "--config", str(plan), "--seed", "0", "--workers", "1",
+                                    "--plain"], tmp_path)
+    _run(_command("gws-data") + ["info", str(out), "--digest", "--json", str(summary)], tmp_path)
+    d = json.loads(summary.read_text())
+    counts = {"episodes": d["episodes"], "interactions": d["interactions"],
+              **{k: (r["interactions"], r["successes"]) for k, r in d["by_kind"].items()}}
+    assert counts == GOLDEN_COUNTS, "the small plan's counts or outcomes changed: behaviour changed"
+    try:
+        plan_digest = json.loads((out / "manifest.json").read_text()).get("plan_digest")
+    except (OSError, ValueError):
+        plan_digest = None
+    assert d["content_digest"] == GOLDEN, (
+        f"content digest {d['content_digest']}, golden {GOLDEN}: the collected content changed (behaviour, "
+        "random-stream use, record layout, a config key or default) or the platform did (pybullet, numpy, CPU); "
+        f"plan digest {plan_digest}, golden {GOLDEN_PLAN}"
+        + (" (the config or plan changed)" if plan_digest != GOLDEN_PLAN else " (same config and plan)"))
