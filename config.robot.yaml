@@ -2,7 +2,7 @@
 # the Fetch arm through rosbridge, the Robotiq 3F over Modbus TCP, the OptoForce DAQs over USB serial, no
 # camera (the method is tactile only). `gws-check --config config.robot.yaml` checks all three first;
 # `gws-run --config config.robot.yaml --dry` plans and shows every arm motion without moving the arm.
-# Set-up, wiring, ports, the udev rule: README "Hardware set-up"; the robot side: README "The Fetch arm".
+# Set-up, wiring, ports, the udev rule: README.md#hardware-set-up; the robot side: docs/fetch.md#on-the-robot.
 
 camera:
   type: none
@@ -29,7 +29,7 @@ sensors:
   # channels: [1, 2, 3]       # the DAQ channels of fingers A, B, C
   sensitivity:                # counts per newton, per finger and axis Fx, Fy, Fz: from EACH sensor's
     - [71.07, 69.00, 6.11]    # sensitivity report. These are the published OMD-45-FE-1000N values
-    - [71.07, 69.00, 6.11]    # (HARDWARE.md B), a placeholder until yours are entered; a negative value
+    - [71.07, 69.00, 6.11]    # (docs/hardware.md#counts-to-newtons), a placeholder until yours are entered; a negative value
     - [71.07, 69.00, 6.11]    # flips that axis into the HAL's frame (z out of the pad, Fz > 0 when pressed)
   speed: 10                   # 100 samples/s (1: 1000, 3: 333, 33: 30, 100: 10)
   filter: 4                   # the DAQ's 15 Hz low-pass (0 none, 1 500 Hz, 2 150, 3 50, 5 5, 6 1.5)
@@ -39,7 +39,7 @@ sensors:
   config_timeout_s: 1.0
 
 arm:
-  type: fetch_rosbridge       # the Fetch arm through rosbridge_websocket on the robot (README: "The Fetch arm")
+  type: fetch_rosbridge       # the Fetch arm through rosbridge_websocket on the robot (docs/fetch.md#on-the-robot)
   host: fetch1                # the robot's host name or address (rosbridge listens on 9090)
   port: 9090
   controller: arm_controller  # or arm_with_torso_controller (the torso is then held in every goal)
@@ -49,13 +49,13 @@ arm:
   goal_slack: 2.0             # s past a trajectory's planned end before the goal counts as lost and is cancelled
   min_force_limit: 15.0       # N: guarded moves estimate the hand's contact force from joint efforts; below ~15 N that is noise
   dry_run: false              # true: plan and log every trajectory, send nothing (the arm stays still)
-  planner: rrtconnect         # or est (the paper's planner; about 15x slower over the box, bench/bench_planning.py)
+  planner: rrtconnect         # or est (the paper's planner; several times slower over the box: bench/bench_planning.py)
   planning_time: 1.0          # s per attempt; 3 attempts, then the motion is an error (the tree's safe stop)
   planning_attempts: 3
   velocity_scaling: 0.3       # of MoveIt's joint velocity limits: a third of full speed near people and a table
   acceleration_scaling: 0.3
   collision_padding: 0.02     # m added to the table and the walls for planning: a margin for where the box really is
-  torso_height: 0.38          # m; raised there at activation (the box is reachable top-down from 0.38, README: "The Fetch arm")
+  torso_height: 0.38          # m; raised there at activation (the box is reachable top-down from 0.38, docs/fetch.md#where-the-robot-stands)
   base_position: [0.08, 0.0]  # base_link in the world frame: the default box (centre x 0.70) is 0.62 m in front of it
   base_yaw: 0.0
   table_edge: 0.35            # x of the table's near edge in the world frame (the planner keeps the arm off the table from there)

@@ -39,14 +39,14 @@ sim:
   seed: 0
   objects: test.yaml        # a shipped set (train.yaml, test.yaml, set_a.yaml, set_b.yaml) or a path
 
-localization:              # touch-localization particle filter (SPEC section 1)
+localization:              # touch-localization particle filter (docs/method.md#touch-localization)
   n_particles: 5000
   motion_sigma: 0.005       # m per scan: touching may push the object a little
   touched_sigma: 0.005      # m, the motion model's std after a scan that touched the object
   push_distance: 0.0        # m: after a touch, particles also move U(0, this) along that scan (0 = the paper)
   # The paper's model is free 2.5 cm x0.1, contact 2.5 cm x3, no offset: it localizes to ~6 cm after 8
   # scans on synthetic objects. One object in the box makes a contact strong evidence (x30), and a particle
-  # is the object's centre while the probe stops on its surface (offset 3 cm): ~1.1 cm (README).
+  # is the object's centre while the probe stops on its surface (offset 3 cm): docs/localization.md#the-occupancy-model.
   free_radius: 0.025        # m around the swept, contact-free path
   contact_radius: 0.03      # m around the (offset) contact point
   free_weight: 0.1
@@ -55,7 +55,7 @@ localization:              # touch-localization particle filter (SPEC section 1)
   # Beyond the paper, model: disk: each particle is an object disk (centre and radius); a contact is its
   # surface, felt by A's shell or the pads of B and C that sweep beside it; a free line rules out the disks
   # any of them would have met. A contact the belief cannot explain (the object slid away unfelt) draws a
-  # share of the particles anew from that contact (sensor resetting). README: "Touch localization".
+  # share of the particles anew from that contact (sensor resetting). docs/localization.md#the-disk-model.
   model: disk               # disk or occupancy (the paper's bands, with the knobs above)
   radius_min: 0.01          # m, the disks' radii: uniform over this range at first
   radius_max: 0.07
@@ -90,7 +90,7 @@ policy:                     # the decision makers, each a type (the paper's base
   initial: {type: random}   # the initial grasp around the location estimate
   encoder: {type: none}     # Encode: haptic features H (none: the baselines need none)
   stability: {type: lift_test}  # Stability?: the lift test
-  regrasp: {type: random}   # Adjust: uniform adjustments within the SPEC ranges
+  regrasp: {type: random}   # Adjust: uniform adjustments within the re-grasp ranges (docs/method.md#re-grasping)
   p_threshold: 0.5
   max_trials: 4             # T_max, the initial grasp included
 
@@ -102,7 +102,7 @@ run:
   verify_s: 0.5
   record_dir: runs
 
-collect:                    # gws-collect: the paper's protocol (SPEC section 6), about 7,800 interactions
+collect:                    # gws-collect: the paper's protocol (docs/method.md#the-dataset), about 7,800 interactions
   set1:                     # all 52 training objects, 50-55 initial grasps each, one random re-grasp each
     objects: train.yaml
     only: []

@@ -106,7 +106,7 @@ def check_gripper(gripper: Any, *, activate: bool, fail: Callable[[str], CheckFa
         import pymodbus
 
         _say("--", f"versions: pymodbus {pymodbus.__version__}; the 3F has no firmware version register in its "
-                   "Modbus map (HARDWARE.md A)")
+                   "Modbus map (docs/hardware.md#modbus-links)")
         if activate:
             t0 = time.monotonic()
             gripper.activate()

@@ -1,4 +1,5 @@
-"""Collecting the visio-haptic grasping dataset: the paper's collection protocol in simulation (SPEC section 6).
+"""Collecting the visio-haptic grasping dataset: the paper's collection protocol in simulation
+(docs/method.md#the-dataset).
 
 A collection is a *plan* and a folder of *shards*. The plan follows from the config's ``collect`` section
 and the seed alone: for each set (Set 1: every training object, 50-55 initial grasps each, one random
@@ -17,10 +18,10 @@ A shard is collected by one worker on a fresh simulated robot seeded from the sh
 
 Each episode: the object is placed at a random pose, the head camera's depth image gives a vision-style
 initial grasp (:class:`~gws.planners.vision.VisionGraspPolicy`), then each re-grasp applies a uniform
-random adjustment within the SPEC ranges to the previous grasp. Every interaction records its haptics
-and controls at 100 Hz, its pose, adjustment, label, the object's true pose, and RGB(-D) frames at four
-events: ``scene`` (before anything moves), ``before`` (hand above the grasp), ``during`` (fingers
-closed), ``after`` (lifted and held).
+random adjustment within the re-grasp ranges (docs/method.md#re-grasping) to the previous grasp. Every
+interaction records its haptics and controls at 100 Hz, its pose, adjustment, label, the object's true
+pose, and RGB(-D) frames at four events: ``scene`` (before anything moves), ``before`` (hand above the
+grasp), ``during`` (fingers closed), ``after`` (lifted and held).
 """
 
 from __future__ import annotations

@@ -17,6 +17,7 @@ builder that its ``BACKEND = "module:function"`` names (:mod:`gws.hal.builders` 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -72,7 +73,7 @@ class SimConfig:
 
 @dataclass(frozen=True)
 class LocalizationConfig:
-    """The touch-localization particle filter (SPEC section 1)."""
+    """The touch-localization particle filter (docs/method.md#touch-localization)."""
 
     n_particles: int = spec(5000, lo=10, hi=1_000_000)
     motion_sigma: float = spec(0.005, lo=0.0, hi=0.1, doc="m, Gaussian motion model per scan")
@@ -259,6 +260,11 @@ def _build_config(raw: dict[str, Any], sources: dict[str, str]) -> Config:
     return Config(**built)
 
 
+def _short_form_source(src: Any, section: str, key: str) -> str:
+    """Where a key of a section written as its type name came from: the type, from the file of the name."""
+    return src(section) if key == f"{section}.type" else src(key)
+
+
 def _build_policy_section(section: dict[str, Any], src: Any) -> PolicyConfig:
     rest = dict(section)
     typed = {}
@@ -267,10 +273,12 @@ def _build_policy_section(section: dict[str, Any], src: Any) -> PolicyConfig:
         sub = rest.pop(name, None)
         if sub is None:
             raise ConfigError(src(key), key, None, f"a section with a type: ({', '.join(sorted(kinds))})", "is missing")
-        if isinstance(sub, str):
+        where = src
+        if isinstance(sub, str):  # the short form: its type, from the file that wrote it
             sub = {"type": sub}
+            where = functools.partial(_short_form_source, src, key)
         if not isinstance(sub, dict):
             raise ConfigError(src(key), key, sub, f"a type name or a section with a type: ({', '.join(sorted(kinds))})",
                               "has the wrong type")
-        typed[name] = build_typed(kinds, sub, key, src, what="policy type")
+        typed[name] = build_typed(kinds, sub, key, where, what="policy type")
     return dataclasses.replace(build_dataclass(PolicyConfig, rest, "policy", src), **typed)

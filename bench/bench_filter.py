@@ -3,7 +3,7 @@
 Times, as the median over many repeats with ``time.perf_counter``:
 
 * one filter update (motion model + measurement model + systematic resampling) at 5,000 and 50,000
-  particles, against the targets of FEASIBILITY.md (< 1 ms at 5k, < 5 ms at 50k);
+  particles, against the targets of docs/benchmarks.md#particle-filter (< 1 ms at 5k, < 5 ms at 50k);
 * our systematic resampling alone next to ``filterpy.monte_carlo.systematic_resample`` on the same
   weights (filterpy is a dev dependency; its loop runs in Python);
 * the info-gain choice of the next scan line.

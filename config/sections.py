@@ -10,7 +10,7 @@ from gws.config.schema import spec
 
 @dataclass(frozen=True)
 class PhysicsConfig:
-    """Fixed for the whole project: outcomes move with these (FEASIBILITY.md section 1)."""
+    """Fixed for the whole project: outcomes move with these (docs/sim-physics.md#physics-settings)."""
 
     timestep_hz: int = spec(240, lo=60, hi=2000, doc="physics steps per simulated second")
     solver_iterations: int = spec(50, lo=1, hi=1000, doc="pybullet numSolverIterations")

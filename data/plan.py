@@ -44,7 +44,7 @@ class CollectSet:
 
 @dataclass(frozen=True)
 class CollectConfig:
-    """gws-collect: the paper's data-collection protocol (SPEC section 6) and how it runs."""
+    """gws-collect: the paper's data-collection protocol (docs/method.md#the-dataset) and how it runs."""
 
     set1: CollectSet = spec(CollectSet())
     set2: CollectSet = spec(CollectSet(only=["metal-cylinder", "plastic-bottle", "rubber-block", "plush-roll",

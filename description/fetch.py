@@ -1,6 +1,6 @@
 """The Fetch as we model it: the joint table, link inertias, postures, the tool frame, and the URDF text.
 
-The numbers are those of HARDWARE.md section C.2, read from ``fetch_description/robots/fetch.urdf``
+The numbers are those of docs/hardware.md#kinematic-table, read from ``fetch_description/robots/fetch.urdf``
 ([FR] ZebraDevs/fetch_ros@9c38de6): joint origins (every rpy is 0), axes, limits, velocity limits,
 efforts and link masses; the velocity/acceleration limits used for trajectories are MoveIt's
 ``joint_limits.yaml`` of the same repository. No file of fetch_description is copied: the chain below is
@@ -62,7 +62,7 @@ class JointSpec:
 @dataclass(frozen=True)
 class LinkInertial:
     """URDF ``<inertial>``: mass (kg), centre of mass in the link frame (m), inertia diagonal (kg m^2);
-    ``None`` where HARDWARE.md C.2 has no value (the URDF writer then uses a box estimate)."""
+    ``None`` where docs/hardware.md#masses-and-inertias has no value (the URDF writer then uses a box estimate)."""
 
     mass: float
     com: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -71,7 +71,8 @@ class LinkInertial:
 
 _PI = math.pi
 # name, kind, parent -> child, origin xyz, axis, lower, upper, URDF velocity, effort, damping,
-# MoveIt max velocity, MoveIt max acceleration  (HARDWARE.md C.2)
+# MoveIt max velocity, MoveIt max acceleration  (docs/hardware.md#kinematic-table and
+# docs/hardware.md#joint-limits-for-trajectories)
 JOINTS: tuple[JointSpec, ...] = (
     JointSpec("torso_lift_joint", "prismatic", "base_link", "torso_lift_link", (-0.086875, 0.0, 0.37743), 2,
               0.0, 0.38615, 0.1, 450.0, 100.0, 0.1, 0.5),
@@ -95,7 +96,7 @@ JOINTS: tuple[JointSpec, ...] = (
 TORSO = JOINTS[0]
 ARM = JOINTS[1:]
 ARM_JOINTS: tuple[str, ...] = tuple(j.name for j in ARM)
-"""The seven joints of ``arm_controller`` in its order (HARDWARE.md C.3 example)."""
+"""The seven joints of ``arm_controller`` in its order (docs/hardware.md#controllers-and-topics)."""
 
 LINK_INERTIALS: dict[str, LinkInertial] = {
     "base_link": LinkInertial(70.1294),
@@ -115,8 +116,7 @@ TUCK: tuple[float, ...] = (1.32, 1.40, -0.2, 1.72, 0.0, 1.66, 0.0)
 
 STOW: tuple[float, ...] = (1.32, 1.40, -0.2, 1.72, 0.0, 1.40, 0.0)
 """Our tuck for the 3F: the stock tuck with the wrist flexed 1.40 rad instead of 1.66, so that the open
-3F (larger than the stock gripper the tuck was made for) clears the torso and the shoulder by 2.6 cm
-instead of 5 mm."""
+3F (larger than the stock gripper the tuck was made for) clears the torso and the shoulder."""
 
 HOME: tuple[float, ...] = (0.0, -1.0, 0.0, 1.6, 0.0, 0.971, 0.0)
 """Elbow up, the arm in the plane of the pan, the tool pointing down 0.6 m in front of the pan axis and
@@ -125,7 +125,7 @@ prefers (its null-space pull and posture cost lean towards it) and sim_fetch's `
 
 FLANGE_OFFSET = 0.06
 """m from the ``wrist_roll_link`` origin to the top face of the 3F palm: the roll link's flange plus the
-adapter. Not in the URDF (HARDWARE.md "Not found"); our assumption, to be measured on the robot."""
+adapter. Not in the URDF (docs/hardware.md#the-3f-mount); our assumption, to be measured on the robot."""
 
 PALM_THICKNESS = PALM_SIZE[2]
 """m, the 3F palm's height along the tool axis (the hand description's palm: ``PALM_SIZE[2]``)."""

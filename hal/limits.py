@@ -30,7 +30,7 @@ def transit_palm_z(table_z: float, transit_height: float, wall_top_z: float, fin
 
 
 def box_bounds(workspace: Any) -> tuple[float, float, float, float]:
-    """Inner extent of the packaging box of a :class:`~gws.app.config.WorkspaceConfig`: x0, x1, y0, y1."""
+    """Inner extent of the packaging box of a :class:`~gws.config.WorkspaceConfig`: x0, x1, y0, y1."""
     (cx, cy), (sx, sy) = workspace.center, workspace.size
     return (cx - sx / 2, cx + sx / 2, cy - sy / 2, cy + sy / 2)
 

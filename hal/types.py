@@ -1,6 +1,6 @@
 """Readings and commands exchanged with the devices: frozen dataclasses and enums.
 
-Gripper enums mirror the Robotiq 3-Finger status fields (HARDWARE.md section A.3) so that the real driver
+Gripper enums mirror the Robotiq 3-Finger status fields (docs/hardware.md#status-registers) so that the real driver
 maps registers onto them one to one and the simulator reports the same states.
 """
 
@@ -52,7 +52,7 @@ GRASP_MODES = (GripperMode.PINCH, GripperMode.BASIC, GripperMode.WIDE)
 
 
 MATERIAL_CLASSES = ("metal", "hard_plastic", "elastic_plastic", "stuffed_fabric", "wood", "glass", "ceramic")
-"""The paper's seven material labels (SPEC section 6), in the order of material indices in datasets."""
+"""The paper's seven material labels (docs/method.md#material-classes), in the order of material indices in datasets."""
 
 
 def material_index(name: str, unknown: int | None = None) -> int:

@@ -1,7 +1,7 @@
 """Expansive Space Trees, ours: the EST of OMPL in numpy.
 
 The pip wheel's ``ompl.geometric`` (2.0.1) has no EST, and a Python subclass of ``ompl.base.Planner`` is
-called by ``solve()`` but crashes the process when it is garbage-collected (FEASIBILITY.md section 5;
+called by ``solve()`` but crashes the process when it is garbage-collected (docs/sim-physics.md#ompl-bindings;
 reproduced here: a segfault on the first ``gc.collect()``), which a long-running robot process and a test
 suite cannot live with. :func:`est` is the EST of OMPL (Sucan's implementation: expand a node picked with
 probability inversely proportional to its neighbourhood density, to a sample within ``range`` of it, goal

@@ -3,11 +3,12 @@
 :class:`RandomGraspPolicy` samples a top-down grasp around an (x, y) estimate of the object: a uniform
 yaw, a uniform mode among pinch / normal / wide, and offsets dx, dy uniform within +-2.5 cm (the size
 of the re-grasp adjustments) and dz uniform in -2.5..+8.5 cm (configurable). The nominal palm height
-is the height at which the open fingertips stop ``clearance`` above the table (FEASIBILITY.md section 3:
+is the height at which the open fingertips stop ``clearance`` above the table
+(docs/sim-physics.md#the-nominal-grasp-height:
 1.8 cm above the table plus the finger length), or 5 mm above the object's top when its height is known
 and that is higher. The grasp is deliberately poor: re-grasping is what corrects it.
 
-:func:`random_regrasp` samples the paper's adjustment uniformly within the ranges of SPEC.md section 4
+:func:`random_regrasp` samples the paper's adjustment uniformly within the ranges of docs/method.md#re-grasping
 (dx, dy, dz in +-0.025 m, dtheta in +-pi/4) and applies it.
 """
 
@@ -23,10 +24,10 @@ from gws.description.hand import FINGER_REACH
 from gws.hal.types import GRASP_MODES, GraspPose, GripperMode, wrap_angle
 
 REGRASP_LIMITS = np.array([0.025, 0.025, 0.025, math.pi / 4])
-"""Half-ranges of the re-grasp adjustment (dx, dy, dz in m, dtheta in rad), SPEC.md section 4."""
+"""Half-ranges of the re-grasp adjustment (dx, dy, dz in m, dtheta in rad), docs/method.md#re-grasping."""
 
 REGRASP_BINS = 5
-"""Bins per adjustment dimension of the learned re-grasp policy (SPEC.md section 4): the range
+"""Bins per adjustment dimension of the learned re-grasp policy (docs/method.md#re-grasping): the range
 [-limit, +limit] of each dimension cut into this many equal bins."""
 
 
@@ -57,7 +58,8 @@ DEFAULT_DZ_RANGE = (-0.025, 0.085)
 """m: the z offset about the nominal height (see :class:`RandomGraspPolicy`)."""
 
 DEFAULT_CLEARANCE = 0.018
-"""m above the table where the open fingertips stop at the nominal height (FEASIBILITY.md section 3)."""
+"""m above the table where the open fingertips stop at the nominal height
+(docs/sim-physics.md#the-nominal-grasp-height)."""
 
 OBJECT_TOP_CLEARANCE = 0.005
 """m between a known object's top and the palm underside at the nominal height."""
@@ -94,8 +96,8 @@ class RandomGraspPolicy:
 
     The default z range, -2.5 to +8.5 cm about the nominal height, is wider upwards than the re-grasp
     step: the paper samples the initial grasp from "the rest of the parameter space" (height included),
-    and with +-2.5 cm the simulated test set succeeded 65 % of the time against the paper's 24 %
-    (NOTES_sim_core.md)."""
+    and a random grasp only a re-grasp step from the nominal one succeeds far more often in simulation than
+    the paper's 24 % (docs/simulator.md#realism)."""
 
     def __init__(self, table_height: float, *, finger_reach: float = FINGER_REACH,
                  clearance: float = DEFAULT_CLEARANCE, dxy: float = 0.025,
@@ -147,7 +149,8 @@ def sample_adjustment(rng: np.random.Generator, limits: np.ndarray = REGRASP_LIM
 
 def random_regrasp(pose: GraspPose, rng: np.random.Generator,
                    limits: np.ndarray = REGRASP_LIMITS) -> tuple[GraspPose, np.ndarray]:
-    """``pose`` moved by a uniform random adjustment within the SPEC ranges; returns (new pose, delta)."""
+    """``pose`` moved by a uniform random adjustment within the re-grasp ranges (docs/method.md#re-grasping);
+    returns (new pose, delta)."""
     d = sample_adjustment(rng, limits)
     return pose.offset(float(d[0]), float(d[1]), float(d[2]), float(d[3])), d
 

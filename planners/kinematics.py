@@ -1,6 +1,6 @@
 """Kinematics of the Fetch arm with the 3F gripper: forward kinematics, Jacobian, IK.
 
-The joint table (HARDWARE.md section C.2) and the tool frame's numbers are the robot description's
+The joint table (docs/hardware.md#kinematic-table) and the tool frame's numbers are the robot description's
 (:mod:`gws.description.fetch`); this module is the math on them.
 
 Frames: ``base_link`` stands on the floor (z = 0) at ``base_xy`` in the world with yaw ``base_yaw``. The

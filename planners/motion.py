@@ -5,7 +5,7 @@ The collision model is :mod:`gws.planners.collision`, trajectories and their tim
 
 - Planners, chosen by name (``rrtconnect`` or ``est``). RRTConnect is OMPL's (the pip wheel 2.0.1, through
   ``SimpleSetup``). **EST is ours** (:func:`~gws.planners.est.est`: the wheel has none, and a Python
-  planner subclass crashes, FEASIBILITY.md section 5), run over **the same OMPL SpaceInformation** (state
+  planner subclass crashes, docs/sim-physics.md#ompl-bindings), run over **the same OMPL SpaceInformation** (state
   space, bounds, the DiscreteMotionValidator at the same resolution, our validity checker), so that the
   RRTConnect/EST comparison measures only the search strategy. Both planners' paths go through the same
   OMPL ``PathSimplifier``.
@@ -13,7 +13,8 @@ The collision model is :mod:`gws.planners.collision`, trajectories and their tim
   along the line, and ``move_to`` routes the way the kinematic wrist goes (straight up out of the box,
   a planned transit above the walls, straight down), each as a :class:`JointTrajectory`.
 
-OMPL pitfalls avoided (FEASIBILITY.md): no Python planner subclass; one ``SimpleSetup`` per query, set up
+OMPL pitfalls avoided (docs/sim-physics.md#ompl-bindings): no Python planner subclass; one ``SimpleSetup`` per
+query, set up
 only after its start and goal (``setup()`` before ``setStartAndGoalStates`` segfaults); start and goal
 are checked here first, so a planning call never sees an invalid one; the validity checker never raises
 (a pybullet error counts as a collision and is reported).

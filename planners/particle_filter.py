@@ -19,10 +19,10 @@ Beyond the paper (:class:`MeasurementModel`): ``contact_offset`` centres the up-
 along the scan direction past the contact point (a particle stands for the object's *centre*, while the
 probe stops on its *surface*), and the default contact factor is x30 rather than x3. With a single
 object, a contact is evidence against every place other than the contact, including the unswept shadow
-behind it; with x3 that shadow keeps most of the mass (about 6 cm mean error after 8 scans on synthetic
-objects against about 1 cm with the defaults). ``MeasurementModel.paper()`` restores the paper's values.
+behind it; with x3 that shadow keeps most of the mass (tests/test_particle_filter.py compares the paper's
+values with the defaults on synthetic objects). ``MeasurementModel.paper()`` restores the paper's values.
 
-Everything is vectorised numpy in float32 (FEASIBILITY.md section 6: float32 and
+Everything is vectorised numpy in float32 (docs/localization.md#implementation: float32 and
 ``rng.standard_normal(dtype=np.float32)`` keep a 5,000-particle update well under a millisecond).
 Depends on numpy only.
 """
@@ -181,8 +181,9 @@ class MeasurementModel:
 
     The defaults are ours, tuned on synthetic scans of 2-4.5 cm objects (``tests/test_particle_filter``):
     the paper's x3 contact factor leaves most of the mass in the unswept "shadow" behind a contact after
-    8 scans (about 6 cm mean error), so we up-weight x30 and centre the disc 3 cm past the contact.
-    :meth:`paper` gives the paper's values (2.5 cm radii, no offset) with the factors of FEASIBILITY.md.
+    8 scans, so we up-weight x30 and centre the disc 3 cm past the contact.
+    :meth:`paper` gives the paper's values (2.5 cm radii, no offset) with the factors of
+    docs/localization.md#the-occupancy-model.
     """
 
     free_radius: float = 0.025

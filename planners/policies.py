@@ -40,7 +40,8 @@ class LiftTest:
 
 @dataclass(frozen=True)
 class RandomRegrasp:
-    """Baseline re-grasp: an adjustment drawn uniformly within the SPEC ranges (+-``limits``)."""
+    """Baseline re-grasp: an adjustment drawn uniformly within the paper's ranges, +-``limits``
+    (docs/method.md#re-grasping)."""
 
     limits: tuple[float, float, float, float] = tuple(REGRASP_LIMITS)  # type: ignore[assignment]
     name: str = "random re-grasp (baseline)"
@@ -68,7 +69,7 @@ class LiftTestOptions:
 
 @dataclass(frozen=True)
 class RandomRegraspOptions:
-    """``policy.regrasp: {type: random}``: uniform adjustments within the SPEC ranges."""
+    """``policy.regrasp: {type: random}``: uniform adjustments within the re-grasp ranges."""
 
     BACKEND: ClassVar[str] = "gws.planners.policies:build_random_regrasp"
     type: str = "random"

@@ -1,6 +1,7 @@
 """A vision-style initial grasp from one depth image: object centroid, principal axis and height.
 
-Data collection needs initial grasps of which a fair share succeed (SPEC section 6: the paper's initial
+Data collection needs initial grasps of which a fair share succeed (docs/method.md#initial-grasps-for-collection:
+the paper's initial
 grasps "come from a vision policy so that enough of them succeed"). This is the classical geometric
 route, not a learned network: back-project the depth image (:meth:`~gws.hal.types.CameraFrame.points`),
 keep the points above the box floor and inside the walls, and read off the object's footprint by PCA.

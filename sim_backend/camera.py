@@ -95,7 +95,7 @@ class SimCamera(Lifecycle):
     """The head camera in a pybullet world: renders RGB-D with the TinyRenderer.
 
     ``client`` is the world's :class:`BulletClient`; ``camera_cfg`` a
-    :class:`~gws.app.config.SimCameraConfig`; ``clock`` (optional) stamps frames with simulated time,
+    :class:`SimCameraConfig`; ``clock`` (optional) stamps frames with simulated time,
     else ``time.monotonic()``. Capturing needs ``connect()`` (reads are allowed when connected)."""
 
     name = "camera"

@@ -50,7 +50,7 @@ from gws.config import SafetyConfig, spec
 from gws.description.fetch import HOME, PALM_IN_WRIST, STOW
 from gws.description.hand import PALM_HALF_HEIGHT
 from gws.hal.builders import BuildContext
-from gws.hal.fetch.options import FetchArmOptions, keys_in_order, plan_arm
+from gws.hal.fetch.options import FetchArmOptions, plan_arm
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.types import GraspPose
 from gws.planners.kinematics import DOWN, FetchKinematics
@@ -61,9 +61,6 @@ from gws.sim_backend.world import TABLE_SIZE, SimWorld
 from gws.sim_backend.wrist import SETTLE_TIMEOUT, SETTLE_TOLERANCE, guard_forces, world_transit_z
 
 
-@keys_in_order("type", "planner", "planning_time", "planning_attempts", "velocity_scaling", "acceleration_scaling",
-               "collision_padding", "torso_height", "base_position", "base_yaw", "table_edge", "start", "speed",
-               "transit_height", "max_force")
 @dataclass(frozen=True)
 class SimFetchArmConfig(FetchArmOptions):
     """The simulated Fetch arm: our Fetch model beside the table carrying the 3F, moving by IK and OMPL-planned

@@ -1,7 +1,7 @@
 """Our simplified Fetch in a pybullet world: the URDF of :mod:`gws.description.fetch` loaded with a fixed
 base, and its posture set.
 
-The URDF (our own primitive shapes from the HARDWARE.md section C.2 numbers; the arm only, or with the
+The URDF (our own primitive shapes from the docs/hardware.md#kinematic-table numbers; the arm only, or with the
 open-3F envelope for the planner) is the robot description's; here is only what needs pybullet.
 """
 

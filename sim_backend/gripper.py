@@ -2,7 +2,7 @@
 
 :class:`SimGripper` drives the body from :mod:`gws.sim_backend.gripper_model` from a pre-step callback of
 the :class:`~gws.sim_backend.world.SimWorld`. The 3F has one motor per finger behind a linkage; the
-simulator emulates the under-actuation in the controller (FEASIBILITY.md, "Underactuation"):
+simulator emulates the under-actuation in the controller (docs/sim-physics.md#under-actuation):
 
 - closing runs one phalanx at a time in ``VELOCITY_CONTROL`` with a torque limit (2.0 / 1.2 / 0.6 Nm at
   full force); phalanges not yet started are held by weak ``POSITION_CONTROL`` (0.4 Nm), and while the
@@ -14,7 +14,8 @@ simulator emulates the under-actuation in the controller (FEASIBILITY.md, "Under
   nothing ends at 255 and one stopped by an object reads where it stopped.
 
 Force 0..255 (capped by ``SafetyConfig.max_grip_force``) scales the torque limits from 25 % to 100 %
-(the 3F's 15-60 N, HARDWARE.md); speed 0..255 scales the closing rate from 20 % to 100 % of 4 rad/s.
+(a modelling choice: the sources give no force range, docs/hardware.md#what-the-sources-do-not-give);
+speed 0..255 scales the closing rate from 20 % to 100 % of 4 rad/s.
 """
 
 from __future__ import annotations

@@ -2,9 +2,9 @@
 
 Every object in an object set names one of :data:`MATERIALS`; :func:`apply_material` writes it onto a
 body with ``changeDynamics``. The classes are chosen to differ in what the fingertip sensors feel
-(contact stiffness sets how fast the force rises and how high it peaks while closing, FEASIBILITY.md
-section 2: peak |F| 26 N at k = 2e3 against 59 N at k = 1e6 on the same box) and in how they grasp
-(friction times mass sets slip in the lift: mu 0.2 with 1 kg gave 0.25 success).
+(contact stiffness sets how fast the force rises and how high it peaks while closing,
+docs/sim-physics.md#contact-parameters-and-materials) and in how they grasp (friction times mass sets slip
+in the lift).
 
 Friction: pybullet **multiplies** the lateral friction of the two bodies in contact. The values below
 are the coefficient of the material against a rubber/silicone fingertip pad (the OptoForce domes are
@@ -96,7 +96,7 @@ STUFFED_FABRIC = Material(
     spinning_friction=0.03,     # wide patch resists twisting
     rolling_friction=0.01,
     restitution=0.0,            # plush does not bounce
-    contact_stiffness=2e3,      # very soft: ~1.5 cm squash at 30 N (FEASIBILITY section 2 soft variant)
+    contact_stiffness=2e3,      # very soft: ~1.5 cm squash at 30 N (docs/sim-physics.md)
     contact_damping=25.0,       # ERP 0.25; heavily damped
     density=250.0,              # plush toy: polyester fill 20-50 plus shell/beans, ~0.05-0.1 kg per 10 cm toy
 )

@@ -19,7 +19,7 @@ of the resting pose before the spawn yaw, e.g. to stand an object up), ``color``
 and a URDF's visual override) and ``note`` (free text).
 
 :func:`load_object_set` validates a whole file and raises :class:`ObjectSetError` (a
-:class:`~gws.app.config.ConfigError`) naming the file, the object, the key, the value and what is
+:class:`~gws.config.ConfigError`) naming the file, the object, the key, the value and what is
 expected. The shipped sets live in ``sim_backend/object_sets/``: ``train.yaml`` (52 objects), ``test.yaml``
 (20 = ``set_a.yaml`` + ``set_b.yaml``). ``random_urdfs`` 900-999 are reserved for external evaluation and
 rejected everywhere.

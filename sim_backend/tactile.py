@@ -1,7 +1,7 @@
 """Simulated OptoForce fingertip sensors: pad contact forces, an even sample clock and a sensor model.
 
 Per physics step :class:`SimTactileSensors` sums, for each pad, the contact forces pybullet reports
-(normal plus both friction components, FEASIBILITY.md section 2; it reads exactly 0 without contact,
+(normal plus both friction components, docs/sim-physics.md#fingertip-forces; it reads exactly 0 without contact,
 unlike pybullet's F/T sensor) and rotates the sum into the pad frame (z along the pad's outward normal,
 y along the finger towards the tip). The reported vector is the force the pad exerts on what it touches
 (the reaction of the contact force on the pad), so Fz > 0 when the pad is pushed; a surface dragged
@@ -9,7 +9,7 @@ across the pad in +x reads Fx < 0.
 
 Samples fall on an even clock, sample k at exactly ``k / rate_hz`` seconds: 240 Hz physics gives 2 or 3
 steps per 10 ms, so each sample is interpolated linearly between the two physics steps that bracket it.
-Then the sensor model (:class:`~gws.app.config.SimSensorsConfig`): a first-order low-pass at
+Then the sensor model (:class:`SimSensorsConfig`): a first-order low-pass at
 ``lowpass_hz``, a per-axis bias drawn once per connect (``bias_std``), white Gaussian noise
 (``noise_std``), the tare offset, quantisation; F is the magnitude of (Fx, Fy, Fz) after the model.
 """

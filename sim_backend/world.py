@@ -2,8 +2,8 @@
 
 :class:`SimWorld` owns its own :class:`~pybullet_utils.bullet_client.BulletClient` (DIRECT unless the GUI
 is asked for; never pybullet's module-global client) with the physics fixed by
-:class:`~gws.app.config.PhysicsConfig` (FEASIBILITY.md section 1: 240 Hz, 50 solver iterations). Devices
-hook into :meth:`SimWorld.step` with pre-step callbacks (the gripper controller) and post-step callbacks
+:class:`~gws.config.PhysicsConfig` (docs/sim-physics.md#physics-settings: 240 Hz, 50 solver iterations).
+Devices hook into :meth:`SimWorld.step` with pre-step callbacks (the gripper controller) and post-step callbacks
 (the wrist, the sensor sampler); the world keeps the simulated time as an integer step count so long runs
 never drift.
 

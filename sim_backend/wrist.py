@@ -2,7 +2,8 @@
 
 :class:`SimWristArm` conforms to :class:`gws.hal.protocols.Arm`. The palm is held by
 ``createConstraint(JOINT_FIXED)`` whose target pose is moved every physics step with ``changeConstraint``
-and a ``maxForce`` (FEASIBILITY.md), so the gripper pushes on what it meets with at most that force.
+and a ``maxForce`` (docs/sim-physics.md#moving-the-palm), so the gripper pushes on what it meets with at most that
+force.
 
 - ``move_to(pose)`` goes straight up to the transit height (high enough for the fingertips to clear the
   box walls and the object), across (turning to the new yaw), and down. When a sweep test
@@ -18,7 +19,7 @@ and a ``maxForce`` (FEASIBILITY.md), so the gripper pushes on what it meets with
 
 Poses are :class:`~gws.hal.types.GraspPose`: the palm underside's centre and the yaw, fingers down. Every
 target is checked against the box (the palm centre stays inside the inner extent) and the height limits
-of :class:`~gws.app.config.SafetyConfig`; violations raise :class:`~gws.hal.errors.MotionError`.
+of :class:`~gws.config.SafetyConfig`; violations raise :class:`~gws.hal.errors.MotionError`.
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ GRIPPER_RADIUS = 0.16
 """m: bound on how far a gripper point lies from the palm axis (turns move points by r * dyaw)."""
 SETTLE_TOLERANCE = 3e-3
 """m: a motion counts as finished once the palm is this close to its final target, like a trajectory
-controller's goal tolerance (the constraint lags a moving target by about 3 physics steps, 2.3 mm at
+controller's goal tolerance (the constraint lags a moving target by a few physics steps, millimetres at
 0.2 m/s; it closes the gap within a few steps once the target stops) ..."""
 SETTLE_TIMEOUT = 0.15
 """... or this many seconds after the target stopped moving (the palm may be blocked)."""

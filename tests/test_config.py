@@ -103,3 +103,78 @@ def test_changing_a_device_type_replaces_its_section(tmp_path: Path) -> None:
         assert cfg.gripper == FakeGripperConfig(host="10.0.0.2")
     finally:
         del DEVICE_TYPES["gripper"]["fake"]
+
+
+# --- several --config files, laid over the defaults in order -------------------------------------------------
+def test_config_files_are_laid_over_the_defaults_in_order(tmp_path: Path) -> None:
+    robot = tmp_path / "robot.yaml"
+    robot.write_text("sensors:\n  noise_std: 0.5\ngrasp:\n  hold_s: 1.0\n")
+    experiment = tmp_path / "experiment.yaml"
+    experiment.write_text("sensors:\n  noise_std: 0.3\n")
+    cfg = load_config([robot, experiment])
+    assert cfg.sensors.noise_std == 0.3  # the last file wins
+    assert cfg.grasp.hold_s == 1.0  # what only the first names stays
+    assert cfg.source == f"{robot} + {experiment}"
+    assert load_config([experiment, robot]).sensors.noise_std == 0.5
+
+
+def test_an_error_names_the_file_its_value_came_from(tmp_path: Path) -> None:
+    first, second = tmp_path / "a.yaml", tmp_path / "b.yaml"
+    first.write_text("sensors:\n  noise_std: -2\n")
+    second.write_text("grasp:\n  hold_s: 1.0\n")
+    with pytest.raises(ConfigError) as info:
+        load_config([first, second])
+    assert info.value.file == str(first) and info.value.key == "sensors.noise_std"
+
+
+def test_the_shipped_robot_and_emulator_files_stack() -> None:
+    root = DEFAULT_CONFIG.parent
+    cfg = load_config([root / "config.robot.yaml", root / "config.emulated.yaml"])
+    assert cfg.arm.type == "fetch_rosbridge"  # from the robot file
+    assert cfg.gripper.type == "sim_robotiq" and cfg.sensors.type == "sim_optoforce"  # the overlay's
+
+
+def test_every_command_takes_config_more_than_once(tmp_path: Path) -> None:
+    import argparse
+
+    from gws.app.config import add_config_argument
+
+    ap = argparse.ArgumentParser()
+    add_config_argument(ap)
+    assert ap.parse_args(["--config", "a.yaml", "--config", "b.yaml"]).config == [Path("a.yaml"), Path("b.yaml")]
+    assert ap.parse_args([]).config is None
+
+
+# --- the decision makers, typed like devices -------------------------------------------------------------------
+def test_policy_sections_name_their_types_and_build_the_baselines() -> None:
+    from gws.app.config import build_policy
+    from gws.planners.grasp_sampler import RandomGraspPolicy
+    from gws.planners.policies import LiftTest, NoEncoder, RandomRegrasp
+
+    cfg = load_config()
+    assert (cfg.policy.initial.type, cfg.policy.encoder.type) == ("random", "none")
+    assert (cfg.policy.stability.type, cfg.policy.regrasp.type) == ("lift_test", "random")
+    assert isinstance(build_policy(cfg.policy.initial, cfg), RandomGraspPolicy)
+    assert isinstance(build_policy(cfg.policy.encoder, cfg), NoEncoder)
+    assert isinstance(build_policy(cfg.policy.stability, cfg), LiftTest)
+    assert isinstance(build_policy(cfg.policy.regrasp, cfg), RandomRegrasp)
+
+
+def test_a_policy_type_may_be_written_as_its_name(tmp_path: Path) -> None:
+    cfg = load_config(write(tmp_path, "policy:\n  stability: lift_test\n  p_threshold: 0.7\n"))
+    assert cfg.policy.stability.type == "lift_test" and cfg.policy.p_threshold == 0.7
+    assert cfg.policy.regrasp.type == "random"  # untouched
+
+
+@pytest.mark.parametrize(("text", "key", "fragment"), [
+    ("policy:\n  stability: oracle\n", "policy.stability.type", "is not a known policy type"),
+    ("policy:\n  regrasp: {type: random, bins: 5}\n", "policy.regrasp.bins", "unknown key"),
+    ("policy:\n  encoder: 3\n", "policy.encoder", "wrong type"),
+    ("policy:\n  p_threshold: 2\n", "policy.p_threshold", "out of range"),
+])
+def test_bad_policy_sections_are_one_clear_error(tmp_path: Path, text: str, key: str, fragment: str) -> None:
+    path = write(tmp_path, text)
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert info.value.file == str(path) and info.value.key == key
+    assert fragment in str(info.value) and "\n" not in str(info.value)

@@ -104,8 +104,8 @@ def objects(n: int, seed: int = 7) -> list[Disk | Rectangle]:
 
 def test_objects_of_many_sizes_are_localized_and_disks_sized() -> None:
     """24 disks and rectangles of 1.5-6 cm, 8 fixed-pattern scans with a single probe: the centre within
-    1.5 cm on average (the occupancy model's tuned offset does about as well here: 1.26 cm; the disk
-    model's gain is on the simulated hand, README), and each disk's radius within 1.5 cm."""
+    1.5 cm on average (the occupancy model's tuned offset does about as well here; the disk
+    model's gain is on the simulated hand, docs/localization.md#measured), and each disk's radius within 1.5 cm."""
     errs, radius_errs = [], []
     for k, obj in enumerate(objects(24)):
         planner = ScanPlanner(ScanSettings(n_scans=8, probe_radius=PROBE_R, margin=0.015), CENTER, SIZE, rng=k)

@@ -20,7 +20,8 @@ from gws.hal.types import GraspPose
 from gws.planners.kinematics import FetchKinematics, top_down
 from gws.sim_backend.fetch_model import load_fetch, set_posture
 
-# HARDWARE.md C.2, summed by hand: torso origin x, then pan 0.119525, lift 0.117, upper arm 0.219 + 0.133,
+# docs/hardware.md#kinematic-table, summed by hand: torso origin x, then pan 0.119525, lift 0.117, upper arm 0.219
+# + 0.133,
 # forearm 0.197 + 0.1245, wrist roll 0.1385; heights torso 0.37743 + pan 0.34858 + lift 0.06.
 WRIST_AT_ZERO = (-0.086875 + 0.119525 + 0.117 + 0.219 + 0.133 + 0.197 + 0.1245 + 0.1385, 0.0,
                  0.37743 + 0.34858 + 0.06)

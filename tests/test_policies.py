@@ -6,6 +6,7 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from gws.planners.policies import LiftTest, NoEncoder, RandomRegrasp
 from gws.skills.decisions import HapticEncoder, RegraspPolicy, StabilityEstimator
@@ -29,3 +30,21 @@ def test_lift_test_and_no_encoder() -> None:
     assert LiftTest().probability(None, SimpleNamespace(success=True)) == 1.0
     assert LiftTest().probability(None, SimpleNamespace(success=False)) == 0.0
     assert NoEncoder().encode(SimpleNamespace()) is None
+
+
+# --- the re-grasp bins, defined once beside the adjustment limits ---------------------------------------------
+def test_bins_cut_each_dimension_into_five_and_round_trip() -> None:
+    from gws.planners.grasp_sampler import REGRASP_BINS, REGRASP_LIMITS, adjustment_bins, bin_centres, bins_adjustment
+
+    centres = bin_centres()
+    assert centres.shape == (4, REGRASP_BINS) == (4, 5)
+    np.testing.assert_allclose(centres[0], [-0.02, -0.01, 0.0, 0.01, 0.02])
+    np.testing.assert_allclose(centres[3], np.pi / 4 * np.array([-0.8, -0.4, 0.0, 0.4, 0.8]))
+    idx = np.array([[0, 1, 2, 3], [4, 4, 0, 2]])
+    assert (adjustment_bins(bins_adjustment(idx)) == idx).all()
+    # the limits themselves fall into the outer bins, and each bin's edges into the bin above
+    assert adjustment_bins(-REGRASP_LIMITS).tolist() == [0, 0, 0, 0]
+    assert adjustment_bins(REGRASP_LIMITS).tolist() == [4, 4, 4, 4]
+    assert adjustment_bins(np.array([-0.015, 0.005, 0.0049, 0.0])).tolist() == [1, 3, 2, 2]
+    with pytest.raises(ValueError, match="0..4"):
+        bins_adjustment(np.array([0, 5, 0, 0]))

@@ -1,4 +1,5 @@
-"""The 3F codec against the manual's example frames (HARDWARE.md A.5), field by field and byte for byte, and
+"""The 3F codec against the manual's example frames (docs/hardware.md#example-frames), field by field and byte for
+byte, and
 property tests of the encode/decode round trips."""
 
 from __future__ import annotations

@@ -1,7 +1,8 @@
 """The Robotiq 3F's register semantics for the emulators: how a command sequence acts on the gripper, the
 register file a Modbus server reads and writes, and a kinematic gripper that needs no simulator.
 
-:func:`interpret` turns "previous command, new command" into actions following the manual (HARDWARE.md A):
+:func:`interpret` turns "previous command, new command" into actions following the manual
+(docs/hardware.md#robotiq-3-finger-gripper):
 rACT = 0 resets; rACT rising starts the activation; rATR rising starts the automatic release; a command
 with rGTO = 1 in another rMOD starts a mode change; a go-to starts when rGTO rises or the request changes
 (a finger stopped on contact moves again only for a new request, a higher force, or rGTO cleared and set

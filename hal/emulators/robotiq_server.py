@@ -1,7 +1,7 @@
 """A Robotiq 3F emulator as a pymodbus 3.16 server: Modbus TCP on a socket, or Modbus RTU on a pty.
 
 :class:`RobotiqServer` serves a :class:`~gws.hal.emulators.robotiq_model.GripperRegisters` with the 3F's
-register map (HARDWARE.md A.1): over TCP the command at holding register 0 (FC16) and the status at input
+register map (docs/hardware.md#modbus-links): over TCP the command at holding register 0 (FC16) and the status at input
 register 0 (FC04), unit 2; over RTU the command at 0x03E8 and the status at 0x07D0 (FC03), slave 9,
 115200 bd 8N1, on a pty pair so that the driver opens a real serial device. The server runs its asyncio
 loop in a thread of its own and never touches anything but the register file (whose lock makes it safe).

@@ -1,7 +1,7 @@
 """A rosbridge v2 server on loopback that emulates the Fetch's trajectory controllers and joint states.
 
 It speaks the protocol the real ``rosbridge_websocket`` speaks (JSON ``op`` messages over a websocket,
-HARDWARE.md C.3) for what :mod:`gws.hal.fetch.rosbridge` uses:
+docs/hardware.md#rosbridge) for what :mod:`gws.hal.fetch.rosbridge` uses:
 
 - ``/joint_states`` (``sensor_msgs/JointState``) at ``rate_hz``: the torso, the seven arm joints and the
   head, with positions, velocities and efforts;
@@ -44,7 +44,8 @@ CONTROLLERS = {"arm_controller": ARM, "arm_with_torso_controller": (TORSO, *ARM)
 HEAD = ("head_pan_joint", "head_tilt_joint")
 TUCKED = {TORSO: 0.05, **dict(zip(ARM, (1.32, 1.40, -0.2, 1.72, 0.0, 1.66, 0.0), strict=True)),
           HEAD[0]: 0.0, HEAD[1]: 0.0}
-"""The Fetch as it wakes up: torso down, arm tucked (fetch_teleop tuck_arm.py, HARDWARE.md C.1)."""
+"""The Fetch as it wakes up: torso down, arm tucked (fetch_teleop tuck_arm.py,
+docs/hardware.md#controllers-and-topics)."""
 
 PENDING, ACTIVE, PREEMPTED, SUCCEEDED, ABORTED, REJECTED = 0, 1, 2, 3, 4, 5
 

@@ -1,6 +1,6 @@
 """The rosbridge v2 protocol and the ROS 1 messages the Fetch arm needs, as pure functions (no I/O).
 
-rosbridge (``rosbridge_websocket``, port 9090 by default, HARDWARE.md C.3) exchanges JSON objects with an
+rosbridge (``rosbridge_websocket``, port 9090 by default, docs/hardware.md#rosbridge) exchanges JSON objects with an
 ``op`` field: ``advertise``, ``publish``, ``subscribe``, ``unsubscribe`` (and service calls, not used
 here). A ROS 1 action is five topics under its server name (roslibpy's ``ActionClient`` does the same):
 ``goal`` (``<Action>Goal``), ``cancel`` (``actionlib_msgs/GoalID``), ``status``

@@ -9,42 +9,11 @@ Both builders make a trajectory executor and put the motion planner in front of 
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar
 
 from gws.config import spec
 from gws.hal.builders import BuildContext
-
-T = TypeVar("T")
-
-
-def keys_in_order(*names: str) -> Callable[[type[T]], type[T]]:
-    """Class decorator, over ``@dataclass``: the schema's keys (its fields) in ``names`` order.
-
-    Dataclass inheritance puts a base's fields first; the config validator lists a section's keys in
-    field order (``one of the keys ...``) and the saved configs follow it, so a type whose shared keys
-    come from a base keeps the order it always had. ``names`` must name every field once."""
-
-    def apply(cls: type[T]) -> type[T]:
-        fields: dict[str, dataclasses.Field] = cls.__dataclass_fields__  # type: ignore[attr-defined]
-        have = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
-        if sorted(have) != sorted(names):
-            wrong = sorted(set(have) ^ set(names)) or sorted(n for n in names if names.count(n) > 1)
-            raise TypeError(f"{cls.__name__}: keys_in_order must name each field once (check {', '.join(wrong)})")
-        ordered = {name: fields[name] for name in names}
-        ordered.update((k, f) for k, f in fields.items() if k not in ordered)  # ClassVar pseudo-fields
-        cls.__dataclass_fields__ = ordered  # type: ignore[attr-defined]
-        cls.__repr__ = _repr_in_key_order  # type: ignore[method-assign]
-        return cls
-
-    return apply
-
-
-def _repr_in_key_order(self: Any) -> str:
-    values = ", ".join(f"{f.name}={getattr(self, f.name)!r}" for f in dataclasses.fields(self))
-    return f"{type(self).__qualname__}({values})"
 
 
 @dataclass(frozen=True)
@@ -66,10 +35,6 @@ class FetchArmOptions:
     transit_height: float = spec(0.12, lo=0.02, hi=0.5, doc="m above the table for moves over the walls")
 
 
-@keys_in_order("type", "host", "port", "controller", "connect_timeout", "server_timeout", "state_timeout",
-               "goal_slack", "min_force_limit", "dry_run", "planner", "planning_time", "planning_attempts",
-               "velocity_scaling", "acceleration_scaling", "collision_padding", "torso_height", "base_position",
-               "base_yaw", "table_edge", "speed", "transit_height")
 @dataclass(frozen=True)
 class FetchRosbridgeConfig(FetchArmOptions):
     """The real Fetch arm through rosbridge: trajectories planned here, executed by the robot's

@@ -1,6 +1,6 @@
 """The rosbridge link: the only module that touches the websocket library.
 
-Why not roslibpy (HARDWARE.md C.3, D): its default transport runs on a Twisted reactor that cannot be
+Why not roslibpy (docs/hardware.md#why-not-roslibpy): its default transport runs on a Twisted reactor that cannot be
 restarted in a process (``ReactorNotRestartable`` after ``terminate()``, #56), it fails to reconnect after
 a close or a rosbridge restart and does not resubscribe (#29, #44, #98, #108, #121), and it pulls Twisted,
 Autobahn and their TLS stack. The few operations the arm needs (advertise, publish, subscribe) are a

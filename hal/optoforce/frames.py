@@ -1,5 +1,6 @@
 """The OptoForce DAQ's serial protocol as data: frame layouts, checksum, status word, configuration frame, and a
-stream parser that resynchronises on the header. Pure bytes <-> fields, no I/O (HARDWARE.md section B).
+stream parser that resynchronises on the header. Pure bytes <-> fields, no I/O
+(docs/hardware.md#optoforce-sensors-and-daq).
 
 Everything is big-endian. A data frame is a 4-byte header, a u16 sample counter (the DAQ samples at 1 kHz
 and counts every sample), a u16 status word, int16 forces (3 per channel) and a u16 checksum equal to the

@@ -11,7 +11,7 @@ from gws.config import spec
 
 @dataclass(frozen=True)
 class OptoForceConfig:
-    """OptoForce 3-axis sensors through OptoForce DAQs (USB CDC serial, HARDWARE.md B)."""
+    """OptoForce 3-axis sensors through OptoForce DAQs (USB CDC serial, docs/hardware.md#optoforce-sensors-and-daq)."""
 
     BACKEND: ClassVar[str] = "gws.hal.optoforce.device:build"
     type: str = "optoforce"

@@ -16,7 +16,7 @@ import serial
 from gws.hal.errors import DeviceConnectionError
 
 DAQ_BAUDRATE = 1_000_000
-"""What the DAQ's datasheet gives; a CDC port probably ignores it (HARDWARE.md B)."""
+"""What the DAQ's datasheet gives; a CDC port probably ignores it (docs/hardware.md#port-and-baud-rate)."""
 
 _HINTS = {
     errno.ENOENT: "no such device: is the DAQ plugged in (see the udev rule in the README, 'Hardware set-up')?",

@@ -1,6 +1,7 @@
 """The Robotiq 3-Finger gripper's register map as data: the 16-byte command and status, pure bytes <-> fields.
 
-Nothing here does I/O. The layouts are those of HARDWARE.md section A (the manual's robot output and input
+Nothing here does I/O. The layouts are those of docs/hardware.md#robotiq-3-finger-gripper (the manual's robot
+output and input
 registers, [M14] p.41-51): register ``n`` holds bytes ``2n`` (high) and ``2n + 1`` (low).
 
 Command (robot -> gripper), 16 bytes:
@@ -83,7 +84,7 @@ def from_registers(registers: Sequence[int]) -> bytes:
 
 # --- faults --------------------------------------------------------------------------------------------------
 class FaultClass(Enum):
-    """How a gFLT code is handled (HARDWARE.md A.4)."""
+    """How a gFLT code is handled (docs/hardware.md#fault-codes)."""
 
     NONE = "none"
     PRIORITY = "priority"

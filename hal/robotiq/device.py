@@ -16,7 +16,7 @@ fed by the simulator), so every deadline below also holds in simulation.
   :class:`~gws.hal.errors.DeviceTimeout`.
 - A repeated identical ``go_to`` clears rGTO and sets it again (waiting for gGTO = 0 in between), the
   manual's way to restart an axis that stopped on contact.
-- Faults (gFLT, HARDWARE.md A.4), handled by ``status()`` and the waits: priority faults (0x05-0x07, an
+- Faults (gFLT, docs/hardware.md#fault-codes), handled by ``status()`` and the waits: priority faults (0x05-0x07, an
   action delayed) are waited out for ``fault_timeout_s``; minor faults (0x09-0x0B) re-send the last command
   ``fault_retries`` times spread over ``fault_timeout_s``; a fault that outlives this, a major fault
   (0x0D-0x0F) or an undocumented code raises :class:`~gws.hal.errors.DeviceFault` (``reset_required`` for

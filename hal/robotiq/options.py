@@ -27,7 +27,7 @@ class RobotiqDriverOptions:
 
 @dataclass(frozen=True)
 class RobotiqTcpConfig(RobotiqDriverOptions):
-    """The Robotiq 3F over Modbus TCP (HARDWARE.md A.1): FC16 at register 0, FC04 at register 0."""
+    """The Robotiq 3F over Modbus TCP (docs/hardware.md#modbus-links): FC16 at register 0, FC04 at register 0."""
 
     BACKEND: ClassVar[str] = "gws.hal.robotiq.device:build_tcp"
     type: str = "robotiq_tcp"
@@ -38,7 +38,7 @@ class RobotiqTcpConfig(RobotiqDriverOptions):
 
 @dataclass(frozen=True)
 class RobotiqRtuConfig(RobotiqDriverOptions):
-    """The Robotiq 3F over Modbus RTU (HARDWARE.md A.1): 8N1, FC16 at 0x03E8, FC03 at 0x07D0."""
+    """The Robotiq 3F over Modbus RTU (docs/hardware.md#modbus-links): 8N1, FC16 at 0x03E8, FC03 at 0x07D0."""
 
     BACKEND: ClassVar[str] = "gws.hal.robotiq.device:build_rtu"
     type: str = "robotiq_rtu"

@@ -1,4 +1,4 @@
-"""The one module of the Robotiq driver that touches pymodbus (pinned to 3.16, HARDWARE.md A.6).
+"""The one module of the Robotiq driver that touches pymodbus (pinned to 3.16, docs/hardware.md#pymodbus).
 
 :class:`ModbusTransport` writes the command registers (FC16) and reads the 8 status registers (FC04 over
 TCP, FC03 over RTU) of one gripper, with an explicit ``device_id`` on every request. pymodbus reports
