@@ -94,6 +94,24 @@ policy:                     # the decision makers, each a type (the paper's base
   p_threshold: 0.5
   max_trials: 4             # T_max, the initial grasp included
 
+features:                   # the conditional LSTM auto-encoder (gws-train features; docs/method.md#haptic-features)
+  window:                   # the stretch of each grasp it sees: approach to lift, what the robot has before lifting
+    start: approach
+    end: lift               # null: start + length_s (e.g. 3.0 s with the lift: outcome detection, not prediction)
+    length_s: 1.8           # s, the padded length: 180 samples at 100 Hz
+    downsample: 2           # block mean of 2: 90 steps at 50 Hz (180 steps cost 2.6x per epoch)
+  hidden: 64                # LSTM units of M_ENC and M_DEC
+  latent: 32                # size of H
+  layers: 1
+  epochs: 50                # 7-8 min on the default dataset, loading included (docs/benchmarks.md)
+  batch: 64
+  lr: 0.002                 # Adam (the paper's 1e-5 suits its data scale)
+  grad_clip: 1.0
+  seed: 0
+  held_out: 0.1             # of the episodes, for the held-out reconstruction error (the paper: 10 %)
+  threads: 1                # torch CPU threads, fixed so that training is deterministic; 2 is 15x slower
+                            # whenever anything else runs on a 2-core machine (docs/benchmarks.md)
+
 run:
   tick_hz: 100.0
   scan_timeout_s: 300.0     # wall-clock limits per stage; a stage past its limit triggers the safe stop

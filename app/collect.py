@@ -4,6 +4,9 @@
 interactions on the defaults) into DIR as HDF5 shards, with all cores, a progress bar and a summary at
 the end. Re-running the same command continues where a killed run stopped; ``--repair`` re-collects a
 damaged shard instead of stopping at it; ``--ray ADDRESS`` runs the shards on a Ray cluster.
+``--protocol NAME`` starts from a shipped protocol (``data/protocols/NAME.yaml``, laid over the defaults
+and under every ``--config``): ``test`` collects the stability test set (about 29 interactions of each of
+the 20 test objects).
 
 Exit codes: 0 done, 1 collection failed (a damaged shard, a worker died, another plan in DIR),
 2 bad configuration or arguments, 130 interrupted (the finished shards are kept).
@@ -16,6 +19,7 @@ import logging
 import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 from rich.console import Console
 from rich.progress import (
@@ -29,10 +33,31 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
+import gws.data
 from gws.app.collection import collect
 from gws.app.config import ConfigError, add_config_argument, load_config
 from gws.data.plan import CollectError
 from gws.data.records import RecordError
+
+PROTOCOLS = Path(gws.data.__file__).resolve().parent / "protocols"
+"""The shipped collection protocols: ``NAME.yaml``, overlays of the ``collect:`` section."""
+
+
+def protocols() -> list[str]:
+    """The names ``--protocol`` takes."""
+    return sorted(p.stem for p in PROTOCOLS.glob("*.yaml"))
+
+
+def protocol_path(name: str) -> Path:
+    """The overlay file of a shipped protocol; ValueError naming the shipped ones for another name."""
+    if name not in protocols():
+        raise ValueError(f"--protocol {name}: expected one of {', '.join(protocols())} (the files of {PROTOCOLS})")
+    return PROTOCOLS / f"{name}.yaml"
+
+
+def config_files(args: argparse.Namespace) -> list[Path]:
+    """The files laid over the defaults, in order: the protocol's, then every ``--config``."""
+    return ([protocol_path(args.protocol)] if args.protocol else []) + list(args.config or [])
 
 
 @dataclass
@@ -47,6 +72,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="gws-collect", description=__doc__.split("\n\n")[0].replace("``", ""))
     ap.add_argument("--out", required=True, help="dataset folder (created; an existing one is resumed)")
     add_config_argument(ap)
+    ap.add_argument("--protocol", metavar="NAME",
+                    help=f"a shipped protocol laid under the --config files: {', '.join(protocols())} "
+                         "(test: about 29 grasps of each of the 20 test objects)")
     ap.add_argument("--seed", type=int, help="the dataset's seed (default: sim.seed of the config)")
     ap.add_argument("--workers", type=int, help="worker processes (default: collect.workers, 0 = one per core)")
     ap.add_argument("--ray", metavar="ADDRESS", help="run the shards on a Ray cluster ('auto' or host:port)")
@@ -55,6 +83,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     args = ap.parse_args(argv)
     if args.workers is not None and args.workers < 1:
         ap.error(f"--workers {args.workers}: expected at least 1")
+    if args.protocol is not None:
+        try:
+            protocol_path(args.protocol)
+        except ValueError as e:
+            ap.error(str(e))
     return args
 
 
@@ -65,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     console, err = Console(), Console(stderr=True)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
-        cfg = load_config(args.config)
+        cfg = load_config(config_files(args))
     except ConfigError as e:
         err.print(f"gws-collect: {e}", markup=False, highlight=False)
         return 2

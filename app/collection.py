@@ -135,7 +135,8 @@ class ShardCollector:
                                  mode_index=mode_index(record.mode), t=record.t, haptics=record.haptics,
                                  controls=record.controls, success=bool(record.success), events=record.events,
                                  adjustment=None if adjustment is None else [float(v) for v in adjustment],
-                                 frames=rec.frames, object_pose=object_pose)
+                                 frames=rec.frames, object_pose=object_pose,
+                                 rate_hz=float(self.robot.sensors.rate_hz))
         return record, entry
 
     def episode(self, ep: EpisodePlan) -> EpisodeEntry:

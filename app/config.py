@@ -39,6 +39,7 @@ from gws.hal.builders import NoCameraConfig
 from gws.hal.fetch.options import FetchRosbridgeConfig
 from gws.hal.optoforce.options import OptoForceConfig
 from gws.hal.robotiq.options import RobotiqDriverOptions, RobotiqRtuConfig, RobotiqTcpConfig
+from gws.models.settings import AutoencoderConfig, AutoencoderEncoderOptions
 from gws.planners.grasp_sampler import RandomInitialOptions
 from gws.planners.policies import LiftTestOptions, NoEncoderOptions, RandomRegraspOptions
 from gws.planners.scan import ScanSettings
@@ -136,6 +137,7 @@ class Config:
     policy: PolicyConfig
     run: RunConfig
     collect: CollectConfig
+    features: AutoencoderConfig
     arm: Any
     gripper: Any
     sensors: Any
@@ -162,7 +164,7 @@ DEVICE_TYPES: dict[str, dict[str, type]] = {
 
 POLICY_TYPES: dict[str, dict[str, type]] = {
     "initial": {"random": RandomInitialOptions},
-    "encoder": {"none": NoEncoderOptions},
+    "encoder": {"none": NoEncoderOptions, "autoencoder": AutoencoderEncoderOptions},
     "stability": {"lift_test": LiftTestOptions},
     "regrasp": {"random": RandomRegraspOptions},
 }
@@ -182,7 +184,7 @@ def build_policy(options: Any, config: Config) -> Any:
 _SECTIONS = {f.name: f for f in dataclasses.fields(Config) if f.name != "source"}
 _SECTION_TYPES = {"physics": PhysicsConfig, "workspace": WorkspaceConfig, "safety": SafetyConfig,
                   "grasp": GraspConfig, "sim": SimConfig, "localization": LocalizationConfig, "scan": ScanSettings,
-                  "run": RunConfig, "collect": CollectConfig}
+                  "run": RunConfig, "collect": CollectConfig, "features": AutoencoderConfig}
 
 
 # --- loading -------------------------------------------------------------------------------------------------

@@ -148,7 +148,7 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
                              _bb("spread"), pushed, clock.now() - t0_sim, time.monotonic() - t0_wall, fault or "")
     entry = EpisodeEntry(
         id=f"{index:04d}", seed=int(session.seed), outcome=outcome, success=success,
-        interactions=[_interaction(r, j) for j, r in enumerate(records)],
+        interactions=[_interaction(r, j, float(robot.sensors.rate_hz)) for j, r in enumerate(records)],
         probes=_bb("probes", []) or [], beliefs=_bb("beliefs", []) or [], object_name=truth.name,
         object_material=truth.material, object_set=truth.set_name, object_group=truth.group,
         true_pose=truth.pose, estimate=estimate, localization_error=err, fault=fault or "",
@@ -156,13 +156,13 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
     return summary, entry
 
 
-def _interaction(record: Any, j: int) -> InteractionEntry:
+def _interaction(record: Any, j: int, rate_hz: float) -> InteractionEntry:
     adjustment = getattr(record, "adjustment", None)
     return InteractionEntry(
         kind="initial" if j == 0 else "regrasp", pose=tuple(record.pose.as_array()), mode=record.mode.label,
         mode_index=mode_index(record.mode), t=record.t, haptics=record.haptics, controls=record.controls,
         success=bool(record.success), events=dict(record.events), adjustment=adjustment,
-        p_stable=getattr(record, "p_stable", None), frames=getattr(record, "frames", {}) or {})
+        p_stable=getattr(record, "p_stable", None), frames=getattr(record, "frames", {}) or {}, rate_hz=rate_hz)
 
 
 def print_summary(console: Console, summaries: list[EpisodeSummary]) -> None:
@@ -242,8 +242,13 @@ def main(argv: list[str] | None = None) -> int:
                       markup=False, highlight=False)
             return 2
         cfg = cfg.with_overrides(arm={"dry_run": True})
+    try:  # the decision makers load now (a learned one's checkpoint too), so a bad one stops before the robot
+        parts = tree_parts(cfg)
+    except (ConfigError, ValueError) as e:
+        err.print(f"gws-run: {e}", markup=False, highlight=False, soft_wrap=True)
+        return 2
     if args.render_tree:
-        console.print(rich_tree(create_root(tree_parts(cfg)), with_status=False))
+        console.print(rich_tree(create_root(parts), with_status=False))
         return 0
     seed = cfg.sim.seed if args.seed is None else args.seed
     run_dir = Path(args.record_dir or cfg.run.record_dir) / time.strftime("%Y%m%d-%H%M%S")

@@ -1,8 +1,9 @@
 """Reading a collected dataset: its summary, a content digest, and a torch-ready haptic dataset.
 
 :class:`HapticDataset` loads every grasp interaction of a dataset folder (or one record file: ``gws-run``
-records are the same format) into memory as fixed windows: the 12-D haptics from the start of the
-approach for ``window_s`` seconds at the sensors' 100 Hz (zero-padded, with the true length), the
+records are the same format) into memory as fixed windows, built by the same function as the live
+encoder's (:func:`gws.models.window.window_arrays`): the 12-D haptics over the window (by default from the
+approach to the lift, at the records' own sample rate, downsampled; zero-padded, with the true length), the
 controls (mode one-hot and the three finger positions / 255), the success label, the grasp pose, the
 adjustment that led to it, the material, and, for each re-grasp, the index of the interaction it
 adjusted (so the re-grasp policy can learn "from these haptics, this adjustment, that outcome").
@@ -22,10 +23,12 @@ from typing import Any
 import h5py
 import numpy as np
 
-from gws.data.records import RecordError, open_record
+from gws.data.records import RecordError, interaction_rate, open_record
 from gws.hal.types import material_index
+from gws.models.window import PRE_LIFT, WindowSpec, stack, window_arrays
 
-RATE_HZ = 100.0
+RATE_TOLERANCE = 0.01
+"""Two interactions whose sample rates differ by less than this fraction share a rate."""
 VOLATILE_ATTRS = frozenset({"created_utc", "gws_version", "wall_time_s", "config", "plan_digest"})
 """Attributes that are not content: times and versions (they differ between two runs of the same
 collection), and the configuration the data was made with (its YAML, and ``plan_digest``, a hash of it): a
@@ -162,41 +165,59 @@ class Split:
 
 
 class HapticDataset:
-    """Every interaction of a dataset as fixed-length arrays (numpy, float32) with a torch view.
+    """Every interaction of a dataset as fixed-length windows (numpy, float32) with a torch view.
 
-    Arrays (N interactions): ``haptics`` (N, W, 12) N of force; ``controls`` (N, W, 6) = mode one-hot
-    (pinch, normal, wide) and finger A, B, C positions / 255; ``lengths`` (N,) valid samples;
-    ``success`` (N,) 0/1; ``pose`` (N, 4); ``adjustment`` (N, 4) (NaN for initial grasps);
-    ``material`` (N,) index into :data:`~gws.hal.types.MATERIAL_CLASSES` (-1 unknown); ``mode`` (N,) index into
-    GRASP_MODES; ``previous`` (N,) the interaction a re-grasp adjusted (-1 for initial grasps);
-    ``episode`` (N,) episode number; and the lists ``episode_ids``, ``objects`` (per interaction)."""
+    The windows come from :func:`gws.models.window.window_arrays`, the function the live encoder uses, over
+    ``window`` (default :data:`~gws.models.window.PRE_LIFT`: approach to lift, downsampled by 2;
+    ``WindowSpec(end=None, length_s=3.0, downsample=1)`` is the 3 s window of 100 Hz samples this loader
+    used to give). Arrays (N interactions, L = ``window.steps(rate_hz)``): ``haptics`` (N, L, 12) N of
+    force; ``controls`` (N, L, 6) = mode one-hot (pinch, normal, wide) and finger A, B, C positions / 255;
+    ``lengths`` (N,) valid steps; ``success`` (N,) 0/1; ``pose`` (N, 4); ``adjustment`` (N, 4) (NaN for
+    initial grasps); ``material`` (N,) index into :data:`~gws.hal.types.MATERIAL_CLASSES` (-1 unknown);
+    ``mode`` (N,) index into GRASP_MODES; ``previous`` (N,) the interaction a re-grasp adjusted (-1 for
+    initial grasps); ``episode`` (N,) episode number; and the lists ``episode_ids``, ``objects`` (per
+    interaction). ``rate_hz`` is the sample rate of the records (each interaction's ``rate_hz`` attribute,
+    inferred from its ``t`` in files written before it): one rate for the whole dataset, as the windows
+    must share a time base; a dataset mixing rates is refused naming both."""
 
-    def __init__(self, path: str | Path | Sequence[str | Path], *, window_s: float = 3.0,
-                 start_event: str = "approach") -> None:
+    def __init__(self, path: str | Path | Sequence[str | Path], *, window: WindowSpec = PRE_LIFT) -> None:
         paths = [path] if isinstance(path, str | Path) else list(path)
         files = [f for p in paths for f in dataset_files(p)]
-        self.window = int(round(window_s * RATE_HZ))
-        if self.window < 1:
-            raise ValueError(f"window_s={window_s}: need at least one sample at {RATE_HZ:g} Hz")
-        self.start_event = start_event
+        self.window = window
+        self.rate_hz: float | None = None
+        self._rate_file: Path | None = None
         rows: dict[str, list[Any]] = defaultdict(list)
         self.episode_ids: list[str] = []
         self.objects: list[str] = []
         for f in files:
             self._load(f, rows)
         n = len(rows["success"])
-        if n == 0:
+        if n == 0 or self.rate_hz is None:
             raise RecordError(f"{', '.join(str(p) for p in paths)}: no grasp interactions with haptics")
-        self.haptics = np.stack(rows["haptics"]).astype(np.float32)
-        self.controls = np.stack(rows["controls"]).astype(np.float32)
-        self.lengths = np.asarray(rows["lengths"], np.int64)
-        self.success = np.asarray(rows["success"], np.float32)
-        self.pose = np.asarray(rows["pose"], np.float32)
-        self.adjustment = np.asarray(rows["adjustment"], np.float32)
-        self.material = np.asarray(rows["material"], np.int64)
-        self.mode = np.asarray(rows["mode"], np.int64)
-        self.previous = np.asarray(rows["previous"], np.int64)
-        self.episode = np.asarray(rows["episode"], np.int64)
+        self.steps = window.steps(self.rate_hz)
+        """The windows' padded length in steps."""
+        haptics, controls, lengths = stack(rows["windows"])
+        self.haptics: np.ndarray = haptics
+        self.controls: np.ndarray = controls
+        self.lengths: np.ndarray = lengths
+        self.success: np.ndarray = np.asarray(rows["success"], np.float32)
+        self.pose: np.ndarray = np.asarray(rows["pose"], np.float32)
+        self.adjustment: np.ndarray = np.asarray(rows["adjustment"], np.float32)
+        self.material: np.ndarray = np.asarray(rows["material"], np.int64)
+        self.mode: np.ndarray = np.asarray(rows["mode"], np.int64)
+        self.previous: np.ndarray = np.asarray(rows["previous"], np.int64)
+        self.episode: np.ndarray = np.asarray(rows["episode"], np.int64)
+
+    def _rate(self, f: Path, where: str, ig: h5py.Group) -> float:
+        rate = interaction_rate(ig)
+        if rate is None:
+            raise RecordError(f"{f}: {where}: no rate_hz attribute and too few samples to infer the rate")
+        if self.rate_hz is None:
+            self.rate_hz, self._rate_file = rate, f
+        elif abs(rate - self.rate_hz) > RATE_TOLERANCE * self.rate_hz:
+            raise RecordError(f"{f}: {where}: sampled at {rate:g} Hz, {self._rate_file} at {self.rate_hz:g} Hz: "
+                              "one dataset needs one sample rate")
+        return self.rate_hz
 
     def _load(self, f: Path, rows: dict[str, list[Any]]) -> None:
         with open_record(f) as h:
@@ -211,26 +232,19 @@ class HapticDataset:
                     t = ig["t"][()]
                     if t.size == 0:
                         continue
-                    events = json.loads(ig.attrs["events"])
-                    t_start = float(events.get(self.start_event, 0.0))
-                    i0 = int(np.searchsorted(t, t_start - 0.5 / RATE_HZ))
-                    hap = ig["haptics"][i0:i0 + self.window]
-                    ctl = ig["controls"][i0:i0 + self.window]
-                    k = hap.shape[0]
-                    haptics = np.zeros((self.window, 12), np.float32)
-                    haptics[:k] = hap
-                    controls = np.zeros((self.window, 3 + 3), np.float32)
-                    mode_idx = int(ig.attrs["mode_index"])
-                    controls[:k, mode_idx] = 1.0
-                    controls[:k, 3:] = ctl[:, 1:4] / 255.0
-                    rows["haptics"].append(haptics)
-                    rows["controls"].append(controls)
-                    rows["lengths"].append(k)
+                    where = f"episode {eid} interaction {j}"
+                    rate = self._rate(f, where, ig)
+                    try:
+                        w = window_arrays(t, ig["haptics"][()], ig["controls"][()], json.loads(ig.attrs["events"]),
+                                          rate, self.window)
+                    except ValueError as e:
+                        raise RecordError(f"{f}: {where}: {e}") from e
+                    rows["windows"].append(w)
                     rows["success"].append(float(bool(ig.attrs["success"])))
                     rows["pose"].append(ig.attrs["pose"])
                     rows["adjustment"].append(ig.attrs["adjustment"])
                     rows["material"].append(mat)
-                    rows["mode"].append(mode_idx)
+                    rows["mode"].append(int(ig.attrs["mode_index"]))
                     here = len(rows["success"]) - 1
                     rows["previous"].append(prev if str(ig.attrs["kind"]) == "regrasp" else -1)
                     rows["episode"].append(ep_no)

@@ -45,6 +45,7 @@ import numpy as np
 
 import gws
 from gws.data.atomic import replacing
+from gws.models.window import rate_from_times
 
 FORMAT = "gws-episodes"
 SCHEMA_VERSION = 1
@@ -73,6 +74,9 @@ class InteractionEntry:
     frames: Mapping[str, Mapping[str, np.ndarray]] = field(default_factory=dict)
     object_pose: Sequence[float] | None = None
     """The object's true pose [x, y, z, yaw] when the interaction began (simulation; NaN when unknown)."""
+    rate_hz: float | None = None
+    """The sensors' sample rate (``robot.sensors.rate_hz``); None: inferred from ``t`` when written (NaN with
+    fewer than two samples)."""
 
 
 @dataclass
@@ -111,13 +115,29 @@ def _array(group: h5py.Group, name: str, data: np.ndarray) -> None:
         group.create_dataset(name, data=data, chunks=True, **_COMPRESS)
 
 
+def _rate_of(it: InteractionEntry) -> float:
+    if it.rate_hz is not None:
+        return float(it.rate_hz)
+    rate = rate_from_times(np.asarray(it.t))
+    return float("nan") if rate is None else rate
+
+
+def interaction_rate(group: h5py.Group) -> float | None:
+    """The sample rate of a recorded interaction: its ``rate_hz`` attribute, or for files written before
+    it (or without a finite one), the median step of its ``t``; None when neither says."""
+    rate = group.attrs.get("rate_hz")
+    if rate is not None and np.isfinite(rate) and float(rate) > 0:
+        return float(rate)
+    return rate_from_times(group["t"][()])
+
+
 def _write_interaction(group: h5py.Group, it: InteractionEntry) -> None:
     group.attrs.update({
         "kind": it.kind, "pose": _nan_or(it.pose, 4), "mode": it.mode, "mode_index": int(it.mode_index),
         "adjustment": _nan_or(it.adjustment, 4), "success": bool(it.success),
         "p_stable": np.nan if it.p_stable is None else float(it.p_stable),
         "events": json.dumps({k: float(v) for k, v in it.events.items()}),
-        "object_pose": _nan_or(it.object_pose, 4),
+        "object_pose": _nan_or(it.object_pose, 4), "rate_hz": _rate_of(it),
     })
     _array(group, "t", np.asarray(it.t, np.float64))
     _array(group, "haptics", np.asarray(it.haptics, np.float32).reshape(-1, 12))

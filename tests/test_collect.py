@@ -18,6 +18,7 @@ from gws.app.config import ConfigError, load_config
 from gws.data.dataset import HapticDataset, content_digest, summarize
 from gws.data.plan import CollectError, make_plan
 from gws.data.records import RecordError, open_record
+from gws.models.window import WindowSpec
 
 TINY = """
 collect:
@@ -122,7 +123,7 @@ def test_the_collection_holds_what_the_protocol_says(tiny_cfg, reference: Path) 
 def test_the_loader_gives_windows_labels_and_links(tiny_cfg, reference: Path) -> None:
     import torch
 
-    data = HapticDataset(reference, window_s=1.5)
+    data = HapticDataset(reference, window=WindowSpec(end=None, length_s=1.5, downsample=1))
     n = len(data)
     assert data.haptics.shape == (n, 150, 12) and data.controls.shape == (n, 150, 6)
     assert (data.lengths == 150).all()  # 1.8 s interactions, 1.5 s windows
@@ -147,7 +148,8 @@ def test_the_loader_gives_windows_labels_and_links(tiny_cfg, reference: Path) ->
     assert batch["haptics"].shape == (4, 150, 12) and batch["haptics"].dtype == torch.float32
     with pytest.raises(ValueError, match="not in the dataset"):
         data.split_by_object(["ghost"])
-    long = HapticDataset(reference, window_s=3.0)  # longer than an interaction: zero-padded, true lengths
+    # longer than an interaction: zero-padded, true lengths
+    long = HapticDataset(reference, window=WindowSpec(end=None, length_s=3.0, downsample=1))
     assert (long.lengths < 300).all() and (long.lengths > 150).all()
     i = 0
     assert (long.haptics[i, long.lengths[i]:] == 0).all() and (long.controls[i, long.lengths[i]:] == 0).all()

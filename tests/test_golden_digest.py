@@ -8,10 +8,13 @@ poses, adjustments, success labels, event times, RGB-D frames, camera intrinsics
 So a new digest means the collected content changed: behaviour (physics, policies, the order of draws
 from an episode's random stream, sensor noise), the record layout, or the platform (pybullet build,
 floating point, numpy's generators). It does not depend on the number of workers, the output folder or
-how the config is laid out. Explain a change before updating GOLDEN. (The content last changed at
-9522720: SimSession.begin_episode draws the sensor-noise seed from the episode's stream, which shifts every
-later draw of the episode; that commit also added the probes/finger array. The layering refactor after
-4b14f91 left every recorded value the same and took the config-derived plan_digest out of the digest.)
+how the config is laid out. Explain a change before updating GOLDEN. (The content last changed with issue
+12: every interaction records its sample rate, the ``rate_hz`` attribute (100.0 here); with that attribute
+deleted from the files the digest is the previous golden 16164ff6..., so no recorded value moved. Before
+that, at 9522720: SimSession.begin_episode draws the sensor-noise seed from the episode's stream, which
+shifts every later draw of the episode; that commit also added the probes/finger array. The layering
+refactor after 4b14f91 left every recorded value the same and took the config-derived plan_digest out of
+the digest.)
 
 The plan: seed 0; Set 1: metal-cylinder and plush-roll, 2 initial grasps each, 1 re-grasp each; Set 2:
 glass-vial, 2 initial grasps, 2 re-grasps each: 6 episodes, 14 interactions (a few seconds on one core).
@@ -29,9 +32,10 @@ from pathlib import Path
 
 import pytest
 
-GOLDEN = "16164ff6955c6393c85aa652856cea4d"
+GOLDEN = "a9747adc94f074a8ec2a55b00aead206"
 """gws-data's content digest of PLAN (pybullet 3.2.7, numpy 2.4, h5py 3.16, x86-64 Linux); the same values
-as 4b14f91 collected (whose digest, c81492f5..., still hashed plan_digest)."""
+as 4b14f91 collected (whose digest, c81492f5..., still hashed plan_digest), plus each interaction's
+``rate_hz`` attribute (issue 12; without it, 16164ff6955c6393c85aa652856cea4d)."""
 GOLDEN_PLAN = "ffed414518b60a6b"
 """The same run's plan digest (manifest.json): the config, seed and plan alone, no simulation. Only named in
 the failure message: when it moved too, a config key or default that shapes the data changed."""

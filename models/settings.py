@@ -1,0 +1,54 @@
+"""The learned models' configuration, free of torch (so that loading config.yaml does not import it): the
+``features:`` section (:class:`AutoencoderConfig`) and the ``policy.encoder: {type: autoencoder}`` options
+(:class:`AutoencoderEncoderOptions`, built by :func:`gws.models.encoder.build_autoencoder_encoder`)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, ClassVar
+
+from gws.config import spec
+from gws.models.window import N_CONTROLS, N_HAPTICS, PRE_LIFT, WindowSpec
+
+
+@dataclass(frozen=True)
+class AutoencoderConfig:
+    """The conditional auto-encoder and its training (the ``features:`` section of config.yaml)."""
+
+    window: WindowSpec = PRE_LIFT
+    """The window the features are computed over (:data:`~gws.models.window.PRE_LIFT`: approach to lift)."""
+    hidden: int = spec(64, lo=4, hi=1024, doc="LSTM units of M_ENC and M_DEC")
+    latent: int = spec(32, lo=1, hi=512, doc="size of H")
+    layers: int = spec(1, lo=1, hi=4, doc="stacked LSTM layers of M_ENC and of M_DEC")
+    epochs: int = spec(50, lo=1, hi=10_000, doc="passes over the training split")
+    batch: int = spec(64, lo=1, hi=4096, doc="windows per gradient step")
+    lr: float = spec(2e-3, lo=1e-7, hi=1.0, doc="Adam learning rate (the paper's 1e-5 suits its scale, not ours)")
+    grad_clip: float = spec(1.0, lo=0.0, hi=1000.0, doc="clip of the gradient norm (0: none)")
+    seed: int = spec(0, lo=0, hi=2**31 - 1, doc="initial weights and batch order")
+    held_out: float = spec(0.1, lo=0.0, hi=0.9, doc="fraction of the episodes held out (the paper: 10 %)")
+    threads: int = spec(1, lo=1, hi=256, doc="torch CPU threads (fixed, so that training is deterministic)")
+
+    def architecture(self) -> dict[str, Any]:
+        """What a checkpoint's weights depend on: the window, the channels and the sizes."""
+        return {"window": asdict(self.window), "haptic_channels": N_HAPTICS, "control_channels": N_CONTROLS,
+                "hidden": int(self.hidden), "latent": int(self.latent), "layers": int(self.layers)}
+
+    def identity(self) -> dict[str, Any]:
+        """What must match for a training run to continue another: everything but the number of epochs and
+        the threads."""
+        d = asdict(self)
+        d.pop("epochs")
+        d.pop("threads")
+        return d
+
+
+@dataclass(frozen=True)
+class AutoencoderEncoderOptions:
+    """``policy.encoder: {type: autoencoder, checkpoint: DIR}``: H from the encoder of a ``gws-train features``
+    checkpoint. The checkpoint must fit the configuration: its window and sizes those of ``features:``, its
+    sample rate that of ``sensors:``; it is loaded (and checked) when the tree is built, before the robot
+    moves."""
+
+    BACKEND: ClassVar[str] = "gws.models.encoder:build_autoencoder_encoder"
+    checkpoint: str = spec(doc="the checkpoint folder gws-train features --out wrote")
+    type: str = "autoencoder"

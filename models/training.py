@@ -1,0 +1,239 @@
+"""Training the conditional auto-encoder: seeded, deterministic on the CPU, resumable from its last checkpoint.
+
+:func:`train_autoencoder` takes the windows as numpy arrays (the app layer loads the dataset and computes its
+content digest) and a checkpoint folder. After every epoch it saves the weights, the optimizer's state and
+the history there (:mod:`gws.models.checkpoint`), so a run that is killed continues, when started again with
+the same configuration and data, from the last finished epoch, and ends with the same weights, bit for bit,
+as one that never stopped: the initial weights come from ``seed``, each epoch's batch order from
+``(seed, epoch)`` alone, torch runs with deterministic algorithms on a fixed number of threads, and Adam's
+moments are saved. A folder that holds another configuration's or another dataset's checkpoint is refused.
+
+Per epoch: the training loss (normalised MSE), the training reconstruction error (the running value over
+the epoch's batches, each measured before its own update) and the held-out one (after the epoch), both in
+newtons (:class:`~gws.models.autoencoder.ReconstructionError`). At the end, both errors again over the
+whole splits with the final weights: the checkpoint's ``metrics``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from gws.models.autoencoder import (
+    AutoencoderConfig,
+    ConditionalAutoencoder,
+    ErrorAccumulator,
+    ReconstructionError,
+    normalisation,
+    reconstruction_error,
+    valid_mask,
+)
+from gws.models.checkpoint import META, WEIGHTS, CheckpointError, State, load_checkpoint, save_checkpoint
+from gws.models.window import N_HAPTICS
+
+KIND = "conditional_autoencoder"
+MODEL_PREFIX = "model."
+OPTIMIZER_PREFIX = "optimizer."
+
+
+@dataclass
+class EpochResult:
+    epoch: int
+    """1-based."""
+    loss: float
+    train: ReconstructionError
+    held_out: ReconstructionError | None
+    seconds: float
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"epoch": self.epoch, "loss": self.loss, "train": self.train.as_dict(),
+                "held_out": None if self.held_out is None else self.held_out.as_dict(), "seconds": self.seconds}
+
+
+@dataclass
+class TrainingData:
+    """The windows (N, L, 12) / (N, L, 6) / (N,) of a dataset, its train / held-out indices, and what the
+    checkpoint records of it (content digest, sample rate, where it came from)."""
+
+    haptics: np.ndarray
+    controls: np.ndarray
+    lengths: np.ndarray
+    train: np.ndarray
+    held_out: np.ndarray
+    digest: str
+    rate_hz: float
+    source: str = ""
+
+
+def configure_torch(threads: int) -> None:
+    """Deterministic CPU torch on ``threads`` threads (process-wide)."""
+    torch.set_num_threads(int(threads))
+    torch.use_deterministic_algorithms(True)
+
+
+def _identity_problem(meta: dict[str, Any], cfg: AutoencoderConfig, data: TrainingData) -> str | None:
+    if meta.get("kind") != KIND:
+        return f"holds a {meta.get('kind')!r} checkpoint, not a {KIND}"
+    theirs = meta.get("training", {}).get("identity", {})
+    for key, ours in cfg.identity().items():
+        if theirs.get(key) != _plain(ours):
+            return f"was trained with features.{key} = {theirs.get(key)!r}, this run has {_plain(ours)!r}"
+    digest = meta.get("dataset", {}).get("digest")
+    if digest != data.digest:
+        return f"was trained on the dataset with content digest {digest}, this one's is {data.digest}"
+    return None
+
+
+def _plain(value: Any) -> Any:
+    import json
+
+    return json.loads(json.dumps(value))
+
+
+def resume_state(out_dir: Path, cfg: AutoencoderConfig, data: TrainingData) -> tuple[State, dict[str, Any]] | None:
+    """The checkpoint in ``out_dir`` to continue from (None: start afresh); raises CheckpointError when it
+    belongs to another configuration or dataset, or the folder holds something else."""
+    if not (out_dir / WEIGHTS).exists():
+        if out_dir.exists() and not out_dir.is_dir():
+            raise CheckpointError(f"{out_dir}: is a file: expected a checkpoint folder (new, empty, or gws-train's)")
+        return None
+    state, meta = load_checkpoint(out_dir, repair=True)  # a kill between its two files: the weights' copy
+    problem = _identity_problem(meta, cfg, data)
+    if problem:
+        raise CheckpointError(f"{out_dir / META}: this checkpoint folder {problem}: expected the same "
+                              "configuration and dataset to continue (or use another --out)")
+    return state, meta
+
+
+def train_autoencoder(cfg: AutoencoderConfig, data: TrainingData, out_dir: str | Path, *,
+                      on_batch: Callable[[int, int, int, float], None] | None = None,
+                      on_epoch: Callable[[EpochResult, dict[str, Any]], None] | None = None) -> dict[str, Any]:
+    """Trains (or continues training) the auto-encoder into ``out_dir``; returns the final metadata.
+
+    ``on_batch(epoch, batch, n_batches, loss)`` after every step, ``on_epoch(result, meta)`` after every epoch's
+    checkpoint is written."""
+    out_dir = Path(out_dir)
+    if len(data.train) == 0:
+        raise ValueError("no training windows: the split left every episode out")
+    configure_torch(cfg.threads)
+    resumed = resume_state(out_dir, cfg, data)
+    torch.manual_seed(int(cfg.seed))
+    model = ConditionalAutoencoder.from_config(cfg)
+    optim = torch.optim.Adam(model.parameters(), lr=float(cfg.lr))
+    haptics = torch.from_numpy(np.ascontiguousarray(data.haptics, np.float32))
+    controls = torch.from_numpy(np.ascontiguousarray(data.controls, np.float32))
+    lengths = torch.from_numpy(np.asarray(data.lengths, np.int64))
+    train_idx = torch.from_numpy(np.asarray(data.train, np.int64))
+    history: list[dict[str, Any]] = []
+    start_epoch, spent = 0, 0.0
+    if resumed is None:
+        mean, std = normalisation(data.haptics[data.train], data.lengths[data.train])
+        model.set_normalisation(mean, std)
+    else:
+        state, meta = resumed
+        _load_training_state(model, optim, state, out_dir)
+        history = list(meta.get("history", []))
+        start_epoch = int(meta.get("epoch", 0))
+        spent = float(meta.get("training_seconds", 0.0))
+    meta = _meta(cfg, data, history, start_epoch, spent)
+    n_batches = -(-len(train_idx) // int(cfg.batch))
+    for epoch in range(start_epoch, int(cfg.epochs)):
+        t0 = time.perf_counter()
+        model.train()
+        order = train_idx[torch.randperm(len(train_idx), generator=torch.Generator().manual_seed(
+            int(cfg.seed) * 1_000_003 + epoch))]
+        acc, loss_sum, entries = ErrorAccumulator(), 0.0, 0.0
+        for b in range(n_batches):
+            idx = order[b * int(cfg.batch):(b + 1) * int(cfg.batch)]
+            h, c, n = haptics[idx], controls[idx], lengths[idx]
+            recon, _ = model(h, c, n)
+            mask = valid_mask(n, h.shape[1]).unsqueeze(-1)
+            count = (mask.sum() * N_HAPTICS).clamp_min(1.0)
+            loss = (((recon - model.normalise(h)) ** 2) * mask).sum() / count
+            optim.zero_grad(set_to_none=True)
+            loss.backward()
+            if cfg.grad_clip > 0:
+                torch.nn.utils.clip_grad_norm_(model.parameters(), float(cfg.grad_clip))
+            optim.step()
+            with torch.no_grad():
+                acc.add(recon.detach() * model.std + model.mean, h, n)
+            value = loss.item()
+            loss_sum += value * float(count)
+            entries += float(count)
+            if on_batch is not None:
+                on_batch(epoch + 1, b + 1, n_batches, value)
+        held = (reconstruction_error(model, data.haptics[data.held_out], data.controls[data.held_out],
+                                     data.lengths[data.held_out]) if len(data.held_out) else None)
+        seconds = time.perf_counter() - t0
+        result = EpochResult(epoch + 1, loss_sum / max(entries, 1.0), acc.result(), held, seconds)
+        history.append(result.as_dict())
+        spent += seconds
+        meta = _meta(cfg, data, history, epoch + 1, spent)
+        if epoch + 1 == int(cfg.epochs):
+            meta["metrics"] = _final_metrics(model, data)
+        save_checkpoint(out_dir, _training_state(model, optim), meta)
+        if on_epoch is not None:
+            on_epoch(result, meta)
+    if "metrics" not in meta:  # already complete when started: the saved metadata stands
+        meta = load_checkpoint(out_dir)[1] if (out_dir / META).exists() else meta
+    return meta
+
+
+def _final_metrics(model: ConditionalAutoencoder, data: TrainingData) -> dict[str, Any]:
+    train = reconstruction_error(model, data.haptics[data.train], data.controls[data.train], data.lengths[data.train])
+    out: dict[str, Any] = {"train": train.as_dict(), "held_out": None}
+    if len(data.held_out):
+        out["held_out"] = reconstruction_error(model, data.haptics[data.held_out], data.controls[data.held_out],
+                                               data.lengths[data.held_out]).as_dict()
+    return out
+
+
+def _meta(cfg: AutoencoderConfig, data: TrainingData, history: list[dict[str, Any]], epoch: int,
+          spent: float) -> dict[str, Any]:
+    return {
+        "kind": KIND,
+        "config": asdict(cfg),
+        "architecture": cfg.architecture(),
+        "rate_hz": float(data.rate_hz),
+        "steps": int(data.haptics.shape[1]),
+        "training": {"identity": cfg.identity(), "complete": epoch >= int(cfg.epochs)},
+        "dataset": {"digest": data.digest, "source": data.source, "windows": int(len(data.lengths)),
+                    "train": int(len(data.train)), "held_out": int(len(data.held_out))},
+        "epoch": int(epoch),
+        "history": history,
+        "training_seconds": float(spent),
+    }
+
+
+def _training_state(model: ConditionalAutoencoder, optim: torch.optim.Optimizer) -> dict[str, torch.Tensor]:
+    state = {MODEL_PREFIX + k: v for k, v in model.state_dict().items()}
+    params = list(model.parameters())
+    for i, p in enumerate(params):
+        for k, v in optim.state.get(p, {}).items():
+            state[f"{OPTIMIZER_PREFIX}{i}.{k}"] = torch.as_tensor(v).clone()
+    return state
+
+
+def model_state(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The model's own tensors of a training checkpoint's state (the optimizer's left out)."""
+    return {k[len(MODEL_PREFIX):]: v for k, v in state.items() if k.startswith(MODEL_PREFIX)}
+
+
+def _load_training_state(model: ConditionalAutoencoder, optim: torch.optim.Optimizer,
+                         state: dict[str, torch.Tensor], out_dir: Path) -> None:
+    try:
+        model.load_state_dict(model_state(state), strict=True)
+    except RuntimeError as e:
+        first = str(e).strip().splitlines()
+        raise CheckpointError(f"{out_dir / WEIGHTS}: does not fit the model: {' '.join(first[:2])}") from None
+    params = list(model.parameters())
+    for i, p in enumerate(params):
+        entries = {k.split(".", 2)[2]: v for k, v in state.items() if k.startswith(f"{OPTIMIZER_PREFIX}{i}.")}
+        if entries:
+            optim.state[p] = {k: v.clone() for k, v in entries.items()}

@@ -1,0 +1,257 @@
+"""gws-eval perception and the test-object collection preset: the splits, both tables on synthetic data of
+known structure, bad input, the command end to end on tiny record files with a tiny auto-encoder, and
+``gws-collect --protocol test``'s plan."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gws.app.eval import FEATURES, Part, Settings, episode_split, evaluate, main, markdown, object_folds
+from gws.models.window import PRE_LIFT, WITH_LIFT
+
+FAST = Settings(deep={"hidden": (64, 64, 32, 32, 16), "epochs": 40, "dropout": 0.0},
+                sparse={"atoms": 6, "max_frames": 2000, "iterations": 20},
+                bootstrap=100, object_folds=2, figures=False)
+
+
+class MeanEncoder:
+    """A stand-in for the auto-encoder: each channel's mean over the valid steps as H."""
+
+    def __init__(self, window=PRE_LIFT) -> None:  # noqa: ANN001
+        self.window = window
+
+    def encode_batch(self, h: np.ndarray, c: np.ndarray, n: np.ndarray) -> np.ndarray:
+        valid = (np.arange(h.shape[1])[None] < n[:, None])[:, :, None]
+        return ((h * valid).sum(axis=1) / n[:, None]).astype(np.float32)
+
+    def reconstruct_batch(self, h: np.ndarray, c: np.ndarray, n: np.ndarray) -> np.ndarray:
+        valid = (np.arange(h.shape[1])[None] < n[:, None])[:, :, None]
+        return np.broadcast_to(self.encode_batch(h, c, n)[:, None, :], h.shape) * valid
+
+
+def synthetic(objects: int, per_object: int, seed: int, steps: int = 40, prefix: str = "obj") -> Part:
+    """Every finger touches at step 10; the material (object index mod 4) adds a tangential force on one of
+    four channels (linearly separable one-vs-rest), success one on finger B's Fx; the rest is noise. Two
+    interactions per episode."""
+    rng = np.random.default_rng(seed)
+    rows: dict[str, list] = {k: [] for k in ("h", "c", "n", "s", "m", "e", "o")}
+    for o in range(objects):
+        mat = o % 4
+        for k in range(per_object):
+            ok = int(rng.random() < 0.6)
+            n = int(rng.integers(steps - 5, steps + 1))
+            h = rng.normal(0.2, 0.1, (steps, 12)).astype(np.float32)
+            c = np.zeros((steps, 6), np.float32)
+            c[:, 1] = 1.0
+            for f in range(3):
+                h[10:n, 4 * f] += 4.0
+            h[10:n, (2, 3, 6, 7)[mat]] += 3.0
+            h[10:n, 5] += 3.0 * ok
+            c[:n, 3:6] = np.clip((np.arange(n) - 5) / 15, 0, 1)[:, None] * 0.6
+            h[n:], c[n:] = 0.0, 0.0
+            for key, v in zip("hcnsmeo", (h, c, n, ok, mat, 1000 * o + k // 2, f"{prefix}{o}"), strict=True):
+                rows[key].append(v)
+    return Part(np.stack(rows["h"]), np.stack(rows["c"]), np.asarray(rows["n"]), np.asarray(rows["s"]),
+                np.asarray(rows["m"]), np.asarray(rows["e"]), np.asarray(rows["o"]), rate_hz=50.0,
+                source=f"synthetic-{seed}")
+
+
+def test_the_episode_split_keeps_episodes_whole() -> None:
+    episode = np.repeat(np.arange(50), 2)
+    tr, te = episode_split(episode, 0.8, seed=0)
+    assert set(episode[tr]).isdisjoint(episode[te]) and len(set(episode[te])) == 10 and len(tr) + len(te) == 100
+
+
+def test_object_folds_hold_each_object_once_and_spread_each_material() -> None:
+    objects = np.repeat([f"o{i}" for i in range(12)], 3)
+    material = np.repeat(np.arange(12) % 3, 3)  # 4 objects of each of 3 materials
+    folds = object_folds(objects, material, 4, seed=0)
+    for o in np.unique(objects):
+        assert len(set(folds[objects == o])) == 1
+    for m in range(3):
+        assert sorted(set(folds[material == m])) == [0, 1, 2, 3]  # one object of each material per fold
+
+
+@pytest.fixture(scope="module")
+def report() -> dict:
+    train, test = synthetic(8, 12, seed=0), synthetic(4, 10, seed=1, prefix="test")
+    return evaluate(train, test, train, test, MeanEncoder(), None, FAST)
+
+
+def test_both_tables_hold_every_cell_with_intervals(report: dict) -> None:
+    m, s = report["material"], report["stability"]
+    for fname in FEATURES:
+        for cname in ("deep", "svm"):
+            for cell in (m[fname], m[fname]["held_out_objects"], s[fname]):
+                lo, hi = cell[f"{cname}_ci"]
+                assert 0.0 <= lo <= cell[cname] <= hi <= 100.0
+        assert m[fname]["paper"] and s[fname]["paper"]
+    assert m["n"] + m["n_train"] == 96 and m["held_out_objects_n"] == 96 and s["n"] == 40
+    test_success = synthetic(4, 10, seed=1).success.mean()
+    assert s["majority_rate"] == pytest.approx(100 * max(test_success, 1 - test_success), abs=0.01)
+    assert "skipped" in s["autoencoder"]["with_lift"] and "deep" in s["hand_crafted"]["with_lift"]
+    assert m["absent_classes"] == ["wood", "glass", "ceramic"]
+    json.dumps(report)  # plain JSON
+
+
+def test_features_that_carry_the_labels_score_high(report: dict) -> None:
+    m, s = report["material"], report["stability"]
+    # one tangential channel is the material, finger B's Fx the outcome: H (the means) holds both
+    for cname in ("deep", "svm"):
+        assert m["autoencoder"][cname] >= 90.0
+        assert m["autoencoder"]["held_out_objects"][cname] >= 90.0
+        assert s["autoencoder"][cname] >= 90.0
+        assert s["hand_crafted"][cname] >= 90.0  # the equilibrium forces hold both too
+    assert s["majority_rate"] < 80.0
+
+
+def test_the_markdown_report_has_the_papers_layout(report: dict) -> None:
+    report = {**report, "timings_s": {"total": 1.0}}
+    text = markdown(report)
+    assert "| Auto-encoder (ours) | 42.86 |" in text and "| Hand crafted (Spiers et al. 2016) | 82.54 |" in text
+    assert "with lift (detection)" in text and "Majority class" in text
+    assert "Wilson" in text and "bootstrap" in text
+    assert "With lift, not computed: Auto-encoder (ours): no auto-encoder checkpoint" in text
+
+
+# --- the command end to end --------------------------------------------------------------------------------
+def _write_dataset(folder: Path, objects: list[tuple[str, str]], episodes: int, seed: int) -> Path:
+    """Record files of grasp interactions with the collection's events and channels (100 Hz)."""
+    from gws.data.records import EpisodeEntry, InteractionEntry, write_episodes
+
+    rng = np.random.default_rng(seed)
+    folder.mkdir(parents=True)
+    level = {"metal": 8.0, "hard_plastic": 5.0, "stuffed_fabric": 2.0}
+    for name, material in objects:
+        eps = []
+        for e in range(episodes):
+            its = []
+            for kind in ("initial", "regrasp"):
+                ok = bool(rng.random() < 0.5)
+                t = np.arange(330) / 100.0
+                h = rng.normal(0.2, 0.1, (330, 12)).astype(np.float32)
+                h[60:180, [0, 4, 8]] += level[material]
+                h[60:180, 5] += 3.0 * ok
+                h[180:, [0, 4, 8]] += level[material] * ok
+                ctl = np.zeros((330, 4), np.float32)
+                ctl[:, 0] = 1
+                ctl[:, 1:] = np.clip((np.arange(330) - 31) / 50, 0, 1)[:, None] * 150
+                events = {"approach": 0.0, "close": 0.31, "lift": 1.81, "hold": 2.82, "end": 3.3}
+                its.append(InteractionEntry(kind=kind, pose=[0, 0, 0.1, 0], mode="basic", mode_index=1, t=t,
+                                            haptics=h, controls=ctl, success=ok, events=events,
+                                            adjustment=None if kind == "initial" else [0.01, 0, 0, 0.1]))
+            eps.append(EpisodeEntry(id=f"set1-{name}-{e:03d}", seed=e, outcome="collected", success=its[-1].success,
+                                    interactions=its, object_name=name, object_material=material, collection="set1"))
+        write_episodes(folder / f"set1-{name}.h5", eps)
+    return folder
+
+
+@pytest.fixture(scope="session")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Tiny train and test datasets and a 2-epoch auto-encoder checkpoint of each window."""
+    train_mod = pytest.importorskip("gws.app.train", reason="gws-train features (helper A) is not there yet")
+    root = tmp_path_factory.mktemp("eval")
+    mats = ["metal", "hard_plastic", "stuffed_fabric"]
+    data = _write_dataset(root / "train", [(f"t{i}", mats[i % 3]) for i in range(6)], episodes=5, seed=0)
+    test = _write_dataset(root / "test", [(f"x{i}", mats[i % 3]) for i in range(3)], episodes=4, seed=1)
+    cfg = root / "tiny.yaml"
+    cfg.write_text("features: {hidden: 8, latent: 4, epochs: 2, batch: 16}\n")
+    cfg_with = root / "with.yaml"
+    cfg_with.write_text("features: {hidden: 8, latent: 4, epochs: 2, batch: 16, window: {end: null, length_s: 3.0}}\n")
+    ckpt, ckpt_with = root / "ae", root / "ae_with"
+    assert train_mod.main(["features", "--data", str(data), "--out", str(ckpt), "--config", str(cfg), "--plain",
+                          "--threads", "1"]) == 0
+    assert train_mod.main(["features", "--data", str(data), "--out", str(ckpt_with), "--config", str(cfg_with),
+                           "--plain", "--threads", "1"]) == 0
+    return {"root": root, "data": data, "test": test, "ckpt": ckpt, "ckpt_with": ckpt_with}
+
+
+def _fast_args(tiny: dict[str, Path], name: str) -> list[str]:
+    out = tiny["root"] / name
+    return ["perception", "--data", str(tiny["data"]), "--test-data", str(tiny["test"]), "--features",
+            str(tiny["ckpt"]), "--report", str(out / "report.json"), "--out", str(out / "REPORT.md"),
+            "--epochs", "5", "--bootstrap", "50", "--object-folds", "3", "--embedding", "pca", "--plain"]
+
+
+def test_gws_eval_perception_end_to_end(tiny: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    args = _fast_args(tiny, "run") + ["--features-with-lift", str(tiny["ckpt_with"])]
+    assert main(args) == 0
+    out = tiny["root"] / "run"
+    rep = json.loads((out / "report.json").read_text())
+    for task in ("material", "stability"):
+        for fname in FEATURES:
+            assert {"deep", "svm", "deep_ci", "svm_ci", "n"} <= set(rep[task][fname])
+    assert rep["stability"]["n"] == 3 * 4 * 2 and rep["stability"]["majority_rate"] >= 50.0
+    assert "deep" in rep["stability"]["autoencoder"]["with_lift"]  # the second checkpoint fed that column
+    assert rep["with_lift_window"] == WITH_LIFT.describe()
+    for png in ("material_confusion.png", "features_embedding.png", "reconstruction.png"):
+        assert (out / png).stat().st_size > 1000
+    assert rep["reconstruction"]["test"]["l2_n"] > 0
+    text = (out / "REPORT.md").read_text()
+    assert "| Auto-encoder (ours) | 85.92 |" in text
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    common = ["--report", str(tmp_path / "r.json"), "--out", str(tmp_path / "R.md")]
+    assert main(["perception", "--data", str(tmp_path), "--test-data", str(tmp_path), "--features",
+                 str(tmp_path / "nothing"), *common]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"gws-eval: {tmp_path / 'nothing'}: no such checkpoint folder"
+    assert not (tmp_path / "R.md").exists()
+
+
+def test_a_missing_dataset_is_one_line_and_exit_2(tiny: dict[str, Path], tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["perception", "--data", str(tmp_path / "none"), "--test-data", str(tiny["test"]), "--features",
+            str(tiny["ckpt"]), "--out", str(tmp_path / "R.md")]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("gws-eval: ") and "none" in err[0]
+
+
+# --- gws-collect --protocol test -------------------------------------------------------------------------
+def test_the_test_protocol_plans_about_29_grasps_of_each_test_object() -> None:
+    from gws.app.collect import config_files, parse_args
+    from gws.app.config import load_config
+    from gws.data.plan import make_plan
+    from gws.sim_backend.objects import load_object_set, reserved_random_urdf
+
+    cfg = load_config(config_files(parse_args(["--out", "x", "--protocol", "test"])))
+    plan = make_plan(cfg, cfg.sim.seed)
+    per_object = Counter()
+    for shard in plan:
+        per_object[shard.object_name] += shard.interactions
+        assert shard.collection == "set1" and all(e.regrasps == 1 for e in shard.episodes)
+    test_set = load_object_set("test.yaml").objects
+    assert sorted(per_object) == sorted(o.name for o in test_set) and len(per_object) == 20
+    assert all(28 <= n <= 30 for n in per_object.values())
+    assert 560 <= sum(per_object.values()) <= 600  # the paper: 580 trials
+    assert not any(o.urdf and reserved_random_urdf(o.urdf) is not None for o in test_set)
+    train_names = {o.name for o in load_object_set("train.yaml").objects}
+    assert train_names.isdisjoint(per_object)
+
+
+def test_a_config_is_laid_over_the_protocol(tmp_path: Path) -> None:
+    from gws.app.collect import config_files, parse_args
+    from gws.app.config import load_config
+    from gws.data.plan import make_plan
+
+    mine = tmp_path / "mine.yaml"
+    mine.write_text("collect: {set1: {grasps: [1, 1], only: [mug, duck]}}\n")
+    cfg = load_config(config_files(parse_args(["--out", "x", "--protocol", "test", "--config", str(mine)])))
+    plan = make_plan(cfg, 0)
+    assert sorted(s.object_name for s in plan) == ["duck", "mug"] and sum(s.interactions for s in plan) == 4
+
+
+def test_an_unknown_protocol_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
+    from gws.app.collect import main as collect_main
+
+    with pytest.raises(SystemExit) as e:
+        collect_main(["--out", "x", "--protocol", "nope"])
+    assert e.value.code == 2 and "--protocol nope: expected one of test" in capsys.readouterr().err
