@@ -85,6 +85,17 @@ scan:
   push_alarm: 2.0           # N: that sum's touch level (0 = off): a 0.2 N push felt in 0.18 s (bench/)
   target_spread: 0.03       # m: after the n_scans lines, scan on (most informative line) while the belief is wider
   max_scans: 14             # lines of one localization at most, those extra ones included
+  # the planner's finer knobs (rarely changed)
+  probe_finger: A           # the finger whose fingertip is the probe point
+  probe_radius: 0.008       # m, fingertip radius of the info_gain predictive model
+  alternate: true           # fixed pattern: every other line reversed, so contacts come from both sides
+  candidate_angles_deg: [0.0, 45.0, 90.0, 135.0]  # info_gain: directions of the candidate lines (both senses)
+  candidate_offsets: 21     # info_gain: parallel lines per direction
+  bin_size: 0.02            # info_gain: m, resolution of the predicted first contact
+  max_eval_particles: 2000  # info_gain: the belief is subsampled to at most this
+  length_cost: 0.0          # info_gain: nats per metre of line (0 = information only)
+  min_line_length: 0.05     # m: shorter candidate lines are dropped
+  allow_repeats: false      # info_gain: may a localization scan the same line twice
 
 policy:                     # the decision makers, each a type (the paper's baselines until learned models are configured)
   initial: {type: random}   # the initial grasp around the location estimate

@@ -23,8 +23,10 @@ Its episode and shard seeds are those of the same objects' first episodes in the
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import platform
 import subprocess
 import sys
 import tomllib
@@ -32,10 +34,17 @@ from pathlib import Path
 
 import pytest
 
-GOLDEN = "a9747adc94f074a8ec2a55b00aead206"
-"""gws-data's content digest of PLAN (pybullet 3.2.7, numpy 2.4, h5py 3.16, x86-64 Linux); the same values
-as 4b14f91 collected (whose digest, c81492f5..., still hashed plan_digest), plus each interaction's
-``rate_hz`` attribute (issue 12; without it, 16164ff6955c6393c85aa652856cea4d)."""
+GOLDEN = {"x86_64 X86_V4 cpu f84b97a458c3 numpy 2.4 pybullet 3.2.7": "a9747adc94f074a8ec2a55b00aead206"}
+"""gws-data's content digest of PLAN per platform (:func:`platform_key`). The same values as 4b14f91
+collected (whose digest, c81492f5..., still hashed plan_digest), plus each interaction's ``rate_hz``
+attribute (issue 12; without it, 16164ff6955c6393c85aa652856cea4d).
+
+The digest is bit-exact, and bits differ between machines: 4b14f91 collects the default dataset as
+a9274ddb... on this project's development machines and as 44d336da... on another one (the same counts to
+a few interactions): the last bits of floating point differ with the CPU (numpy, for one, picks its SIMD
+kernels by the CPU's features), and the physics carries them into outcomes. So the golden digest is held
+per platform, down to the CPU's model and flags: on one that has none, the test checks the plan's size and
+skips, saying the digest and counts to add."""
 GOLDEN_PLAN = "ffed414518b60a6b"
 """The same run's plan digest (manifest.json): the config, seed and plan alone, no simulation. Only named in
 the failure message: when it moved too, a config key or default that shapes the data changed."""
@@ -56,6 +65,34 @@ collect:
 """
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def platform_key() -> str:
+    """The platform the bits depend on: machine, numpy's highest CPU feature level, the CPU's model and flags
+    (:func:`cpu_fingerprint`), numpy and pybullet."""
+    from importlib.metadata import version
+
+    import numpy as np
+    import pybullet  # noqa: F401 - its version is the wheel's
+
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__ as features
+    except ImportError:  # another numpy layout
+        features = {}
+    levels = [k for k in ("X86_V4", "X86_V3", "X86_V2", "ASIMD", "NEON") if features.get(k)]
+    numpy_minor = ".".join(np.__version__.split(".")[:2])
+    level = levels[0] if levels else "baseline"
+    return f"{platform.machine()} {level} cpu {cpu_fingerprint()} numpy {numpy_minor} pybullet {version('pybullet')}"
+
+
+def cpu_fingerprint() -> str:
+    """A short hash of the CPU's model name and flags (Linux), or ``unknown``."""
+    try:
+        info = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return "unknown"
+    lines = [ln for ln in info.splitlines() if ln.startswith(("model name", "flags"))][:2]
+    return hashlib.sha256("\n".join(lines).encode()).hexdigest()[:12]
 DEFAULT_SCRIPTS = {"gws-collect": "gws.app.collect:main", "gws-data": "gws.app.data_cli:main"}
 
 
@@ -87,13 +124,19 @@ def test_small_plan_collects_the_golden_digest(tmp_path: Path) -> None:
     d = json.loads(summary.read_text())
     counts = {"episodes": d["episodes"], "interactions": d["interactions"],
               **{k: (r["interactions"], r["successes"]) for k, r in d["by_kind"].items()}}
+    assert (counts["episodes"], counts["interactions"]) == (6, 14), "the plan's size changed"
+    key = platform_key()
+    golden = GOLDEN.get(key)
+    if golden is None:
+        pytest.skip(f"no golden digest for platform {key!r}: this one collected "
+                    f"{d['content_digest']} with counts {counts}; add it to GOLDEN once checked")
     assert counts == GOLDEN_COUNTS, "the small plan's counts or outcomes changed: behaviour changed"
     try:
         plan_digest = json.loads((out / "manifest.json").read_text()).get("plan_digest")
     except (OSError, ValueError):
         plan_digest = None
-    assert d["content_digest"] == GOLDEN, (
-        f"content digest {d['content_digest']}, golden {GOLDEN}: the collected content changed (behaviour, "
+    assert d["content_digest"] == golden, (
+        f"content digest {d['content_digest']}, golden {golden} ({key}): the collected content changed (behaviour, "
         "random-stream use, record layout, a config key or default) or the platform did (pybullet, numpy, CPU); "
         f"plan digest {plan_digest}, golden {GOLDEN_PLAN}"
         + (" (the config or plan changed)" if plan_digest != GOLDEN_PLAN else " (same config and plan)"))
