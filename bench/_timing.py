@@ -1,4 +1,4 @@
-"""What the simulation benchmarks share: ``stepSimulation`` timed apart from everything else.
+"""What the benchmarks share: ``stepSimulation`` timed apart from everything else, and the median time of a call.
 
 The benchmarks run as scripts (``python bench/bench_sim.py``), which puts this folder first on
 ``sys.path``: they import this module as ``_timing``.
@@ -6,7 +6,9 @@ The benchmarks run as scripts (``python bench/bench_sim.py``), which puts this f
 
 from __future__ import annotations
 
+import statistics
 import time
+from collections.abc import Callable
 from typing import Any
 
 
@@ -25,3 +27,15 @@ class StepTimer:
             self.seconds += clock() - t
 
         client.stepSimulation = timed
+
+
+def median_ms(fn: Callable[[], object], repeats: int, warmup: int = 5) -> float:
+    """Median wall time of ``fn`` in milliseconds, after ``warmup`` calls."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * statistics.median(times)

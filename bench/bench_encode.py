@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import statistics
 import sys
 import tempfile
 import time
@@ -24,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from _timing import median_ms
 
 from gws.app.config import add_config_argument, load_config
 from gws.data.dataset import HapticDataset, dataset_files
@@ -53,26 +53,15 @@ def synthetic_record(rate: float = 100.0) -> GraspRecord:
                        controls=controls, events=events, success=True)
 
 
-def median_ms(fn, repeats: int, warmup: int = 20) -> float:  # noqa: ANN001
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1000 * statistics.median(times)
-
-
 def bench_latency(encoder: FeatureEncoder, repeats: int) -> None:
     torch.set_num_threads(1)
     record = synthetic_record(encoder.rate_hz)
-    live = median_ms(lambda: encoder.encode(record), repeats)
+    live = median_ms(lambda: encoder.encode(record), repeats, warmup=20)
     from gws.models.window import window_record
 
     w = window_record(record, encoder.window, encoder.rate_hz)
     h, c, n = w.haptics[None], w.controls[None], np.array([w.length])
-    net = median_ms(lambda: encoder.encode_batch(h, c, n), repeats)
+    net = median_ms(lambda: encoder.encode_batch(h, c, n), repeats, warmup=20)
     print(f"encode one window ({encoder.steps} steps, hidden {encoder.model.hidden}, H {encoder.latent}-D), "
           f"1 thread, median of {repeats}:")
     print(f"  live (window from the record + M_ENC): {live:.3f} ms = {live / TARGET_MS:.2f} x the {TARGET_MS:g} ms "

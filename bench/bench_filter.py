@@ -13,11 +13,9 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import statistics
-import time
-from collections.abc import Callable
 
 import numpy as np
+from _timing import median_ms
 
 from gws.planners.particle_filter import ParticleFilter, ScanResult, systematic_resample
 from gws.planners.scan import ScanPlanner, ScanSettings
@@ -29,18 +27,6 @@ SCANS = [
     ScanResult((0.515, -0.06), (0.885, -0.06), None),
     ScanResult((0.885, 0.03), (0.515, 0.03), (0.66, 0.03)),
 ]
-
-
-def median_ms(fn: Callable[[], object], repeats: int, warmup: int = 5) -> float:
-    """Median wall time of ``fn`` in milliseconds."""
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(times)
 
 
 def weights_after_a_scan(n: int) -> np.ndarray:

@@ -20,21 +20,10 @@ from gws.data.plan import CollectError, make_plan
 from gws.data.records import RecordError, open_record
 from gws.models.window import WindowSpec
 
-TINY = """
-collect:
-  set1: {only: [lego-brick, jenga-block], grasps: [2, 3], regrasps: [1, 1]}
-  set2: {only: [plush-roll], grasps: [2, 2], regrasps: [2, 3]}
-  shard_episodes: 1
-grasp: {close_s: 0.8, lift_s: 0.5, hold_s: 0.2, lift_height: 0.1}
-camera: {type: sim, width: 64, height: 48}
-"""
-
 
 @pytest.fixture(scope="module")
-def tiny_cfg(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
-    path = tmp_path_factory.mktemp("cfg") / "tiny.yaml"
-    path.write_text(TINY)
-    return path, load_config(path)
+def tiny_cfg(tiny_protocol: Path) -> tuple[Path, object]:
+    return tiny_protocol, load_config(tiny_protocol)
 
 
 @pytest.fixture(scope="module")

@@ -7,31 +7,19 @@ import math
 import numpy as np
 import pytest
 
-from gws.app.config import GraspConfig, load_config
+from gws.app.config import GraspConfig
 from gws.description.hand import FINGER_REACH
 from gws.hal.fake import fake_robot
 from gws.hal.types import GRASP_MODES, GraspPose, GripperMode
 from gws.planners.grasp_sampler import REGRASP_LIMITS, RandomGraspPolicy, random_regrasp
-from gws.sim_backend.objects import ObjectSpec
-from gws.sim_backend.sim_robot import make_sim_robot
 from gws.skills.interaction import PHASES, GraspInteraction, run_grasp
-
-BOX = ObjectSpec(name="box-5x6x8", urdf=None, primitive={"shape": "box", "size": [0.05, 0.06, 0.08]},
-                 scale=1.0, material="wood", mass=0.2)
 
 
 @pytest.fixture(scope="module")
-def scene():
+def scene(box_robot):  # noqa: ANN001
     """A robot, activated, with the box at the box centre; ``state`` is the saved settled scene."""
-    cfg = load_config()
-    r = make_sim_robot(cfg, seed=1)
-    r.connect()
-    r.activate()
-    r.clock.sleep(0.3)
+    r, cfg = box_robot(1)
     w = r.extras["world"]
-    cx, cy = w.workspace.center
-    w.place_object(BOX, cx, cy, 0.2)
-    r.clock.sleep(0.3)
     state = w.save()
     yield r, cfg, state
     r.safe_stop()

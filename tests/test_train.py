@@ -28,26 +28,16 @@ from gws.models.encoder import FeatureEncoder
 from gws.models.training import TrainingData, train_autoencoder
 from gws.skills.interaction import GraspRecord
 
-TINY_DATA = """
-collect:
-  set1: {only: [lego-brick, jenga-block], grasps: [2, 3], regrasps: [1, 1]}
-  set2: {only: [plush-roll], grasps: [2, 2], regrasps: [2, 3]}
-  shard_episodes: 1
-grasp: {close_s: 0.8, lift_s: 0.5, hold_s: 0.2, lift_height: 0.1}
-camera: {type: sim, width: 64, height: 48}
-"""
 TINY_FEATURES = """
 features: {hidden: 16, latent: 4, epochs: 2, batch: 4, threads: 1, held_out: 0.3, lr: 0.01}
 """
 
 
 @pytest.fixture(scope="module")
-def tiny(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+def tiny(tmp_path_factory: pytest.TempPathFactory, tiny_protocol: Path) -> tuple[Path, Path]:
     """A tiny collection (about 15 interactions, seconds) and a features overlay of a tiny model."""
     root = tmp_path_factory.mktemp("train")
-    data_cfg = root / "data.yaml"
-    data_cfg.write_text(TINY_DATA)
-    collect(load_config(data_cfg), root / "ds", seed=7, workers=1)
+    collect(load_config(tiny_protocol), root / "ds", seed=7, workers=1)
     features = root / "features.yaml"
     features.write_text(TINY_FEATURES)
     return root / "ds", features

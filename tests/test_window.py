@@ -11,18 +11,12 @@ import h5py
 import numpy as np
 import pytest
 
-from gws.app.config import load_config
 from gws.data.dataset import HapticDataset
 from gws.data.records import EpisodeEntry, InteractionEntry, RecordError, write_episodes
 from gws.description.hand import FINGER_REACH
 from gws.hal.types import GraspPose, GripperMode, mode_index
 from gws.models.window import PRE_LIFT, WITH_LIFT, WindowSpec, rate_from_times, stack, window_arrays, window_record
-from gws.sim_backend.objects import ObjectSpec
-from gws.sim_backend.sim_robot import make_sim_robot
 from gws.skills.interaction import run_grasp
-
-BOX = ObjectSpec(name="box-5x6x8", urdf=None, primitive={"shape": "box", "size": [0.05, 0.06, 0.08]},
-                 scale=1.0, material="wood", mass=0.2)
 
 
 def _signals(n: int = 300, rate: float = 100.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -75,17 +69,11 @@ def test_the_window_scales_with_the_sample_rate() -> None:
 
 
 @pytest.fixture(scope="module")
-def live_grasp():
+def live_grasp(box_robot):  # noqa: ANN001
     """One real simulated grasp of the box (its record) and the robot's sensor rate."""
-    cfg = load_config()
-    r = make_sim_robot(cfg, seed=3)
-    r.connect()
-    r.activate()
-    r.clock.sleep(0.3)
+    r, cfg = box_robot(3)
     w = r.extras["world"]
     cx, cy = w.workspace.center
-    w.place_object(BOX, cx, cy, 0.2)
-    r.clock.sleep(0.3)
     rec = run_grasp(r, GraspPose(cx, cy, w.table_z + FINGER_REACH + 0.018, 0.2 + math.pi / 2), GripperMode.BASIC,
                     cfg.grasp, lambda: w.object_lifted(cfg.grasp.success_height), release=False)
     rate = float(r.sensors.rate_hz)
@@ -99,7 +87,7 @@ def _write(path: Path, rec, rate: float | None) -> Path:  # noqa: ANN001
                              mode_index=mode_index(rec.mode), t=rec.t, haptics=rec.haptics, controls=rec.controls,
                              success=bool(rec.success), events=rec.events, rate_hz=rate)
     ep = EpisodeEntry(id="0000", seed=0, outcome="success", success=bool(rec.success), interactions=[entry],
-                      object_name=BOX.name, object_material=BOX.material)
+                      object_name="box-5x6x8", object_material="wood")
     return write_episodes(path, [ep])
 
 

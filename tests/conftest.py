@@ -1,0 +1,54 @@
+"""What several test files share: a tiny collection protocol, and a simulated robot with a box before it."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from gws.app.config import Config, load_config
+from gws.hal.robot import Robot
+from gws.sim_backend.objects import ObjectSpec
+from gws.sim_backend.sim_robot import make_sim_robot
+
+TINY_PROTOCOL = """
+collect:
+  set1: {only: [lego-brick, jenga-block], grasps: [2, 3], regrasps: [1, 1]}
+  set2: {only: [plush-roll], grasps: [2, 2], regrasps: [2, 3]}
+  shard_episodes: 1
+grasp: {close_s: 0.8, lift_s: 0.5, hold_s: 0.2, lift_height: 0.1}
+camera: {type: sim, width: 64, height: 48}
+"""
+"""A collection of about 15 interactions (seconds): two Set 1 objects, one Set 2 object, short grasps."""
+
+BOX = ObjectSpec(name="box-5x6x8", urdf=None, primitive={"shape": "box", "size": [0.05, 0.06, 0.08]},
+                 scale=1.0, material="wood", mass=0.2)
+
+
+@pytest.fixture(scope="session")
+def tiny_protocol(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny collection protocol as a config overlay file."""
+    path = tmp_path_factory.mktemp("protocol") / "tiny.yaml"
+    path.write_text(TINY_PROTOCOL)
+    return path
+
+
+@pytest.fixture(scope="session")
+def box_robot() -> Callable[[int], tuple[Robot, Config]]:
+    """Makes a simulated robot on the defaults, activated and settled, with the 5 x 6 x 8 cm box standing at
+    the box centre (yaw 0.2); the caller stops and closes it."""
+
+    def make(seed: int) -> tuple[Robot, Config]:
+        cfg = load_config()
+        r = make_sim_robot(cfg, seed=seed)
+        r.connect()
+        r.activate()
+        r.clock.sleep(0.3)
+        w = r.extras["world"]
+        cx, cy = w.workspace.center
+        w.place_object(BOX, cx, cy, 0.2)
+        r.clock.sleep(0.3)
+        return r, cfg
+
+    return make
