@@ -18,7 +18,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
-from gws.data.atomic import write_json
+from gws.config.atomic import write_json
 from gws.data.dataset import content_digest, dataset_files, summarize
 from gws.data.records import RecordError, open_record, read_episodes
 

@@ -39,7 +39,8 @@ import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from gws.data.atomic import replacing, write_json
+from gws.config.atomic import replacing, write_json
+from gws.data.dataset import HapticDataset, hold_out_episodes
 from gws.data.records import RecordError
 from gws.hal.types import MATERIAL_CLASSES
 from gws.models.baselines import HandCraftedFeatures, SparseCodingFeatures
@@ -108,8 +109,6 @@ class Part:
 
 def load_part(path: str | Path, window: Any) -> Part:
     """A dataset folder (or record file) over ``window`` (a :class:`~gws.models.window.WindowSpec`)."""
-    from gws.data.dataset import HapticDataset
-
     ds = HapticDataset(path, window=window)
     return Part(haptics=ds.haptics, controls=ds.controls, lengths=ds.lengths,
                 success=ds.success.astype(np.int64), material=ds.material, episode=ds.episode,
@@ -215,13 +214,12 @@ class _Quiet:
 # --- the pieces ------------------------------------------------------------------------------------------
 def episode_split(episode: np.ndarray, train_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """(train, test) indices: ``train_fraction`` of the episodes (all their interactions) to train on."""
-    eps = np.unique(episode)
-    rng = np.random.default_rng(seed)
-    n_test = max(1, int(round((1.0 - train_fraction) * len(eps))))
-    if n_test >= len(eps):
-        raise EvalInputError(f"{len(eps)} episodes: too few to hold {100 * (1 - train_fraction):.0f} % out")
-    test = np.isin(episode, rng.choice(eps, n_test, replace=False))
-    return np.flatnonzero(~test), np.flatnonzero(test)
+    n_eps = len(np.unique(episode))
+    n_test = max(1, int(round((1.0 - train_fraction) * n_eps)))
+    if n_test >= n_eps:
+        raise EvalInputError(f"{n_eps} episodes: too few to hold {100 * (1 - train_fraction):.0f} % out")
+    split = hold_out_episodes(episode, n_test, seed)
+    return split.train, split.test
 
 
 def object_folds(objects: np.ndarray, material: np.ndarray, folds: int, seed: int) -> np.ndarray:

@@ -34,7 +34,7 @@ from gws.app.display import TreeView, rich_tree
 from gws.app.tree import create_root
 from gws.app.wiring import Session, episode_rng, open_session, tree_parts
 from gws.behaviors.base import NAMESPACE
-from gws.data.atomic import write_json
+from gws.config.atomic import write_json
 from gws.data.records import EpisodeEntry, InteractionEntry, write_episodes
 from gws.hal.errors import HalError
 from gws.hal.types import mode_index

@@ -30,7 +30,7 @@ from rich.progress import (
 from rich.table import Table
 
 from gws.app.config import Config, ConfigError, add_config_argument, load_config
-from gws.data.atomic import write_json
+from gws.config.atomic import write_json
 
 JITTER_XYZ = 0.001
 JITTER_YAW = np.radians(1.0)

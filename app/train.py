@@ -24,7 +24,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from gws.app.config import ConfigError, add_config_argument, build_dataclass, load_config
-from gws.data.atomic import replacing
+from gws.config.atomic import replacing
 from gws.data.dataset import HapticDataset, content_digest
 from gws.data.records import RecordError
 

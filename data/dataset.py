@@ -25,10 +25,8 @@ import numpy as np
 
 from gws.data.records import RecordError, interaction_rate, open_record
 from gws.hal.types import material_index
-from gws.models.window import PRE_LIFT, WindowSpec, stack, window_arrays
+from gws.models.window import PRE_LIFT, WindowSpec, same_rate, stack, window_arrays
 
-RATE_TOLERANCE = 0.01
-"""Two interactions whose sample rates differ by less than this fraction share a rate."""
 VOLATILE_ATTRS = frozenset({"created_utc", "gws_version", "wall_time_s", "config", "plan_digest"})
 """Attributes that are not content: times and versions (they differ between two runs of the same
 collection), and the configuration the data was made with (its YAML, and ``plan_digest``, a hash of it): a
@@ -208,13 +206,13 @@ class HapticDataset:
         self.previous: np.ndarray = np.asarray(rows["previous"], np.int64)
         self.episode: np.ndarray = np.asarray(rows["episode"], np.int64)
 
-    def _rate(self, f: Path, where: str, ig: h5py.Group) -> float:
-        rate = interaction_rate(ig)
+    def _rate(self, f: Path, where: str, ig: h5py.Group, t: np.ndarray) -> float:
+        rate = interaction_rate(ig, t)
         if rate is None:
             raise RecordError(f"{f}: {where}: no rate_hz attribute and too few samples to infer the rate")
         if self.rate_hz is None:
             self.rate_hz, self._rate_file = rate, f
-        elif abs(rate - self.rate_hz) > RATE_TOLERANCE * self.rate_hz:
+        elif not same_rate(rate, self.rate_hz):
             raise RecordError(f"{f}: {where}: sampled at {rate:g} Hz, {self._rate_file} at {self.rate_hz:g} Hz: "
                               "one dataset needs one sample rate")
         return self.rate_hz
@@ -233,7 +231,7 @@ class HapticDataset:
                     if t.size == 0:
                         continue
                     where = f"episode {eid} interaction {j}"
-                    rate = self._rate(f, where, ig)
+                    rate = self._rate(f, where, ig, t)
                     try:
                         w = window_arrays(t, ig["haptics"][()], ig["controls"][()], json.loads(ig.attrs["events"]),
                                           rate, self.window)
@@ -281,12 +279,7 @@ class HapticDataset:
     def split_by_episode(self, held_out: float = 0.1, seed: int = 0) -> Split:
         """About ``held_out`` of the episodes (all their interactions) for test, chosen by ``seed``."""
         _check_fraction(held_out)
-        episodes = np.unique(self.episode)
-        rng = np.random.default_rng(seed)
-        n_test = int(round(held_out * len(episodes)))
-        test_eps = set(rng.choice(episodes, n_test, replace=False).tolist()) if n_test else set()
-        mask = np.isin(self.episode, list(test_eps))
-        return Split(np.flatnonzero(~mask), np.flatnonzero(mask))
+        return hold_out_episodes(self.episode, int(round(held_out * len(np.unique(self.episode)))), seed)
 
     def split_by_object(self, held_out: float | Sequence[str] = 0.1, seed: int = 0) -> Split:
         """The interactions of held-out objects for test: the named ones, or a ``held_out`` fraction."""
@@ -302,6 +295,16 @@ class HapticDataset:
                 raise ValueError(f"held-out objects {sorted(unknown)} are not in the dataset ({len(names)} objects)")
         mask = np.array([o in test for o in self.objects])
         return Split(np.flatnonzero(~mask), np.flatnonzero(mask))
+
+
+def hold_out_episodes(episode: np.ndarray, n_test: int, seed: int) -> Split:
+    """``n_test`` of the episodes in ``episode`` (one number per interaction), drawn with ``seed``, for test,
+    the rest for training: an initial grasp and its re-grasps stay on one side."""
+    episodes = np.unique(episode)
+    rng = np.random.default_rng(seed)
+    test_eps = rng.choice(episodes, n_test, replace=False).tolist() if n_test else []
+    mask = np.isin(episode, test_eps)
+    return Split(np.flatnonzero(~mask), np.flatnonzero(mask))
 
 
 def _check_fraction(x: float) -> None:

@@ -25,7 +25,7 @@ import numpy as np
 import yaml
 
 from gws.config import ConfigError, spec
-from gws.data.atomic import write_json
+from gws.config.atomic import write_json
 from gws.data.records import RecordError, open_record
 
 

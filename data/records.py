@@ -44,7 +44,7 @@ import h5py
 import numpy as np
 
 import gws
-from gws.data.atomic import replacing
+from gws.config.atomic import replacing
 from gws.models.window import rate_from_times
 
 FORMAT = "gws-episodes"
@@ -122,13 +122,14 @@ def _rate_of(it: InteractionEntry) -> float:
     return float("nan") if rate is None else rate
 
 
-def interaction_rate(group: h5py.Group) -> float | None:
+def interaction_rate(group: h5py.Group, t: np.ndarray | None = None) -> float | None:
     """The sample rate of a recorded interaction: its ``rate_hz`` attribute, or for files written before
-    it (or without a finite one), the median step of its ``t``; None when neither says."""
+    it (or without a finite one), the median step of its ``t`` (given, when the caller has read it already);
+    None when neither says."""
     rate = group.attrs.get("rate_hz")
     if rate is not None and np.isfinite(rate) and float(rate) > 0:
         return float(rate)
-    return rate_from_times(group["t"][()])
+    return rate_from_times(group["t"][()] if t is None else t)
 
 
 def _write_interaction(group: h5py.Group, it: InteractionEntry) -> None:

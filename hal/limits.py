@@ -57,3 +57,10 @@ def checked_speed(speed: float | None, default: float, safety: Any, device: str)
     if not math.isfinite(v) or v <= 0:
         raise MotionError(f"speed {speed!r} must be a positive number", device=device)
     return min(v, float(safety.max_speed))
+
+
+def guard_limit(force_limit: float | None, safety: Any) -> float:
+    """The force rise (N) that stops a guarded move: ``force_limit``, never above the safety limit
+    ``safety.max_fingertip_force`` (which it is when None)."""
+    limit = float(safety.max_fingertip_force)
+    return limit if force_limit is None else min(limit, float(force_limit))

@@ -39,7 +39,7 @@ from gws.models.settings import AutoencoderConfig
 from gws.models.window import N_CONTROLS, N_HAPTICS
 
 __all__ = ["AutoencoderConfig", "ConditionalAutoencoder", "ErrorAccumulator", "ReconstructionError",
-           "masked_loss", "normalisation", "reconstruction_error", "valid_mask"]
+           "loss_terms", "masked_loss", "normalisation", "reconstruction_error", "valid_mask"]
 
 STD_FLOOR_N = 0.05
 """A channel whose spread over the training data is below this (N) is scaled by this instead (a pad axis
@@ -105,13 +105,20 @@ def valid_mask(lengths: torch.Tensor, steps: int) -> torch.Tensor:
     return (torch.arange(steps).unsqueeze(0) < lengths.to(torch.long).unsqueeze(1)).to(torch.float32)
 
 
-def masked_loss(model: ConditionalAutoencoder, haptics: torch.Tensor, controls: torch.Tensor,
-                lengths: torch.Tensor) -> torch.Tensor:
-    """The training loss: mean squared error of the normalised haptics over the valid steps and channels."""
+def loss_terms(model: ConditionalAutoencoder, haptics: torch.Tensor, controls: torch.Tensor,
+               lengths: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(the training loss, the normalised reconstruction, the number of valid entries the loss averages):
+    the mean squared error of the normalised haptics over the valid steps and channels."""
     recon, _ = model(haptics, controls, lengths)
     mask = valid_mask(lengths, haptics.shape[1]).unsqueeze(-1)
-    err = (recon - model.normalise(haptics)) ** 2 * mask
-    return err.sum() / (mask.sum() * N_HAPTICS).clamp_min(1.0)
+    count = (mask.sum() * N_HAPTICS).clamp_min(1.0)
+    return ((recon - model.normalise(haptics)) ** 2 * mask).sum() / count, recon, count
+
+
+def masked_loss(model: ConditionalAutoencoder, haptics: torch.Tensor, controls: torch.Tensor,
+                lengths: torch.Tensor) -> torch.Tensor:
+    """The training loss alone (:func:`loss_terms`)."""
+    return loss_terms(model, haptics, controls, lengths)[0]
 
 
 @dataclass

@@ -20,19 +20,17 @@ wrong, and what was expected.
 
 from __future__ import annotations
 
-import contextlib
 import datetime
 import json
-import os
 import subprocess
-import tempfile
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import torch
 
 import gws
+from gws.config.atomic import replacing
 
 WEIGHTS = "weights.safetensors"
 META = "meta.json"
@@ -62,23 +60,6 @@ def code_version() -> dict[str, str]:
     return out
 
 
-@contextlib.contextmanager
-def _replacing(path: Path) -> Iterator[Path]:
-    """A temporary file beside ``path``, renamed over it when the block ends normally, removed otherwise."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def save_checkpoint(directory: str | Path, state_dict: Mapping[str, torch.Tensor], meta: Mapping[str, Any]) -> Path:
     """Writes ``state_dict`` (name -> tensor) and ``meta`` (JSON-able) into ``directory``; adds ``format``,
     the code version and the date to the metadata. Returns the folder."""
@@ -89,9 +70,9 @@ def save_checkpoint(directory: str | Path, state_dict: Mapping[str, torch.Tensor
             "saved_utc": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"), **dict(meta)}
     text = json.dumps(full, indent=2, sort_keys=True)
     tensors = {k: v.detach().contiguous().cpu() for k, v in state_dict.items()}
-    with _replacing(directory / WEIGHTS) as tmp:
+    with replacing(directory / WEIGHTS) as tmp:
         save_file(tensors, str(tmp), metadata={_HEADER_KEY: text})
-    with _replacing(directory / META) as tmp:
+    with replacing(directory / META) as tmp:
         tmp.write_text(text + "\n")
     return directory
 
@@ -128,10 +109,12 @@ def load_checkpoint(directory: str | Path, expect: Mapping[str, Any] | None = No
         pickles = sorted(p.name for p in directory.iterdir() if p.suffix in PICKLE_SUFFIXES)
         also = f"; {', '.join(pickles)} may hold a pickle and is never loaded (it could run code)" if pickles else ""
         raise CheckpointError(f"{weights}: missing: expected the weights as safetensors{also}")
+    read = None
     if repair:
-        _, header = _read_safetensors(weights)
+        read = _read_safetensors(weights)
+        header = read[1]
         if header is not None and (not meta_path.is_file() or _text(meta_path) != header + "\n"):
-            with _replacing(meta_path) as tmp:
+            with replacing(meta_path) as tmp:
                 tmp.write_text(header + "\n")
     if not meta_path.is_file():
         raise CheckpointError(f"{meta_path}: missing: expected the checkpoint's metadata (JSON) beside {WEIGHTS}")
@@ -145,7 +128,7 @@ def load_checkpoint(directory: str | Path, expect: Mapping[str, Any] | None = No
     if meta.get("format_version") != FORMAT_VERSION:
         raise CheckpointError(f"{meta_path}: format_version is {meta.get('format_version')!r}: this gws reads "
                               f"version {FORMAT_VERSION}")
-    state, header = _read_safetensors(weights)
+    state, header = read if read is not None else _read_safetensors(weights)
     if header is None or json.loads(header) != meta:
         raise CheckpointError(f"{meta_path}: does not belong to {WEIGHTS} (their metadata differ: a save was "
                               "interrupted between the two files, or one was copied from elsewhere): expected the "
@@ -155,7 +138,7 @@ def load_checkpoint(directory: str | Path, expect: Mapping[str, Any] | None = No
             got = _get(meta, key)
         except KeyError:
             raise CheckpointError(f"{meta_path}: {key} is missing: expected {want!r}") from None
-        if _jsonable(got) != _jsonable(want):
+        if jsonable(got) != jsonable(want):
             raise CheckpointError(f"{meta_path}: {key} is {got!r}: expected {want!r}")
     for name, shape in (shapes or {}).items():
         if name not in state:
@@ -173,7 +156,7 @@ def _text(path: Path) -> str | None:
         return None
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
     """``value`` as JSON would give it back (tuples as lists), so that expectations compare with metadata."""
     return json.loads(json.dumps(value))
 

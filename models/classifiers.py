@@ -284,10 +284,10 @@ def mean_class_accuracy(y_true: np.ndarray, y_pred: np.ndarray) -> float:
 
 
 def confusion_matrix(y_true: np.ndarray, y_pred: np.ndarray, k: int) -> np.ndarray:
-    """(k, k) counts: row = true class, column = predicted class (labels 0..k-1)."""
-    m = np.zeros((k, k), np.int64)
-    np.add.at(m, (np.asarray(y_true, np.int64), np.asarray(y_pred, np.int64)), 1)
-    return m
+    """(k, k) counts: row = true class, column = predicted class (labels 0..k-1; scikit-learn's)."""
+    from sklearn.metrics import confusion_matrix as counts
+
+    return counts(np.asarray(y_true, np.int64), np.asarray(y_pred, np.int64), labels=np.arange(k)).astype(np.int64)
 
 
 def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:

@@ -24,14 +24,10 @@ from gws.models.autoencoder import ConditionalAutoencoder
 from gws.models.checkpoint import WEIGHTS, CheckpointError, load_checkpoint
 from gws.models.settings import AutoencoderConfig, AutoencoderEncoderOptions
 from gws.models.training import KIND, MODEL_PREFIX, model_state
-from gws.models.window import N_CONTROLS, N_HAPTICS, WindowSpec, rate_from_times, window_record
+from gws.models.window import N_CONTROLS, N_HAPTICS, WindowSpec, rate_from_times, same_rate, window_record
 from gws.skills.interaction import GraspRecord
 
 __all__ = ["AutoencoderEncoderOptions", "FeatureEncoder", "build_autoencoder_encoder"]
-
-RATE_TOLERANCE = 0.01
-"""A record sampled within this fraction of the training data's rate is encoded as is."""
-
 
 class FeatureEncoder:
     """M_ENC of a trained conditional auto-encoder (and M_DEC, for reconstructions).
@@ -91,7 +87,7 @@ class FeatureEncoder:
     def encode(self, record: GraspRecord) -> np.ndarray:
         """H (latent,) float32 of one live grasp record's window."""
         rate = rate_from_times(record.t)
-        if rate is not None and abs(rate - self.rate_hz) > RATE_TOLERANCE * self.rate_hz:
+        if rate is not None and not same_rate(rate, self.rate_hz):
             raise ValueError(f"{self.name}: the record is sampled at {rate:g} Hz, the encoder was trained at "
                              f"{self.rate_hz:g} Hz")
         w = window_record(record, self.window, self.rate_hz)
@@ -146,7 +142,7 @@ def build_autoencoder_encoder(options: AutoencoderEncoderOptions, config: Any) -
                 raise CheckpointError(f"{meta_path}: trained with architecture.{key} = {arch.get(key)!r}: expected "
                                       f"the config's features.{key} = {want!r}")
     rate = getattr(getattr(config, "sensors", None), "rate_hz", None)
-    if rate is not None and abs(float(rate) - encoder.rate_hz) > RATE_TOLERANCE * encoder.rate_hz:
+    if rate is not None and not same_rate(rate, encoder.rate_hz):
         raise CheckpointError(f"{meta_path}: trained on data sampled at {encoder.rate_hz:g} Hz: expected the "
                               f"sensors' {float(rate):g} Hz (sensors.rate_hz)")
     torch.set_num_threads(1)

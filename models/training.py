@@ -30,12 +30,11 @@ from gws.models.autoencoder import (
     ConditionalAutoencoder,
     ErrorAccumulator,
     ReconstructionError,
+    loss_terms,
     normalisation,
     reconstruction_error,
-    valid_mask,
 )
-from gws.models.checkpoint import META, WEIGHTS, CheckpointError, State, load_checkpoint, save_checkpoint
-from gws.models.window import N_HAPTICS
+from gws.models.checkpoint import META, WEIGHTS, CheckpointError, State, jsonable, load_checkpoint, save_checkpoint
 
 KIND = "conditional_autoencoder"
 MODEL_PREFIX = "model."
@@ -82,18 +81,12 @@ def _identity_problem(meta: dict[str, Any], cfg: AutoencoderConfig, data: Traini
         return f"holds a {meta.get('kind')!r} checkpoint, not a {KIND}"
     theirs = meta.get("training", {}).get("identity", {})
     for key, ours in cfg.identity().items():
-        if theirs.get(key) != _plain(ours):
-            return f"was trained with features.{key} = {theirs.get(key)!r}, this run has {_plain(ours)!r}"
+        if theirs.get(key) != jsonable(ours):
+            return f"was trained with features.{key} = {theirs.get(key)!r}, this run has {jsonable(ours)!r}"
     digest = meta.get("dataset", {}).get("digest")
     if digest != data.digest:
         return f"was trained on the dataset with content digest {digest}, this one's is {data.digest}"
     return None
-
-
-def _plain(value: Any) -> Any:
-    import json
-
-    return json.loads(json.dumps(value))
 
 
 def resume_state(out_dir: Path, cfg: AutoencoderConfig, data: TrainingData) -> tuple[State, dict[str, Any]] | None:
@@ -152,10 +145,7 @@ def train_autoencoder(cfg: AutoencoderConfig, data: TrainingData, out_dir: str |
         for b in range(n_batches):
             idx = order[b * int(cfg.batch):(b + 1) * int(cfg.batch)]
             h, c, n = haptics[idx], controls[idx], lengths[idx]
-            recon, _ = model(h, c, n)
-            mask = valid_mask(n, h.shape[1]).unsqueeze(-1)
-            count = (mask.sum() * N_HAPTICS).clamp_min(1.0)
-            loss = (((recon - model.normalise(h)) ** 2) * mask).sum() / count
+            loss, recon, count = loss_terms(model, h, c, n)
             optim.zero_grad(set_to_none=True)
             loss.backward()
             if cfg.grad_clip > 0:

@@ -25,13 +25,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from gws.config import spec as setting
+from gws.hal.types import GRASP_MODES, TACTILE_CHANNELS
 from gws.skills.interaction import PHASES, GraspRecord
 
-N_HAPTICS = 12
+N_HAPTICS = len(TACTILE_CHANNELS)
 """Haptic channels: (F, Fx, Fy, Fz) of fingers A, B, C (:data:`~gws.hal.types.TACTILE_CHANNELS`)."""
-N_CONTROLS = 6
+N_MODES = len(GRASP_MODES)
+N_CONTROLS = N_MODES + 3
 """Control channels of a window: mode one-hot (pinch, normal, wide), then fingers A, B, C / 255."""
-N_MODES = 3
+RATE_TOLERANCE = 0.01
+"""Two sample rates closer than this fraction are the same rate (one dataset, or a record and an encoder)."""
+
+
+def same_rate(a: float, b: float) -> bool:
+    """Whether rates ``a`` and ``b`` (Hz) agree within :data:`RATE_TOLERANCE` of ``b``."""
+    return abs(float(a) - float(b)) <= RATE_TOLERANCE * float(b)
 EVENT_TOLERANCE_S = 1e-6
 """A sample stamped this close after the end event still counts as before it (same clock, rounding)."""
 

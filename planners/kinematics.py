@@ -18,6 +18,7 @@ approximate answer.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -89,6 +90,12 @@ class FetchKinematics:
         self._root = (r0, p0)
 
     # --- forward kinematics ----------------------------------------------------------------------------
+
+    @classmethod
+    def of(cls, options: Any) -> FetchKinematics:
+        """The kinematics of a Fetch arm's options (:class:`~gws.hal.fetch.options.FetchArmOptions`): its torso
+        height and where its base stands."""
+        return cls(options.torso_height, (options.base_position[0], options.base_position[1]), options.base_yaw)
     def frames(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """World positions (7, 3) and unit axes (7, 3) of the joints, and the tool position and rotation.
 

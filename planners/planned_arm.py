@@ -26,7 +26,7 @@ import numpy as np
 from gws.hal.errors import MotionError
 from gws.hal.fetch.options import FetchArmOptions
 from gws.hal.lifecycle import DeviceState
-from gws.hal.limits import check_target, checked_speed
+from gws.hal.limits import check_target, checked_speed, guard_limit
 from gws.hal.protocols import TrajectoryExecutor
 from gws.hal.types import GraspPose, wrap_angle
 from gws.planners.collision import box_scene, planning_robot
@@ -43,7 +43,7 @@ class PlannedArm:
         self.executor, self.options = executor, options
         self.safety, self.workspace = executor.safety, executor.workspace
         o = options
-        self.kin = FetchKinematics(o.torso_height, (o.base_position[0], o.base_position[1]), o.base_yaw)
+        self.kin = FetchKinematics.of(o)
         table_far, table_width = executor.table_extent
         settings = PlannerSettings(planner=o.planner, time_limit=o.planning_time, attempts=o.planning_attempts,
                                    velocity_scaling=o.velocity_scaling, acceleration_scaling=o.acceleration_scaling,
@@ -133,9 +133,7 @@ class PlannedArm:
         ex = self.executor
         ex.require_active()
         self._check_target(x, y, z)
-        limit = float(self.safety.max_fingertip_force)
-        if force_limit is not None:
-            limit = min(limit, float(force_limit))
+        limit = guard_limit(force_limit, self.safety)
         try:
             traj = self.planner.line_to(ex.start_q(), x, y, z, self._speed(speed), float(self.safety.max_yaw_rate))
         except PlanningError as e:

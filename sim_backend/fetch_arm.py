@@ -97,7 +97,7 @@ class SimFetchExecutor(Lifecycle):
         c = self.cfg
         self.table_extent = (float(self.workspace.center[0]) + TABLE_SIZE[0] / 2, TABLE_SIZE[1])
         """The world's table for the planner's scene: x of its far edge, its width (m)."""
-        self.kin = FetchKinematics(c.torso_height, (c.base_position[0], c.base_position[1]), c.base_yaw)
+        self.kin = FetchKinematics.of(c)
         """The arm's kinematics, for where it stands and for the hold after a stop (the planned arm has its own)."""
         self._q = np.array(STOW if c.start == "tuck" else HOME, dtype=np.float64)
         self.fetch: FetchBody = load_fetch(world.client, self.kin.base_xy, self.kin.base_yaw, c.torso_height,

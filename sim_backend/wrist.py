@@ -35,7 +35,7 @@ from gws.config import SafetyConfig, spec
 from gws.description.hand import FINGER_REACH, PALM_HALF_HEIGHT
 from gws.hal.errors import MotionError
 from gws.hal.lifecycle import Lifecycle
-from gws.hal.limits import check_target, checked_speed, transit_palm_z
+from gws.hal.limits import check_target, checked_speed, guard_limit, transit_palm_z
 from gws.hal.types import GraspPose, wrap_angle
 from gws.sim_backend.gripper_model import GripperBody
 from gws.sim_backend.tactile import pad_forces_world
@@ -191,9 +191,7 @@ class SimWristArm(Lifecycle):
         without a sensor, that stops the motion (see ``_forces``)."""
         self.require_active()
         self._check_target(x, y, z)
-        limit = float(self.safety.max_fingertip_force)
-        if force_limit is not None:
-            limit = min(limit, float(force_limit))
+        limit = guard_limit(force_limit, self.safety)
         start = self._target.copy() if self._segments else self._actual()
         end = np.array([x, y, z + PALM_HALF_HEIGHT, start[3]])
         if not self._route_clear([start, end], [self.world.walls_id], -1e-3, relative=True, restore=True):

@@ -1,4 +1,6 @@
-"""Files written whole or not at all: a temporary file beside the target, renamed over it at the end."""
+"""Files written whole or not at all: a temporary file beside the target, renamed over it at the end.
+
+In the lowest layer so that every layer writes files the one way (records, datasets, checkpoints, reports)."""
 
 from __future__ import annotations
 
