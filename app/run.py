@@ -31,9 +31,10 @@ from rich.table import Table
 
 from gws.app.config import Config, ConfigError, add_config_argument, load_config
 from gws.app.display import TreeView, rich_tree
-from gws.app.tree import create_root
+from gws.app.tree import TreeParts, create_root
 from gws.app.wiring import Session, episode_rng, open_session, tree_parts
 from gws.behaviors.base import NAMESPACE
+from gws.behaviors.trace import trace_line
 from gws.config.atomic import write_json
 from gws.data.records import EpisodeEntry, InteractionEntry, write_episodes
 from gws.hal.errors import HalError
@@ -41,7 +42,7 @@ from gws.hal.types import mode_index
 
 log = logging.getLogger("gws.run")
 
-SHOWN_KEYS = ("trial", "estimate", "spread", "grasp", "mode", "p_stable", "success", "fault")
+SHOWN_KEYS = ("trial", "estimate", "spread", "grasp", "mode", "p_stable", "trace", "success", "fault")
 
 
 @dataclass
@@ -96,6 +97,8 @@ def blackboard_values() -> dict[str, Any]:
                 v = v.label
             elif k == "spread" and v is not None:
                 v = f"{100 * v:.2f} cm"
+            elif k == "trace":
+                v = " | ".join(trace_line(e) for e in (v or []))
             out[k] = v
     return out
 
@@ -106,18 +109,23 @@ def _bb(key: str, default: Any = None) -> Any:
 
 
 def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Generator, view_live: bool | None,
-                interrupt: Interrupt, stream: Any = None) -> tuple[EpisodeSummary, EpisodeEntry]:
-    """Builds, sets up and ticks the tree for one episode; returns its summary and record."""
+                interrupt: Interrupt, stream: Any = None, *, parts: TreeParts | None = None,
+                location: str = "touch", placement: tuple[float, float, float] | None = None,
+                ) -> tuple[EpisodeSummary, EpisodeEntry]:
+    """Builds, sets up and ticks the tree for one episode; returns its summary and record. ``parts`` (the
+    decision makers, loaded once) default to the config's; ``location="oracle"`` and ``placement`` (x, y,
+    yaw of the object) are evaluation conditions (simulation only)."""
     py_trees.blackboard.Blackboard.clear()
-    truth = session.begin_episode(index, rng)
-    root = create_root(tree_parts(cfg))
+    truth = session.begin_episode(index, rng, placement=placement)
+    root = create_root(parts or tree_parts(cfg), location=location)
     tree = py_trees.trees.BehaviourTree(root)
     robot = session.robot
-    tree.setup(timeout=30.0, robot=robot, judge=session.judge, rng=rng, on_event=session.on_event)
+    tree.setup(timeout=30.0, robot=robot, judge=session.judge, rng=rng, on_event=session.on_event,
+               oracle=session.object_xy)
     clock, period = robot.clock, 1.0 / cfg.run.tick_hz
     t0_sim, t0_wall = clock.now(), time.monotonic()
     deadline = t0_wall + cfg.run.episode_timeout_s
-    localize = next(n for n in root.iterate() if n.name == "Localize")
+    localize = next((n for n in root.iterate() if n.name == "Localize"), None)
     located: tuple[float, float] | None = None  # where the object is when localization ends
     with TreeView(root, blackboard_values, live=view_live, stream=stream, clock=clock.now) as view:
         while True:
@@ -127,7 +135,7 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
                 py_trees.blackboard.Blackboard.set(
                     f"{NAMESPACE}/fault", f"episode timed out after {cfg.run.episode_timeout_s:g} s")
             tree.tick()
-            if located is None and localize.status is Status.SUCCESS:
+            if located is None and localize is not None and localize.status is Status.SUCCESS:
                 located = session.object_xy()
             view.update(force=root.status is not Status.RUNNING)
             if root.status is not Status.RUNNING:
@@ -144,11 +152,13 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
         if truth.xy is not None:
             pushed = float(np.hypot(located[0] - truth.xy[0], located[1] - truth.xy[1]))
     records = _bb("records", []) or []
+    trace = _bb("trace", []) or []
     summary = EpisodeSummary(index, truth.name, truth.group, outcome, success, len(records), err,
                              _bb("spread"), pushed, clock.now() - t0_sim, time.monotonic() - t0_wall, fault or "")
     entry = EpisodeEntry(
         id=f"{index:04d}", seed=int(session.seed), outcome=outcome, success=success,
-        interactions=[_interaction(r, j, float(robot.sensors.rate_hz)) for j, r in enumerate(records)],
+        interactions=[_interaction(r, j, float(robot.sensors.rate_hz), trace[j] if j < len(trace) else {})
+                      for j, r in enumerate(records)],
         probes=_bb("probes", []) or [], beliefs=_bb("beliefs", []) or [], object_name=truth.name,
         object_material=truth.material, object_set=truth.set_name, object_group=truth.group,
         true_pose=truth.pose, estimate=estimate, localization_error=err, fault=fault or "",
@@ -156,13 +166,15 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
     return summary, entry
 
 
-def _interaction(record: Any, j: int, rate_hz: float) -> InteractionEntry:
-    adjustment = getattr(record, "adjustment", None)
+def _interaction(record: Any, j: int, rate_hz: float, trial: dict[str, Any]) -> InteractionEntry:
+    """One trial as the run record keeps it: the record, and from the trace its adjustment and p. A grasp
+    that was never lifted has no label (``lifted`` False, success False)."""
     return InteractionEntry(
         kind="initial" if j == 0 else "regrasp", pose=tuple(record.pose.as_array()), mode=record.mode.label,
         mode_index=mode_index(record.mode), t=record.t, haptics=record.haptics, controls=record.controls,
-        success=bool(record.success), events=dict(record.events), adjustment=adjustment,
-        p_stable=getattr(record, "p_stable", None), frames=getattr(record, "frames", {}) or {}, rate_hz=rate_hz)
+        success=bool(record.success), events=dict(record.events), adjustment=trial.get("adjustment"),
+        p_stable=trial.get("p"), frames=getattr(record, "frames", {}) or {}, rate_hz=rate_hz,
+        lifted=bool(getattr(record, "lifted", True)))
 
 
 def print_summary(console: Console, summaries: list[EpisodeSummary]) -> None:

@@ -7,17 +7,24 @@
     │   └── Pipeline [→]
     │       ├── Scan ≤ t                      line scans, particle filter
     │       ├── Localize                      estimate = mean of the resampled particles
-    │       ├── InitialGrasp ≤ t              g1 from the initial policy
+    │       ├── InitialGrasp ≤ t              g1 from the initial policy: approach, close (no lift)
     │       ├── Up to T_max trials (FailureIsSuccess)
     │       │   └── Re-grasp loop (Retry T_max)
     │       │       └── Trial [→]
     │       │           ├── Grasp ready? [?]
     │       │           │   ├── Fresh grasp?  the current grasp has not been judged
-    │       │           │   └── Adjust ≤ t    put down, g <- g + delta, grasp again
-    │       │           ├── Encode            H = M_ENC(O)
+    │       │           │   └── Adjust ≤ t    let go, g <- g + delta, approach, close
+    │       │           ├── (LiftTest ≤ t)    only for an after-lift estimator: lift, hold
+    │       │           ├── Encode            H = M_ENC(O), the pre-lift window
     │       │           └── Stability?        p = M_stability(H) > threshold
-    │       └── LiftAndVerify ≤ t             hold, label, put down
+    │       └── LiftAndVerify ≤ t             lift (unless lifted), hold, label, put down
     └── SafeStop                              stop arm, open gripper, fail with the reason
+
+The loop decides on the closed grasp before lifting (docs/method.md#the-closed-loop): a stable one is
+lifted, an unstable one adjusted, and after T_max grasps the last is lifted whatever p said. Scan and
+Localize give way to ``Oracle location`` in evaluation (``location="oracle"``: the object's true
+position, an evaluation condition, never a decision input on the robot), and drop out when the initial
+policy localizes the object from the camera (``policy.initial: vision``).
 
 The root SUCCEEDS when an episode ran to its end (``/gws/success`` says whether the object was held),
 and FAILS after a safe stop (``/gws/fault`` says why).
@@ -32,13 +39,19 @@ import numpy as np
 import py_trees
 
 from gws.behaviors.decide import Encode, FreshGrasp, Stability
-from gws.behaviors.grasp import Adjust, InitialGrasp, LiftAndVerify
+from gws.behaviors.grasp import Adjust, InitialGrasp, LiftAndVerify, LiftTest
 from gws.behaviors.safety import SafeStop, StageTimeout, fault_guard
-from gws.behaviors.scan import Localize, ScanWorkspace
+from gws.behaviors.scan import Localize, OracleLocation, ScanWorkspace
 from gws.hal.types import GraspPose
 from gws.planners.particle_filter import ParticleFilter
 from gws.planners.scan import ScanSettings
-from gws.skills.decisions import HapticEncoder, InitialGraspPolicy, RegraspPolicy, StabilityEstimator
+from gws.skills.decisions import (
+    CameraGraspPolicy,
+    HapticEncoder,
+    InitialGraspPolicy,
+    RegraspPolicy,
+    StabilityEstimator,
+)
 from gws.skills.interaction import GraspConfig
 from gws.skills.probe import ProbeGeometry
 
@@ -54,12 +67,13 @@ class TreeParts:
     floor_z: float
     probe: ProbeGeometry
     grasp: GraspConfig
-    initial_policy: InitialGraspPolicy
+    initial_policy: InitialGraspPolicy | CameraGraspPolicy
     encoder: HapticEncoder
     stability: StabilityEstimator
     regrasp: RegraspPolicy
     limits: Callable[[GraspPose], GraspPose]
-    p_threshold: float = 0.5
+    p_threshold: float | None = 0.5
+    """None: the stability estimator's own threshold."""
     max_trials: int = 4
     scan_timeout_s: float = 300.0
     grasp_timeout_s: float = 120.0
@@ -68,10 +82,12 @@ class TreeParts:
 
 @dataclass
 class Leaves:
-    """The leaves the tree is assembled from (real behaviours, or stubs in tests)."""
+    """The leaves the tree is assembled from (real behaviours, or stubs in tests). ``scan`` and
+    ``localize`` None: no localization stage (a camera policy localizes itself); ``lift_test`` None: the
+    estimator decides before the lift."""
 
-    scan: py_trees.behaviour.Behaviour
-    localize: py_trees.behaviour.Behaviour
+    scan: py_trees.behaviour.Behaviour | None
+    localize: py_trees.behaviour.Behaviour | None
     initial: py_trees.behaviour.Behaviour
     fresh: py_trees.behaviour.Behaviour
     adjust: py_trees.behaviour.Behaviour
@@ -79,6 +95,7 @@ class Leaves:
     stability: py_trees.behaviour.Behaviour
     lift: py_trees.behaviour.Behaviour
     safe_stop: py_trees.behaviour.Behaviour
+    lift_test: py_trees.behaviour.Behaviour | None = None
 
 
 def assemble(leaves: Leaves, *, max_trials: int = 4, scan_timeout_s: float = 300.0,
@@ -86,13 +103,16 @@ def assemble(leaves: Leaves, *, max_trials: int = 4, scan_timeout_s: float = 300
     """Composes the leaves with py_trees' composites and decorators into the episode tree."""
     ready = py_trees.composites.Selector("Grasp ready?", memory=True, children=[
         leaves.fresh, StageTimeout(leaves.adjust, grasp_timeout_s)])
+    lift_test = [] if leaves.lift_test is None else [StageTimeout(leaves.lift_test, grasp_timeout_s)]
     trial = py_trees.composites.Sequence("Trial", memory=True, children=[
-        ready, leaves.encode, leaves.stability])
+        ready, *lift_test, leaves.encode, leaves.stability])
     loop = py_trees.decorators.Retry("Re-grasp loop", trial, num_failures=max_trials)
     trials = py_trees.decorators.FailureIsSuccess(f"Up to {max_trials} trials", loop)
+    locate = [] if leaves.scan is None else [StageTimeout(leaves.scan, scan_timeout_s)]
+    if leaves.localize is not None:
+        locate.append(leaves.localize)
     pipeline = py_trees.composites.Sequence("Pipeline", memory=True, children=[
-        StageTimeout(leaves.scan, scan_timeout_s),
-        leaves.localize,
+        *locate,
         StageTimeout(leaves.initial, grasp_timeout_s),
         trials,
         StageTimeout(leaves.lift, grasp_timeout_s),
@@ -101,21 +121,34 @@ def assemble(leaves: Leaves, *, max_trials: int = 4, scan_timeout_s: float = 300
         fault_guard(pipeline), leaves.safe_stop])
 
 
-def create_root(parts: TreeParts) -> py_trees.behaviour.Behaviour:
+LOCATIONS = ("touch", "oracle")
+
+
+def create_root(parts: TreeParts, *, location: str = "touch") -> py_trees.behaviour.Behaviour:
     """The whole tree; safe to call with no robot (rendering, tests). ``setup(robot=, judge=, rng=)``
-    hands the hardware to every behaviour."""
+    hands the hardware to every behaviour (``oracle=`` too with ``location="oracle"``)."""
+    if location not in LOCATIONS:
+        raise ValueError(f"location {location!r}: expected one of {', '.join(LOCATIONS)}")
     g = parts.grasp
+    camera = isinstance(parts.initial_policy, CameraGraspPolicy)
+    scan = localize = None
+    if not camera and location == "touch":
+        scan = ScanWorkspace(parts.scan, parts.make_filter, parts.box_center, parts.box_size, parts.floor_z,
+                             parts.probe)
+        localize = Localize()
+    elif not camera:
+        localize = OracleLocation()
     leaves = Leaves(
-        scan=ScanWorkspace(parts.scan, parts.make_filter, parts.box_center, parts.box_size, parts.floor_z,
-                           parts.probe),
-        localize=Localize(),
+        scan=scan,
+        localize=localize,
         initial=InitialGrasp(parts.initial_policy, g),
         fresh=FreshGrasp(),
         adjust=Adjust(parts.regrasp, g, parts.limits),
         encode=Encode(parts.encoder),
-        stability=Stability(parts.stability, parts.p_threshold),
+        stability=Stability(parts.stability, parts.p_threshold, parts.max_trials),
         lift=LiftAndVerify(g, parts.verify_s),
         safe_stop=SafeStop(),
+        lift_test=LiftTest(g) if getattr(parts.stability, "after_lift", False) else None,
     )
     return assemble(leaves, max_trials=parts.max_trials, scan_timeout_s=parts.scan_timeout_s,
                     grasp_timeout_s=parts.grasp_timeout_s)

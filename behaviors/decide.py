@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import logging
+
 import py_trees
 from py_trees.common import Status
 
 from gws.behaviors.base import blackboard
-from gws.skills.decisions import HapticEncoder, StabilityEstimator
+from gws.behaviors.trace import trace_line
+from gws.skills.decisions import HapticEncoder, StabilityEstimator, deciding
+
+log = logging.getLogger("gws.tree")
 
 
 class _Deciding(py_trees.behaviour.Behaviour):
@@ -16,8 +21,8 @@ class _Deciding(py_trees.behaviour.Behaviour):
 
 
 class Encode(_Deciding):
-    """H = encoder(O) of the current grasp's haptics and controls (the conditional auto-encoder, or no
-    features for the baselines).
+    """H = encoder(O) of the current grasp's haptics and controls (the conditional auto-encoder over the
+    pre-lift window, or no features for the baselines).
 
     Blackboard: reads record; writes features."""
 
@@ -26,28 +31,42 @@ class Encode(_Deciding):
         self.encoder = encoder
 
     def update(self) -> Status:
-        features = self.encoder.encode(self.bb.record)
+        with deciding(self.name):
+            features = self.encoder.encode(self.bb.record.observed())
         self.bb.features = features
         self.feedback_message = self.encoder.name if features is None else f"H: {features.shape[-1]}-D"
         return Status.SUCCESS
 
 
 class Stability(_Deciding):
-    """Stability?: SUCCESS when p = estimator(H) exceeds ``threshold`` (the current grasp is kept),
-    FAILURE otherwise (the loop re-grasps).
+    """Stability?: SUCCESS when p = estimator(H) exceeds ``threshold`` (the current grasp is kept: lift it),
+    FAILURE otherwise (the loop re-grasps). ``threshold`` None: the estimator's own (a learned one's, chosen
+    on held-out data), else 0.5. The estimator sees the record without its label.
 
-    Blackboard: reads features, record; writes p_stable, evaluated."""
+    Blackboard: reads features, record, trial, trace; writes p_stable, evaluated, trace."""
 
-    def __init__(self, estimator: StabilityEstimator, threshold: float = 0.5, name: str = "Stability?") -> None:
-        super().__init__(name, read=("features", "record"), write=("p_stable", "evaluated"))
-        self.estimator, self.threshold = estimator, threshold
+    def __init__(self, estimator: StabilityEstimator, threshold: float | None = 0.5, max_trials: int = 4,
+                 name: str = "Stability?") -> None:
+        super().__init__(name, read=("features", "record", "trial"), write=("p_stable", "evaluated", "trace"))
+        self.estimator = estimator
+        self.threshold = float(getattr(estimator, "threshold", 0.5) if threshold is None else threshold)
+        self.max_trials = max_trials
 
     def update(self) -> Status:
-        p = float(self.estimator.probability(self.bb.features, self.bb.record))
+        with deciding(self.name):
+            p = float(self.estimator.probability(self.bb.features, self.bb.record.observed()))
         self.bb.p_stable = p
         self.bb.evaluated = True
         stable = p > self.threshold
-        self.feedback_message = f"p={p:.2f} {'>' if stable else '<='} {self.threshold:.2f}"
+        last = int(self.bb.trial if self.bb.exists("trial") else 0) >= self.max_trials
+        decision = "lift" if stable else ("lift (T_max reached)" if last else "re-grasp")
+        trace = [dict(e) for e in (self.bb.trace if self.bb.exists("trace") else []) or []]
+        if trace:
+            trace[-1].update(p=p, decision=decision)
+            self.bb.trace = trace
+            if not stable and not last:
+                log.info("%s", trace_line(trace[-1]))
+        self.feedback_message = f"p={p:.2f} {'>' if stable else '<='} {self.threshold:.2f}: {decision}"
         return Status.SUCCESS if stable else Status.FAILURE
 
 

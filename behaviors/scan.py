@@ -220,3 +220,30 @@ class Localize(py_trees.behaviour.Behaviour):
         x, y = self.bb.estimate
         self.feedback_message = f"({x:.3f}, {y:.3f}) ± {100 * self.bb.spread:.1f} cm"
         return Status.SUCCESS
+
+
+class OracleLocation(py_trees.behaviour.Behaviour):
+    """Evaluation only: the estimate is where the object truly is (the paper's "oracle object location"
+    condition), from ``setup(oracle=...)``, a zero-argument function of the simulator. It stands in for
+    Scan and Localize so that grasping can be measured apart from localization; no robot has it.
+
+    Blackboard: writes estimate, spread (0)."""
+
+    def __init__(self, name: str = "Oracle location") -> None:
+        super().__init__(name)
+        self.bb = blackboard(self, write=("estimate", "spread"))
+        self.oracle: Any = None
+
+    def setup(self, **kwargs: Any) -> None:
+        self.oracle = kwargs.get("oracle")
+        if self.oracle is None:
+            raise KeyError(f"{self.name}: setup() needs oracle= (the simulator's object position)")
+
+    def update(self) -> Status:
+        xy = self.oracle()
+        if xy is None:
+            self.feedback_message = "no object in the scene"
+            return Status.FAILURE
+        self.bb.estimate, self.bb.spread = (float(xy[0]), float(xy[1])), 0.0
+        self.feedback_message = f"({xy[0]:.3f}, {xy[1]:.3f}) (oracle)"
+        return Status.SUCCESS

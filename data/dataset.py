@@ -204,6 +204,8 @@ class HapticDataset:
         self.material: np.ndarray = np.asarray(rows["material"], np.int64)
         self.mode: np.ndarray = np.asarray(rows["mode"], np.int64)
         self.previous: np.ndarray = np.asarray(rows["previous"], np.int64)
+        self.labelled: np.ndarray = np.asarray(rows["labelled"], bool).reshape(-1)
+        """False for a grasp gws-run let go before lifting: its ``success`` is no label (train on the rest)."""
         self.episode: np.ndarray = np.asarray(rows["episode"], np.int64)
 
     def _rate(self, f: Path, where: str, ig: h5py.Group, t: np.ndarray) -> float:
@@ -239,6 +241,7 @@ class HapticDataset:
                         raise RecordError(f"{f}: {where}: {e}") from e
                     rows["windows"].append(w)
                     rows["success"].append(float(bool(ig.attrs["success"])))
+                    rows["labelled"].append(bool(ig.attrs.get("lifted", True)))
                     rows["pose"].append(ig.attrs["pose"])
                     rows["adjustment"].append(ig.attrs["adjustment"])
                     rows["material"].append(mat)

@@ -77,6 +77,9 @@ class InteractionEntry:
     rate_hz: float | None = None
     """The sensors' sample rate (``robot.sensors.rate_hz``); None: inferred from ``t`` when written (NaN with
     fewer than two samples)."""
+    lifted: bool = True
+    """False for a grasp the closed loop let go before lifting (gws-run): its ``success`` is no label.
+    Written as the attribute ``lifted`` only when False (collected data is always lifted)."""
 
 
 @dataclass
@@ -140,6 +143,8 @@ def _write_interaction(group: h5py.Group, it: InteractionEntry) -> None:
         "events": json.dumps({k: float(v) for k, v in it.events.items()}),
         "object_pose": _nan_or(it.object_pose, 4), "rate_hz": _rate_of(it),
     })
+    if not it.lifted:
+        group.attrs["lifted"] = False
     _array(group, "t", np.asarray(it.t, np.float64))
     _array(group, "haptics", np.asarray(it.haptics, np.float32).reshape(-1, 12))
     _array(group, "controls", np.asarray(it.controls, np.float32).reshape(-1, 4))

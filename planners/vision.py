@@ -14,9 +14,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 
+from gws.config import spec
 from gws.description.hand import FINGER_REACH
 from gws.hal.types import GRASP_MODES, CameraFrame, GraspPose, GripperMode, wrap_angle
 from gws.planners.grasp_sampler import DEFAULT_CLEARANCE, nominal_palm_z
@@ -119,3 +121,48 @@ class VisionGraspPolicy:
         else:
             mode = footprint_mode(view)
         return GraspPose(view.centroid[0] + float(dx), view.centroid[1] + float(dy), z, theta), mode
+
+
+# --- policy.initial: vision -----------------------------------------------------------------------------------
+class VisionInitialPolicy:
+    """``policy.initial: vision``: the initial grasp from one depth image, with no touch localization
+    (:class:`~gws.skills.decisions.CameraGraspPolicy`): :func:`segment_object` over the box, then
+    :class:`VisionGraspPolicy`. A pose the arm refuses (fingers into a wall) is drawn again; from the
+    ``turn_after``-th draw on the fingers close across the major axis instead. Any lab's own vision policy
+    plugs in the same way: a class with ``from_frame(frame, rng=, attempt=)`` and an options type."""
+
+    def __init__(self, grasp: VisionGraspPolicy, table_height: float, center: tuple[float, float],
+                 size: tuple[float, float], turn_after: int = 8) -> None:
+        self.grasp, self.table_height, self.center, self.size = grasp, float(table_height), center, size
+        self.turn_after = int(turn_after)
+        self.name = "vision (depth image: centroid, principal axis, height)"
+
+    def from_frame(self, frame: CameraFrame, *, rng: np.random.Generator,
+                   attempt: int = 0) -> tuple[GraspPose, GripperMode] | None:
+        view = segment_object(frame, self.table_height, self.center, self.size)
+        if view is None:
+            return None
+        return self.grasp(view, rng, turned=attempt >= self.turn_after)
+
+
+@dataclass(frozen=True)
+class VisionInitialOptions:
+    """``policy.initial: {type: vision}``: the depth-image grasp (the collection's vision policy without its
+    exploration: the footprint's mode, and a little noise so that a refused pose is not drawn again
+    unchanged)."""
+
+    BACKEND: ClassVar[str] = "gws.planners.vision:build_vision_initial"
+    type: str = "vision"
+    xy_sigma: float = spec(0.003, lo=0.0, hi=0.05, doc="m of noise on the palm position")
+    theta_sigma: float = spec(0.05, lo=0.0, hi=1.0, doc="rad of noise on the palm yaw")
+    z_sigma: float = spec(0.003, lo=0.0, hi=0.05, doc="m of noise on the palm height")
+    explore: float = spec(0.0, lo=0.0, hi=1.0, doc="probability of a random mode instead of the footprint's")
+
+
+def build_vision_initial(options: VisionInitialOptions, config: Any) -> VisionInitialPolicy:
+    ws, safety = config.workspace, config.safety
+    grasp = VisionGraspPolicy(ws.table_height, xy_sigma=options.xy_sigma, theta_sigma=options.theta_sigma,
+                              z_sigma=options.z_sigma, explore=options.explore,
+                              z_limits=(ws.table_height + safety.min_palm_height,
+                                        ws.table_height + safety.max_palm_height))
+    return VisionInitialPolicy(grasp, ws.table_height, tuple(ws.center), tuple(ws.size))

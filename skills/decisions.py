@@ -11,11 +11,13 @@ haptics, controls and events), never the simulator's state.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from gws.hal.types import GraspPose, GripperMode
+from gws.hal.types import CameraFrame, GraspPose, GripperMode
 from gws.skills.interaction import GraspRecord
 
 
@@ -24,6 +26,18 @@ class InitialGraspPolicy(Protocol):
     """g1 around the location estimate (x, y): the paper's random policy, or a vision policy."""
 
     def __call__(self, x: float, y: float, *, rng: np.random.Generator) -> tuple[GraspPose, GripperMode]: ...
+
+
+@runtime_checkable
+class CameraGraspPolicy(Protocol):
+    """g1 from one camera frame, with no location estimate (the policy localizes the object itself):
+    ``policy.initial: vision``, or a lab's own vision policy. ``None`` when the frame shows no object.
+    ``attempt`` counts the draws of this trial whose pose the arm refused (e.g. fingers into a wall)."""
+
+    name: str
+
+    def from_frame(self, frame: CameraFrame, *, rng: np.random.Generator,
+                   attempt: int = 0) -> tuple[GraspPose, GripperMode] | None: ...
 
 
 @runtime_checkable
@@ -37,9 +51,13 @@ class HapticEncoder(Protocol):
 
 @runtime_checkable
 class StabilityEstimator(Protocol):
-    """The probability that the current grasp holds the object."""
+    """The probability that the current grasp holds the object. ``after_lift`` False (the learned
+    estimator): it decides on the closed grasp before the lift; True (the observable lift test): the tree
+    lifts first and it decides on what the lift showed. Either way it sees the record without its label
+    (:meth:`~gws.skills.interaction.GraspRecord.observed`)."""
 
     name: str
+    after_lift: bool
 
     def probability(self, features: np.ndarray | None, record: GraspRecord) -> float: ...
 
@@ -52,3 +70,35 @@ class RegraspPolicy(Protocol):
 
     def adjustment(self, features: np.ndarray | None, record: GraspRecord,
                    rng: np.random.Generator) -> np.ndarray: ...
+
+
+# --- the truth guard ------------------------------------------------------------------------------------------
+class TruthLeak(RuntimeError):
+    """A decision read the simulator's truth (the success judge): a bug, never a fault to recover from."""
+
+
+_DECIDING: list[str] = []
+
+
+@contextmanager
+def deciding(who: str) -> Iterator[None]:
+    """Marks the code inside as a decision of ``who``: a guarded judge (:func:`truth_guarded`) called
+    inside raises :class:`TruthLeak`."""
+    _DECIDING.append(who)
+    try:
+        yield
+    finally:
+        _DECIDING.pop()
+
+
+def truth_guarded(judge: Callable[[], bool]) -> Callable[[], bool]:
+    """``judge`` (the simulator's success label), refusing to answer inside :func:`deciding`: the label is
+    for the records and the evaluation, a decision must not see it."""
+
+    def guarded() -> bool:
+        if _DECIDING:
+            raise TruthLeak(f"{_DECIDING[-1]} called the success judge (the simulator's truth) while deciding: "
+                            "decisions may read only what the robot observes through the HAL")
+        return judge()
+
+    return guarded

@@ -16,6 +16,12 @@ The sequence (times from :class:`GraspConfig`, the ``grasp:`` section; about 3.3
 6. release: open the gripper while rising (:meth:`gws.skills.release.Release.drop`; skipped with
    ``release=False``).
 
+With ``pause_before_lift=True`` the interaction stops after step 3, fingers closed, the object not yet
+lifted: ``update()`` returns True and :attr:`GraspInteraction.result` is the pre-lift record (events up to
+``lift``, ``success`` None: nothing is known yet). This is where the closed loop decides
+(docs/method.md#the-closed-loop): then either :meth:`GraspInteraction.lift` continues it with steps 4-6
+(the same record grows, the judge labels it at the end of the hold), or the caller lets go and grasps anew.
+
 Recording runs from ``approach`` to ``end`` at the sensor rate: the 12-D haptics of every sample and,
 per sample, the gripper controls [mode index in :data:`~gws.hal.types.GRASP_MODES`, finger A, B, C
 position 0..255] as last read. Times in the record are seconds since the ``approach`` event.
@@ -25,7 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import Enum
 
 import numpy as np
@@ -70,7 +76,9 @@ class GraspRecord:
     :data:`~gws.hal.types.TACTILE_CHANNELS` order; ``controls`` (N, 4) float32 [mode index, fA, fB, fC];
     ``events`` name -> time (same time base) with at least approach, close, lift, hold, end (plus
     ``during`` and ``after``); ``t0`` the robot-clock time of the approach event; ``success`` the judge's
-    label. ``reachable`` is False when the arm refused the pose (e.g. fingers into a box wall): nothing
+    label: None for a grasp that was never lifted (a pre-lift record) and so has none. ``lifted`` says
+    whether the lift and hold are in the record.
+    ``reachable`` is False when the arm refused the pose (e.g. fingers into a box wall): nothing
     was recorded, ``success`` is False and ``note`` says why; callers sample another pose."""
 
     pose: GraspPose
@@ -79,7 +87,7 @@ class GraspRecord:
     haptics: np.ndarray = field(repr=False)
     controls: np.ndarray = field(repr=False)
     events: dict[str, float]
-    success: bool
+    success: bool | None
     t0: float = 0.0
     reachable: bool = True
     note: str = ""
@@ -87,6 +95,16 @@ class GraspRecord:
     @property
     def n_samples(self) -> int:
         return int(self.t.shape[0])
+
+    @property
+    def lifted(self) -> bool:
+        """The record runs through the lift and the hold (it has an ``end`` event)."""
+        return "end" in self.events
+
+    def observed(self) -> GraspRecord:
+        """The record without its success label: what a decision may see (the label in simulation is the
+        simulator's truth)."""
+        return replace(self, success=None)
 
 
 class GraspPhase(Enum):
@@ -96,6 +114,8 @@ class GraspPhase(Enum):
     PREPARE = "prepare"
     APPROACH = "approach"
     CLOSE = "close"
+    GRASPED = "grasped"
+    """Fingers closed, waiting before the lift (``pause_before_lift``)."""
     LIFT = "lift"
     HOLD = "hold"
     RELEASE = "release"
@@ -111,7 +131,7 @@ class GraspInteraction:
 
     def __init__(self, robot: Robot, pose: GraspPose, mode: GripperMode | str, grasp_cfg: GraspConfig,
                  judge: Callable[[], bool], on_event: Callable[[str], None] | None = None, *,
-                 release: bool = True) -> None:
+                 release: bool = True, pause_before_lift: bool = False) -> None:
         self.robot = robot
         self.pose = pose
         self.mode = GripperMode.parse(mode)
@@ -121,6 +141,7 @@ class GraspInteraction:
         self.judge = judge
         self.on_event = on_event
         self.release = release
+        self.pause_before_lift = pause_before_lift
         self._phase = GraspPhase.IDLE
         self._phase_t = 0.0
         self._t0 = 0.0
@@ -143,6 +164,19 @@ class GraspInteraction:
     @property
     def done(self) -> bool:
         return self._phase is GraspPhase.DONE
+
+    @property
+    def grasped(self) -> bool:
+        """Paused before the lift (``pause_before_lift``): the fingers are closed on whatever they hold."""
+        return self._phase is GraspPhase.GRASPED
+
+    def lift(self) -> None:
+        """Continues a paused interaction with the lift, the hold, the label (and the release unless
+        ``release=False``); ``update()`` then runs until it is over."""
+        if self._phase is not GraspPhase.GRASPED:
+            raise RuntimeError(f"lift() needs an interaction paused before the lift, this one is {self.phase}")
+        self._result = None
+        self._start_lift()
 
     @property
     def result(self) -> GraspRecord:
@@ -168,7 +202,7 @@ class GraspInteraction:
     def update(self) -> bool:
         """One control period: record, advance the phase. True once the interaction is over."""
         ph = self._phase
-        if ph is GraspPhase.DONE:
+        if ph is GraspPhase.DONE or ph is GraspPhase.GRASPED:
             return True
         if ph is GraspPhase.IDLE:
             self.start()
@@ -215,11 +249,11 @@ class GraspInteraction:
                 self._emit("during")
                 self._event("during", now)
                 self._event("lift", now)
-                cur = r.arm.pose()
-                self._lift_z = cur.z + float(cfg.lift_height)
-                speed = float(cfg.lift_height) / max(float(cfg.lift_s), 1e-3)
-                r.arm.move_linear(cur.x, cur.y, self._lift_z, speed=speed)
-                self._enter(GraspPhase.LIFT)
+                if self.pause_before_lift:
+                    self._result = self._make_record(None)
+                    self._enter(GraspPhase.GRASPED)
+                    return True
+                self._start_lift()
         elif ph is GraspPhase.LIFT:
             if elapsed >= float(cfg.lift_s) - 1e-9 and not r.arm.is_moving():
                 self._event("hold", now)
@@ -246,6 +280,14 @@ class GraspInteraction:
         self._phase = GraspPhase.DONE
         return True
 
+    def _start_lift(self) -> None:
+        cfg, r = self.cfg, self.robot
+        cur = r.arm.pose()
+        self._lift_z = cur.z + float(cfg.lift_height)
+        speed = float(cfg.lift_height) / max(float(cfg.lift_s), 1e-3)
+        r.arm.move_linear(cur.x, cur.y, self._lift_z, speed=speed)
+        self._enter(GraspPhase.LIFT)
+
     def _enter(self, phase: GraspPhase) -> None:
         self._phase = phase
         self._phase_t = self.robot.clock.now()
@@ -268,18 +310,21 @@ class GraspInteraction:
             self._haptics.append(s.values)
             self._controls.append(self._ctrl)
 
+    def _make_record(self, success: bool | None) -> GraspRecord:
+        n = len(self._t)
+        return GraspRecord(
+            pose=self.pose, mode=self.mode,
+            t=np.asarray(self._t, dtype=np.float64).reshape(n),
+            haptics=(np.stack(self._haptics).astype(np.float32) if n else np.zeros((0, 12), np.float32)),
+            controls=np.asarray(self._controls, dtype=np.float32).reshape(n, 4),
+            events=dict(self._events), success=success, t0=self._t0)
+
     def _finish(self, now: float) -> None:
         self._event("end", now)
         self._success = bool(self.judge())
         self._emit("after")
         self._event("after", now)
-        n = len(self._t)
-        self._result = GraspRecord(
-            pose=self.pose, mode=self.mode,
-            t=np.asarray(self._t, dtype=np.float64).reshape(n),
-            haptics=(np.stack(self._haptics).astype(np.float32) if n else np.zeros((0, 12), np.float32)),
-            controls=np.asarray(self._controls, dtype=np.float32).reshape(n, 4),
-            events=dict(self._events), success=self._success, t0=self._t0)
+        self._result = self._make_record(self._success)
         if not self.release:
             self._phase = GraspPhase.DONE
             return

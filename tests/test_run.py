@@ -67,8 +67,12 @@ def test_an_episode_runs_end_to_end_and_is_recorded(tmp_path: Path, short, capsy
     fingers = record["probes"]["finger"]
     assert touched.any() and all(f in (b"A", b"B", b"C") for f in fingers[touched])  # who felt each contact
     assert all(f == b"" for f in fingers[~touched])
-    first = record["interactions"][0]
-    assert first["kind"] == "initial" and first["haptics"].shape[1] == 12 and first["haptics"].shape[0] > 300
+    first, last = record["interactions"][0], record["interactions"][-1]
+    assert first["kind"] == "initial" and first["haptics"].shape[1] == 12
+    assert last["haptics"].shape[0] > 300 and "end" in last["events"]  # the last grasp is lifted
+    for it in record["interactions"][:-1]:  # earlier ones were let go before the lift, with no label
+        assert it["lifted"] is False or it["lifted"] == 0
+        assert 100 < it["haptics"].shape[0] < 250 and "end" not in it["events"]
     assert (Path(report["run_dir"]) / "run.log").read_text().count("episode 0") == 1
     assert (tmp_path / "plots" / "episode_0000_belief.png").stat().st_size > 1000
 

@@ -15,7 +15,9 @@ from gws.behaviors.decide import Encode, FreshGrasp, Stability
 from gws.behaviors.safety import SafeStop
 from gws.hal.errors import DeviceConnectionError
 from gws.hal.fake import fake_robot
+from gws.hal.types import GraspPose, GripperMode
 from gws.planners.policies import NoEncoder
+from gws.skills.interaction import GraspRecord
 
 
 class Scripted(HardwareBehaviour):
@@ -41,12 +43,18 @@ class Scripted(HardwareBehaviour):
             self.robot.arm.move_to(self.robot.arm.pose())  # something to stop
             return Status.RUNNING
         self.bb.evaluated = False
-        self.bb.record = object()
+        self.bb.record = empty_record()
         return Status.SUCCESS
 
     def halt(self) -> None:
         self.halted += 1
         super().halt()
+
+
+def empty_record(success: bool | None = True) -> GraspRecord:
+    return GraspRecord(pose=GraspPose(0.7, 0.0, 0.8, 0.0), mode=GripperMode.BASIC, t=np.zeros(0),
+                       haptics=np.zeros((0, 12), np.float32), controls=np.zeros((0, 4), np.float32), events={},
+                       success=success)
 
 
 class Estimator:
@@ -190,7 +198,7 @@ def test_encode_writes_features_for_the_stability_check() -> None:
         def probability(self, features, record):  # noqa: ANN001
             return float(features.sum()) / 10.0
 
-    py_trees.blackboard.Blackboard.set(f"{NAMESPACE}/record", object())
+    py_trees.blackboard.Blackboard.set(f"{NAMESPACE}/record", empty_record())
     seq = py_trees.composites.Sequence("s", memory=True, children=[Encode(Fixed()), Stability(UsesFeatures())])
     seq.tick_once()
     assert seq.status is Status.SUCCESS and bb("p_stable") == pytest.approx(0.8)
