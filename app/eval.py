@@ -774,8 +774,13 @@ def main(argv: list[str] | None = None) -> int:
                    help="torch CPU threads (default 1: on a machine whose other cores are busy, more are slower)")
     p.add_argument("--no-figures", action="store_true", help="no PNGs")
     p.add_argument("--plain", action="store_true", help="no progress bar (also when stdout is not a terminal)")
+    from gws.app.eval_grasping import add_parser, grasping_main
+
+    add_parser(sub)
     args = ap.parse_args(argv)
     console, err = Console(soft_wrap=True), Console(stderr=True, soft_wrap=True)
+    if args.command == "grasping":
+        return grasping_main(args, console, err, list(sys.argv[1:] if argv is None else argv))
     return perception_main(args, console, err)
 
 
