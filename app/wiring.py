@@ -29,7 +29,7 @@ from gws.hal.robot import Robot
 from gws.hal.types import GraspPose, GripperMode
 from gws.planners.particle_filter import DiskModel, MeasurementModel, ParticleFilter, Sensor
 from gws.planners.planned_arm import PlannedArm
-from gws.skills.decisions import InitialGraspPolicy
+from gws.skills.decisions import InitialGraspPolicy, truth_guarded
 from gws.skills.probe import ProbeGeometry
 
 
@@ -133,7 +133,11 @@ class Session:
         self.robot.connect()
         self.robot.activate()
 
-    def begin_episode(self, index: int, rng: np.random.Generator) -> Truth:
+    def begin_episode(self, index: int, rng: np.random.Generator,
+                      placement: tuple[float, float, float] | None = None) -> Truth:
+        """The episode's scene; ``placement`` (x, y, yaw of the object) only where the backend can place it."""
+        if placement is not None:
+            raise ValueError("the object's placement can be set in simulation only")
         return Truth()
 
     def object_xy(self) -> tuple[float, float] | None:
@@ -141,9 +145,14 @@ class Session:
         return None
 
     def judge(self) -> bool:
-        """On the robot: held = every finger stopped by contact while closing (gDTx = 2) short of 255."""
+        """On the robot: the observable lift test (:meth:`gws.skills.lift_check.LiftCheck.held_now`, the
+        calibrated defaults) on the gripper status now and the latest fingertip samples: those read since
+        the last read, or the newest one when the grasp's own recording has just read them all."""
+        from gws.skills.lift_check import LiftCheck
+
         status = self.robot.gripper.status()
-        return all(f.in_contact and f.position < 250 for f in status.fingers)
+        samples = self.robot.sensors.read() or [self.robot.sensors.latest()]
+        return LiftCheck().held_now(status, samples)
 
     def close(self) -> list[str]:
         """The safe stop, then whatever the device builders started (emulators, worlds) is closed."""
@@ -164,6 +173,7 @@ class SimSession(Session):
         super().__init__(make_sim_robot(cfg, gui=gui, seed=seed))
         self.cfg, self.seed = cfg, seed
         self.world = self.robot.extras["world"]
+        self._truth = truth_guarded(self._lifted)
 
     def _clear_the_box(self) -> None:
         """The hand up out of the way (as high as the safety band allows) before the next object appears."""
@@ -174,11 +184,16 @@ class SimSession(Session):
             cx, cy = self.cfg.workspace.center
             arm.teleport(GraspPose(float(cx), float(cy), top, home.theta))
 
-    def begin_episode(self, index: int, rng: np.random.Generator) -> Truth:
+    def begin_episode(self, index: int, rng: np.random.Generator,
+                      placement: tuple[float, float, float] | None = None) -> Truth:
+        """Object ``index`` mod n of the set at a random pose, or at ``placement`` (x, y, yaw)."""
         spec = self.object_set.objects[index % len(self.object_set.objects)]
         self.world.remove_object()
         self._clear_the_box()
-        placed = self.world.place_object_randomly(spec, rng)
+        if placement is None:
+            placed = self.world.place_object_randomly(spec, rng)
+        else:
+            placed = self.world.place_object(spec, *placement)
         reseed = getattr(self.robot.sensors, "reseed", None)
         if reseed is not None:  # the sensor noise of this episode comes from the episode's stream too
             reseed(np.random.default_rng(rng.integers(2**63)))
@@ -194,6 +209,11 @@ class SimSession(Session):
         return None if pose is None else (float(pose[0][0]), float(pose[0][1]))
 
     def judge(self) -> bool:
+        """The simulator's truth (object high enough, touching the hand only): labels and evaluation. It
+        raises :class:`~gws.skills.decisions.TruthLeak` when a decision calls it."""
+        return self._truth()
+
+    def _lifted(self) -> bool:
         return bool(self.world.object_lifted(self.cfg.grasp.success_height))
 
 

@@ -14,8 +14,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from gws.config import spec
 from gws.planners.grasp_sampler import REGRASP_LIMITS, sample_adjustment
 from gws.skills.interaction import GraspRecord
+from gws.skills.lift_check import LiftCheck
 
 
 @dataclass(frozen=True)
@@ -30,12 +32,17 @@ class NoEncoder:
 
 @dataclass(frozen=True)
 class LiftTest:
-    """Baseline stability: the grasp interaction's own lift test, p = 1 if the object was still held."""
+    """Baseline stability: the observable lift test. The tree lifts and holds first (``after_lift``), then
+    p = 1 if :meth:`LiftCheck.held_in_record <gws.skills.lift_check.LiftCheck.held_in_record>` says the
+    object is still held (from the finger positions and the fingertip forces at the end of the hold), else 0.
+    It never reads the record's label."""
 
+    check: LiftCheck = LiftCheck()
     name: str = "lift test (baseline)"
+    after_lift = True  # not a field: the lift test always decides after the lift
 
     def probability(self, features: np.ndarray | None, record: GraspRecord) -> float:
-        return 1.0 if record.success else 0.0
+        return 1.0 if self.check.held_in_record(record) else 0.0
 
 
 @dataclass(frozen=True)
@@ -61,10 +68,26 @@ class NoEncoderOptions:
 
 @dataclass(frozen=True)
 class LiftTestOptions:
-    """``policy.stability: {type: lift_test}``: the lift test of the grasp interaction."""
+    """``policy.stability: {type: lift_test}``: the observable lift test, with the thresholds of
+    :class:`~gws.skills.lift_check.LiftCheck` (defaults calibrated on the training collection against the
+    simulator's truth, docs/lift_check.md)."""
 
     BACKEND: ClassVar[str] = "gws.planners.policies:build_lift_test"
     type: str = "lift_test"
+    window_s: float = spec(LiftCheck.window_s, lo=0.01, hi=10.0,
+                           doc="s at the end of the hold the forces are averaged over")
+    closed_position: float = spec(LiftCheck.closed_position, lo=1.0, hi=255.0,
+                                  doc="a finger at or beyond this position (0-255) closed on nothing")
+    min_fingers: int = spec(LiftCheck.min_fingers, lo=1, hi=3, doc="fingers that must stop short of closed_position")
+    finger_force: float = spec(LiftCheck.finger_force, lo=0.0, hi=100.0,
+                               doc="N a short finger's pad must feel to count (0: its position suffices)")
+    min_force: float = spec(LiftCheck.min_force, lo=0.0, hi=300.0,
+                            doc="N the three pads must feel together (0: no floor)")
+
+    def check(self) -> LiftCheck:
+        """The :class:`~gws.skills.lift_check.LiftCheck` these options describe."""
+        return LiftCheck(window_s=self.window_s, closed_position=self.closed_position, min_fingers=self.min_fingers,
+                         finger_force=self.finger_force, min_force=self.min_force)
 
 
 @dataclass(frozen=True)
@@ -80,7 +103,7 @@ def build_no_encoder(options: NoEncoderOptions, config: Any) -> NoEncoder:
 
 
 def build_lift_test(options: LiftTestOptions, config: Any) -> LiftTest:
-    return LiftTest()
+    return LiftTest(check=options.check())
 
 
 def build_random_regrasp(options: RandomRegraspOptions, config: Any) -> RandomRegrasp:

@@ -27,8 +27,7 @@ def test_random_regrasp_is_uniform_within_the_spec_ranges() -> None:
 
 def test_lift_test_and_no_encoder() -> None:
     assert isinstance(LiftTest(), StabilityEstimator) and isinstance(NoEncoder(), HapticEncoder)
-    assert LiftTest().probability(None, SimpleNamespace(success=True)) == 1.0
-    assert LiftTest().probability(None, SimpleNamespace(success=False)) == 0.0
+    assert LiftTest().after_lift  # it decides on what the lift showed (tests/test_lift_check.py)
     assert NoEncoder().encode(SimpleNamespace()) is None
 
 
