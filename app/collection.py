@@ -57,10 +57,11 @@ from gws.data.plan import (
 )
 from gws.data.records import EpisodeEntry, InteractionEntry, write_episodes
 from gws.hal.types import mode_index
-from gws.planners.grasp_sampler import random_regrasp
+from gws.planners.grasp_sampler import RandomGraspPolicy, random_regrasp
 from gws.planners.vision import VisionGraspPolicy, segment_object
 from gws.sim_backend.camera import SimCamera
 from gws.skills.interaction import run_grasp
+from gws.skills.release import RELEASE_S, Release
 
 log = logging.getLogger(__name__)
 
@@ -108,6 +109,7 @@ class ShardCollector:
                                         z_limits=(ws.table_height + cfg.safety.min_palm_height,
                                                   ws.table_height + cfg.safety.max_palm_height))
         self.clip = pose_limits(cfg)
+        self.random = RandomGraspPolicy(ws.table_height)
 
     def close(self) -> None:
         self.session.close()
@@ -120,7 +122,7 @@ class ShardCollector:
         return [float(pose[0][0]), float(pose[0][1]), float(pose[0][2]), yaw]
 
     def _grasp(self, pose: Any, mode: Any, kind: str, adjustment: Any,
-               scene: dict[str, np.ndarray] | None = None) -> tuple[Any, InteractionEntry | None]:
+               scene: dict[str, np.ndarray] | None = None, lift: bool = True) -> tuple[Any, InteractionEntry | None]:
         rec = _Recorder(self.recording_camera, bool(self.cfg.collect.depth))
         object_pose = self._object_pose()
         if scene is None:
@@ -128,15 +130,23 @@ class ShardCollector:
         else:
             rec.frames["scene"] = scene
         record = run_grasp(self.robot, pose, mode, self.cfg.grasp, self.session.judge,
-                           on_event=lambda name: rec.capture(name) if name in EVENTS else None)
+                           on_event=lambda name: rec.capture(name) if name in EVENTS else None,
+                           pause_before_lift=not lift)
         if not record.reachable:
             return record, None
+        if not lift:  # let go as the tree's Adjust does: lower, open, rise
+            g = self.cfg.grasp
+            release = Release.put_down(self.robot, record.pose, g.close_force, g.approach_height, g.close_s)
+            for _ in range(int(10 * (RELEASE_S + g.close_s) * self.robot.sensors.rate_hz)):
+                if release.update():
+                    break
+                self.robot.clock.sleep(1.0 / float(self.robot.sensors.rate_hz))
         entry = InteractionEntry(kind=kind, pose=tuple(record.pose.as_array()), mode=record.mode.label,
                                  mode_index=mode_index(record.mode), t=record.t, haptics=record.haptics,
                                  controls=record.controls, success=bool(record.success), events=record.events,
                                  adjustment=None if adjustment is None else [float(v) for v in adjustment],
                                  frames=rec.frames, object_pose=object_pose,
-                                 rate_hz=float(self.robot.sensors.rate_hz))
+                                 rate_hz=float(self.robot.sensors.rate_hz), lifted=lift)
         return record, entry
 
     def episode(self, ep: EpisodePlan) -> EpisodeEntry:
@@ -144,15 +154,20 @@ class ShardCollector:
         ws = self.cfg.workspace
         t_sim, t_wall = self.robot.clock.now(), time.perf_counter()
         truth, record, entry = None, None, None
+        c = self.cfg.collect
+        lift_first = c.lift_all or ep.regrasps == 0
         for _ in range(MAX_PLACEMENTS):  # a new placement when the camera misses it or no grasp is reachable
             truth = self.session.begin_episode(self.shard.object_index, rng)
             view = segment_object(self.robot.camera.capture(), ws.table_height, tuple(ws.center), tuple(ws.size))
-            if view is None:
+            if view is None and c.initial == "vision":
                 continue
             scene = frame_arrays(self.recording_camera.capture(), bool(self.cfg.collect.depth))
             for k in range(MAX_DRAWS):
-                pose, mode = self.vision(view, rng, turned=k >= MAX_DRAWS // 3)  # blocked by a wall: turn
-                record, entry = self._grasp(pose, mode, "initial", None, scene)
+                if c.initial == "random" and truth.xy is not None:  # around the true position (oracle location)
+                    pose, mode = self.random(truth.xy[0], truth.xy[1], rng=rng)
+                else:
+                    pose, mode = self.vision(view, rng, turned=k >= MAX_DRAWS // 3)  # blocked by a wall: turn
+                record, entry = self._grasp(pose, mode, "initial", None, scene, lift=lift_first)
                 if entry is not None:
                     break
             if entry is not None:
@@ -163,12 +178,13 @@ class ShardCollector:
         interactions: list[InteractionEntry] = []
         interactions.append(entry)
         note = ""
-        for _ in range(ep.regrasps):
+        for n in range(ep.regrasps):
             previous = record
             entry = None
+            lift = c.lift_all or n == ep.regrasps - 1
             for _ in range(MAX_REGRASP_DRAWS):
                 target, delta = random_regrasp(previous.pose, rng)
-                record, entry = self._grasp(self.clip(target), previous.mode, "regrasp", delta)
+                record, entry = self._grasp(self.clip(target), previous.mode, "regrasp", delta, lift=lift)
                 if entry is not None:
                     break
             if entry is None:

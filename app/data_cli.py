@@ -32,7 +32,9 @@ def print_summary(console: Console, path: str | Path, *, digest: bool = False,
     console.print(f"{s.path}: {s.files} files, {gib:.1f} MiB, schema {', '.join(map(str, d['schema_versions']))}; "
                   f"{s.episodes} episodes, {s.interactions} interactions of {len(s.objects)} objects, "
                   f"{s.samples} tactile samples, {s.frames} frames; success {100 * s.success.rate:.1f} %"
-                  + (f"; {s.cut_short} episodes cut short (see their fault attribute)" if s.cut_short else ""),
+                  + (f"; {s.cut_short} episodes cut short (see their fault attribute)" if s.cut_short else "")
+                  + (f"; {s.unlabelled} interactions let go before the lift (no label, not in the rates)"
+                     if s.unlabelled else ""),
                   highlight=False)
     for title, key in (("set", "by_set"), ("kind", "by_kind"), ("material", "by_material"), ("mode", "by_mode")):
         table = Table(title=f"success by {title}", title_justify="left")

@@ -78,6 +78,8 @@ class Summary:
     by_mode: dict[str, Rate] = field(default_factory=lambda: defaultdict(Rate))
     damaged: list[str] = field(default_factory=list)
     cut_short: int = 0
+    unlabelled: int = 0
+    """Interactions let go before the lift (no label; not in the rates)."""
     """Episodes with a ``fault`` note: a run's safe stop, or a collection episode whose re-grasps stopped."""
 
     @property
@@ -97,7 +99,8 @@ class Summary:
                 "interactions": self.interactions, "samples": self.samples, "frames": self.frames,
                 "objects": len(self.objects), "success_rate": self.success.rate, "by_set": rates(self.by_set),
                 "by_kind": rates(self.by_kind), "by_material": rates(self.by_material),
-                "by_mode": rates(self.by_mode), "cut_short": self.cut_short, "damaged": self.damaged}
+                "by_mode": rates(self.by_mode), "cut_short": self.cut_short, "unlabelled": self.unlabelled,
+                "damaged": self.damaged}
 
 
 def summarize(path: str | Path) -> Summary:
@@ -122,6 +125,9 @@ def summarize(path: str | Path) -> Summary:
                         s.interactions += 1
                         s.samples += int(ig["haptics"].shape[0])
                         s.frames += sum(1 for e in ig.get("frames", {}) if "rgb" in ig["frames"][e])
+                        if not bool(ig.attrs.get("lifted", True)):  # let go before the lift: no label
+                            s.unlabelled += 1
+                            continue
                         s.by_set[set_name].add(ok)
                         s.by_kind[str(ig.attrs["kind"])].add(ok)
                         s.by_material[material].add(ok)

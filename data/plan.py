@@ -54,6 +54,11 @@ class CollectConfig:
     vision_theta_sigma: float = spec(0.3, lo=0.0, hi=3.2, doc="rad, noise of its yaw")
     vision_z_sigma: float = spec(0.015, lo=0.0, hi=0.2, doc="m, noise of its height")
     vision_explore: float = spec(0.25, lo=0.0, hi=1.0, doc="probability of a random mode instead of the footprint's")
+    initial: str = spec("vision", choices=("vision", "random"),
+                        doc="initial grasps: the depth-image policy (the paper's protocol), or the random policy "
+                            "around the object's true position (the closed loop's regime, oracle location)")
+    lift_all: bool = spec(True, doc="lift every grasp (the paper's protocol); false: an episode's grasps before "
+                                    "its last are let go before the lift, as the tree's loop does (no label)")
     frame_scale: int = spec(2, lo=1, hi=64, doc="frames are stored at the camera's resolution divided by this")
     depth: bool = spec(True, doc="store depth frames next to RGB")
     shard_episodes: int = spec(10, lo=1, hi=10_000, doc="episodes (initial grasp + re-grasps) per shard file")

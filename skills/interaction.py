@@ -334,9 +334,11 @@ class GraspInteraction:
 
 def run_grasp(robot: Robot, pose: GraspPose, mode: GripperMode | str, grasp_cfg: GraspConfig,
               judge: Callable[[], bool], on_event: Callable[[str], None] | None = None, *,
-              release: bool = True) -> GraspRecord:
-    """Runs one :class:`GraspInteraction` to the end, sleeping one control period between updates."""
-    ia = GraspInteraction(robot, pose, mode, grasp_cfg, judge, on_event, release=release)
+              release: bool = True, pause_before_lift: bool = False) -> GraspRecord:
+    """Runs one :class:`GraspInteraction` to the end (or to the pause before the lift), sleeping one
+    control period between updates."""
+    ia = GraspInteraction(robot, pose, mode, grasp_cfg, judge, on_event, release=release,
+                          pause_before_lift=pause_before_lift)
     ia.start()
     period = ia.period
     budget = (PREPARE_TIMEOUT_S + grasp_cfg.approach_s + grasp_cfg.close_s + grasp_cfg.lift_s

@@ -264,3 +264,23 @@ def test_an_episode_whose_regrasps_are_all_refused_keeps_what_it_has(tiny_cfg, m
         collector.close()
     assert [it.kind for it in ep.interactions] == ["initial"] and len(refused) == 3
     assert "none of 3 adjustments was reachable" in ep.fault
+
+
+def test_the_loop_protocol_lets_go_before_the_lift_and_labels_only_the_last(tmp_path) -> None:  # noqa: ANN001
+    """collect.lift_all false, initial random: the initial grasp is let go before the lift (no hold, no
+    label), the re-grasp that follows is lifted and labelled, and the dataset links the two."""
+    from gws.app.collect import main as collect_main
+    from gws.data.dataset import HapticDataset, summarize
+
+    overlay = tmp_path / "tiny.yaml"
+    overlay.write_text("collect:\n  set1: {objects: train.yaml, only: [jenga-block], grasps: [2, 2], "
+                       "regrasps: [1, 1]}\n  workers: 1\n")
+    out = tmp_path / "loop"
+    assert collect_main(["--protocol", "loop", "--config", str(overlay), "--out", str(out), "--plain"]) == 0
+    d = HapticDataset(out)
+    assert len(d) == 4
+    assert d.labelled.tolist() == [False, True, False, True]
+    assert d.previous.tolist() == [-1, 0, -1, 2]
+    assert np.all(np.isfinite(d.adjustment[1::2])) and np.all(np.isnan(d.adjustment[0::2]))
+    s = summarize(out)
+    assert s.unlabelled == 2 and s.by_kind["regrasp"].n == 2 and "initial" not in s.by_kind
