@@ -97,12 +97,14 @@ scan:
   min_line_length: 0.05     # m: shorter candidate lines are dropped
   allow_repeats: false      # info_gain: may a localization scan the same line twice
 
-policy:                     # the decision makers, each a type (the paper's baselines until learned models are configured)
-  initial: {type: random}   # the initial grasp around the location estimate
-  encoder: {type: none}     # Encode: haptic features H (none: the baselines need none)
-  stability: {type: lift_test}  # Stability?: the lift test
-  regrasp: {type: random}   # Adjust: uniform adjustments within the re-grasp ranges (docs/method.md#re-grasping)
-  p_threshold: 0.5
+policy:                     # the decision makers, each a type: the learned ones by default (docs/method.md#the-closed-loop)
+  initial: {type: random}   # the initial grasp around the location estimate (vision: from the depth image, no scan)
+  encoder: {type: autoencoder, checkpoint: default}  # Encode: H = M_ENC(pre-lift window); default = the shipped weights
+  stability: {type: learned, checkpoint: default}    # Stability?: M_stability(H) before the lift (models/weights/MODEL_CARD.md)
+  regrasp: {type: learned, checkpoint: default}      # Adjust: pi_regrasp(H), the arg-max bin per dimension
+  # The paper's baselines, one line each: encoder: none, stability: lift_test (lift, then judge by what the
+  # fingers feel: docs/lift_check.md), regrasp: random (uniform within the re-grasp ranges, docs/method.md#re-grasping).
+  p_threshold: null          # Stability? succeeds above this; null: the learned estimator's own (chosen on held-out data), 0.5 for the baselines
   max_trials: 4             # T_max, the initial grasp included
 
 features:                   # the conditional LSTM auto-encoder (gws-train features; docs/method.md#haptic-features)
@@ -122,6 +124,31 @@ features:                   # the conditional LSTM auto-encoder (gws-train featu
   held_out: 0.1             # of the episodes, for the held-out reconstruction error (the paper: 10 %)
   threads: 1                # torch CPU threads, fixed so that training is deterministic; 2 is 15x slower
                             # whenever anything else runs on a 2-core machine (docs/benchmarks.md)
+
+decisions:                  # M_stability and pi_regrasp on H (gws-train stability / regrasp; docs/method.md#re-grasping)
+  # Tuned on 3 folds of the training episodes of the default dataset (the held-out 10 % untouched, the test
+  # objects never seen; models/weights/MODEL_CARD.md): both overfit within 10 epochs without dropout and
+  # weight decay, with them the validation loss is flat from epoch 20 to 40.
+  stability:                # every labelled interaction (lifted), label = its success
+    hidden: [512, 512, 256, 128, 64]  # the paper's layers (ReLU), then one sigmoid output
+    dropout: 0.3            # after every hidden layer, while training
+    epochs: 30              # about 15 s on one thread
+    batch: 128
+    lr: 0.001               # Adam (the paper's 5e-5 suits its data scale)
+    weight_decay: 0.001
+    seed: 0                 # initial weights, batch order, held-out episodes (0 and 0.1: the features' own split)
+    held_out: 0.1           # of the episodes: for the held-out metrics and the choice of p_threshold
+    threads: 1
+  regrasp:                  # every re-grasp: H of the grasp before, the applied adjustment's bins, its success
+    hidden: [128, 64]       # then 4 x 5 sigmoid outputs (dx, dy, dz, dtheta; 5 bins each)
+    dropout: 0.5
+    epochs: 30              # a few seconds
+    batch: 64
+    lr: 0.001               # Adam (the paper's 5e-7 suits its data scale)
+    weight_decay: 0.001
+    seed: 0
+    held_out: 0.1
+    threads: 1
 
 run:
   tick_hz: 100.0

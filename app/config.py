@@ -39,10 +39,17 @@ from gws.hal.builders import NoCameraConfig
 from gws.hal.fetch.options import FetchRosbridgeConfig
 from gws.hal.optoforce.options import OptoForceConfig
 from gws.hal.robotiq.options import RobotiqDriverOptions, RobotiqRtuConfig, RobotiqTcpConfig
-from gws.models.settings import AutoencoderConfig, AutoencoderEncoderOptions
+from gws.models.settings import (
+    AutoencoderConfig,
+    AutoencoderEncoderOptions,
+    DecisionsConfig,
+    LearnedRegraspOptions,
+    LearnedStabilityOptions,
+)
 from gws.planners.grasp_sampler import RandomInitialOptions
 from gws.planners.policies import LiftTestOptions, NoEncoderOptions, RandomRegraspOptions
 from gws.planners.scan import ScanSettings
+from gws.planners.vision import VisionInitialOptions
 from gws.sim_backend.camera import SimCameraConfig
 from gws.sim_backend.emulated_devices import SimOptoForceConfig, SimRobotiqConfig
 from gws.sim_backend.fetch_arm import SimFetchArmConfig
@@ -109,7 +116,8 @@ class PolicyConfig:
     """``policy.stability``: Stability?, the probability that the grasp holds."""
     regrasp: Any = None
     """``policy.regrasp``: Adjust, the adjustment of the grasp."""
-    p_threshold: float = spec(0.5, lo=0.0, hi=1.0, doc="Stability? succeeds above this")
+    p_threshold: float | None = spec(None, lo=0.0, hi=1.0, doc="Stability? succeeds above this; null: the "
+                                     "learned estimator's (chosen on held-out data), 0.5 for the baselines")
     max_trials: int = spec(4, lo=1, hi=20, doc="T_max: grasps in all, the initial one included")
 
 
@@ -138,6 +146,7 @@ class Config:
     run: RunConfig
     collect: CollectConfig
     features: AutoencoderConfig
+    decisions: DecisionsConfig
     arm: Any
     gripper: Any
     sensors: Any
@@ -163,10 +172,10 @@ DEVICE_TYPES: dict[str, dict[str, type]] = {
 """Per device section, its types and their options dataclasses."""
 
 POLICY_TYPES: dict[str, dict[str, type]] = {
-    "initial": {"random": RandomInitialOptions},
+    "initial": {"random": RandomInitialOptions, "vision": VisionInitialOptions},
     "encoder": {"none": NoEncoderOptions, "autoencoder": AutoencoderEncoderOptions},
-    "stability": {"lift_test": LiftTestOptions},
-    "regrasp": {"random": RandomRegraspOptions},
+    "stability": {"lift_test": LiftTestOptions, "learned": LearnedStabilityOptions},
+    "regrasp": {"random": RandomRegraspOptions, "learned": LearnedRegraspOptions},
 }
 """Per decision of the ``policy:`` section, its types and their options dataclasses."""
 
@@ -184,7 +193,8 @@ def build_policy(options: Any, config: Config) -> Any:
 _SECTIONS = {f.name: f for f in dataclasses.fields(Config) if f.name != "source"}
 _SECTION_TYPES = {"physics": PhysicsConfig, "workspace": WorkspaceConfig, "safety": SafetyConfig,
                   "grasp": GraspConfig, "sim": SimConfig, "localization": LocalizationConfig, "scan": ScanSettings,
-                  "run": RunConfig, "collect": CollectConfig, "features": AutoencoderConfig}
+                  "run": RunConfig, "collect": CollectConfig, "features": AutoencoderConfig,
+                  "decisions": DecisionsConfig}
 
 
 # --- loading -------------------------------------------------------------------------------------------------

@@ -341,6 +341,7 @@ def add_parser(sub: Any) -> None:
     add_config_argument(g)
     g.add_argument("--objects", default="test", help="object set: a shipped name or a file (default: test)")
     g.add_argument("--sections", default="oracle,touch,vision", help="comma-separated: oracle, touch, vision")
+    g.add_argument("--conditions", default="", help="comma-separated condition names to run (default: all)")
     g.add_argument("--orientations", type=int, default=8, help="oracle: canonical yaws per object (default 8)")
     g.add_argument("--touch-episodes", type=int, default=3, help="touch: random placements per object (default 3)")
     g.add_argument("--vision-episodes", type=int, default=5, help="vision: random placements per object (default 5)")
@@ -393,6 +394,14 @@ def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv
         return 2
     units = plan_units(sections, len(object_set.objects), args.orientations, args.touch_episodes,
                        args.vision_episodes, tuple(cfg.workspace.center))
+    wanted = {c.strip() for c in args.conditions.split(",") if c.strip()}
+    known = {c for s in sections for c in CONDITIONS[s]}
+    if wanted - known:
+        err.print(f"gws-eval grasping: --conditions {', '.join(sorted(wanted - known))}: expected some of "
+                  f"{', '.join(sorted(known))}", markup=False, highlight=False)
+        return 2
+    if wanted:
+        units = [u for u in units if u.condition in wanted]
     total = sum(len(u.episodes) for u in units)
     jobs = args.jobs or os.cpu_count() or 1
     results: list[EpisodeResult] = []

@@ -7,6 +7,16 @@ held-out reconstruction error. After every epoch CKPT_DIR holds a checkpoint (``
 and a CKPT_DIR holding another configuration's or dataset's checkpoint is refused. The training is seeded
 and deterministic on the CPU (:mod:`gws.models.training`).
 
+``gws-train stability --data DIR --features CKPT --out DIR2`` trains M_stability and ``gws-train regrasp
+--data DIR --features CKPT --out DIR3`` pi_regrasp (the ``decisions:`` section) on the features H that the
+encoder of the ``gws-train features`` checkpoint CKPT (``default``: the shipped one) gives every window of
+DIR, computed once; the episodes are split by ``decisions.<net>.held_out`` (with the features' seed and
+fraction, the features' own held-out episodes). Stability: every labelled interaction (a grasp let go
+before the lift has no label), label = its success; the p_threshold is chosen on the held-out episodes.
+Re-grasp: every labelled re-grasp, x = H of the grasp it adjusted, the bins of the adjustment applied,
+y = its success. Same conventions: a checkpoint and ``training_curve.png`` after every epoch, resumed when
+started again, a folder of another run refused (:mod:`gws.models.decision_training`).
+
 Exit status: 0 done, 2 bad input (configuration, dataset, checkpoint folder; nothing is written), 130
 interrupted (the last epoch's checkpoint is kept).
 """
@@ -15,11 +25,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import shlex
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
@@ -52,17 +64,35 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     f.add_argument("--held-out", type=float, help="features.held_out: the fraction of episodes held out")
     f.add_argument("--threads", type=int, help="features.threads: torch CPU threads")
     f.add_argument("--plain", action="store_true", help="plain lines, no progress bar (also off a terminal)")
+    for name, what in (("stability", "M_stability: the probability that a grasp holds, from its H"),
+                       ("regrasp", "pi_regrasp: the re-grasp adjustment's bins, from the H of the grasp before")):
+        d = sub.add_parser(name, help=what, description=f"Trains {what} (decisions.{name}); resumable.")
+        d.add_argument("--data", required=True, type=Path, help="a dataset folder (gws-collect --out) or record file")
+        d.add_argument("--features", required=True,
+                       help="the gws-train features checkpoint whose encoder gives H (default: the shipped one)")
+        d.add_argument("--out", required=True, type=Path, help="the checkpoint folder (created; an existing one "
+                                                                 "of the same run is continued)")
+        add_config_argument(d)
+        d.add_argument("--epochs", type=int, help=f"decisions.{name}.epochs")
+        d.add_argument("--seed", type=int, help=f"decisions.{name}.seed (initial weights, batch order, held-out split)")
+        d.add_argument("--held-out", type=float, help=f"decisions.{name}.held_out: the fraction of episodes held out")
+        d.add_argument("--threads", type=int, help=f"decisions.{name}.threads: torch CPU threads")
+        d.add_argument("--plain", action="store_true", help="plain lines, no progress bar (also off a terminal)")
     return ap.parse_args(argv)
 
 
-def _features(args: argparse.Namespace) -> Any:
-    """The features: section with the command line's overrides, each checked like a config value."""
-    cfg = load_config(args.config)
+def _overridden(section: Any, name: str, args: argparse.Namespace) -> Any:
+    """A config section with the command line's overrides, each checked like a config value."""
     overrides = {k: v for k, v in (("epochs", args.epochs), ("seed", args.seed), ("held_out", args.held_out),
                                    ("threads", args.threads)) if v is not None}
     for key, value in overrides.items():
-        build_dataclass(type(cfg.features), {key: value}, "features", f"--{key.replace('_', '-')}")
-    return dataclasses.replace(cfg.features, **overrides)
+        build_dataclass(type(section), {key: value}, name, f"--{key.replace('_', '-')}")
+    return dataclasses.replace(section, **overrides)
+
+
+def _features(args: argparse.Namespace) -> Any:
+    """The features: section with the command line's overrides."""
+    return _overridden(load_config(args.config).features, "features", args)
 
 
 def _check_out(out: Path) -> None:
@@ -187,11 +217,171 @@ def train_features(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
+def plot_decision_curve(path: Path, history: list[dict[str, Any]], title: str, accuracy: bool) -> None:
+    """Training and held-out loss per epoch (and the held-out accuracy at 0.5) as a PNG, atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    epochs = [h["epoch"] for h in history]
+    fig, axes = plt.subplots(1, 2 if accuracy else 1, figsize=(10 if accuracy else 5.5, 4), squeeze=False)
+    ax = axes[0][0]
+    ax.plot(epochs, [h["loss"] for h in history], "o-", ms=3, label="train (running, during the epoch)")
+    ax.plot(epochs, [h["held_out"]["loss"] if h["held_out"] else float("nan") for h in history], "s-", ms=3,
+            label="held-out (after the epoch)")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("loss (binary cross-entropy" + (")" if accuracy else ", summed over the 4 dimensions)"))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    if accuracy:
+        ax = axes[0][1]
+        ax.plot(epochs, [h["held_out"]["accuracy"] if h["held_out"] else float("nan") for h in history], "s-", ms=3,
+                color="C1", label="held-out accuracy at p > 0.5")
+        ax.set_xlabel("epoch")
+        ax.set_ylabel("accuracy")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    with replacing(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=100)
+    plt.close(fig)
+
+
+def _decision_line(r: Any, epochs: int, eta_s: float | None) -> str:
+    held = "-" if r.held_out is None else f"{r.held_out['loss']:.4f}"
+    if r.held_out is not None and "accuracy" in r.held_out:
+        held += f", accuracy at 0.5 {r.held_out['accuracy']:.3f}"
+    eta = "" if eta_s is None else f", ETA {eta_s / 60:.1f} min"
+    return f"epoch {r.epoch}/{epochs}: loss {r.loss:.4f}, held-out {held} ({r.seconds:.1f} s{eta})"
+
+
+def train_decision_net(args: argparse.Namespace, console: Console, argv: list[str]) -> int:
+    """gws-train stability / regrasp (module doc)."""
+    from gws.models.checkpoint import CheckpointError, resolve_checkpoint
+    from gws.models.decision_training import (
+        KINDS,
+        regrasp_data,
+        resume_decision,
+        stability_data,
+        summary,
+        train_decision,
+    )
+    from gws.models.encoder import FeatureEncoder
+    from gws.models.training import configure_torch
+    from gws.models.window import same_rate
+
+    name = args.command
+    kind = KINDS[name]
+
+    def fail(message: str, code: int = 2) -> int:
+        print(f"gws-train: {message}", file=sys.stderr, flush=True)
+        return code
+
+    try:
+        cfg = load_config(args.config)
+        net_cfg = _overridden(getattr(cfg.decisions, name), f"decisions.{name}", args)
+        _check_out(args.out)
+        features_dir = resolve_checkpoint(args.features, "features")
+        try:
+            encoder = FeatureEncoder.load(features_dir)
+        except CheckpointError as e:
+            raise CheckpointError(f"--features {args.features}: {e}") from None
+        t0 = time.perf_counter()
+        data = HapticDataset(args.data, window=encoder.window)
+        assert data.rate_hz is not None
+        if not same_rate(data.rate_hz, encoder.rate_hz):
+            raise ValueError(f"--data {args.data}: sampled at {data.rate_hz:g} Hz, the features checkpoint "
+                             f"{features_dir} was trained at {encoder.rate_hz:g} Hz: expected one rate")
+        split = data.split_by_episode(net_cfg.held_out, seed=net_cfg.seed)
+        digest = content_digest(args.data)
+        load_s = time.perf_counter() - t0
+        configure_torch(net_cfg.threads)
+        t1 = time.perf_counter()
+        H = encoder.encode_batch(data.haptics, data.controls, data.lengths)
+        encode_s = time.perf_counter() - t1
+        fmeta = encoder.meta
+        same_split = (fmeta.get("dataset", {}).get("digest") == digest
+                      and fmeta.get("config", {}).get("seed") == net_cfg.seed
+                      and fmeta.get("config", {}).get("held_out") == net_cfg.held_out)
+        features_info = {"digest": encoder.weights_digest, "source": str(args.features),
+                         "path": str(features_dir), "latent": encoder.latent,
+                         "window": dataclasses.asdict(encoder.window), "rate_hz": encoder.rate_hz,
+                         "trained_on": fmeta.get("dataset", {}).get("digest"),
+                         "held_out_episodes_are_the_features_own": bool(same_split)}
+        if name == "stability":
+            tdata = stability_data(H, data.success, split.train, split.test, digest, features_info, str(args.data),
+                                   labelled=data.labelled)
+        else:
+            tdata = regrasp_data(H, data.success, data.previous, data.adjustment, split.train, split.test, digest,
+                                 features_info, str(args.data), labelled=data.labelled)
+        if len(tdata.train) == 0:
+            unit = "re-grasps" if name == "regrasp" else "samples"
+            raise ValueError(f"--data {args.data}: {len(tdata.labels)} {unit}, none left for training after holding "
+                             f"out {net_cfg.held_out:g} of the episodes")
+        tdata.info.update({"episodes": int(len(data.episode_ids)),
+                           "held_out_episodes": int(len(np.unique(data.episode[split.test])))})
+        resumed = resume_decision(kind, args.out, net_cfg, tdata)
+    except (ConfigError, RecordError, CheckpointError, ValueError) as e:
+        return fail(str(e))
+    done = 0 if resumed is None else int(resumed[1].get("epoch", 0))
+    what = "re-grasps (H of the grasp before)" if name == "regrasp" else "interactions"
+    own = " (the features' own)" if same_split else ""
+    console.print(f"gws-train {name}: {args.data}: {len(tdata.labels)} {what}, {len(tdata.train)} train / "
+                  f"{len(tdata.held_out)} held out by episode{own}; "
+                  f"success rate {float(np.mean(tdata.labels)):.3f}; loaded in {load_s:.1f} s, H "
+                  f"({encoder.latent}-D, {features_dir}) in {encode_s:.1f} s; "
+                  + (f"continuing {args.out} after epoch {done}" if done else f"into {args.out}"), highlight=False)
+    live = console.is_terminal and not args.plain
+    n_batches = -(-len(tdata.train) // int(net_cfg.batch))
+    todo = max(int(net_cfg.epochs) - done, 0) * n_batches
+    progress = Progress(TextColumn(f"[bold]{name}[/] epoch {{task.fields[epoch]}}"), BarColumn(),
+                        TextColumn("loss {task.fields[loss]}"), TimeElapsedColumn(), TextColumn("ETA"),
+                        TimeRemainingColumn(), console=console, disable=not live)
+    task: TaskID = progress.add_task("train", total=todo, epoch=f"{done + 1}/{net_cfg.epochs}", loss="-")
+    started = time.perf_counter()
+    seen = [0]
+    plotted = [-PLOT_EVERY_S]
+    title = (f"gws-train {name}: {args.data.name or args.data}, {len(tdata.train)} train / {len(tdata.held_out)} "
+             "held out")
+
+    def on_batch(epoch: int, batch: int, n: int, loss: float) -> None:
+        progress.update(task, advance=1, epoch=f"{epoch}/{net_cfg.epochs}", loss=f"{loss:.4f}")
+
+    def on_epoch(result: Any, meta: dict[str, Any]) -> None:
+        seen[0] += 1
+        eta = (time.perf_counter() - started) / seen[0] * (int(net_cfg.epochs) - result.epoch)
+        if result.epoch == int(net_cfg.epochs) or time.perf_counter() - plotted[0] >= PLOT_EVERY_S:
+            plot_decision_curve(args.out / CURVE, meta["history"], title, name == "stability")
+            plotted[0] = time.perf_counter()
+        progress.console.print(_decision_line(result, int(net_cfg.epochs), eta), highlight=False)
+
+    extra = {"command": shlex.join(["gws-train", *argv]), "config_source": cfg.source,
+             "timing": {"load_s": load_s, "encode_s": encode_s}}
+    try:
+        with progress:
+            meta = train_decision(kind, net_cfg, tdata, args.out, extra_meta=extra, on_batch=on_batch,
+                                  on_epoch=on_epoch)
+    except KeyboardInterrupt:
+        return fail(f"interrupted: {args.out} keeps the last finished epoch; the same command continues", 130)
+    except CheckpointError as e:
+        return fail(str(e))
+    if meta.get("history") and not (args.out / CURVE).exists():
+        plot_decision_curve(args.out / CURVE, meta["history"], title, name == "stability")
+    console.print(f"gws-train {name}: {args.out}: {meta.get('epoch')} epochs in "
+                  f"{meta.get('training_seconds', 0.0):.1f} s; {summary(kind, meta)}", highlight=False)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parse_args(argv)
     console = Console(soft_wrap=True)  # a line is one line, on a terminal or not
     if args.command == "features":
         return train_features(args, console)
+    if args.command in ("stability", "regrasp"):
+        return train_decision_net(args, console, argv)
     return 2
 
 

@@ -16,11 +16,18 @@ back (``repair=True``), while a plain load refuses the mismatched pair. Nothing 
 ``weights.safetensors`` that is something else (a pickle, say) fails to parse as safetensors and is
 refused. Every problem is one :class:`CheckpointError` line naming the file, what is
 wrong, and what was expected.
+
+The package ships trained weights in ``gws/models/weights/{features,stability,regrasp}`` (their data,
+commands and metrics: ``weights/MODEL_CARD.md``); a checkpoint value ``default`` in the configuration names
+them (:func:`resolve_checkpoint`). :func:`weights_digest` identifies a checkpoint's model weights (the
+optimizer's state left out), so a model trained on features H can tell whether the encoder it is given is
+the one it was trained on; :func:`export_checkpoint` copies a checkpoint without the optimizer's state.
 """
 
 from __future__ import annotations
 
 import datetime
+import hashlib
 import json
 import subprocess
 from collections.abc import Mapping, Sequence
@@ -39,6 +46,13 @@ FORMAT_VERSION = 1
 PICKLE_SUFFIXES = (".pt", ".pth", ".pkl", ".pickle", ".bin", ".ckpt")
 """Files that usually hold pickles: never opened, named in the error when the safetensors file is missing."""
 _HEADER_KEY = "gws_meta"
+SHIPPED = Path(__file__).resolve().parent / "weights"
+"""The weights shipped in the package, one checkpoint folder per kind (:data:`SHIPPED_KINDS`)."""
+SHIPPED_KINDS = ("features", "stability", "regrasp")
+DEFAULT = "default"
+"""The checkpoint value that names the shipped weights."""
+OPTIMIZER_PREFIX = "optimizer."
+"""Tensors of a training checkpoint that hold the optimizer's state, not the model's weights."""
 
 
 class CheckpointError(ValueError):
@@ -58,6 +72,39 @@ def code_version() -> dict[str, str]:
     except (OSError, subprocess.SubprocessError):
         pass
     return out
+
+
+def resolve_checkpoint(value: str | Path, kind: str) -> Path:
+    """The folder a checkpoint value names: ``default`` is the shipped checkpoint of ``kind`` (one of
+    :data:`SHIPPED_KINDS`), anything else a path (``~`` expanded)."""
+    if kind not in SHIPPED_KINDS:
+        raise ValueError(f"checkpoint kind {kind!r}: expected one of {', '.join(SHIPPED_KINDS)}")
+    if str(value) == DEFAULT:
+        return SHIPPED / kind
+    return Path(value).expanduser()
+
+
+def weights_digest(state: Mapping[str, torch.Tensor]) -> str:
+    """A hash of a checkpoint's model tensors (names, dtypes, shapes and values; the optimizer's state,
+    :data:`OPTIMIZER_PREFIX`, left out): equal for the same weights whatever else the file holds."""
+    h = hashlib.sha256()
+    for name in sorted(k for k in state if not k.startswith(OPTIMIZER_PREFIX)):
+        t = state[name].detach().contiguous().cpu()
+        h.update(f"{name}|{t.dtype}|{tuple(t.shape)}|".encode())
+        h.update(t.numpy().tobytes())
+    return h.hexdigest()[:32]
+
+
+def export_checkpoint(source: str | Path, target: str | Path) -> Path:
+    """Copies the checkpoint in ``source`` to ``target`` without the optimizer's state (a shipped model needs
+    only its weights; a third to a half of the size). The metadata is kept as it is (the code version and
+    date of the training included) with ``exported`` added: from where, when, what was left out. Returns
+    ``target``."""
+    state, meta = load_checkpoint(source)
+    kept = {k: v for k, v in state.items() if not k.startswith(OPTIMIZER_PREFIX)}
+    meta = {**meta, "exported": {"from": str(source), "dropped": f"{len(state) - len(kept)} optimizer tensors",
+                                 "utc": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")}}
+    return save_checkpoint(target, kept, meta)
 
 
 def save_checkpoint(directory: str | Path, state_dict: Mapping[str, torch.Tensor], meta: Mapping[str, Any]) -> Path:

@@ -5,8 +5,9 @@ window of a live :class:`~gws.skills.interaction.GraspRecord` with the same func
 built with (:func:`gws.models.window.window_record`), then runs the encoder. ``encode_batch`` and
 ``reconstruct_batch`` do the same for arrays (a dataset's windows), numpy in and out, without gradients.
 
-``policy.encoder: {type: autoencoder, checkpoint: DIR}`` (:class:`~gws.models.settings.AutoencoderEncoderOptions`)
-selects it; :func:`build_autoencoder_encoder` loads the checkpoint when the tree is built and refuses, in
+``policy.encoder: {type: autoencoder, checkpoint: DIR}`` (:class:`~gws.models.settings.AutoencoderEncoderOptions`;
+``checkpoint: default``: the shipped weights, :func:`~gws.models.checkpoint.resolve_checkpoint`) selects it;
+:func:`build_autoencoder_encoder` loads the checkpoint when the tree is built and refuses, in
 one line, one that does not fit the configuration (another window, sizes or sample rate).
 """
 
@@ -21,7 +22,7 @@ import numpy as np
 import torch
 
 from gws.models.autoencoder import ConditionalAutoencoder
-from gws.models.checkpoint import WEIGHTS, CheckpointError, load_checkpoint
+from gws.models.checkpoint import WEIGHTS, CheckpointError, load_checkpoint, resolve_checkpoint, weights_digest
 from gws.models.settings import AutoencoderConfig, AutoencoderEncoderOptions
 from gws.models.training import KIND, MODEL_PREFIX, model_state
 from gws.models.window import N_CONTROLS, N_HAPTICS, WindowSpec, rate_from_times, same_rate, window_record
@@ -83,6 +84,12 @@ class FeatureEncoder:
         model.load_state_dict(weights, strict=True)
         return cls(model, window, rate, meta, ckpt_dir)
 
+    @property
+    def weights_digest(self) -> str:
+        """:func:`~gws.models.checkpoint.weights_digest` of the weights, as that of their checkpoint (the
+        identity a model trained on these features records, :mod:`gws.models.decisions`)."""
+        return weights_digest({MODEL_PREFIX + k: v for k, v in self.model.state_dict().items()})
+
     # --- the HapticEncoder Protocol ------------------------------------------------------------------------
     def encode(self, record: GraspRecord) -> np.ndarray:
         """H (latent,) float32 of one live grasp record's window."""
@@ -127,12 +134,14 @@ def build_autoencoder_encoder(options: AutoencoderEncoderOptions, config: Any) -
     ``features:`` section (window and sizes) and its sensors' rate. The process's torch then runs on one
     thread: one window at a time is fastest so (0.46 ms against 0.69 ms on two, bench/bench_encode.py)."""
     if not options.checkpoint:
-        raise CheckpointError("policy.encoder.checkpoint is empty: expected the folder gws-train features wrote")
+        raise CheckpointError("policy.encoder.checkpoint is empty: expected the folder gws-train features wrote, "
+                              "or default")
+    path = resolve_checkpoint(options.checkpoint, "features")
     try:
-        encoder = FeatureEncoder.load(options.checkpoint)
+        encoder = FeatureEncoder.load(path)
     except CheckpointError as e:
         raise CheckpointError(f"policy.encoder.checkpoint: {e}") from None
-    meta_path = Path(options.checkpoint) / "meta.json"
+    meta_path = path / "meta.json"
     features = getattr(config, "features", None)
     if features is not None:
         arch = encoder.meta["architecture"]

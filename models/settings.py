@@ -1,10 +1,15 @@
 """The learned models' configuration, free of torch (so that loading config.yaml does not import it): the
-``features:`` section (:class:`AutoencoderConfig`) and the ``policy.encoder: {type: autoencoder}`` options
-(:class:`AutoencoderEncoderOptions`, built by :func:`gws.models.encoder.build_autoencoder_encoder`)."""
+``features:`` section (:class:`AutoencoderConfig`), the ``decisions:`` section (:class:`DecisionsConfig`: the
+training of M_stability and pi_regrasp), and the ``policy:`` options of the learned types:
+``policy.encoder: {type: autoencoder}`` (:class:`AutoencoderEncoderOptions`, built by
+:func:`gws.models.encoder.build_autoencoder_encoder`), ``policy.stability: {type: learned}`` and
+``policy.regrasp: {type: learned}`` (:class:`LearnedStabilityOptions`, :class:`LearnedRegraspOptions`, built by
+:mod:`gws.models.decisions`). A checkpoint value ``default`` names the weights shipped in the package
+(``gws/models/weights/``, :func:`gws.models.checkpoint.resolve_checkpoint`)."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any, ClassVar
 
 from gws.config import spec
@@ -52,3 +57,62 @@ class AutoencoderEncoderOptions:
     BACKEND: ClassVar[str] = "gws.models.encoder:build_autoencoder_encoder"
     checkpoint: str = spec(doc="the checkpoint folder gws-train features --out wrote")
     type: str = "autoencoder"
+
+
+@dataclass(frozen=True)
+class DecisionNetConfig:
+    """One decision net on H and its training (``decisions.stability`` or ``decisions.regrasp``)."""
+
+    hidden: list[int] = spec([512, 512, 256, 128, 64], lo=1, hi=4096, doc="units of the hidden layers (ReLU)")
+    dropout: float = spec(0.3, lo=0.0, hi=0.9, doc="dropout after every hidden layer while training")
+    epochs: int = spec(30, lo=1, hi=10_000, doc="passes over the training split")
+    batch: int = spec(128, lo=1, hi=4096, doc="samples per gradient step")
+    lr: float = spec(1e-3, lo=1e-8, hi=1.0, doc="Adam learning rate")
+    weight_decay: float = spec(1e-3, lo=0.0, hi=1.0, doc="Adam's L2 penalty on the weights")
+    seed: int = spec(0, lo=0, hi=2**31 - 1, doc="initial weights, batch order, held-out split")
+    held_out: float = spec(0.1, lo=0.0, hi=0.9, doc="fraction of the episodes held out (the paper: 10 %)")
+    threads: int = spec(1, lo=1, hi=256, doc="torch CPU threads (fixed, so that training is deterministic)")
+
+    def identity(self) -> dict[str, Any]:
+        """What must match for a training run to continue another: everything but the epochs and threads."""
+        d = asdict(self)
+        d.pop("epochs")
+        d.pop("threads")
+        return d
+
+
+def _regrasp_defaults() -> DecisionNetConfig:
+    return DecisionNetConfig(hidden=[128, 64], dropout=0.5, batch=64)
+
+
+@dataclass(frozen=True)
+class DecisionsConfig:
+    """The ``decisions:`` section: the training of M_stability (``stability``) and pi_regrasp (``regrasp``)
+    by ``gws-train stability`` / ``gws-train regrasp``, on the features H of a ``gws-train features``
+    checkpoint."""
+
+    stability: DecisionNetConfig = field(default_factory=DecisionNetConfig)
+    regrasp: DecisionNetConfig = field(default_factory=_regrasp_defaults)
+
+
+@dataclass(frozen=True)
+class LearnedStabilityOptions:
+    """``policy.stability: {type: learned, checkpoint: DIR}``: M_stability(H) of a ``gws-train stability``
+    checkpoint (``default``: the shipped one). The grasp is deemed stable above the threshold chosen on the
+    checkpoint's held-out episodes. It needs ``policy.encoder: {type: autoencoder}`` with the features
+    checkpoint it was trained on; both are checked when the tree is built."""
+
+    BACKEND: ClassVar[str] = "gws.models.decisions:build_learned_stability"
+    checkpoint: str = spec(doc="the checkpoint folder gws-train stability --out wrote, or default")
+    type: str = "learned"
+
+
+@dataclass(frozen=True)
+class LearnedRegraspOptions:
+    """``policy.regrasp: {type: learned, checkpoint: DIR}``: pi_regrasp(H) of a ``gws-train regrasp``
+    checkpoint (``default``: the shipped one): per dimension the bin with the highest predicted success,
+    at its centre. Needs the encoder it was trained on, as :class:`LearnedStabilityOptions`."""
+
+    BACKEND: ClassVar[str] = "gws.models.decisions:build_learned_regrasp"
+    checkpoint: str = spec(doc="the checkpoint folder gws-train regrasp --out wrote, or default")
+    type: str = "learned"

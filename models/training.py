@@ -34,11 +34,19 @@ from gws.models.autoencoder import (
     normalisation,
     reconstruction_error,
 )
-from gws.models.checkpoint import META, WEIGHTS, CheckpointError, State, jsonable, load_checkpoint, save_checkpoint
+from gws.models.checkpoint import (
+    META,
+    OPTIMIZER_PREFIX,
+    WEIGHTS,
+    CheckpointError,
+    State,
+    jsonable,
+    load_checkpoint,
+    save_checkpoint,
+)
 
 KIND = "conditional_autoencoder"
 MODEL_PREFIX = "model."
-OPTIMIZER_PREFIX = "optimizer."
 
 
 @dataclass
@@ -130,7 +138,7 @@ def train_autoencoder(cfg: AutoencoderConfig, data: TrainingData, out_dir: str |
         model.set_normalisation(mean, std)
     else:
         state, meta = resumed
-        _load_training_state(model, optim, state, out_dir)
+        load_training_state(model, optim, state, out_dir)
         history = list(meta.get("history", []))
         start_epoch = int(meta.get("epoch", 0))
         spent = float(meta.get("training_seconds", 0.0))
@@ -167,7 +175,7 @@ def train_autoencoder(cfg: AutoencoderConfig, data: TrainingData, out_dir: str |
         meta = _meta(cfg, data, history, epoch + 1, spent)
         if epoch + 1 == int(cfg.epochs):
             meta["metrics"] = _final_metrics(model, data)
-        save_checkpoint(out_dir, _training_state(model, optim), meta)
+        save_checkpoint(out_dir, training_state(model, optim), meta)
         if on_epoch is not None:
             on_epoch(result, meta)
     if "metrics" not in meta:  # already complete when started: the saved metadata stands
@@ -201,7 +209,8 @@ def _meta(cfg: AutoencoderConfig, data: TrainingData, history: list[dict[str, An
     }
 
 
-def _training_state(model: ConditionalAutoencoder, optim: torch.optim.Optimizer) -> dict[str, torch.Tensor]:
+def training_state(model: torch.nn.Module, optim: torch.optim.Optimizer) -> dict[str, torch.Tensor]:
+    """The tensors of a training checkpoint: the model's (``model.``) and Adam's moments (``optimizer.``)."""
     state = {MODEL_PREFIX + k: v for k, v in model.state_dict().items()}
     params = list(model.parameters())
     for i, p in enumerate(params):
@@ -215,8 +224,9 @@ def model_state(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     return {k[len(MODEL_PREFIX):]: v for k, v in state.items() if k.startswith(MODEL_PREFIX)}
 
 
-def _load_training_state(model: ConditionalAutoencoder, optim: torch.optim.Optimizer,
-                         state: dict[str, torch.Tensor], out_dir: Path) -> None:
+def load_training_state(model: torch.nn.Module, optim: torch.optim.Optimizer, state: dict[str, torch.Tensor],
+                        out_dir: Path) -> None:
+    """Puts a :func:`training_state` back into ``model`` and ``optim``; CheckpointError when it does not fit."""
     try:
         model.load_state_dict(model_state(state), strict=True)
     except RuntimeError as e:

@@ -251,7 +251,7 @@ def test_an_episode_whose_regrasps_are_all_refused_keeps_what_it_has(tiny_cfg, m
     real = collector._grasp
     refused = []
 
-    def grasp(pose, mode, kind, adjustment, scene=None):  # noqa: ANN001, ANN202
+    def grasp(pose, mode, kind, adjustment, scene=None, lift=True):  # noqa: ANN001, ANN202
         if kind == "regrasp":  # as the arm does for a pose whose fingers would enter a wall
             refused.append(adjustment)
             return type("Refused", (), {"pose": pose, "mode": mode, "reachable": False})(), None

@@ -146,14 +146,25 @@ def test_every_command_takes_config_more_than_once(tmp_path: Path) -> None:
 
 
 # --- the decision makers, typed like devices -------------------------------------------------------------------
-def test_policy_sections_name_their_types_and_build_the_baselines() -> None:
+def test_policy_sections_name_their_types_and_build_the_learned_defaults_and_the_baselines() -> None:
+    from pathlib import Path as P
+
+    import gws
     from gws.app.config import build_policy
+    from gws.models.decisions import LearnedRegrasp, LearnedStability
+    from gws.models.encoder import FeatureEncoder
     from gws.planners.grasp_sampler import RandomGraspPolicy
     from gws.planners.policies import LiftTest, NoEncoder, RandomRegrasp
 
     cfg = load_config()
-    assert (cfg.policy.initial.type, cfg.policy.encoder.type) == ("random", "none")
-    assert (cfg.policy.stability.type, cfg.policy.regrasp.type) == ("lift_test", "random")
+    assert (cfg.policy.initial.type, cfg.policy.encoder.type) == ("random", "autoencoder")
+    assert (cfg.policy.stability.type, cfg.policy.regrasp.type) == ("learned", "learned")
+    assert isinstance(build_policy(cfg.policy.encoder, cfg), FeatureEncoder)
+    assert isinstance(build_policy(cfg.policy.stability, cfg), LearnedStability)
+    assert isinstance(build_policy(cfg.policy.regrasp, cfg), LearnedRegrasp)
+    cfg = load_config([P(gws.__file__).parent / "config.baselines.yaml"])  # the baselines: one file away
+    assert (cfg.policy.encoder.type, cfg.policy.stability.type, cfg.policy.regrasp.type) == (
+        "none", "lift_test", "random")
     assert isinstance(build_policy(cfg.policy.initial, cfg), RandomGraspPolicy)
     assert isinstance(build_policy(cfg.policy.encoder, cfg), NoEncoder)
     assert isinstance(build_policy(cfg.policy.stability, cfg), LiftTest)
@@ -163,7 +174,7 @@ def test_policy_sections_name_their_types_and_build_the_baselines() -> None:
 def test_a_policy_type_may_be_written_as_its_name(tmp_path: Path) -> None:
     cfg = load_config(write(tmp_path, "policy:\n  stability: lift_test\n  p_threshold: 0.7\n"))
     assert cfg.policy.stability.type == "lift_test" and cfg.policy.p_threshold == 0.7
-    assert cfg.policy.regrasp.type == "random"  # untouched
+    assert cfg.policy.regrasp.type == "learned"  # untouched
 
 
 @pytest.mark.parametrize(("text", "key", "fragment"), [

@@ -254,4 +254,4 @@ def test_an_unknown_protocol_is_refused(capsys: pytest.CaptureFixture[str]) -> N
 
     with pytest.raises(SystemExit) as e:
         collect_main(["--out", "x", "--protocol", "nope"])
-    assert e.value.code == 2 and "--protocol nope: expected one of test" in capsys.readouterr().err
+    assert e.value.code == 2 and "--protocol nope: expected one of loop, test" in capsys.readouterr().err

@@ -159,9 +159,10 @@ def test_the_options_mirror_the_check_and_come_from_the_config(tmp_path: Path) -
     option_fields = {f.name: f.default for f in dataclasses.fields(LiftTestOptions) if f.name != "type"}
     assert option_fields == check_fields  # same names, same (calibrated) defaults
     assert LiftTestOptions().check() == LiftCheck()
-    cfg = load_config()
-    assert build_policy(cfg.policy.stability, cfg).check == LiftCheck()
     path = tmp_path / "lift.yaml"
+    path.write_text("policy:\n  stability: lift_test\n")
+    cfg = load_config(path)
+    assert build_policy(cfg.policy.stability, cfg).check == LiftCheck()
     path.write_text("policy:\n  stability: {type: lift_test, min_force: 2.0, min_fingers: 2}\n")
     cfg = load_config(path)
     built = build_policy(cfg.policy.stability, cfg)

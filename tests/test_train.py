@@ -186,7 +186,8 @@ def test_the_encoder_gives_a_live_record_the_features_of_its_dataset_window(tiny
     np.testing.assert_allclose(one, H[0], rtol=1e-5, atol=1e-6)  # in a batch of 18: float32 rounding apart
     # selected in config, the tree's Encode node gets it
     policy = tmp_path / "policy.yaml"
-    policy.write_text(f"policy: {{encoder: {{type: autoencoder, checkpoint: {out}}}}}\n")
+    policy.write_text(f"policy: {{encoder: {{type: autoencoder, checkpoint: {out}}}, stability: lift_test, "
+                      "regrasp: random}\n")
     cfg = load_config([overlay, policy])
     parts = tree_parts(cfg)
     assert isinstance(parts.encoder, FeatureEncoder)
