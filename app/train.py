@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import shlex
 import sys
 import time
@@ -39,6 +40,14 @@ from gws.app.config import ConfigError, add_config_argument, build_dataclass, lo
 from gws.config.atomic import replacing
 from gws.data.dataset import HapticDataset, content_digest
 from gws.data.records import RecordError
+
+
+def joined_digest(paths: list[Path]) -> str:
+    """The content digest of one dataset, or of several joined (a digest of theirs, in the order given)."""
+    if len(paths) == 1:
+        return content_digest(paths[0])
+    return hashlib.md5("+".join(content_digest(p) for p in paths).encode()).hexdigest()
+
 
 CURVE = "training_curve.png"
 OWN_FILES = ("weights.safetensors", "meta.json", CURVE)
@@ -67,7 +76,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     for name, what in (("stability", "M_stability: the probability that a grasp holds, from its H"),
                        ("regrasp", "pi_regrasp: the re-grasp adjustment's bins, from the H of the grasp before")):
         d = sub.add_parser(name, help=what, description=f"Trains {what} (decisions.{name}); resumable.")
-        d.add_argument("--data", required=True, type=Path, help="a dataset folder (gws-collect --out) or record file")
+        d.add_argument("--data", required=True, type=Path, action="append",
+                       help="a dataset folder (gws-collect --out) or record file; repeatable: the datasets are joined")
         d.add_argument("--features", required=True,
                        help="the gws-train features checkpoint whose encoder gives H (default: the shipped one)")
         d.add_argument("--out", required=True, type=Path, help="the checkpoint folder (created; an existing one "
@@ -281,6 +291,8 @@ def train_decision_net(args: argparse.Namespace, console: Console, argv: list[st
 
     try:
         cfg = load_config(args.config)
+        paths = list(args.data)
+        label = ", ".join(str(p) for p in paths)
         net_cfg = _overridden(getattr(cfg.decisions, name), f"decisions.{name}", args)
         _check_out(args.out)
         features_dir = resolve_checkpoint(args.features, "features")
@@ -289,13 +301,13 @@ def train_decision_net(args: argparse.Namespace, console: Console, argv: list[st
         except CheckpointError as e:
             raise CheckpointError(f"--features {args.features}: {e}") from None
         t0 = time.perf_counter()
-        data = HapticDataset(args.data, window=encoder.window)
+        data = HapticDataset(paths, window=encoder.window)
         assert data.rate_hz is not None
         if not same_rate(data.rate_hz, encoder.rate_hz):
-            raise ValueError(f"--data {args.data}: sampled at {data.rate_hz:g} Hz, the features checkpoint "
+            raise ValueError(f"--data {label}: sampled at {data.rate_hz:g} Hz, the features checkpoint "
                              f"{features_dir} was trained at {encoder.rate_hz:g} Hz: expected one rate")
         split = data.split_by_episode(net_cfg.held_out, seed=net_cfg.seed)
-        digest = content_digest(args.data)
+        digest = joined_digest(paths)
         load_s = time.perf_counter() - t0
         configure_torch(net_cfg.threads)
         t1 = time.perf_counter()
@@ -311,14 +323,14 @@ def train_decision_net(args: argparse.Namespace, console: Console, argv: list[st
                          "trained_on": fmeta.get("dataset", {}).get("digest"),
                          "held_out_episodes_are_the_features_own": bool(same_split)}
         if name == "stability":
-            tdata = stability_data(H, data.success, split.train, split.test, digest, features_info, str(args.data),
+            tdata = stability_data(H, data.success, split.train, split.test, digest, features_info, label,
                                    labelled=data.labelled)
         else:
             tdata = regrasp_data(H, data.success, data.previous, data.adjustment, split.train, split.test, digest,
-                                 features_info, str(args.data), labelled=data.labelled)
+                                 features_info, label, labelled=data.labelled)
         if len(tdata.train) == 0:
             unit = "re-grasps" if name == "regrasp" else "samples"
-            raise ValueError(f"--data {args.data}: {len(tdata.labels)} {unit}, none left for training after holding "
+            raise ValueError(f"--data {label}: {len(tdata.labels)} {unit}, none left for training after holding "
                              f"out {net_cfg.held_out:g} of the episodes")
         tdata.info.update({"episodes": int(len(data.episode_ids)),
                            "held_out_episodes": int(len(np.unique(data.episode[split.test])))})
@@ -328,7 +340,7 @@ def train_decision_net(args: argparse.Namespace, console: Console, argv: list[st
     done = 0 if resumed is None else int(resumed[1].get("epoch", 0))
     what = "re-grasps (H of the grasp before)" if name == "regrasp" else "interactions"
     own = " (the features' own)" if same_split else ""
-    console.print(f"gws-train {name}: {args.data}: {len(tdata.labels)} {what}, {len(tdata.train)} train / "
+    console.print(f"gws-train {name}: {label}: {len(tdata.labels)} {what}, {len(tdata.train)} train / "
                   f"{len(tdata.held_out)} held out by episode{own}; "
                   f"success rate {float(np.mean(tdata.labels)):.3f}; loaded in {load_s:.1f} s, H "
                   f"({encoder.latent}-D, {features_dir}) in {encode_s:.1f} s; "
@@ -343,7 +355,7 @@ def train_decision_net(args: argparse.Namespace, console: Console, argv: list[st
     started = time.perf_counter()
     seen = [0]
     plotted = [-PLOT_EVERY_S]
-    title = (f"gws-train {name}: {args.data.name or args.data}, {len(tdata.train)} train / {len(tdata.held_out)} "
+    title = (f"gws-train {name}: {label}, {len(tdata.train)} train / {len(tdata.held_out)} "
              "held out")
 
     def on_batch(epoch: int, batch: int, n: int, loss: float) -> None:

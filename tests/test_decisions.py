@@ -409,3 +409,17 @@ def build_policy_options(name: str):  # noqa: ANN201
 
     return {"encoder": AutoencoderEncoderOptions, "stability": LearnedStabilityOptions,
             "regrasp": LearnedRegraspOptions}[name](checkpoint="default")
+
+
+def test_gws_train_joins_datasets_given_twice(tiny, tmp_path: Path) -> None:
+    """--data twice: the datasets are joined (twice the pairs), the digest is that of the pair, in order."""
+    from gws.app.train import joined_digest
+
+    out = tmp_path / "both"
+    args = ["regrasp", "--data", str(tiny["ds"]), "--data", str(tiny["ds"]), "--features", str(tiny["features"]),
+            "--out", str(out), "--config", str(tiny["config"]), "--plain"]
+    assert main(args) == 0
+    _, meta = load_checkpoint(out)
+    assert meta["dataset"]["samples"] == 22
+    assert meta["dataset"]["digest"] == joined_digest([tiny["ds"], tiny["ds"]]) != content_digest(tiny["ds"])
+    assert joined_digest([tiny["ds"]]) == content_digest(tiny["ds"])
