@@ -9,7 +9,8 @@ grasps again. Each behaviour drives the interaction one control period per tick,
 
 Every trial is booked in ``records`` (what was recorded) and ``trace`` (what was decided: one dict per
 trial with ``trial``, ``grasp``, ``mode``, ``adjustment``, ``bins``, ``p``, ``decision``, ``lifted``,
-``held``), which the live view, the log and the run record show.
+``held``, ``refused``: poses the arm refused before this one, each replaced by a fresh draw; for Adjust a
+uniform adjustment after the policy's own was refused), which the live view, the log and the run record show.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from gws.behaviors.base import HardwareBehaviour
 from gws.behaviors.trace import trace_line
 from gws.hal.errors import HalError, MotionError
 from gws.hal.types import GraspPose, GripperMode
-from gws.planners.grasp_sampler import adjustment_bins
+from gws.planners.grasp_sampler import adjustment_bins, sample_adjustment
 from gws.skills.decisions import CameraGraspPolicy, InitialGraspPolicy, RegraspPolicy, deciding
 from gws.skills.interaction import GraspConfig, GraspInteraction, GraspRecord
 from gws.skills.release import Release
@@ -115,7 +116,7 @@ class GraspBehaviour(HardwareBehaviour):
         trace.append({"trial": len(records), "grasp": [float(v) for v in self.pose.as_array()],
                       "mode": self.mode.label, "adjustment": self.bb.adjustment,
                       "bins": None if self.bins is None else [int(b) for b in self.bins],
-                      "p": None, "decision": None, "lifted": False, "held": None})
+                      "p": None, "decision": None, "lifted": False, "held": None, "refused": self.attempts})
         self.bb.trace = trace
         self.feedback_message += " -> closed"
         return Status.SUCCESS
@@ -185,6 +186,7 @@ class Adjust(GraspBehaviour):
     def initialise(self) -> None:
         super().initialise()
         self.release = None
+        self.fallbacks = 0
 
     def step(self) -> Status:
         assert self.robot is not None
@@ -200,11 +202,18 @@ class Adjust(GraspBehaviour):
         return self.run_interaction()
 
     def next_candidate(self) -> tuple[GraspPose, GripperMode, np.ndarray | None, np.ndarray | None]:
+        """The policy's adjustment; when the arm refused it (the fingers would meet a wall: a learned policy
+        proposes the same adjustment again for the same H), a uniform one within the ranges instead."""
         record: GraspRecord = self.bb.record
-        with deciding(self.name):
-            delta = np.asarray(self.policy.adjustment(self.get("features"), record.observed(), self.rng), float)
-        bins = getattr(self.policy, "last_bins", None)
-        bins = adjustment_bins(delta) if bins is None else np.asarray(bins)
+        if self.attempts == 0:
+            with deciding(self.name):
+                delta = np.asarray(self.policy.adjustment(self.get("features"), record.observed(), self.rng), float)
+            bins = getattr(self.policy, "last_bins", None)
+            bins = adjustment_bins(delta) if bins is None else np.asarray(bins)
+        else:
+            delta = sample_adjustment(self.rng)
+            bins = adjustment_bins(delta)
+            self.fallbacks += 1
         return self.limits(self.bb.grasp.offset(*delta)), self.bb.mode, delta, bins
 
 

@@ -1,6 +1,6 @@
 """The per-trial trace of the closed loop: what was grasped, adjusted, estimated and decided, and how it
 ended. The grasp behaviours append one dict per trial to the blackboard's ``trace`` (keys ``trial``,
-``grasp``, ``mode``, ``adjustment``, ``bins``, ``p``, ``decision``, ``lifted``, ``held``, ``final``);
+``grasp``, ``mode``, ``adjustment``, ``bins``, ``p``, ``decision``, ``lifted``, ``held``, ``refused``, ``final``);
 the live view, the log and the run record show it."""
 
 from __future__ import annotations
@@ -17,6 +17,8 @@ def trace_line(entry: dict[str, Any]) -> str:
         dx, dy, dz, dth = entry["adjustment"]
         parts.append(f"adjust ({100 * dx:+.1f}, {100 * dy:+.1f}, {100 * dz:+.1f} cm, {np.degrees(dth):+.0f}°) "
                      f"bins {entry.get('bins')}")
+    if entry.get("refused"):
+        parts.append(f"{entry['refused']} refused by the arm")
     if entry.get("p") is not None:
         parts.append(f"p={entry['p']:.2f}")
     if entry.get("decision"):

@@ -123,3 +123,43 @@ def test_the_default_pipeline_runs_with_the_guard_in_place(session, tmp_path: Pa
     summary, entry = run_episode(s, cfg, 1, episode_rng(5, 1), False, Interrupt(), location="oracle",
                                  placement=(cx + 0.05, cy, 1.0))
     assert summary.outcome in ("success", "failure") and 1 <= summary.trials <= cfg.policy.max_trials
+
+
+class FixedRegrasp:
+    """A deterministic re-grasp policy (as a learned one is for one H) that counts its calls."""
+
+    name = "fixed"
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def adjustment(self, features, record, rng) -> np.ndarray:  # noqa: ANN001
+        self.calls += 1
+        return np.array([0.01, 0.0, -0.01, 0.2])
+
+
+def test_a_refused_adjustment_is_replaced_by_a_uniform_one_not_proposed_again(session, monkeypatch) -> None:  # noqa: ANN001
+    from gws.hal.errors import MotionError
+
+    s, cfg = session
+    arm = s.robot.arm
+    real_move_to, calls = arm.move_to, {"n": 0}
+
+    def move_to(pose, speed=None):  # noqa: ANN001, ANN202 - the second grasp's first pose is refused
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise MotionError("fingers into the wall (test)", device="arm")
+        return real_move_to(pose, speed)
+
+    monkeypatch.setattr(arm, "move_to", move_to)
+    policy = FixedRegrasp()
+    spy = Spy(s.robot, [0.0, 0.9])
+    parts = dataclasses.replace(tree_parts(cfg), stability=spy, regrasp=policy, max_trials=2, p_threshold=0.5)
+    cx, cy = cfg.workspace.center
+    summary, entry = run_episode(s, cfg, 0, episode_rng(5, 0), False, Interrupt(), parts=parts, location="oracle",
+                                 placement=(cx, cy, 0.3))
+    assert summary.outcome in ("success", "failure") and summary.trials == 2
+    assert policy.calls == 1  # asked once; the refused proposal was not asked for again
+    adjustment = np.asarray(entry.interactions[1].adjustment)
+    assert not np.allclose(adjustment, [0.01, 0.0, -0.01, 0.2])  # the uniform fallback
+    assert np.all(np.abs(adjustment) <= REGRASP_LIMITS + 1e-9)
