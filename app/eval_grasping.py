@@ -240,7 +240,8 @@ def summarize(results: Sequence[EpisodeResult]) -> dict[str, Any]:
     report: dict[str, Any] = {}
     per_object: dict[str, Any] = {}
     causes: dict[str, Any] = {}
-    for (section, condition), rs in sorted(by.items()):
+    order = {(s, c): i for i, (s, c) in enumerate((s, c) for s in CONDITIONS for c in CONDITIONS[s])}
+    for (section, condition), rs in sorted(by.items(), key=lambda kv: order.get(kv[0], len(order))):
         report.setdefault(section, {})[condition] = {
             "A": cell([r for r in rs if r.group == "A"]), "B": cell([r for r in rs if r.group == "B"]),
             "all": cell(rs)}

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import pytest
 from scipy.stats import binomtest
@@ -77,3 +79,43 @@ def test_failure_causes() -> None:
     assert failure_cause("failure", "", [{"decision": "lift"}], False) == "judged stable, dropped"
     assert failure_cause("failure", "", [{"decision": "lift"}], False, max_trials=1) == "the one grasp dropped"
     assert failure_cause("success", "", [], True) == "success"
+
+
+BOX_SET = """name: one-box
+objects:
+  - name: box
+    primitive: {shape: box, size: [0.05, 0.06, 0.08]}
+    material: wood
+    mass: 0.2
+    set: B
+"""
+
+
+def test_gws_eval_grasping_end_to_end_writes_the_tables(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    from gws.app.eval import main
+
+    objects = tmp_path / "box.yaml"
+    objects.write_text(BOX_SET)
+    report, md = tmp_path / "g.json", tmp_path / "g.md"
+    code = main(["grasping", "--objects", str(objects), "--sections", "oracle,vision", "--orientations", "2",
+                 "--vision-episodes", "1", "--jobs", "1", "--plain", "--report", str(report), "--out", str(md)])
+    assert code == 0
+    r = json.loads(report.read_text())
+    assert set(r["oracle"]) == set(CONDITIONS["oracle"]) and set(r["vision"]) == set(CONDITIONS["vision"])
+    for section, n in (("oracle", 2), ("vision", 1)):
+        for cells in r[section].values():
+            assert set(cells) == {"A", "B", "all"}
+            assert cells["B"]["n"] == cells["all"]["n"] == n and cells["A"]["n"] == 0  # the box is in set B
+            lo, hi = cells["all"]["ci95"]
+            assert 0 <= lo <= cells["all"]["rate"] <= hi <= 100
+    assert r["oracle"]["random_grasp"]["all"]["mean_trials"] == 1.0
+    episodes = [e for e in r["episodes"] if e["section"] == "oracle"]
+    by = {}
+    for e in episodes:
+        by.setdefault(e["episode"], set()).add(e["condition"])
+    assert all(len(v) == 4 for v in by.values())  # every condition ran the same scenes
+    text = md.read_text()
+    assert "## Oracle location" in text and "| random grasp only |" in text and "37.5" in text
+    assert main(["grasping", "--objects", str(objects), "--sections", "nope"]) == 2
+    assert "--sections 'nope'" in capsys.readouterr().err
+    assert main(["grasping", "--objects", str(objects), "--sections", "oracle", "--conditions", "x"]) == 2
