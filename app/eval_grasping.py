@@ -156,10 +156,12 @@ def run_unit(config_files: Sequence[str], objects: str, seed: int, unit: Unit,
     """Runs the episodes of one unit in a fresh simulated robot (in a worker process)."""
     import logging
 
+    import py_trees
     import torch
 
     from gws.app.run import Interrupt, run_episode
     from gws.app.wiring import SimSession, episode_rng, tree_parts
+    from gws.behaviors.base import NAMESPACE
 
     torch.set_num_threads(1)
     logging.getLogger("gws").setLevel(logging.WARNING)
@@ -174,10 +176,6 @@ def run_unit(config_files: Sequence[str], objects: str, seed: int, unit: Unit,
         for index, placement in zip(unit.episodes, unit.placements, strict=True):
             summary, entry = run_episode(session, cfg, index, episode_rng(seed, index), False, Interrupt(),
                                          stream=io.StringIO(), parts=parts, location=location, placement=placement)
-            import py_trees
-
-            from gws.behaviors.base import NAMESPACE
-
             key = f"{NAMESPACE}/trace"
             trace = py_trees.blackboard.Blackboard.get(key) if py_trees.blackboard.Blackboard.exists(key) else []
             trace = [dict(t) for t in trace or []]
