@@ -145,3 +145,19 @@ def test_the_robot_config_names_only_real_devices_and_no_camera() -> None:
     assert not any(is_simulated(getattr(cfg, k).type) for k in ("arm", "gripper", "sensors", "camera"))
     assert builder_of(cfg.camera) is build_nothing
     assert build_nothing(cfg.camera, BuildContext(cfg, WallClock(), np.random.default_rng(0))) is None
+
+
+@pytest.mark.parametrize(("policy", "fragment"), [
+    ("policy: {stability: {type: learned, checkpoint: /nowhere/stability}}\n", "/nowhere/stability"),
+    ("policy: {encoder: none}\n", "policy.encoder"),  # the learned stability and policy need the features
+])
+def test_a_missing_or_mismatched_checkpoint_stops_before_the_robot_moves(tmp_path: Path, short, capsys,
+                                                                         policy: str, fragment: str) -> None:
+    objects, _ = short
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(policy)
+    code = main(["--sim", "--plain", "--config", str(bad), "--objects", str(objects),
+                 "--record-dir", str(tmp_path / "runs")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and fragment in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "runs").exists()  # no run started: no robot, no record
