@@ -230,7 +230,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--render-tree", action="store_true", help="print the tree's structure and exit")
     ap.add_argument("--plots", type=Path, help="write a belief plot per episode (PNG) into this folder")
     ap.add_argument("--record-dir", type=Path, help="override run.record_dir")
-    ap.add_argument("--no-record", action="store_true", help="do not write the HDF5 run record")
+    ap.add_argument("--no-record", action="store_true",
+                    help="write nothing under run.record_dir (no run record, no log)")
     ap.add_argument("--plain", action="store_true", help="plain log instead of the live tree")
     ap.add_argument("--dry", action="store_true", help="plan and log every arm motion, move no arm (arm.dry_run)")
     args = ap.parse_args(argv)
@@ -263,15 +264,43 @@ def main(argv: list[str] | None = None) -> int:
         console.print(rich_tree(create_root(parts), with_status=False))
         return 0
     seed = cfg.sim.seed if args.seed is None else args.seed
-    run_dir = Path(args.record_dir or cfg.run.record_dir) / time.strftime("%Y%m%d-%H%M%S")
-    run_dir = _unique(run_dir)
-    run_dir.mkdir(parents=True)
-    handler = logging.FileHandler(run_dir / "run.log")
-    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
-    logging.getLogger("gws").addHandler(handler)
+    if args.sim:  # the object set is checked now, before anything is created or started
+        from gws.sim_backend.objects import ObjectSetError, load_object_set
+
+        try:
+            load_object_set(args.objects or cfg.sim.objects)
+        except (ObjectSetError, ConfigError, ValueError) as e:
+            err.print(f"gws-run: {e}", markup=False, highlight=False, soft_wrap=True)
+            return 2
+    run_dir: Path | None = None
+    handler: logging.Handler | None = None
+    if not args.no_record:
+        base = Path(args.record_dir or cfg.run.record_dir)
+        run_dir = _unique(base / time.strftime("%Y%m%d-%H%M%S"))
+        try:
+            run_dir.mkdir(parents=True)
+        except OSError as e:
+            err.print(f"gws-run: run.record_dir {base}: cannot create the run's folder {run_dir.name} there "
+                      f"({e.strerror or e}): expected a writable folder (or --record-dir DIR, or --no-record)",
+                      markup=False, highlight=False, soft_wrap=True)
+            return 2
+        handler = logging.FileHandler(run_dir / "run.log")
+        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+        logging.getLogger("gws").addHandler(handler)
     logging.getLogger("gws").setLevel(logging.INFO)
-    log.info("gws-run %s in %s, seed %d, config %s", "--sim" if args.sim else "(robot)", run_dir, seed,
-             cfg.source)
+    try:
+        return _run(args, cfg, seed, run_dir, console, err)
+    finally:
+        if handler is not None:
+            logging.getLogger("gws").removeHandler(handler)
+            handler.close()
+
+
+def _run(args: argparse.Namespace, cfg: Config, seed: int, run_dir: Path | None, console: Console,
+         err: Console) -> int:
+    """The episodes, the summary and the report; the run record and log go to ``run_dir`` (None: none)."""
+    log.info("gws-run %s in %s, seed %d, config %s", "--sim" if args.sim else "(robot)",
+             run_dir or "(no record)", seed, cfg.source)
     summaries: list[EpisodeSummary] = []
     entries: list[EpisodeEntry] = []
     code, reason = 0, ""
@@ -314,15 +343,17 @@ def main(argv: list[str] | None = None) -> int:
             problems = session.close()
             if problems:
                 log.error("safe stop problems: %s", "; ".join(problems))
-            if entries and not args.no_record:
+            if entries and run_dir is not None:
                 write_episodes(run_dir / "episodes.h5", entries, config_yaml=yaml.safe_dump(asdict_config(cfg)))
     if summaries:
         print_summary(console, summaries)
-    report = {"config": cfg.source, "seed": seed, "run_dir": str(run_dir), "exit_code": code,
+    report = {"config": cfg.source, "seed": seed, "run_dir": None if run_dir is None else str(run_dir),
+              "exit_code": code,
               "reason": reason, "episodes": [asdict(s) for s in summaries], "totals": totals(summaries)}
     if args.report:
         write_json(args.report, report)
-    console.print(f"run record: {run_dir}", highlight=False)
+    if run_dir is not None:
+        console.print(f"run record: {run_dir}", highlight=False)
     if code:
         log.error("stopped: %s", reason)
         err.print(f"gws-run: safe stop: {reason}", markup=False, highlight=False)

@@ -161,3 +161,26 @@ def test_a_missing_or_mismatched_checkpoint_stops_before_the_robot_moves(tmp_pat
     err = capsys.readouterr().err.strip()
     assert code == 2 and fragment in err and len(err.splitlines()) == 1
     assert not (tmp_path / "runs").exists()  # no run started: no robot, no record
+
+
+def test_no_record_writes_nothing_and_bad_objects_or_record_dirs_stop_first(tmp_path: Path, short,
+                                                                             capsys) -> None:
+    objects, cfg = short
+    runs = tmp_path / "runs"
+    report = tmp_path / "r.json"
+    code = main(["--sim", "--plain", "--config", str(cfg), "--objects", str(objects), "--seed", "2",
+                 "--record-dir", str(runs), "--report", str(report), "--no-record"])
+    out = capsys.readouterr().out
+    assert code == 0 and not runs.exists() and "run record" not in out
+    assert json.loads(report.read_text())["run_dir"] is None
+    # an unknown object set: one line, exit 2, nothing left behind
+    assert main(["--sim", "--plain", "--objects", "nope", "--record-dir", str(runs)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "nope" in err and len(err.splitlines()) == 1 and not runs.exists()
+    # a record_dir that cannot be made (a file stands in its way): one line naming it, exit 2
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["--sim", "--plain", "--config", str(cfg), "--objects", str(objects),
+                 "--record-dir", str(blocker / "runs")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"run.record_dir {blocker / 'runs'}" in err and len(err.splitlines()) == 1
