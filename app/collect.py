@@ -35,7 +35,7 @@ from rich.progress import (
 
 import gws.data
 from gws.app.collection import collect
-from gws.app.config import ConfigError, add_config_argument, load_config
+from gws.app.config import ConfigError, add_config_argument, load_config, non_negative_int
 from gws.data.plan import CollectError
 from gws.data.records import RecordError
 
@@ -75,7 +75,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--protocol", metavar="NAME",
                     help=f"a shipped protocol laid under the --config files: {', '.join(protocols())} "
                          "(test: about 29 grasps of each of the 20 test objects)")
-    ap.add_argument("--seed", type=int, help="the dataset's seed (default: sim.seed of the config)")
+    ap.add_argument("--seed", type=non_negative_int, help="the dataset's seed (default: sim.seed of the config)")
     ap.add_argument("--workers", type=int, help="worker processes (default: collect.workers, 0 = one per core)")
     ap.add_argument("--ray", metavar="ADDRESS", help="run the shards on a Ray cluster ('auto' or host:port)")
     ap.add_argument("--repair", action="store_true", help="move damaged shards to DIR/damaged/ and collect them again")

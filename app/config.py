@@ -16,6 +16,7 @@ builder that its ``BACKEND = "module:function"`` names (:mod:`gws.hal.builders` 
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import functools
 from collections.abc import Sequence
@@ -198,6 +199,18 @@ _SECTION_TYPES = {"physics": PhysicsConfig, "workspace": WorkspaceConfig, "safet
 
 
 # --- loading -------------------------------------------------------------------------------------------------
+def non_negative_int(text: str) -> int:
+    """argparse type of seeds and indices: an integer >= 0, else argparse's one-line error naming the option
+    (``argument --seed: -3 is negative: expected an integer >= 0``)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer: expected an integer >= 0") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} is negative: expected an integer >= 0")
+    return value
+
+
 def add_config_argument(parser: Any) -> None:
     """The ``--config FILE`` option every command shares: files laid over the defaults, in order."""
     parser.add_argument("--config", type=Path, action="append", metavar="FILE",

@@ -39,6 +39,7 @@ import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+from gws.app.config import non_negative_int
 from gws.config.atomic import replacing, write_json
 from gws.data.dataset import HapticDataset, hold_out_episodes
 from gws.data.records import RecordError
@@ -763,7 +764,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--report", type=Path, metavar="FILE.json", help="the tables as JSON")
     p.add_argument("--out", type=Path, required=True, metavar="REPORT.md",
                    help="the report (Markdown); the PNGs go beside it")
-    p.add_argument("--seed", type=int, default=0, help="splits, classifiers, bootstrap (default 0)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="splits, classifiers, bootstrap (default 0)")
     p.add_argument("--object-folds", type=int, default=5, help="folds of the held-out-objects column (default 5)")
     p.add_argument("--bootstrap", type=int, default=1000, help="bootstrap resamples (default 1000)")
     p.add_argument("--epochs", type=int, help="at most this many epochs of the deep network (default 200)")

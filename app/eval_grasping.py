@@ -40,7 +40,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from gws.app.config import POLICY_TYPES, Config, ConfigError, load_config
+from gws.app.config import POLICY_TYPES, Config, ConfigError, load_config, non_negative_int
 from gws.config.atomic import replacing, write_json
 
 SECTIONS = ("oracle", "touch", "vision")
@@ -347,7 +347,7 @@ def add_parser(sub: Any) -> None:
     g.add_argument("--features", help="auto-encoder checkpoint (default: the config's policy.encoder or the shipped)")
     g.add_argument("--stability", help="stability checkpoint (default: the config's or the shipped)")
     g.add_argument("--regrasp", help="re-grasp policy checkpoint (default: the config's or the shipped)")
-    g.add_argument("--seed", type=int, default=0, help="episode seeds (default 0)")
+    g.add_argument("--seed", type=non_negative_int, default=0, help="episode seeds (default 0)")
     g.add_argument("--jobs", type=int, default=0, help="worker processes (default 0: one per core)")
     g.add_argument("--report", type=Path, metavar="FILE.json", help="the tables as JSON")
     g.add_argument("--out", type=Path, metavar="REPORT.md", help="the Markdown report")

@@ -29,7 +29,7 @@ from py_trees.common import Status
 from rich.console import Console
 from rich.table import Table
 
-from gws.app.config import Config, ConfigError, add_config_argument, load_config
+from gws.app.config import Config, ConfigError, add_config_argument, load_config, non_negative_int
 from gws.app.display import TreeView, rich_tree
 from gws.app.tree import TreeParts, create_root
 from gws.app.wiring import Session, episode_rng, open_session, tree_parts
@@ -224,7 +224,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     add_config_argument(ap)
     ap.add_argument("--episodes", type=int, default=1, help="episodes to run (default 1)")
     ap.add_argument("--objects", help="object set for --sim: a shipped name (test, set_a, ...) or a file")
-    ap.add_argument("--seed", type=int, help="seed of object placement and policies (default: sim.seed)")
+    ap.add_argument("--seed", type=non_negative_int, help="seed of object placement and policies (default: sim.seed)")
     ap.add_argument("--gui", action="store_true", help="--sim: open the pybullet GUI")
     ap.add_argument("--report", type=Path, help="write the summary as JSON to this file")
     ap.add_argument("--render-tree", action="store_true", help="print the tree's structure and exit")

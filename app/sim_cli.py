@@ -29,7 +29,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from gws.app.config import Config, ConfigError, add_config_argument, load_config
+from gws.app.config import Config, ConfigError, add_config_argument, load_config, non_negative_int
 from gws.config.atomic import write_json
 
 JITTER_XYZ = 0.001
@@ -302,7 +302,7 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--flips", type=int, default=0,
                    help="re-run this many of each object's grasps with 1 mm / 1 deg jitter (flip rate)")
     g.add_argument("--only", help="comma-separated object names of the set to run")
-    g.add_argument("--seed", type=int, help="seed (default: sim.seed of the config)")
+    g.add_argument("--seed", type=non_negative_int, help="seed (default: sim.seed of the config)")
     g.add_argument("--jobs", type=int, default=1, help="worker processes, one object each (default 1)")
     g.add_argument("--gui", action="store_true", help="watch in the pybullet GUI (forces --jobs 1)")
     add_config_argument(g)
@@ -310,10 +310,11 @@ def main(argv: list[str] | None = None) -> int:
     loc = sub.add_parser("localize", help="touch localization alone: error of the estimate per episode")
     loc.add_argument("--objects", help="object set: shipped name or a YAML file")
     loc.add_argument("--episodes", type=int, default=20)
-    loc.add_argument("--start", type=int, default=0, help="index of the first episode (default 0): with the "
-                     "same seed, episode i is the same object at the same pose in any run")
+    loc.add_argument("--start", type=non_negative_int, default=0,
+                     help="index of the first episode (default 0): with the same seed, episode i is the same object "
+                          "at the same pose in any run")
     loc.add_argument("--plots", type=Path, help="write the belief after each scan per episode (PNG) here")
-    loc.add_argument("--seed", type=int, help="seed (default: sim.seed of the config)")
+    loc.add_argument("--seed", type=non_negative_int, help="seed (default: sim.seed of the config)")
     loc.add_argument("--gui", action="store_true", help="watch in the pybullet GUI")
     add_config_argument(loc)
     loc.add_argument("--report", type=Path, help="write the figures as JSON to this file")

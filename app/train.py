@@ -36,7 +36,7 @@ import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from gws.app.config import ConfigError, add_config_argument, build_dataclass, load_config
+from gws.app.config import ConfigError, add_config_argument, build_dataclass, load_config, non_negative_int
 from gws.config.atomic import replacing
 from gws.data.dataset import HapticDataset, content_digest
 from gws.data.records import RecordError
@@ -69,7 +69,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                                                              "of the same run is continued)")
     add_config_argument(f)
     f.add_argument("--epochs", type=int, help="features.epochs")
-    f.add_argument("--seed", type=int, help="features.seed (initial weights, batch order, held-out split)")
+    f.add_argument("--seed", type=non_negative_int, help="features.seed (initial weights, batch order, held-out split)")
     f.add_argument("--held-out", type=float, help="features.held_out: the fraction of episodes held out")
     f.add_argument("--threads", type=int, help="features.threads: torch CPU threads")
     f.add_argument("--plain", action="store_true", help="plain lines, no progress bar (also off a terminal)")
@@ -84,7 +84,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                                                                  "of the same run is continued)")
         add_config_argument(d)
         d.add_argument("--epochs", type=int, help=f"decisions.{name}.epochs")
-        d.add_argument("--seed", type=int, help=f"decisions.{name}.seed (initial weights, batch order, held-out split)")
+        d.add_argument("--seed", type=non_negative_int,
+                       help=f"decisions.{name}.seed (initial weights, batch order, held-out split)")
         d.add_argument("--held-out", type=float, help=f"decisions.{name}.held_out: the fraction of episodes held out")
         d.add_argument("--threads", type=int, help=f"decisions.{name}.threads: torch CPU threads")
         d.add_argument("--plain", action="store_true", help="plain lines, no progress bar (also off a terminal)")

@@ -189,3 +189,21 @@ def test_bad_policy_sections_are_one_clear_error(tmp_path: Path, text: str, key:
         load_config(path)
     assert info.value.file == str(path) and info.value.key == key
     assert fragment in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(("module", "argv", "option"), [
+    ("gws.app.run", ["--sim", "--seed", "-3"], "--seed"),
+    ("gws.app.sim_cli", ["localize", "--start", "-1"], "--start"),
+    ("gws.app.collect", ["--out", "x", "--seed", "-2"], "--seed"),
+    ("gws.app.train", ["features", "--data", "d", "--out", "o", "--seed", "no"], "--seed"),
+    ("gws.app.eval", ["grasping", "--seed", "-1"], "--seed"),
+])
+def test_negative_or_bad_seeds_and_indices_name_the_option(module: str, argv: list[str], option: str,
+                                                           capsys) -> None:  # noqa: ANN001
+    import importlib
+
+    main = importlib.import_module(module).main
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and f"argument {option}:" in err and "expected an integer >= 0" in err
