@@ -282,7 +282,20 @@ def _build_config(raw: dict[str, Any], sources: dict[str, str]) -> Config:
             built[name] = _build_policy_section(section, src)
         else:
             built[name] = build_dataclass(_SECTION_TYPES[name], section, name, src)
+    for sec, lo_key, hi_key in ORDERED_PAIRS:
+        lo, hi = getattr(built[sec], lo_key), getattr(built[sec], hi_key)
+        if lo > hi:
+            key = f"{sec}.{lo_key}"
+            raise ConfigError(src(key), key, lo, f"{key} <= {sec}.{hi_key} (= {hi!r}, from {src(f'{sec}.{hi_key}')})",
+                              f"is above {sec}.{hi_key}")
     return Config(**built)
+
+
+ORDERED_PAIRS = (
+    ("localization", "radius_min", "radius_max"),
+    ("safety", "min_palm_height", "max_palm_height"),
+)
+"""Cross-field rules the schema of one key cannot check: (section, lower key, upper key), lower <= upper."""
 
 
 def _short_form_source(src: Any, section: str, key: str) -> str:

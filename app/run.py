@@ -247,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = load_config(args.config)
     except ConfigError as e:
-        err.print(f"gws-run: {e}", markup=False, highlight=False)
+        err.print(f"gws-run: {e}", markup=False, highlight=False, soft_wrap=True)
         return 2
     if args.dry:
         if not hasattr(cfg.arm, "dry_run"):

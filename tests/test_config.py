@@ -207,3 +207,17 @@ def test_negative_or_bad_seeds_and_indices_name_the_option(module: str, argv: li
         main(argv)
     err = capsys.readouterr().err
     assert e.value.code == 2 and f"argument {option}:" in err and "expected an integer >= 0" in err
+
+
+@pytest.mark.parametrize(("text", "key", "other"), [
+    ("localization:\n  radius_min: 0.08\n", "localization.radius_min", "localization.radius_max"),
+    ("safety:\n  min_palm_height: 0.5\n", "safety.min_palm_height", "safety.max_palm_height"),
+])
+def test_cross_field_rules_are_checked_when_the_config_loads(tmp_path: Path, text: str, key: str,
+                                                             other: str) -> None:
+    path = write(tmp_path, text)
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    msg = str(info.value)
+    assert info.value.file == str(path) and info.value.key == key
+    assert other in msg and "config.yaml" in msg and "\n" not in msg  # both values and where they came from
