@@ -36,7 +36,7 @@ from rich.progress import (
 import gws.data
 from gws.app.collection import collect
 from gws.app.config import ConfigError, add_config_argument, load_config, non_negative_int
-from gws.data.plan import CollectError
+from gws.data.plan import CollectError, OutFolderError
 from gws.data.records import RecordError
 
 PROTOCOLS = Path(gws.data.__file__).resolve().parent / "protocols"
@@ -133,6 +133,9 @@ def main(argv: list[str] | None = None) -> int:
         err.print("gws-collect: interrupted; the finished shards are kept: re-run the same command to continue",
                   highlight=False)
         return 130
+    except OutFolderError as e:
+        err.print(f"gws-collect: {e}", markup=False, highlight=False, soft_wrap=True)
+        return 2
     except (CollectError, RecordError) as e:
         err.print(f"gws-collect: {e}", markup=False, highlight=False)
         return 1

@@ -83,6 +83,10 @@ class CollectError(RuntimeError):
     """Collection cannot go on: the folder holds another plan, a shard is damaged, a worker died."""
 
 
+class OutFolderError(CollectError):
+    """``--out`` names something that is not a dataset folder (a file, or a foreign folder): bad input."""
+
+
 @dataclass(frozen=True)
 class EpisodePlan:
     index: int
@@ -210,7 +214,13 @@ def pending_shards(cfg: Any, out: Path, seed: int, *,
     names."""
     plan = make_plan(cfg, seed)
     digest = plan_digest(cfg, seed, plan)
-    manifest = _read_manifest(out)
+    if out.exists() and not out.is_dir():
+        raise OutFolderError(f"--out {out}: is a file: expected a dataset folder (new, empty, or one gws-collect "
+                           "made)")
+    manifest = _read_manifest(out) if out.is_dir() else None
+    if manifest is None and out.is_dir() and any(out.iterdir()):
+        raise OutFolderError(f"--out {out}: a folder that is not empty and holds no {MANIFEST}: not a gws-collect "
+                           "dataset, nothing touched; expected a new or empty folder, or one gws-collect made")
     if manifest is not None and manifest.get("plan_digest") != digest:
         raise CollectError(f"{out}: holds a dataset of another plan (seed {manifest.get('seed')}, digest "
                            f"{manifest.get('plan_digest')}; now seed {seed}, digest {digest}): the config or seed "

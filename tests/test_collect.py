@@ -284,3 +284,24 @@ def test_the_loop_protocol_lets_go_before_the_lift_and_labels_only_the_last(tmp_
     assert np.all(np.isfinite(d.adjustment[1::2])) and np.all(np.isnan(d.adjustment[0::2]))
     s = summarize(out)
     assert s.unlabelled == 2 and s.by_kind["regrasp"].n == 2 and "initial" not in s.by_kind
+
+
+def test_an_out_that_is_a_file_or_a_foreign_folder_is_refused_touching_nothing(tiny_cfg, tmp_path: Path,
+                                                                                capsys) -> None:  # noqa: ANN001
+    from gws.app.collect import main as collect_main
+
+    afile = tmp_path / "notes.txt"
+    afile.write_text("mine")
+    with pytest.raises(CollectError, match="is a file"):
+        collect(tiny_cfg[1], afile, seed=7, workers=1)
+    foreign = tmp_path / "thesis"
+    foreign.mkdir()
+    (foreign / "draft.tex").write_text("mine")
+    (foreign / ".draft.tex.part").write_text("autosave")
+    before = sorted(p.name for p in foreign.iterdir())
+    with pytest.raises(CollectError, match="not a gws-collect dataset, nothing touched"):
+        collect(tiny_cfg[1], foreign, seed=7, workers=1)
+    assert sorted(p.name for p in foreign.iterdir()) == before
+    assert collect_main(["--out", str(afile), "--plain"]) == 2  # the command: one line, no traceback
+    err = capsys.readouterr().err.strip()
+    assert "is a file" in err and len(err.splitlines()) == 1 and "Traceback" not in err
