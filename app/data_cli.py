@@ -29,6 +29,14 @@ def print_summary(console: Console, path: str | Path, *, digest: bool = False,
     s = summarize(path)
     d = s.as_dict()
     gib = s.bytes / 2**20
+    for problem in s.damaged:  # first: a damaged file is the news
+        console.print(f"[red]damaged[/red] {problem}", highlight=False)
+    if s.interactions == 0:
+        console.print(f"{s.path}: {s.files} files, {gib:.1f} MiB: no readable grasp interactions"
+                      + (f" ({len(s.damaged)} damaged)" if s.damaged else ""), highlight=False)
+        if json_out:
+            write_json(json_out, d)
+        return 1 if s.damaged else 0
     console.print(f"{s.path}: {s.files} files, {gib:.1f} MiB, schema {', '.join(map(str, d['schema_versions']))}; "
                   f"{s.episodes} episodes, {s.interactions} interactions of {len(s.objects)} objects, "
                   f"{s.samples} tactile samples, {s.frames} frames; success {100 * s.success.rate:.1f} %"
@@ -48,8 +56,8 @@ def print_summary(console: Console, path: str | Path, *, digest: bool = False,
         console.print(f"content digest {d['content_digest']}")
     if json_out:
         write_json(json_out, d)
-    for problem in s.damaged:
-        console.print(f"[red]damaged[/red] {problem}", highlight=False)
+    if s.damaged:
+        console.print(f"[red]{len(s.damaged)} damaged file(s)[/red], listed above", highlight=False)
     return 1 if s.damaged else 0
 
 

@@ -101,3 +101,17 @@ def test_missing_and_foreign_files(tmp_path: Path) -> None:
         f.attrs["format"] = "something-else"
     with pytest.raises(RecordError, match="format is 'something-else'"):
         list(read_episodes(tmp_path / "other.h5"))
+
+
+def test_gws_data_info_on_junk_names_the_damage_first_and_prints_no_empty_tables(tmp_path, capsys) -> None:  # noqa: ANN001
+    from gws.app.data_cli import main as data_main
+
+    junk = tmp_path / "junk"
+    junk.mkdir()
+    (junk / "a.h5").write_bytes(b"this is no HDF5 file at all" * 10)
+    code = data_main(["info", str(junk)])
+    out = capsys.readouterr().out
+    assert code == 1
+    lines = [ln for ln in out.splitlines() if ln.strip()]
+    assert lines[0].startswith("damaged a.h5") and "no readable grasp interactions (1 damaged)" in out
+    assert "nan" not in out and "success by" not in out
