@@ -21,8 +21,9 @@ and a URDF's visual override) and ``note`` (free text).
 :func:`load_object_set` validates a whole file and raises :class:`ObjectSetError` (a
 :class:`~gws.config.ConfigError`) naming the file, the object, the key, the value and what is
 expected. The shipped sets live in ``sim_backend/object_sets/``: ``train.yaml`` (52 objects), ``test.yaml``
-(20 = ``set_a.yaml`` + ``set_b.yaml``). ``random_urdfs`` 900-999 are reserved for external evaluation and
-rejected everywhere.
+(20 = ``set_a.yaml`` + ``set_b.yaml``). ``random_urdfs`` 900-999 are held out for external evaluation of
+*this project*: no shipped set (training, tuning, testing) holds one, which a test checks; a user's set
+file may name any valid URDF, those included.
 
 :func:`spawn_object` builds the body in a :class:`~pybullet_utils.bullet_client.BulletClient`, sets
 its mass (explicit, or density x volume) and inertia, applies the material and rests it on the floor.
@@ -53,7 +54,8 @@ PYBULLET_DATA_PREFIX = "pybullet_data:"
 """A ``urdf`` value starting with this is relative to ``pybullet_data.getDataPath()``."""
 
 RESERVED_RANDOM_URDFS = range(900, 1000)
-"""``random_urdfs/900``-``999`` are held out for external evaluation: never load them."""
+"""``random_urdfs/900``-``999`` are held out for the project's external evaluation: no shipped object set
+(so nothing gws trains, tunes or tests on) names one (tests/test_objects.py); users' sets may."""
 _RESERVED_RE = re.compile(r"random_urdfs[/\\]+(9\d\d)(?!\d)")
 
 # --- what the hand and the box allow ------------------------------------------------------------------
@@ -311,10 +313,6 @@ def _parse_object(item: Any, i: int, path: Path) -> ObjectSpec:
             raise err("urdf", urdf, "a path string (pybullet_data:NAME.urdf or relative to the set file)",
                       "has the wrong type")
         resolved = resolve_urdf(urdf, path.parent)
-        reserved = reserved_random_urdf(urdf) or reserved_random_urdf(str(resolved))
-        if reserved is not None:
-            raise err("urdf", urdf, "random_urdfs 000-899 (900-999 are reserved for external evaluation)",
-                      "is a reserved object")
         if not resolved.is_file():
             raise err("urdf", urdf, "an existing URDF file", f"does not exist ({resolved})")
         urdf_path = str(resolved)

@@ -77,6 +77,14 @@ def test_no_reserved_random_urdfs_anywhere():
                 assert reserved_random_urdf(path) is None, spec.name
 
 
+def test_a_users_set_may_name_the_held_out_random_urdfs(tmp_path):
+    """900-999 are held out from the project's own sets, not forbidden to users."""
+    path = tmp_path / "mine.yaml"
+    path.write_text(_set_text(_obj(name="a", urdf="pybullet_data:random_urdfs/950/950.urdf", material="wood")))
+    (spec,) = load_object_set(path)
+    assert reserved_random_urdf(spec.urdf_path) == 950
+
+
 def test_train_and_test_are_disjoint():
     train, test = load_object_set("train"), load_object_set("test")
     assert not set(train.names) & set(test.names)
@@ -231,10 +239,6 @@ BAD_CASES = {
                 ["objects[0].urdf/primitive", "exactly one of urdf or primitive"]),
     "missing urdf": (_obj(name="a", urdf="parts/nothing.urdf", material="wood"),
                      ["objects[0].urdf", "'parts/nothing.urdf'", "does not exist", "an existing URDF file"]),
-    "reserved 9xx": (_obj(name="a", urdf="pybullet_data:random_urdfs/950/950.urdf", material="wood"),
-                     ["objects[0].urdf", "random_urdfs/950/950.urdf", "reserved", "000-899"]),
-    "reserved relative": (_obj(name="a", urdf="../data/random_urdfs/901/901.urdf", material="wood"),
-                          ["objects[0].urdf", "random_urdfs/901", "reserved"]),
     "unknown key": (_obj(name="a", primitive=GOOD["primitive"], material="wood", colour="red"),
                     ["objects[0].colour", "'red'", "is an unknown key", "material"]),
     "too heavy": (_obj(name="a", primitive="{shape: box, size: [0.1, 0.1, 0.1]}", material="metal"),
