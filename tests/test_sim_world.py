@@ -90,11 +90,15 @@ def test_random_object_pose_stays_inside_the_box(world: SimWorld) -> None:
 
 
 def test_close_disconnects(world: SimWorld) -> None:
+    import pybullet
+
+    client_id = world.client._client
+    assert pybullet.isConnected(physicsClientId=client_id)
     world.close()
     assert world.closed
     with pytest.raises(DeviceConnectionError):
         world.step()
-    assert not world.client.isConnected() if world.client._client >= 0 else True
+    assert not pybullet.isConnected(physicsClientId=client_id)  # the physics server is gone, not just flagged
 
 
 def test_wrist_refuses_targets_outside_limits(robot) -> None:
