@@ -366,7 +366,7 @@ def _checkpoints(cfg: Config, args: argparse.Namespace) -> dict[str, str]:
 def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv: Sequence[str] = ()) -> int:
     import os
 
-    from gws.sim_backend.objects import ObjectSetError, load_object_set
+    from gws.sim_backend.objects import ObjectSetError, check_object_set, load_object_set
 
     sections = [s.strip() for s in args.sections.split(",") if s.strip()]
     bad = [s for s in sections if s not in SECTIONS]
@@ -380,7 +380,7 @@ def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv
             return 2
     try:
         cfg = load_config(args.config)
-        object_set = load_object_set(args.objects)
+        object_set = check_object_set(load_object_set(args.objects))
         checkpoints = _checkpoints(cfg, args)
         # every condition's decision makers load here once, so a bad checkpoint stops before any episode
         from gws.app.wiring import tree_parts

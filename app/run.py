@@ -265,10 +265,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     seed = cfg.sim.seed if args.seed is None else args.seed
     if args.sim:  # the object set is checked now, before anything is created or started
-        from gws.sim_backend.objects import ObjectSetError, load_object_set
+        from gws.sim_backend.objects import ObjectSetError, check_object_set, load_object_set
 
         try:
-            load_object_set(args.objects or cfg.sim.objects)
+            check_object_set(load_object_set(args.objects or cfg.sim.objects))
         except (ObjectSetError, ConfigError, ValueError) as e:
             err.print(f"gws-run: {e}", markup=False, highlight=False, soft_wrap=True)
             return 2

@@ -123,14 +123,14 @@ def _check_set(cfg: Any, cset: CollectSet, where: str) -> list[tuple[int, str]]:
     """The (index, name) of the set's objects to collect; :class:`ConfigError` (naming the key and
     ``cfg.source``) for a [lo, hi] with lo > hi or an ``only`` name the object set does not hold: what
     the schema cannot check by itself (it checks each count >= 0)."""
-    from gws.sim_backend.objects import load_object_set
+    from gws.sim_backend.objects import check_object_set, load_object_set
 
     for key in ("grasps", "regrasps"):
         lo, hi = getattr(cset, key)
         if lo > hi:
             raise ConfigError(cfg.source, f"{where}.{key}", getattr(cset, key), "[lo, hi] with lo <= hi",
                               "is not a range")
-    names = [o.name for o in load_object_set(cset.objects).objects]
+    names = [o.name for o in check_object_set(load_object_set(cset.objects)).objects]
     if not cset.only:
         return list(enumerate(names))
     missing = [n for n in cset.only if n not in names]

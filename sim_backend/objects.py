@@ -397,6 +397,28 @@ def resolve_urdf(urdf: str, base_dir: str | Path) -> Path:
     return p if p.is_absolute() else (Path(base_dir) / p).resolve()
 
 
+_CHECKED: set[tuple[str, str]] = set()
+
+
+def check_object_set(objects: ObjectSet) -> ObjectSet:
+    """Spawns every object of ``objects`` once in a scratch physics client (no stepping), so that what only
+    a spawn can check (a URDF's mass from its meshes' volume, its size against the hand) fails when the set
+    is loaded, naming the object, not when its episode comes. Once per object per process; about 20 ms an
+    object."""
+    todo = [o for o in objects.objects if (o.source, o.name) not in _CHECKED]
+    if not todo:
+        return objects
+    client = BulletClient(connection_mode=pybullet.DIRECT)
+    try:
+        for spec in todo:
+            spawned = spawn_object(client, spec, 0.0, 0.0, 0.0, 0.0)
+            client.removeBody(spawned.body_id)
+            _CHECKED.add((spec.source, spec.name))
+    finally:
+        client.disconnect()
+    return objects
+
+
 def reserved_random_urdf(path: str) -> int | None:
     """The reserved ``random_urdfs`` ID (900-999) that ``path`` names, or None."""
     m = _RESERVED_RE.search(path)
@@ -443,8 +465,6 @@ def spawn_object(client: BulletClient, spec: ObjectSpec, x: float, y: float, yaw
     if spec.urdf is not None:
         urdf_path = spec.urdf_path or str(resolve_urdf(spec.urdf, Path(spec.source).parent if spec.source
                                                        else Path.cwd()))
-        if reserved_random_urdf(spec.urdf) is not None or reserved_random_urdf(urdf_path) is not None:
-            raise _spawn_error(spec, "urdf", spec.urdf, "random_urdfs 000-899", "is a reserved object")
         try:
             body = client.loadURDF(urdf_path, basePosition=[x, y, floor_z + 1.0], baseOrientation=q_rest,
                                    globalScaling=spec.scale)

@@ -375,3 +375,22 @@ def test_spawn_after_reset_simulation_still_rests_exactly(world):
     assert again.rest_z == pytest.approx(first.rest_z, abs=1e-6)
     gap = min(c[8] for c in client.getClosestPoints(again.body_id, floor, 0.05))
     assert abs(gap) < 1e-3
+
+
+def test_what_only_a_spawn_can_check_fails_when_the_set_is_checked_naming_the_object(tmp_path):
+    """A URDF object's mass comes from its meshes' volume: out of range, the set's check names it before any
+    episode (the first object being fine), and gws-run stops with one line and nothing created."""
+    from gws.app.run import main as run_main
+    from gws.sim_backend.objects import check_object_set
+
+    path = tmp_path / "heavy.yaml"
+    path.write_text(_set_text(_obj(name="light", primitive=GOOD["primitive"], material="wood", mass="0.2"),
+                              _obj(name="metal-duck", urdf="pybullet_data:duck_vhacd.urdf", material="metal",
+                                   scale="1.6")))
+    objects = load_object_set(path)  # the file itself is fine
+    with pytest.raises(ObjectSetError) as info:
+        check_object_set(objects)
+    assert "metal-duck" in str(info.value) and "mass" in str(info.value)
+    runs = tmp_path / "runs"
+    assert run_main(["--sim", "--plain", "--objects", str(path), "--record-dir", str(runs)]) == 2
+    assert not runs.exists()
