@@ -30,6 +30,7 @@ from gws.hal.types import GraspPose, GripperMode
 from gws.planners.particle_filter import DiskModel, MeasurementModel, ParticleFilter, Sensor
 from gws.planners.planned_arm import PlannedArm
 from gws.skills.decisions import InitialGraspPolicy, truth_guarded
+from gws.skills.lift_check import LiftCheck
 from gws.skills.probe import ProbeGeometry
 
 
@@ -125,9 +126,10 @@ class Session:
 
     seed: int = 0
 
-    def __init__(self, robot: Robot) -> None:
+    def __init__(self, robot: Robot, lift_check: LiftCheck | None = None) -> None:
         self.robot = robot
         self.on_event = None
+        self.lift_check = lift_check or LiftCheck()
 
     def start(self) -> None:
         self.robot.connect()
@@ -145,14 +147,13 @@ class Session:
         return None
 
     def judge(self) -> bool:
-        """On the robot: the observable lift test (:meth:`gws.skills.lift_check.LiftCheck.held_now`, the
-        calibrated defaults) on the gripper status now and the latest fingertip samples: those read since
-        the last read, or the newest one when the grasp's own recording has just read them all."""
-        from gws.skills.lift_check import LiftCheck
-
+        """On the robot: the observable lift test (:meth:`gws.skills.lift_check.LiftCheck.held_now`, with the
+        thresholds of ``policy.stability`` when that is the lift test, else the calibrated defaults) on the
+        gripper status now and the latest fingertip samples: those read since the last read, or the newest
+        one when the grasp's own recording has just read them all."""
         status = self.robot.gripper.status()
         samples = self.robot.sensors.read() or [self.robot.sensors.latest()]
-        return LiftCheck().held_now(status, samples)
+        return self.lift_check.held_now(status, samples)
 
     def close(self) -> list[str]:
         """The safe stop, then whatever the device builders started (emulators, worlds) is closed."""
@@ -228,4 +229,6 @@ def open_session(cfg: Config, *, sim: bool, gui: bool = False, seed: int = 0,
         raise ValueError(f"{cfg.source}: gws-run without --sim needs real device types, but "
                          f"{', '.join(simulated)} name simulated devices; add --sim to run in simulation")
     ctx = BuildContext(config=cfg, clock=WallClock(), rng=np.random.default_rng(seed), plan_arm=PlannedArm)
-    return Session(assemble_robot(cfg, ctx))
+    stability = cfg.policy.stability
+    check = stability.check() if getattr(stability, "type", "") == "lift_test" else None
+    return Session(assemble_robot(cfg, ctx), check)
