@@ -143,11 +143,16 @@ class RosbridgeLink:
                 except (TypeError, ValueError):
                     log.warning("rosbridge: a message that is not JSON: %.80r", raw)
                     continue
+                if not isinstance(msg, dict):  # valid JSON, but no rosbridge operation
+                    log.warning("rosbridge: a message that is not a JSON object: %.80r", raw)
+                    continue
                 if msg.get("op") == "publish":
-                    entry = self._subs.get(msg.get("topic", ""))
+                    topic = msg.get("topic", "")
+                    entry = self._subs.get(topic) if isinstance(topic, str) else None
+                    body = msg.get("msg")
                     for cb in entry[1] if entry else ():
                         try:
-                            cb(msg.get("msg") or {})
+                            cb(body if isinstance(body, dict) else {})
                         except Exception:  # noqa: BLE001 - a callback's bug must not kill the reader
                             log.exception("rosbridge: callback for %s failed", msg.get("topic"))
                 elif msg.get("op") == "status" and msg.get("level") in ("error", "warning"):
