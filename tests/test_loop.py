@@ -163,3 +163,21 @@ def test_a_refused_adjustment_is_replaced_by_a_uniform_one_not_proposed_again(se
     adjustment = np.asarray(entry.interactions[1].adjustment)
     assert not np.allclose(adjustment, [0.01, 0.0, -0.01, 0.2])  # the uniform fallback
     assert np.all(np.abs(adjustment) <= REGRASP_LIMITS + 1e-9)
+
+
+def test_the_default_tree_lifts_an_easy_object(session) -> None:  # noqa: ANN001
+    """The shipped decision makers on the 5 x 6 x 8 cm wooden box at the box centre, six yaws: it is lifted
+    (9 of 12 such episodes on this machine over four seeds; at least one of six is asked, so that physics'
+    bit differences across CPUs cannot flip the test, while a pipeline that never grasps fails it)."""
+    import math
+
+    s, cfg = session
+    cx, cy = cfg.workspace.center
+    outcomes = []
+    for k in range(6):
+        summary, entry = run_episode(s, cfg, 10 + k, episode_rng(0, k), False, Interrupt(), location="oracle",
+                                     placement=(cx, cy, k * math.pi / 3))
+        assert summary.outcome in ("success", "failure") and 1 <= summary.trials <= 4
+        assert entry.interactions[-1].lifted and all(not it.lifted for it in entry.interactions[:-1])
+        outcomes.append(summary.success)
+    assert any(outcomes), outcomes
