@@ -37,7 +37,7 @@ from enum import Enum
 import numpy as np
 
 from gws.config import spec
-from gws.hal.errors import DeviceTimeout, MotionError
+from gws.hal.errors import DeviceFault, DeviceTimeout, MotionError
 from gws.hal.robot import Robot
 from gws.hal.types import GRASP_MODES, GraspPose, GripperMode, mode_index
 from gws.skills.release import RELEASE_S, Release
@@ -306,6 +306,9 @@ class GraspInteraction:
         a, b, c = st.positions
         self._ctrl = (float(mode_index(self.mode)), float(a), float(b), float(c))
         for s in samples:
+            if not np.all(np.isfinite(s.values)):
+                raise DeviceFault(f"a fingertip sample at t = {s.t:.3f} s is not finite ({s.values.tolist()}): "
+                                  "a decision on it would be meaningless", device="sensors")
             self._t.append(s.t - self._t0)
             self._haptics.append(s.values)
             self._controls.append(self._ctrl)

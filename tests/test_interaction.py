@@ -155,3 +155,29 @@ def test_an_arm_slower_than_the_nominal_phases_still_completes_the_grasp() -> No
     r.arm.move_linear = paced
     rec = run_grasp(r, GraspPose(0.7, 0.0, 0.85, 0.3), GripperMode.BASIC, GraspConfig(), lambda: True)
     assert rec.success and rec.events["close"] == pytest.approx(2.5, abs=0.05)
+
+
+def test_a_non_finite_fingertip_sample_is_a_sensor_fault() -> None:
+    """NaN forces (a broken backend) stop the grasp with a DeviceFault naming the sensors (so the tree's safe
+    stop runs), instead of a record that every decision would read wrongly."""
+    from dataclasses import replace
+
+    from gws.hal.errors import DeviceFault
+
+    r = fake_robot()
+    r.connect()
+    r.activate()
+    real_read, reads = r.sensors.read, {"n": 0}
+
+    def read():  # noqa: ANN202 - the 40th read onwards carries a NaN
+        reads["n"] += 1
+        samples = real_read()
+        if reads["n"] >= 40 and samples:
+            bad = samples[-1].values.copy()
+            bad[5] = np.nan
+            samples[-1] = replace(samples[-1], values=bad)
+        return samples
+
+    r.sensors.read = read
+    with pytest.raises(DeviceFault, match="sensors.*not finite"):
+        run_grasp(r, GraspPose(0.7, 0.0, 0.85, 0.3), GripperMode.PINCH, GraspConfig(), lambda: True)
