@@ -7,7 +7,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from gws.hal.errors import MotionError
+import numpy as np
+
+from gws.hal.errors import DeviceFault, MotionError
+from gws.hal.types import TactileSample
 
 BOUNDS_TOLERANCE = 0.002
 """m a target may lie outside the box's x/y bounds: a move that starts from the measured pose (the lift)
@@ -64,3 +67,13 @@ def guard_limit(force_limit: float | None, safety: Any) -> float:
     ``safety.max_fingertip_force`` (which it is when None)."""
     limit = float(safety.max_fingertip_force)
     return limit if force_limit is None else min(limit, float(force_limit))
+
+
+def finite_samples(samples: list[TactileSample]) -> list[TactileSample]:
+    """``samples``, checked: a non-finite force (a broken backend or link) is a :class:`DeviceFault` naming the
+    sensors, so the tree's safe stop runs instead of decisions read from NaN."""
+    for smp in samples:
+        if not np.all(np.isfinite(smp.values)):
+            raise DeviceFault(f"a fingertip sample at t = {smp.t:.3f} s is not finite ({smp.values.tolist()}): "
+                              "a decision on it would be meaningless", device="sensors")
+    return samples

@@ -37,7 +37,8 @@ from enum import Enum
 import numpy as np
 
 from gws.config import spec
-from gws.hal.errors import DeviceFault, DeviceTimeout, MotionError
+from gws.hal.errors import DeviceTimeout, MotionError
+from gws.hal.limits import finite_samples
 from gws.hal.robot import Robot
 from gws.hal.types import GRASP_MODES, GraspPose, GripperMode, mode_index
 from gws.skills.release import RELEASE_S, Release
@@ -305,10 +306,7 @@ class GraspInteraction:
         st = r.gripper.status()
         a, b, c = st.positions
         self._ctrl = (float(mode_index(self.mode)), float(a), float(b), float(c))
-        for s in samples:
-            if not np.all(np.isfinite(s.values)):
-                raise DeviceFault(f"a fingertip sample at t = {s.t:.3f} s is not finite ({s.values.tolist()}): "
-                                  "a decision on it would be meaningless", device="sensors")
+        for s in finite_samples(samples):
             self._t.append(s.t - self._t0)
             self._haptics.append(s.values)
             self._controls.append(self._ctrl)

@@ -25,6 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from gws.hal.limits import finite_samples
 from gws.hal.robot import Robot
 from gws.hal.types import GraspPose, GripperMode
 
@@ -164,7 +165,7 @@ class ProbeLine:
                 self.rest_until = self.robot.clock.now() + cfg.rest_s
                 self.phase = ProbePhase.REST
         elif self.phase is ProbePhase.REST:  # the rest reading: what the sensors read with nothing touching
-            self.rest += [_forces(smp) for smp in sensors.read()]
+            self.rest += [_forces(smp) for smp in finite_samples(sensors.read())]
             if self.robot.clock.now() >= self.rest_until:
                 self.baseline = self._rest_reading(np.zeros((3, 3)))
                 self.window: deque[np.ndarray] = deque(maxlen=max(1, cfg.light_window))
@@ -230,7 +231,7 @@ class ProbeLine:
     def _touch(self, rest: bool = False) -> int | None:
         """The finger touched in the samples since the last call (see the module docstring); the finger
         with the larger force when several are. ``rest``: the samples also join the rest reading."""
-        samples = self.robot.sensors.read()
+        samples = finite_samples(self.robot.sensors.read())
         if not samples:
             return None
         mags = np.stack([s.values[0::4] for s in samples]).max(axis=0)

@@ -35,3 +35,19 @@ def test_speeds_are_capped_and_must_be_positive() -> None:
     for bad in (0.0, -1.0, math.inf):
         with pytest.raises(MotionError, match="positive"):
             checked_speed(bad, 0.1, safety, "arm")
+
+
+def test_finite_samples_passes_good_samples_and_faults_on_nan_or_inf() -> None:
+    import numpy as np
+
+    from gws.hal.errors import DeviceFault
+    from gws.hal.limits import finite_samples
+    from gws.hal.types import TactileSample
+
+    good = [TactileSample(0.01 * i, np.zeros(12, np.float32)) for i in range(3)]
+    assert finite_samples(good) is good and finite_samples([]) == []
+    for bad_value in (np.nan, np.inf, -np.inf):
+        values = np.zeros(12, np.float32)
+        values[7] = bad_value
+        with pytest.raises(DeviceFault, match="sensors: a fingertip sample at t = 0.020 s is not finite"):
+            finite_samples([*good[:2], TactileSample(0.02, values)])
