@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from gws.hal.errors import DeviceFault, MotionError
+from gws.hal.errors import DeviceFault, DeviceTimeout, MotionError
 from gws.hal.types import TactileSample
 
 BOUNDS_TOLERANCE = 0.002
@@ -77,3 +77,26 @@ def finite_samples(samples: list[TactileSample]) -> list[TactileSample]:
             raise DeviceFault(f"a fingertip sample at t = {smp.t:.3f} s is not finite ({smp.values.tolist()}): "
                               "a decision on it would be meaningless", device="sensors")
     return samples
+
+
+SENSOR_STALL_S = 0.5
+"""Seconds without a fingertip sample, while a skill moves the hand, after which it stops (50 samples at 100 Hz:
+a link that drops frames now and then stays far below it)."""
+
+
+class StallWatch:
+    """The watchdog of the fingertip stream: :meth:`feed` with each read's samples and the robot time; when
+    ``limit_s`` passes with none, a :class:`~gws.hal.errors.DeviceTimeout` naming the sensors (the tree's
+    safe stop then stops the motion). Also checks the samples are finite (:func:`finite_samples`)."""
+
+    def __init__(self, now: float, limit_s: float = SENSOR_STALL_S) -> None:
+        self.last, self.limit_s = float(now), float(limit_s)
+
+    def feed(self, samples: list[TactileSample], now: float) -> list[TactileSample]:
+        if samples:
+            self.last = float(now)
+            return finite_samples(samples)
+        if now - self.last > self.limit_s:
+            raise DeviceTimeout(f"no fingertip sample for {now - self.last:.2f} s (limit {self.limit_s:g} s): the "
+                                "sensor stream stalled", device="sensors")
+        return samples

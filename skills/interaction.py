@@ -38,7 +38,7 @@ import numpy as np
 
 from gws.config import spec
 from gws.hal.errors import DeviceTimeout, MotionError
-from gws.hal.limits import finite_samples
+from gws.hal.limits import StallWatch
 from gws.hal.robot import Robot
 from gws.hal.types import GRASP_MODES, GraspPose, GripperMode, mode_index
 from gws.skills.release import RELEASE_S, Release
@@ -156,6 +156,7 @@ class GraspInteraction:
         self._result: GraspRecord | None = None
         self._lift_z = 0.0
         self._moved = False
+        self._watch = StallWatch(0.0)
 
     # --- public ---------------------------------------------------------------------------------------
     @property
@@ -226,6 +227,7 @@ class GraspInteraction:
                 r.sensors.read()
                 r.sensors.tare()
                 self._t0 = now
+                self._watch = StallWatch(now)
                 self._event("approach", now)
                 p = self.pose
                 speed = max(float(cfg.approach_height) / max(float(cfg.approach_s), 1e-3), 1e-3)
@@ -302,11 +304,11 @@ class GraspInteraction:
 
     def _record(self) -> None:
         r = self.robot
-        samples = r.sensors.read()
+        samples = self._watch.feed(r.sensors.read(), r.clock.now())
         st = r.gripper.status()
         a, b, c = st.positions
         self._ctrl = (float(mode_index(self.mode)), float(a), float(b), float(c))
-        for s in finite_samples(samples):
+        for s in samples:
             self._t.append(s.t - self._t0)
             self._haptics.append(s.values)
             self._controls.append(self._ctrl)

@@ -25,7 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from gws.hal.limits import finite_samples
+from gws.hal.limits import StallWatch
 from gws.hal.robot import Robot
 from gws.hal.types import GraspPose, GripperMode
 
@@ -147,6 +147,7 @@ class ProbeLine:
         self.hover = probe.palm_for_tip(sx, sy, floor_z + settings.hover_height, self.yaw)
         self.rest: list[np.ndarray] = []
         self.path: list[tuple[float, float]] = []
+        self.watch = StallWatch(robot.clock.now())
         robot.arm.move_to(self.hover)
         self.phase = ProbePhase.HOVER
 
@@ -161,11 +162,12 @@ class ProbeLine:
             if not arm.is_moving():
                 sensors.tare()  # in the air: zero the sensors before any touch
                 sensors.read()
+                self.watch = StallWatch(self.robot.clock.now())  # from here on, the stream is watched
                 self.rest = []
                 self.rest_until = self.robot.clock.now() + cfg.rest_s
                 self.phase = ProbePhase.REST
         elif self.phase is ProbePhase.REST:  # the rest reading: what the sensors read with nothing touching
-            self.rest += [_forces(smp) for smp in finite_samples(sensors.read())]
+            self.rest += [_forces(smp) for smp in self.watch.feed(sensors.read(), self.robot.clock.now())]
             if self.robot.clock.now() >= self.rest_until:
                 self.baseline = self._rest_reading(np.zeros((3, 3)))
                 self.window: deque[np.ndarray] = deque(maxlen=max(1, cfg.light_window))
@@ -231,7 +233,7 @@ class ProbeLine:
     def _touch(self, rest: bool = False) -> int | None:
         """The finger touched in the samples since the last call (see the module docstring); the finger
         with the larger force when several are. ``rest``: the samples also join the rest reading."""
-        samples = finite_samples(self.robot.sensors.read())
+        samples = self.watch.feed(self.robot.sensors.read(), self.robot.clock.now())
         if not samples:
             return None
         mags = np.stack([s.values[0::4] for s in samples]).max(axis=0)

@@ -181,3 +181,23 @@ def test_a_non_finite_fingertip_sample_is_a_sensor_fault() -> None:
     r.sensors.read = read
     with pytest.raises(DeviceFault, match="sensors.*not finite"):
         run_grasp(r, GraspPose(0.7, 0.0, 0.85, 0.3), GripperMode.PINCH, GraspConfig(), lambda: True)
+
+
+def test_a_stalled_sensor_stream_stops_the_grasp() -> None:
+    """No fingertip sample for more than SENSOR_STALL_S while the hand moves: a DeviceTimeout naming the
+    sensors (the watchdog), not a grasp decided on a frozen record."""
+    from gws.hal.errors import DeviceTimeout
+
+    r = fake_robot()
+    r.connect()
+    r.activate()
+    real_read, reads = r.sensors.read, {"n": 0}
+
+    def read():  # noqa: ANN202 - the stream stops after 60 reads
+        reads["n"] += 1
+        samples = real_read()
+        return samples if reads["n"] < 60 else []
+
+    r.sensors.read = read
+    with pytest.raises(DeviceTimeout, match="sensors: no fingertip sample for 0.5"):
+        run_grasp(r, GraspPose(0.7, 0.0, 0.85, 0.3), GripperMode.PINCH, GraspConfig(), lambda: True)

@@ -51,3 +51,18 @@ def test_finite_samples_passes_good_samples_and_faults_on_nan_or_inf() -> None:
         values[7] = bad_value
         with pytest.raises(DeviceFault, match="sensors: a fingertip sample at t = 0.020 s is not finite"):
             finite_samples([*good[:2], TactileSample(0.02, values)])
+
+
+def test_the_stall_watch_faults_after_its_limit_without_samples() -> None:
+    import numpy as np
+
+    from gws.hal.errors import DeviceTimeout
+    from gws.hal.limits import StallWatch
+    from gws.hal.types import TactileSample
+
+    w = StallWatch(10.0, limit_s=0.5)
+    one = [TactileSample(10.0, np.zeros(12, np.float32))]
+    assert w.feed([], 10.4) == [] and w.feed(one, 10.45) == one  # a gap under the limit, then samples again
+    assert w.feed([], 10.9) == []  # 0.45 s since the last sample
+    with pytest.raises(DeviceTimeout, match="sensors: no fingertip sample for 0.51 s"):
+        w.feed([], 10.96)
