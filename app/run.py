@@ -5,7 +5,7 @@ Per episode: the tree is built (:func:`gws.app.tree.create_root`), set up with t
 ``run.tick_hz`` of robot time, drawn live on a terminal (a plain log otherwise). At the end: a summary per
 episode, the success rate, the run record (HDF5) and log under ``run.record_dir``; ``--report`` writes the
 same summary as JSON. Exit status: 0 when every episode ran to its end, 1 after a safe stop, 2 for bad
-input, 130 after Ctrl-C.
+input, 130 after Ctrl-C, 143 after SIGTERM.
 """
 
 from __future__ import annotations
@@ -64,22 +64,31 @@ class EpisodeSummary:
 
 
 class Interrupt:
-    """SIGINT -> a flag the tick loop turns into ``/gws/fault`` (so the tree's safe stop runs). A second
-    Ctrl-C raises KeyboardInterrupt at once."""
+    """SIGINT (Ctrl-C) and SIGTERM (``kill``, a process manager stopping the run) -> a flag the tick loop
+    turns into ``/gws/fault`` (so the tree's safe stop runs and the record is written). A second signal
+    raises KeyboardInterrupt at once. ``reason`` and ``exit_code`` (130 for SIGINT, 143 for SIGTERM) say
+    which came first."""
+
+    SIGNALS = {signal.SIGINT: ("interrupted (Ctrl-C)", 130), signal.SIGTERM: ("terminated (SIGTERM)", 143)}
 
     def __init__(self) -> None:
         self.count = 0
-        self._old: Any = None
+        self.reason, self.exit_code = "", 0
+        self._old: dict[int, Any] = {}
 
     def __enter__(self) -> Interrupt:
-        self._old = signal.signal(signal.SIGINT, self._handler)
+        for sig in self.SIGNALS:
+            self._old[sig] = signal.signal(sig, self._handler)
         return self
 
     def __exit__(self, *exc: object) -> None:
-        signal.signal(signal.SIGINT, self._old)
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
 
     def _handler(self, signum: int, frame: FrameType | None) -> None:
         self.count += 1
+        if self.count == 1:
+            self.reason, self.exit_code = self.SIGNALS.get(signal.Signals(signum), ("interrupted", 130))
         if self.count > 1:
             raise KeyboardInterrupt
 
@@ -130,7 +139,7 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
     with TreeView(root, blackboard_values, live=view_live, stream=stream, clock=clock.now) as view:
         while True:
             if interrupt.count and _bb("fault") is None:
-                py_trees.blackboard.Blackboard.set(f"{NAMESPACE}/fault", "interrupted (Ctrl-C)")
+                py_trees.blackboard.Blackboard.set(f"{NAMESPACE}/fault", interrupt.reason or "interrupted")
             if time.monotonic() > deadline and _bb("fault") is None:
                 py_trees.blackboard.Blackboard.set(
                     f"{NAMESPACE}/fault", f"episode timed out after {cfg.run.episode_timeout_s:g} s")
@@ -318,7 +327,7 @@ def _run(args: argparse.Namespace, cfg: Config, seed: int, run_dir: Path | None,
             session.start()
             for i in range(args.episodes):
                 if interrupt.count:
-                    code, reason = 130, "interrupted (Ctrl-C)"
+                    code, reason = interrupt.exit_code, interrupt.reason
                     break
                 summary, entry = run_episode(session, cfg, i, episode_rng(seed, i), live, interrupt)
                 summaries.append(summary)
@@ -332,11 +341,11 @@ def _run(args: argparse.Namespace, cfg: Config, seed: int, run_dir: Path | None,
                                  None if entry.true_pose is None else entry.true_pose[:2],
                                  title=f"episode {i}: {summary.object}")
                 if summary.outcome == "safe_stop":
-                    code = 130 if interrupt.count else 1
+                    code = interrupt.exit_code if interrupt.count else 1
                     reason = summary.reason
                     break
         except KeyboardInterrupt:
-            code, reason = 130, "interrupted twice (Ctrl-C): stopped at once"
+            code, reason = interrupt.exit_code or 130, "interrupted twice: stopped at once"
         except HalError as e:
             code, reason = 1, f"device error: {e}"
         finally:

@@ -77,35 +77,42 @@ def test_an_episode_runs_end_to_end_and_is_recorded(tmp_path: Path, short, capsy
     assert (tmp_path / "plots" / "episode_0000_belief.png").stat().st_size > 1000
 
 
-def test_ctrl_c_mid_episode_ends_in_the_safe_stop_and_keeps_the_log(tmp_path: Path, short, capsys,
-                                                                      monkeypatch) -> None:
+@pytest.mark.parametrize(("sig", "code_expected", "reason"), [
+    (signal.SIGINT, 130, "interrupted (Ctrl-C)"),
+    (signal.SIGTERM, 143, "terminated (SIGTERM)"),
+])
+def test_a_signal_mid_episode_ends_in_the_safe_stop_and_keeps_the_log(tmp_path: Path, short, capsys, monkeypatch,
+                                                                       sig: int, code_expected: int,
+                                                                       reason: str) -> None:
     import gws.app.run as run_module
 
     objects, cfg = short
     real_episode = run_module.run_episode
     timers: list[threading.Timer] = []
 
-    def episode_then_ctrl_c(*args, **kwargs):  # noqa: ANN002, ANN003
+    def episode_then_signal(*args, **kwargs):  # noqa: ANN002, ANN003
         if not timers:  # 0.5 s into the first episode (an episode takes seconds of wall time)
-            timers.append(threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT)))
+            timers.append(threading.Timer(0.5, lambda: os.kill(os.getpid(), sig)))
             timers[0].start()
         return real_episode(*args, **kwargs)
 
-    monkeypatch.setattr(run_module, "run_episode", episode_then_ctrl_c)
+    monkeypatch.setattr(run_module, "run_episode", episode_then_signal)
+    before = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
     try:
         code, report = run(tmp_path, objects, cfg, "--episodes", "20")
     finally:
         for t in timers:
             t.cancel()
     err = capsys.readouterr().err
-    assert code == 130
-    assert report["reason"] == "interrupted (Ctrl-C)"
+    assert code == code_expected
+    assert report["reason"] == reason
     assert len(report["episodes"]) == 1 and report["episodes"][0]["outcome"] == "safe_stop"
-    assert "gws-run: safe stop: interrupted (Ctrl-C)" in " ".join(err.split())
+    assert f"gws-run: safe stop: {reason}" in " ".join(err.split())
     log = (Path(report["run_dir"]) / "run.log").read_text()
-    assert "stopped: interrupted (Ctrl-C)" in log
+    assert f"stopped: {reason}" in log
     records = list(read_episodes(Path(report["run_dir"]) / "episodes.h5"))
-    assert records[-1]["outcome"] == "safe_stop" and records[-1]["fault"] == "interrupted (Ctrl-C)"
+    assert records[-1]["outcome"] == "safe_stop" and records[-1]["fault"] == reason
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before  # handlers restored
 
 
 def test_render_tree_prints_the_structure_without_running(capsys) -> None:
