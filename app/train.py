@@ -138,6 +138,13 @@ def plot_curve(path: Path, history: list[dict[str, Any]], title: str) -> None:
         ax.set_title(label, fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
+    _save_figure(fig, title, path)
+
+
+def _save_figure(fig: Any, title: str, path: Path) -> None:
+    """The training curve's figure with its title, written atomically as PNG, then closed."""
+    import matplotlib.pyplot as plt
+
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     with replacing(path) as tmp:
@@ -253,11 +260,7 @@ def plot_decision_curve(path: Path, history: list[dict[str, Any]], title: str, a
         ax.set_ylabel("accuracy")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    with replacing(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=100)
-    plt.close(fig)
+    _save_figure(fig, title, path)
 
 
 def _decision_line(r: Any, epochs: int, eta_s: float | None) -> str:

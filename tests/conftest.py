@@ -22,6 +22,24 @@ camera: {type: sim, width: 64, height: 48}
 """
 """A collection of about 15 interactions (seconds): two Set 1 objects, one Set 2 object, short grasps."""
 
+BOX_SET = """name: one-box
+objects:
+  - name: box
+    primitive: {shape: box, size: [0.05, 0.06, 0.08]}
+    material: wood
+    mass: 0.2
+    set: B
+"""
+"""A one-object set (the 5 x 6 x 8 cm wooden box, Set B) for end-to-end runs of the tree."""
+
+
+@pytest.fixture(scope="session")
+def box_set(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """:data:`BOX_SET` as an object-set file."""
+    path = tmp_path_factory.mktemp("box_set") / "objects.yaml"
+    path.write_text(BOX_SET)
+    return path
+
 BOX = ObjectSpec(name="box-5x6x8", urdf=None, primitive={"shape": "box", "size": [0.05, 0.06, 0.08]},
                  scale=1.0, material="wood", mass=0.2)
 

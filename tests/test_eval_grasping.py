@@ -81,21 +81,12 @@ def test_failure_causes() -> None:
     assert failure_cause("success", "", [], True) == "success"
 
 
-BOX_SET = """name: one-box
-objects:
-  - name: box
-    primitive: {shape: box, size: [0.05, 0.06, 0.08]}
-    material: wood
-    mass: 0.2
-    set: B
-"""
 
 
-def test_gws_eval_grasping_end_to_end_writes_the_tables(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+def test_gws_eval_grasping_end_to_end_writes_the_tables(tmp_path: Path, box_set: Path, capsys) -> None:  # noqa: ANN001
     from gws.app.eval import main
 
-    objects = tmp_path / "box.yaml"
-    objects.write_text(BOX_SET)
+    objects = box_set
     report, md = tmp_path / "g.json", tmp_path / "g.md"
     code = main(["grasping", "--objects", str(objects), "--sections", "oracle,vision", "--orientations", "2",
                  "--vision-episodes", "1", "--jobs", "1", "--plain", "--report", str(report), "--out", str(md)])

@@ -15,15 +15,6 @@ from gws.app.wiring import SimSession, episode_rng, tree_parts
 from gws.planners.grasp_sampler import REGRASP_LIMITS, adjustment_bins
 from gws.skills.decisions import TruthLeak
 
-BOX_SET = """name: one-box
-objects:
-  - name: box
-    primitive: {shape: box, size: [0.05, 0.06, 0.08]}
-    material: wood
-    mass: 0.2
-    set: B
-"""
-
 
 class Spy:
     """A stability estimator with a script of p values that notes what it saw at each decision: the
@@ -45,11 +36,9 @@ class Spy:
 
 
 @pytest.fixture(scope="module")
-def session(tmp_path_factory: pytest.TempPathFactory):
-    d = tmp_path_factory.mktemp("loop")
-    (d / "objects.yaml").write_text(BOX_SET)
+def session(box_set: Path):
     cfg = load_config([])
-    s = SimSession(cfg, gui=False, seed=3, objects=str(d / "objects.yaml"))
+    s = SimSession(cfg, gui=False, seed=3, objects=str(box_set))
     s.start()
     yield s, cfg
     s.close()

@@ -14,15 +14,6 @@ import pytest
 from gws.app.run import main
 from gws.data.records import read_episodes
 
-BOX_SET = """name: one-box
-objects:
-  - name: box
-    primitive: {shape: box, size: [0.05, 0.06, 0.08]}
-    material: wood
-    mass: 0.2
-    set: B
-"""
-
 SHORT = """scan:
   n_scans: 3
   max_scans: 4
@@ -34,10 +25,9 @@ policy:
 
 
 @pytest.fixture
-def short(tmp_path: Path) -> tuple[Path, Path]:
-    (tmp_path / "objects.yaml").write_text(BOX_SET)
+def short(tmp_path: Path, box_set: Path) -> tuple[Path, Path]:
     (tmp_path / "short.yaml").write_text(SHORT)
-    return tmp_path / "objects.yaml", tmp_path / "short.yaml"
+    return box_set, tmp_path / "short.yaml"
 
 
 def run(tmp_path: Path, objects: Path, cfg: Path, *extra: str) -> tuple[int, dict]:
