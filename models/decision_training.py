@@ -50,7 +50,7 @@ from gws.models.decisions import (
     best_bins,
 )
 from gws.models.settings import DecisionNetConfig
-from gws.models.training import configure_torch, load_training_state, training_state
+from gws.models.training import configure_torch, resume_progress, training_state
 from gws.planners.grasp_sampler import REGRASP_BINS, adjustment_bins
 
 KINDS = {"stability": STABILITY_KIND, "regrasp": REGRASP_KIND}
@@ -242,16 +242,9 @@ def train_decision(kind: str, cfg: DecisionNetConfig, data: DecisionData, out_di
     y_all = torch.from_numpy(np.ascontiguousarray(data.labels, np.float32))
     b_all = None if data.bins is None else torch.from_numpy(np.asarray(data.bins, np.int64))
     train_idx = torch.from_numpy(np.asarray(data.train, np.int64))
-    history: list[dict[str, Any]] = []
-    start_epoch, spent = 0, 0.0
     if resumed is None:
         net.set_standardisation(data.features[data.train])
-    else:
-        state, old = resumed
-        load_training_state(net, optim, state, out_dir)
-        history = list(old.get("history", []))
-        start_epoch = int(old.get("epoch", 0))
-        spent = float(old.get("training_seconds", 0.0))
+    history, start_epoch, spent = resume_progress(net, optim, resumed, out_dir)
     meta = _meta(kind, cfg, data, net, history, start_epoch, spent, extra_meta)
     batch = int(cfg.batch)
     n_batches = -(-len(train_idx) // batch)

@@ -131,17 +131,10 @@ def train_autoencoder(cfg: AutoencoderConfig, data: TrainingData, out_dir: str |
     controls = torch.from_numpy(np.ascontiguousarray(data.controls, np.float32))
     lengths = torch.from_numpy(np.asarray(data.lengths, np.int64))
     train_idx = torch.from_numpy(np.asarray(data.train, np.int64))
-    history: list[dict[str, Any]] = []
-    start_epoch, spent = 0, 0.0
     if resumed is None:
         mean, std = normalisation(data.haptics[data.train], data.lengths[data.train])
         model.set_normalisation(mean, std)
-    else:
-        state, meta = resumed
-        load_training_state(model, optim, state, out_dir)
-        history = list(meta.get("history", []))
-        start_epoch = int(meta.get("epoch", 0))
-        spent = float(meta.get("training_seconds", 0.0))
+    history, start_epoch, spent = resume_progress(model, optim, resumed, out_dir)
     meta = _meta(cfg, data, history, start_epoch, spent)
     n_batches = -(-len(train_idx) // int(cfg.batch))
     for epoch in range(start_epoch, int(cfg.epochs)):
@@ -222,6 +215,18 @@ def training_state(model: torch.nn.Module, optim: torch.optim.Optimizer) -> dict
 def model_state(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     """The model's own tensors of a training checkpoint's state (the optimizer's left out)."""
     return {k[len(MODEL_PREFIX):]: v for k, v in state.items() if k.startswith(MODEL_PREFIX)}
+
+
+def resume_progress(model: torch.nn.Module, optim: torch.optim.Optimizer,
+                    resumed: tuple[dict[str, Any], dict[str, Any]] | None,
+                    out_dir: Any) -> tuple[list[dict[str, Any]], int, float]:
+    """(history, first epoch to run, seconds spent so far) of a run: a fresh one's, or a resumed one's with
+    its weights and optimiser state loaded into ``model`` and ``optim``."""
+    if resumed is None:
+        return [], 0, 0.0
+    state, meta = resumed
+    load_training_state(model, optim, state, out_dir)
+    return list(meta.get("history", [])), int(meta.get("epoch", 0)), float(meta.get("training_seconds", 0.0))
 
 
 def load_training_state(model: torch.nn.Module, optim: torch.optim.Optimizer, state: dict[str, torch.Tensor],
