@@ -186,7 +186,6 @@ class Adjust(GraspBehaviour):
     def initialise(self) -> None:
         super().initialise()
         self.release = None
-        self.fallbacks = 0
 
     def step(self) -> Status:
         assert self.robot is not None
@@ -213,7 +212,6 @@ class Adjust(GraspBehaviour):
         else:
             delta = sample_adjustment(self.rng)
             bins = adjustment_bins(delta)
-            self.fallbacks += 1
         return self.limits(self.bb.grasp.offset(*delta)), self.bb.mode, delta, bins
 
 

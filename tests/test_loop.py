@@ -100,8 +100,9 @@ def test_a_decision_that_reads_the_simulators_truth_fails_loudly(session) -> Non
 
 
 def test_the_judge_still_labels_outside_decisions(session) -> None:  # noqa: ANN001
+    """Outside a decision the guarded judge answers: the box, put down by the last episode, is not lifted."""
     s, _ = session
-    assert s.judge() in (True, False)
+    assert s.judge() is False
 
 
 def test_the_default_pipeline_runs_with_the_guard_in_place(session, tmp_path: Path) -> None:  # noqa: ANN001
