@@ -22,6 +22,7 @@ safety:
   max_palm_height: 0.45
   max_speed: 0.5            # m/s Cartesian; grasp approach runs at a third of this
   max_yaw_rate: 3.0         # rad/s
+  on_fault: open            # the gripper in a safe stop: open, or hold (keep an object aloft while the arm stops)
 
 grasp:
   approach_s: 0.3
@@ -82,7 +83,8 @@ scan:
   light_window: 15          # samples (0.15 s at 100 Hz): 0.05 N of noise left in that mean
   rest_s: 0.2               # s resting at the hover after the tare: with the descent's samples, the rest reading
   push_drift: 0.1           # N: the push detector, a CUSUM per finger on the force along its push axis
-  push_alarm: 2.0           # N: that sum's touch level (0 = off): a 0.2 N push felt in 0.18 s (bench/)
+  push_alarm: 2.0           # N: that sum's touch level with no noise (0 = off); raised to fit the noise at rest
+  push_false_touch_s: 1800  # s of sweeping per false touch per finger the alarm is set for (3x the 10 min target)
   target_spread: 0.03       # m: after the n_scans lines, scan on (most informative line) while the belief is wider
   max_scans: 14             # lines of one localization at most, those extra ones included
   # the planner's finer knobs (rarely changed)

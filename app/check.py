@@ -4,7 +4,10 @@ For the gripper (``robotiq_tcp``, ``robotiq_rtu``): the link, the decoded status
 round-trip time; with ``--activate`` also the activation sequence (the fingers move). For the sensors
 (``optoforce``): the configuration handshake with every DAQ, their serial numbers, the sample rate
 against the configured one, the noise and offset per finger and axis, frame statistics (bad checksums,
-skipped bytes, status errors, overloads). Simulated types are skipped; real types of other sections are
+skipped bytes, status errors, overloads), and per finger whether the scan's push detector fits the noise
+at rest (its std and lag-1 correlation along the finger's push axis): the alarm the detector would set, the
+expected sweeping per false touch against the target (10 minutes) and the delay to a steady 0.2 N push
+against 0.5 s; a misfit is a problem. Simulated types are skipped; real types of other sections are
 skipped until they have a check.
 
 Each finding is one line on stdout. The first problem ends the check with one line on stderr naming the
@@ -23,12 +26,14 @@ from typing import Any
 import numpy as np
 
 from gws.app.config import Config, ConfigError, add_config_argument, load_config
+from gws.description.hand import PUSH_AXES
 from gws.hal.builders import BuildContext, WallClock, builder_of, is_simulated
 from gws.hal.errors import HalError
 from gws.hal.optoforce.frames import FILTERS
 from gws.hal.robotiq.codec import FaultClass
 from gws.hal.types import FINGERS
 from gws.planners.planned_arm import PlannedArm
+from gws.skills import push_detector as pd
 
 RTT_READS = 20
 RATE_TOLERANCE = 0.1
@@ -36,6 +41,8 @@ RATE_TOLERANCE = 0.1
 MAX_BAD_FRAMES = 0.05
 """Bad checksums per good frame above which the link counts as unreliable."""
 CHECKED_SECTIONS = ("arm", "gripper", "sensors")
+REST_SAMPLES = 280
+"""Samples of the scan's rest reading (0.2 s at the hover and the 2.6 s descent at 100 Hz), for the fit."""
 
 
 class CheckFailed(Exception):
@@ -119,7 +126,26 @@ def check_gripper(gripper: Any, *, activate: bool, fail: Callable[[str], CheckFa
         _disconnect_quietly(gripper)
 
 
-def check_sensors(sensors: Any, *, seconds: float, fail: Callable[[str], CheckFailed]) -> None:
+def check_push_fit(values: np.ndarray, scan: Any, rate_hz: float) -> list[str]:
+    """Says per finger whether the push detector's settings (``scan``) fit the noise of ``values`` (n, 3, 3),
+    samples at rest; returns the fingers that do not fit."""
+    push = np.einsum("nfk,fk->nf", values, np.asarray(PUSH_AXES, dtype=np.float64))
+    noise = pd.rest_noise(push)
+    fits = pd.fit(noise, drift=scan.push_drift, alarm=scan.push_alarm, false_touch_s=scan.push_false_touch_s,
+                  rate_hz=rate_hz, rest_samples=REST_SAMPLES)
+    bad = []
+    for i, (f, ft) in enumerate(zip(FINGERS, fits, strict=True)):
+        if not ft.ok:
+            bad.append(f)
+        _say("ok" if ft.ok else "FAIL",
+             f"push detector {f}: noise {noise.std[i]:.3f} N, lag-1 correlation {noise.rho:.2f} ({len(push)} "
+             f"samples): alarm {ft.alarm:.2f} N, a false touch per {ft.false_touch_s:,.0f} s of sweeping "
+             f"(target >= {pd.FALSE_TOUCH_TARGET_S:.0f} s), {pd.PUSH_N} N push felt in {ft.delay_s:.2f} s "
+             f"(target <= {pd.DELAY_TARGET_S} s)")
+    return bad
+
+
+def check_sensors(sensors: Any, *, seconds: float, fail: Callable[[str], CheckFailed], scan: Any = None) -> None:
     s = sensors.settings
     try:
         sensors.connect()
@@ -147,6 +173,7 @@ def check_sensors(sensors: Any, *, seconds: float, fail: Callable[[str], CheckFa
             f"{f} {'/'.join(f'{v:.3f}' for v in std[i])}" for i, f in enumerate(FINGERS)))
         _say("--", "offset (N, Fx/Fy/Fz): " + "; ".join(
             f"{f} {'/'.join(f'{v:.2f}' for v in mean[i])}" for i, f in enumerate(FINGERS)))
+        misfit = check_push_fit(values, scan, sensors.rate_hz) if scan is not None and scan.push_alarm > 0 else []
         stats = sensors.stats()
         frames = sum(p["frames"] for p in stats["ports"].values())
         bad = sum(p["bad_checksums"] for p in stats["ports"].values())
@@ -157,6 +184,9 @@ def check_sensors(sensors: Any, *, seconds: float, fail: Callable[[str], CheckFa
         _say("ok", f"frames {frames}, bad checksums {bad}, skipped bytes {skipped}, status errors "
                    f"{stats['error_frames']}, overload frames {stats['overload_frames']}"
                    + (f" (overloaded now: {', '.join(overloaded)})" if overloaded else ""))
+        if misfit:
+            raise fail(f"the push detector does not fit the noise at rest of finger {', '.join(misfit)}: lower "
+                       "the noise (the DAQ filter) or change scan.push_drift / push_false_touch_s")
     except HalError as e:
         raise fail(_reason(e, "")) from e
     finally:
@@ -189,7 +219,7 @@ def run_checks(cfg: Config, *, seconds: float, activate: bool, only: str | None)
         elif section == "gripper":
             check_gripper(device, activate=activate, fail=fail)
         else:
-            check_sensors(device, seconds=seconds, fail=fail)
+            check_sensors(device, seconds=seconds, fail=fail, scan=cfg.scan)
         checked += 1
     return checked
 
@@ -197,7 +227,8 @@ def run_checks(cfg: Config, *, seconds: float, activate: bool, only: str | None)
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="gws-check", description=__doc__.split("\n\n")[0])
     add_config_argument(ap)
-    ap.add_argument("--seconds", type=float, default=1.0, help="how long to sample the sensors (default 1 s)")
+    ap.add_argument("--seconds", type=float, default=2.0,
+                    help="how long to sample the sensors at rest (default 2 s)")
     ap.add_argument("--activate", action="store_true", help="also run the gripper's activation (it moves)")
     ap.add_argument("--only", choices=CHECKED_SECTIONS, help="check one device only")
     args = ap.parse_args(argv)

@@ -95,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     from gws.app.data_cli import print_summary
 
     args = parse_args(argv)
-    console, err = Console(), Console(stderr=True)
+    console, err = Console(), Console(stderr=True, soft_wrap=True)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
         cfg = load_config(config_files(args))

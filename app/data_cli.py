@@ -92,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     plot.add_argument("--interaction", type=int, help="only this interaction (0 = the initial grasp)")
     plot.add_argument("--out", help="PNG file (default: <episode>.png)")
     args = ap.parse_args(argv)
-    console, err = Console(), Console(stderr=True)
+    console, err = Console(), Console(stderr=True, soft_wrap=True)
     try:
         if args.command == "info":
             return print_summary(console, args.path, digest=args.digest, json_out=args.json)

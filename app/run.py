@@ -17,6 +17,7 @@ import math
 import signal
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import FrameType
@@ -120,10 +121,12 @@ def _bb(key: str, default: Any = None) -> Any:
 def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Generator, view_live: bool | None,
                 interrupt: Interrupt, stream: Any = None, *, parts: TreeParts | None = None,
                 location: str = "touch", placement: tuple[float, float, float] | None = None,
+                instrument: Callable[[Any, int, Any], None] | None = None,
                 ) -> tuple[EpisodeSummary, EpisodeEntry]:
     """Builds, sets up and ticks the tree for one episode; returns its summary and record. ``parts`` (the
     decision makers, loaded once) default to the config's; ``location="oracle"`` and ``placement`` (x, y,
-    yaw of the object) are evaluation conditions (simulation only)."""
+    yaw of the object) are evaluation conditions (simulation only). ``instrument(root, index, robot)`` is
+    called once the tree is set up (a fault drill arms itself there: :mod:`gws.app.faults`)."""
     py_trees.blackboard.Blackboard.clear()
     truth = session.begin_episode(index, rng, placement=placement)
     root = create_root(parts or tree_parts(cfg), location=location)
@@ -131,6 +134,8 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
     robot = session.robot
     tree.setup(timeout=30.0, robot=robot, judge=session.judge, rng=rng, on_event=session.on_event,
                oracle=session.object_xy)
+    if instrument is not None:
+        instrument(root, index, robot)
     clock, period = robot.clock, 1.0 / cfg.run.tick_hz
     t0_sim, t0_wall = clock.now(), time.monotonic()
     deadline = t0_wall + cfg.run.episode_timeout_s
@@ -243,6 +248,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                     help="write nothing under run.record_dir (no run record, no log)")
     ap.add_argument("--plain", action="store_true", help="plain log instead of the live tree")
     ap.add_argument("--dry", action="store_true", help="plan and log every arm motion, move no arm (arm.dry_run)")
+    ap.add_argument("--inject", metavar="KIND@STAGE[:EPISODE]",
+                    help="--sim: a fault drill, e.g. sensor_unplug@grasp (gws.app.faults: the kinds and stages)")
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
@@ -252,7 +259,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     console = Console()
-    err = Console(stderr=True)
+    err = Console(stderr=True, soft_wrap=True)  # one line per message, however long
     try:
         cfg = load_config(args.config)
     except ConfigError as e:
@@ -272,6 +279,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.render_tree:
         console.print(rich_tree(create_root(parts), with_status=False))
         return 0
+    drill = None
+    if args.inject:
+        from gws.app.faults import Drill, DrillError
+
+        try:
+            if not args.sim:
+                raise DrillError("--inject needs --sim: a fault drill runs on the simulated robot")
+            drill = Drill.parse(args.inject)
+        except DrillError as e:
+            err.print(f"gws-run: {e}", markup=False, highlight=False, soft_wrap=True)
+            return 2
     seed = cfg.sim.seed if args.seed is None else args.seed
     if args.sim:  # the object set is checked now, before anything is created or started
         from gws.sim_backend.objects import ObjectSetError, check_object_set, load_object_set
@@ -298,7 +316,7 @@ def main(argv: list[str] | None = None) -> int:
         logging.getLogger("gws").addHandler(handler)
     logging.getLogger("gws").setLevel(logging.INFO)
     try:
-        return _run(args, cfg, seed, run_dir, console, err)
+        return _run(args, cfg, seed, run_dir, console, err, drill)
     finally:
         if handler is not None:
             logging.getLogger("gws").removeHandler(handler)
@@ -306,8 +324,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(args: argparse.Namespace, cfg: Config, seed: int, run_dir: Path | None, console: Console,
-         err: Console) -> int:
-    """The episodes, the summary and the report; the run record and log go to ``run_dir`` (None: none)."""
+         err: Console, drill: Any = None) -> int:
+    """The episodes, the summary and the report; the run record and log go to ``run_dir`` (None: none);
+    ``drill`` (a :class:`gws.app.faults.Drill`) is armed in each episode."""
     log.info("gws-run %s in %s, seed %d, config %s", "--sim" if args.sim else "(robot)",
              run_dir or "(no record)", seed, cfg.source)
     summaries: list[EpisodeSummary] = []
@@ -323,13 +342,23 @@ def _run(args: argparse.Namespace, cfg: Config, seed: int, run_dir: Path | None,
         except HalError as e:
             err.print(f"gws-run: cannot start the robot: {e}", markup=False, highlight=False)
             return 1
+        if drill is not None:
+            from gws.app.faults import DrillError
+
+            try:
+                drill.check_robot(session.robot)
+            except DrillError as e:
+                session.close()
+                err.print(f"gws-run: {e}", markup=False, highlight=False, soft_wrap=True)
+                return 2
         try:
             session.start()
             for i in range(args.episodes):
                 if interrupt.count:
                     code, reason = interrupt.exit_code, interrupt.reason
                     break
-                summary, entry = run_episode(session, cfg, i, episode_rng(seed, i), live, interrupt)
+                summary, entry = run_episode(session, cfg, i, episode_rng(seed, i), live, interrupt,
+                                             instrument=None if drill is None else drill.attach)
                 summaries.append(summary)
                 entries.append(entry)
                 log.info("episode %d: %s", i, json.dumps(asdict(summary)))
@@ -349,6 +378,8 @@ def _run(args: argparse.Namespace, cfg: Config, seed: int, run_dir: Path | None,
         except HalError as e:
             code, reason = 1, f"device error: {e}"
         finally:
+            if drill is not None:
+                drill.close()
             problems = session.close()
             if problems:
                 log.error("safe stop problems: %s", "; ".join(problems))
@@ -356,16 +387,23 @@ def _run(args: argparse.Namespace, cfg: Config, seed: int, run_dir: Path | None,
                 write_episodes(run_dir / "episodes.h5", entries, config_yaml=yaml.safe_dump(asdict_config(cfg)))
     if summaries:
         print_summary(console, summaries)
+    if drill is not None and drill.fired_at is None and not code:
+        code, reason = 1, f"the fault drill {args.inject} never fired: stage {drill.stage} did not run in episode " \
+                          f"{drill.episode}"
     report = {"config": cfg.source, "seed": seed, "run_dir": None if run_dir is None else str(run_dir),
               "exit_code": code,
               "reason": reason, "episodes": [asdict(s) for s in summaries], "totals": totals(summaries)}
+    if drill is not None:
+        report["drill"] = {"kind": drill.kind, "stage": drill.stage, "episode": drill.episode,
+                           "fired_at_s": drill.fired_at,
+                           "aftermath": None if drill.aftermath is None else asdict(drill.aftermath)}
     if args.report:
         write_json(args.report, report)
     if run_dir is not None:
         console.print(f"run record: {run_dir}", highlight=False)
     if code:
         log.error("stopped: %s", reason)
-        err.print(f"gws-run: safe stop: {reason}", markup=False, highlight=False)
+        err.print(f"gws-run: safe stop: {reason}", markup=False, highlight=False, soft_wrap=True)
     return code
 
 

@@ -151,10 +151,10 @@ def summarize(results: list[ObjectResult]) -> dict[str, Any]:
 
 
 def grasps_main(args: argparse.Namespace, console: Console) -> int:
-    from gws.sim_backend.objects import load_object_set
+    from gws.sim_backend.objects import check_object_set, load_object_set
 
     cfg = load_config(args.config)
-    objects = load_object_set(args.objects or cfg.sim.objects)
+    objects = check_object_set(load_object_set(args.objects or cfg.sim.objects))  # all of it, before a grasp
     specs = list(objects.objects)
     if args.only:
         wanted = set(args.only.split(","))
@@ -219,8 +219,10 @@ def localize_main(args: argparse.Namespace, console: Console) -> int:
 
     from gws.app.wiring import SimSession, episode_rng, tree_parts
     from gws.behaviors.scan import ScanWorkspace
+    from gws.sim_backend.objects import check_object_set, load_object_set
 
     cfg = load_config(args.config)
+    check_object_set(load_object_set(args.objects or cfg.sim.objects))  # all of it, before an episode
     seed = cfg.sim.seed if args.seed is None else args.seed
     session = SimSession(cfg, gui=args.gui, seed=seed, objects=args.objects)
     session.start()
@@ -329,7 +331,7 @@ def main(argv: list[str] | None = None) -> int:
             ap.error("-n and --jobs must be >= 1 and --flips >= 0")
         return grasps_main(args, console)
     except (ConfigError, ValueError) as e:
-        Console(stderr=True).print(f"gws-sim: {e}", markup=False, highlight=False)
+        Console(stderr=True, soft_wrap=True).print(f"gws-sim: {e}", markup=False, highlight=False)
         return 2
 
 

@@ -37,7 +37,8 @@ def fault_guard(child: py_trees.behaviour.Behaviour) -> py_trees.decorators.Eter
 
 
 class SafeStop(HardwareBehaviour):
-    """Stops the arm and opens the gripper, then FAILS so the episode ends as a safe stop.
+    """Stops the arm and opens the gripper (or, with the robot's ``on_fault`` = ``hold``, keeps its grip),
+    then FAILS so the episode ends as a safe stop.
 
     It runs for any reason the pipeline failed; the reason is ``/gws/fault`` (or the pipeline's failure).
     Each step is tried even if an earlier one raised; problems are appended to the reason.
@@ -54,8 +55,10 @@ class SafeStop(HardwareBehaviour):
         if self.get("fault") is None:
             self.bb.fault = "the grasp pipeline failed"
         problems = []
-        for what, action in (("stop arm", self.robot.arm.stop),
-                             ("open gripper", lambda: self.robot.gripper.go_to(0, speed=255, force=50))):
+        steps = [("stop arm", self.robot.arm.stop)]
+        if getattr(self.robot, "on_fault", "open") != "hold":
+            steps.append(("open gripper", self._open))
+        for what, action in steps:
             try:
                 action()
             except HalError as e:
@@ -65,10 +68,17 @@ class SafeStop(HardwareBehaviour):
         self.deadline = self.robot.clock.now() + self.open_timeout
         self.feedback_message = self.bb.fault
 
+    def _open(self) -> None:
+        """The open command, then a status read: a gripper that cannot take it (a major fault wants a reset
+        first) says so there, and the stop line names it."""
+        assert self.robot is not None
+        self.robot.gripper.go_to(0, speed=255, force=50)
+        self.robot.gripper.status()
+
     def update(self) -> Status:
         assert self.robot is not None
         try:
-            opening = self.robot.gripper.status().moving
+            opening = self.robot.gripper.status().moving and getattr(self.robot, "on_fault", "open") != "hold"
         except HalError:
             opening = False
         if opening and self.robot.clock.now() < self.deadline:

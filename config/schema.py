@@ -63,7 +63,9 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise ConfigError(path, "", "<file>", "valid YAML", f"is not valid YAML{at}") from e
+        problem = getattr(e, "problem", None)
+        why = f" ({problem})" if problem else ""
+        raise ConfigError(path, "", "<file>", "valid YAML", f"is not valid YAML{at}{why}") from e
     if data is None:
         return {}
     if not isinstance(data, dict):

@@ -38,5 +38,7 @@ class SafetyConfig:
     max_palm_height: float = spec(0.45, lo=0.05, hi=2.0, doc="m above the table top")
     max_speed: float = spec(0.5, lo=0.001, hi=2.0, doc="m/s, Cartesian palm speed")
     max_yaw_rate: float = spec(3.0, lo=0.01, hi=10.0, doc="rad/s")
+    on_fault: str = spec("open", choices=("open", "hold"),
+                         doc="the gripper in a safe stop: open it, or hold what it grips (an object kept aloft)")
 
 

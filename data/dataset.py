@@ -23,7 +23,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from gws.data.records import RecordError, interaction_rate, open_record
+from gws.data.records import RecordError, episode_group, interaction_group, interaction_rate, open_record
 from gws.hal.types import material_index
 from gws.models.window import PRE_LIFT, WindowSpec, same_rate, stack, window_arrays
 
@@ -113,14 +113,14 @@ def summarize(path: str | Path) -> Summary:
             with open_record(f) as h:
                 s.schema_versions.add(int(h.attrs["schema_version"]))
                 for eid in h["episodes"]:
-                    g = h["episodes"][eid]
+                    g = episode_group(h, eid, f.name)
                     s.episodes += 1
                     s.cut_short += bool(str(g.attrs.get("fault", "")))
                     s.objects.add(str(g.attrs["object_name"]))
                     set_name = str(g.attrs.get("collection", "")) or "run"
                     material = str(g.attrs["object_material"]) or "unknown"
                     for j in g["interactions"]:
-                        ig = g["interactions"][j]
+                        ig = interaction_group(g, j, f.name)
                         ok = bool(ig.attrs["success"])
                         s.interactions += 1
                         s.samples += int(ig["haptics"].shape[0])
@@ -228,13 +228,13 @@ class HapticDataset:
     def _load(self, f: Path, rows: dict[str, list[Any]]) -> None:
         with open_record(f) as h:
             for eid in h["episodes"]:
-                g = h["episodes"][eid]
+                g = episode_group(h, eid, f)
                 ep_no = len(self.episode_ids)
                 self.episode_ids.append(str(eid))
                 mat = material_index(str(g.attrs["object_material"]), unknown=-1)
                 prev = -1
                 for j in sorted(g["interactions"]):
-                    ig = g["interactions"][j]
+                    ig = interaction_group(g, j, f)
                     t = ig["t"][()]
                     if t.size == 0:
                         continue

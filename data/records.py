@@ -219,7 +219,41 @@ def open_record(path: str | Path) -> h5py.File:
     if version != SCHEMA_VERSION:
         f.close()
         raise RecordError(f"{path}: schema_version is {version!r}, this gws reads version {SCHEMA_VERSION}")
+    if not isinstance(f.get("episodes"), h5py.Group):
+        f.close()
+        raise RecordError(f"{path}: field episodes is missing: expected a record of schema version {SCHEMA_VERSION} "
+                          "as gws writes it")
     return f
+
+
+EPISODE_FIELDS = ("@object_name", "@object_material", "interactions")
+"""What every reader needs of an episode group (``@`` an attribute, else a member)."""
+INTERACTION_FIELDS = ("@kind", "@pose", "@mode", "@mode_index", "@adjustment", "@success", "@events", "t", "haptics",
+                      "controls")
+"""What every reader needs of an interaction group."""
+
+
+def check_fields(node: h5py.Group, fields: Sequence[str], path: str | Path, where: str) -> h5py.Group:
+    """``node``, checked to hold ``fields`` (``@name`` an attribute, else a member); a :class:`RecordError`
+    naming the file, ``where`` and the first missing field otherwise."""
+    for name in fields:
+        present = name[1:] in node.attrs if name.startswith("@") else name in node
+        if not present:
+            kind = "attribute" if name.startswith("@") else "field"
+            raise RecordError(f"{path}: {where}: {kind} {name.lstrip('@')} is missing: expected a record of schema "
+                              f"version {SCHEMA_VERSION} as gws writes it")
+    return node
+
+
+def episode_group(f: h5py.File, eid: str, path: str | Path, fields: Sequence[str] = EPISODE_FIELDS) -> h5py.Group:
+    """The group of episode ``eid`` of the open record ``f`` (the file ``path``), checked to hold ``fields``."""
+    return check_fields(f["episodes"][eid], fields, path, f"episode {eid}")
+
+
+def interaction_group(episode: h5py.Group, j: str, path: str | Path) -> h5py.Group:
+    """Interaction ``j`` of an episode group, checked (:data:`INTERACTION_FIELDS`)."""
+    eid = episode.name.rsplit("/", 1)[-1]
+    return check_fields(episode["interactions"][j], INTERACTION_FIELDS, path, f"episode {eid} interaction {j}")
 
 
 def _attrs(node: h5py.HLObject) -> dict[str, Any]:
@@ -233,13 +267,13 @@ def read_episodes(path: str | Path) -> Iterator[dict[str, Any]]:
     """Yields each episode of a record file as plain dicts and numpy arrays."""
     with open_record(path) as f:
         for eid in f["episodes"]:
-            g = f["episodes"][eid]
+            g = episode_group(f, eid, path, (*EPISODE_FIELDS, "probes", "beliefs"))
             ep = _attrs(g)
             ep["probes"] = {k: g["probes"][k][()] for k in g["probes"]}
             ep["beliefs"] = {k: g["beliefs"][k][()] for k in g["beliefs"]}
             its = []
             for j in sorted(g["interactions"]):
-                ig = g["interactions"][j]
+                ig = interaction_group(g, j, path)
                 it = _attrs(ig)
                 it["events"] = json.loads(it["events"])
                 for k in ("t", "haptics", "controls"):

@@ -50,6 +50,9 @@ class BuildContext:
     """The simulated gripper body (:class:`~gws.sim_backend.gripper_model.GripperBody`) when simulated."""
     parts: dict[str, Any] = field(default_factory=dict)
     closers: list[Callable[[], None]] = field(default_factory=list)
+    handles: dict[str, Any] = field(default_factory=dict)
+    """What a builder started that tools may reach (the robot's ``extras``): emulators and bridges, for the
+    fault drills (:mod:`gws.app.faults`)."""
     plan_arm: Callable[..., Any] | None = None
     """Puts the motion planner in front of a trajectory executor (given by whoever assembles the robot: the
     planners layer sits above the HAL): ``plan_arm(executor, options, seed=...)`` -> the Arm
@@ -99,4 +102,5 @@ def assemble_robot(config: Any, ctx: BuildContext, *, after: tuple[Callable[[], 
             closer()
         raise
     return Robot(arm=parts["arm"], gripper=parts["gripper"], sensors=parts["sensors"], clock=ctx.clock,
-                 camera=parts["camera"], closers=[*ctx.closers, *after])
+                 camera=parts["camera"], extras=dict(ctx.handles), closers=[*ctx.closers, *after],
+                 on_fault=str(getattr(getattr(config, "safety", None), "on_fault", "open")))

@@ -1,6 +1,15 @@
-"""The limits every Arm backend enforces the same way: a target inside the box and the safety height band,
-a speed that is positive and under the safety limit. One place, so the wrist, the simulated Fetch and the
-real Fetch refuse exactly the same targets with the same messages."""
+"""The limits every backend enforces the same way, in one place, so the sim wrist, the simulated Fetch and the
+real Fetch refuse exactly the same targets with the same messages, and the sim gripper and the real Robotiq
+driver send the same capped commands:
+
+- an arm target inside the box and the safety height band (:func:`check_target`), a speed that is positive
+  and capped at ``safety.max_speed`` (:func:`checked_speed`), a guarded move's force limit capped at
+  ``safety.max_fingertip_force`` (:func:`guard_limit`);
+- every joint target the Fetch arm is commanded (both executors, just before the trajectory runs or is sent)
+  finite and inside the joint limits of :mod:`gws.description.fetch` (:func:`check_joint_targets`);
+- a gripper go-to clipped to the 3F's 0..255 and its force capped at ``safety.max_grip_force``
+  (:func:`grip_command`, the cap from :func:`grip_force_cap`);
+- the fingertip stream finite (:func:`finite_samples`) and not stalled (:class:`StallWatch`)."""
 
 from __future__ import annotations
 
@@ -9,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from gws.description.fetch import ARM
 from gws.hal.errors import DeviceFault, DeviceTimeout, MotionError
 from gws.hal.types import TactileSample
 
@@ -69,13 +79,76 @@ def guard_limit(force_limit: float | None, safety: Any) -> float:
     return limit if force_limit is None else min(limit, float(force_limit))
 
 
+JOINT_TOLERANCE = 1e-6
+"""rad a joint target may lie past a limit (the planner clips to the limits; float round-off is no fault)."""
+
+
+def check_joint_targets(positions: Any, *, device: str) -> None:
+    """Raises :class:`MotionError` unless every joint target (one configuration of the seven arm joints, or a
+    trajectory's (N, 7) positions) is finite and, for the Fetch's revolute joints, inside their limits
+    (:data:`gws.description.fetch.ARM`; a continuous joint has no stop, its planning bounds are no limit)."""
+    q = np.asarray(positions, dtype=np.float64)
+    q = q.reshape(1, -1) if q.ndim == 1 else q
+    if q.ndim != 2 or q.shape[1] != len(ARM):
+        raise MotionError(f"joint targets of shape {np.shape(positions)}: expected (N, {len(ARM)}) for the arm joints "
+                          f"{', '.join(j.name for j in ARM)}", device=device)
+    bad = ~np.isfinite(q)
+    if bad.any():
+        row, col = (int(v) for v in np.argwhere(bad)[0])
+        raise MotionError(f"joint target {ARM[col].name} = {q[row, col]} (point {row}) is not finite", device=device)
+    for col, joint in enumerate(ARM):
+        if joint.kind == "continuous":
+            continue
+        column = q[:, col]
+        outside = (column < joint.lower - JOINT_TOLERANCE) | (column > joint.upper + JOINT_TOLERANCE)
+        if outside.any():
+            row = int(np.argmax(outside))
+            raise MotionError(f"joint target {joint.name} = {column[row]:.3f} rad (point {row}) is outside its "
+                              f"limits [{joint.lower:.3f}, {joint.upper:.3f}]", device=device)
+
+
+GRIP_RANGE = (0, 255)
+"""The 3F's position, speed and force requests are one byte each."""
+
+
+def grip_force_cap(safety: Any) -> int:
+    """The largest force request (0..255) any gripper backend sends: ``safety.max_grip_force``."""
+    return int(min(max(int(safety.max_grip_force), GRIP_RANGE[0]), GRIP_RANGE[1]))
+
+
+def grip_command(position: float, speed: float, force: float, max_force: int) -> tuple[int, int, int]:
+    """A go-to's (position, speed, force), each clipped to 0..255 and the force capped at ``max_force``
+    (:func:`grip_force_cap`); :class:`MotionError` for a value that is not a finite number."""
+    values = []
+    for name, v in (("position", position), ("speed", speed), ("force", force)):
+        try:
+            x = float(v)
+        except (TypeError, ValueError):
+            x = math.nan
+        if not math.isfinite(x):
+            raise MotionError(f"go_to {name} {v!r} is not a finite number: expected 0..255", device="gripper")
+        values.append(int(min(max(x, GRIP_RANGE[0]), GRIP_RANGE[1])))
+    p, v, f = values
+    return p, v, min(f, int(max_force))
+
+
+IMPLAUSIBLE_FORCE_N = 5000.0
+"""A fingertip force no sensor of this hand can read (the OptoForce saturates near 80 N; the simulator's contact
+spikes stay under 1,000 N in 7,554 recorded grasps): a unit, scale or link error, not a touch."""
+
+
 def finite_samples(samples: list[TactileSample]) -> list[TactileSample]:
-    """``samples``, checked: a non-finite force (a broken backend or link) is a :class:`DeviceFault` naming the
-    sensors, so the tree's safe stop runs instead of decisions read from NaN."""
+    """``samples``, checked: a non-finite force, or one beyond :data:`IMPLAUSIBLE_FORCE_N` (a broken backend or
+    link), is a :class:`DeviceFault` naming the sensors, so the tree's safe stop runs instead of decisions
+    read from garbage."""
     for smp in samples:
         if not np.all(np.isfinite(smp.values)):
             raise DeviceFault(f"a fingertip sample at t = {smp.t:.3f} s is not finite ({smp.values.tolist()}): "
                               "a decision on it would be meaningless", device="sensors")
+        if np.max(np.abs(smp.values)) > IMPLAUSIBLE_FORCE_N:
+            raise DeviceFault(f"a fingertip sample at t = {smp.t:.3f} s reads {np.max(np.abs(smp.values)):.0f} N, "
+                              f"beyond any plausible force ({IMPLAUSIBLE_FORCE_N:g} N): a unit, scale or link error",
+                              device="sensors")
     return samples
 
 

@@ -22,6 +22,8 @@ class Robot:
     """Backend-specific handles (the simulator's world, for example) for tools that need them."""
     closers: list = field(default_factory=list)
     """Run by :meth:`close` in reverse order: emulators, threads and worlds the builders started."""
+    on_fault: str = "open"
+    """What a safe stop does with the gripper (``safety.on_fault``): ``open`` it, or ``hold`` what it grips."""
 
     @property
     def devices(self) -> list:
@@ -36,7 +38,8 @@ class Robot:
             d.activate()
 
     def safe_stop(self) -> list[str]:
-        """Stops the arm, opens the gripper, deactivates and disconnects everything.
+        """Stops the arm, opens the gripper (unless :attr:`on_fault` is ``hold``), deactivates and
+        disconnects everything.
 
         Never raises: each step is tried, and the problems met are returned (and logged) so the caller
         can report them after the robot is as safe as it can be made."""
@@ -51,7 +54,7 @@ class Robot:
 
         if self.arm.is_active:
             attempt("stop arm", self.arm.stop)
-        if self.gripper.is_active:
+        if self.gripper.is_active and self.on_fault != "hold":
             attempt("open gripper", lambda: self.gripper.go_to(0, speed=255, force=50))
         for d in reversed(self.devices):
             attempt(f"disconnect {d.name}", d.disconnect)

@@ -74,7 +74,10 @@ class ScanSettings:
     rest_s: float = spec(0.2, lo=0.0, hi=5.0, doc="s at the hover after the tare: the sensors' rest reading")
     target_spread: float = spec(0.03, lo=0.0, hi=1.0, doc="m: scan on (by information) while the belief is wider")
     push_drift: float = spec(0.1, lo=0.0, hi=10.0, doc="N: push detector (CUSUM) drift, about half the push")
-    push_alarm: float = spec(2.0, lo=0.0, hi=100.0, doc="N: push detector alarm (0 = off)")
+    push_alarm: float = spec(2.0, lo=0.0, hi=100.0,
+                             doc="N: push detector alarm with no noise, raised to fit the noise at rest (0 = off)")
+    push_false_touch_s: float = spec(1800.0, lo=1.0, hi=1e7,
+                                     doc="s of sweeping per false push touch per finger that the alarm is set for")
     max_scans: int = spec(14, lo=1, hi=500, doc="lines of one localization at most, extra ones included")
     # the planner's finer knobs: rarely changed, so config.yaml leaves them at these defaults
     probe_finger: str = spec("A", choices=("A", "B", "C"), doc="the finger whose fingertip is the probe point")

@@ -34,6 +34,7 @@ from gws.hal.emulators.robotiq_model import (
     interpret,
 )
 from gws.hal.emulators.robotiq_server import RobotiqServer
+from gws.hal.limits import grip_force_cap
 from gws.hal.optoforce.device import OptoForceSensors, SensorSettings, check_settings, make_sensors
 from gws.hal.robotiq.codec import AxisStatus, Command, Status
 from gws.hal.robotiq.device import DriverSettings, Robotiq3F
@@ -149,6 +150,8 @@ class SimDaqBridge:
         self.sensors = sensors
         self.daqs = daqs
         self.channels = [c - 1 for c in channels]
+        self.paused = False
+        """True: the DAQs send nothing (a stalled stream, for fault drills); they still answer the host."""
         sensors.connect()
         world.add_post_step(self._step)  # after the sensors' own post-step (registered by connect)
 
@@ -156,7 +159,7 @@ class SimDaqBridge:
         for d in self.daqs:
             d.pump()
         samples = self.sensors.read()
-        if not samples:
+        if not samples or self.paused:
             return
         xyz = np.stack([s.values for s in samples]).reshape(len(samples), 3, 4)[:, :, 1:].astype(np.float64)
         if len(self.daqs) == 3:
@@ -178,8 +181,9 @@ class SimDaqBridge:
 
 @dataclass
 class RobotiqEmulation:
-    """What ``sim_robotiq`` started; its :meth:`close` is the robot's closer (and a handle for fault injection:
-    ``closer.__self__.registers.inject_fault(0x0E)``)."""
+    """What ``sim_robotiq`` started; its :meth:`close` is the robot's closer. It is also the robot's
+    ``extras["robotiq_emulation"]``, a handle for fault injection (``registers.inject_fault(0x0E)``,
+    ``server.stop()``, ``server.silent``)."""
 
     registers: SimGripperRegisters
     server: RobotiqServer
@@ -201,14 +205,16 @@ def build_sim_robotiq(options: Any, ctx: Any) -> Robotiq3F:
     except RuntimeError:
         registers.close()
         raise
-    ctx.closers.append(RobotiqEmulation(registers, server).close)
+    emulation = RobotiqEmulation(registers, server)
+    ctx.closers.append(emulation.close)
+    ctx.handles["robotiq_emulation"] = emulation
     if options.link == "tcp":
         transport = tcp_transport(server.host, server.port, server.device_id, timeout=options.timeout_s,
                                   retries=options.retries)
     else:
         transport = rtu_transport(server.serial_port, slave=server.device_id, timeout=options.timeout_s,
                                   retries=options.retries)
-    settings = DriverSettings.from_options(options, ctx.config.safety.max_grip_force)
+    settings = DriverSettings.from_options(options, grip_force_cap(ctx.config.safety))
     return Robotiq3F(transport, ctx.clock, settings)
 
 
@@ -231,6 +237,7 @@ def build_sim_optoforce(options: Any, ctx: Any) -> OptoForceSensors:
         daqs = [PtyDaq(DaqEmulator(4, per_channel, serial="SIM00004"))]
     bridge = SimDaqBridge(world, sim, daqs, settings.channels)
     ctx.closers.append(bridge.close)
+    ctx.handles["daq_bridge"] = bridge
     return make_sensors([d.port for d in daqs], settings, ctx.clock)
 
 
@@ -267,5 +274,6 @@ class SimOptoForceConfig:
     read_timeout_s: float = spec(0.05, lo=0.001, hi=5.0)
     dead_timeout_s: float = spec(0.5, lo=0.01, hi=60.0, doc="simulated seconds")
     config_timeout_s: float = spec(1.0, lo=0.01, hi=60.0, doc="simulated seconds")
+    overload_timeout_s: float = spec(1.0, lo=0.01, hi=60.0, doc="simulated seconds")
     noise_std: float = spec(0.9, lo=0.0, hi=10.0, doc="N per axis at 1 kHz: about 0.2 N after the 15 Hz filter")
     bias_std: float = spec(0.05, lo=0.0, hi=10.0, doc="N, per-axis offset drawn once")

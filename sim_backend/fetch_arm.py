@@ -52,6 +52,7 @@ from gws.description.hand import PALM_HALF_HEIGHT
 from gws.hal.builders import BuildContext
 from gws.hal.fetch.options import FetchArmOptions, plan_arm
 from gws.hal.lifecycle import Lifecycle
+from gws.hal.limits import check_joint_targets
 from gws.hal.types import GraspPose
 from gws.planners.kinematics import DOWN, FetchKinematics
 from gws.planners.trajectory import JointTrajectory
@@ -181,7 +182,10 @@ class SimFetchExecutor(Lifecycle):
     def execute(self, trajectory: JointTrajectory, what: str, *, guarded: bool = False, force_limit: float = 0.0,
                 jacobian: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         """Starts ``trajectory`` on the next physics step; ``guarded``: it stops when a contact force (the
-        pads', the table/walls' push on the 3F, the object's push on the links) rises by ``force_limit``."""
+        pads', the table/walls' push on the 3F, the object's push on the links) rises by ``force_limit``.
+        MotionError, and nothing moves, when a joint target is outside the Fetch's limits
+        (:func:`~gws.hal.limits.check_joint_targets`)."""
+        check_joint_targets(trajectory.positions, device=self.name)
         self._motion = _Motion(trajectory, guarded, force_limit)
         self._settle_until = None
         self.last_stop = "none"
@@ -193,7 +197,9 @@ class SimFetchExecutor(Lifecycle):
         return world_transit_z(self.world, float(self.cfg.transit_height), float(self.safety.max_palm_height))
 
     def teleport_joints(self, q: np.ndarray) -> None:
-        """Puts the arm at ``q`` and the palm on its wrist at once, no dynamics: for scene set-up."""
+        """Puts the arm at ``q`` and the palm on its wrist at once, no dynamics: for scene set-up (``q`` inside
+        the joint limits, :func:`~gws.hal.limits.check_joint_targets`)."""
+        check_joint_targets(q, device=self.name)
         self._motion, self._settle_until = None, None
         self._set_joints(q, np.zeros(7))
         pos, orn = self._palm_target()

@@ -30,6 +30,7 @@ import pybullet as p
 from gws.config import SafetyConfig, spec
 from gws.description.hand import J1_LIMITS, J2_LIMITS, J3_LIMITS, SCISSOR_ANGLES
 from gws.hal.lifecycle import Lifecycle
+from gws.hal.limits import grip_command, grip_force_cap
 from gws.hal.types import (
     FINGERS,
     FingerStatus,
@@ -231,8 +232,7 @@ class SimGripper(Lifecycle):
         """Moves every finger towards ``position`` (0 open .. 255 closed) at ``speed`` with ``force``
         (0..255, capped by ``safety.max_grip_force``)."""
         self.require_active()
-        position, speed, force = (int(min(max(v, 0), 255)) for v in (position, speed, force))
-        force = min(force, int(self.safety.max_grip_force))
+        position, speed, force = grip_command(position, speed, force, grip_force_cap(self.safety))
         s = self._s
         if s.init is not InitStatus.READY:
             s.pending = (position, speed, force)

@@ -9,10 +9,11 @@ What the line found is its :class:`LineOutcome`, known as soon as it is found (t
 belief in the same tick): ``blocked`` when the descent met something (nothing was swept; the caller may
 sweep the line the other way), else the contact (where and which finger) or free up to where the sweep
 stopped. A touch is a fingertip force above ``force_threshold`` in one sample, a mean force over
-``light_window`` samples (less the rest reading) above ``light_threshold``, or the push detector's sum past
-``push_alarm``. Guarded moves pass ``force_limit=stop_force`` to the arm's ``move_linear``.
+``light_window`` samples (less the rest reading) above ``light_threshold``, or the push detector's
+(:class:`~gws.skills.push_detector.PushDetector`) whitened sum past its alarm, which is set from the noise of
+the rest reading (at least ``push_alarm``). Guarded moves pass ``force_limit=stop_force`` to the arm's ``move_linear``.
 
-HAL calls: arm.move_to / move_linear / stop / is_moving / pose, sensors.tare / read, clock.now.
+HAL calls: arm.move_to / move_linear / stop / is_moving / pose, sensors.tare / read / rate_hz, clock.now.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ import numpy as np
 from gws.hal.limits import StallWatch
 from gws.hal.robot import Robot
 from gws.hal.types import GraspPose, GripperMode
+from gws.skills.push_detector import PushDetector
 
 
 @dataclass(frozen=True)
@@ -95,12 +97,7 @@ class ProbeSettings(Protocol):
     rest_s: float
     push_drift: float
     push_alarm: float
-
-
-def push_cusum(total: np.ndarray, push: np.ndarray, drift: float) -> np.ndarray:
-    """One step of the push detector, a one-sided CUSUM per finger: S = max(0, S + push - drift), with
-    ``push`` the force along each finger's push axis less its rest reading (N)."""
-    return np.maximum(0.0, total + push - drift)
+    push_false_touch_s: float
 
 
 def _forces(sample: Any) -> np.ndarray:
@@ -147,6 +144,7 @@ class ProbeLine:
         self.hover = probe.palm_for_tip(sx, sy, floor_z + settings.hover_height, self.yaw)
         self.rest: list[np.ndarray] = []
         self.path: list[tuple[float, float]] = []
+        self.push: PushDetector | None = None
         self.watch = StallWatch(robot.clock.now())
         robot.arm.move_to(self.hover)
         self.phase = ProbePhase.HOVER
@@ -183,7 +181,7 @@ class ProbeLine:
             elif not arm.is_moving():
                 # nothing touched on the way down: those samples join the rest reading
                 self.baseline = self._rest_reading(self.baseline)
-                self.cusum = np.zeros(3)
+                self.push = self._push_detector()
                 self.path = [self._tip()]
                 self.goal = self._palm_xyz(*self.line.end)
                 self._move(self.goal, cfg.speed)
@@ -253,12 +251,20 @@ class ProbeLine:
                 finger = int(np.argmax(mean))
                 if mean[finger] > m.light_threshold:
                     return finger
-            if self.push_axes is not None and not rest:
-                self.cusum = push_cusum(self.cusum, np.einsum("fk,fk->f", rel, self.push_axes), m.push_drift)
-                finger = int(np.argmax(self.cusum))
-                if self.cusum[finger] > m.push_alarm:
+            if not rest and self.push is not None:
+                finger = self.push.update(np.einsum("fk,fk->f", rel, self.push_axes))
+                if finger is not None:
                     return finger
         return None
+
+    def _push_detector(self) -> PushDetector | None:
+        """The push detector of this sweep, its whitening and alarm from the rest reading's samples."""
+        if self.push_axes is None:
+            return None
+        cfg = self.cfg
+        rest = np.einsum("nfk,fk->nf", np.reshape(self.rest, (-1, 3, 3)), self.push_axes)
+        return PushDetector(rest, drift=cfg.push_drift, alarm=cfg.push_alarm, false_touch_s=cfg.push_false_touch_s,
+                            rate_hz=float(self.robot.sensors.rate_hz))
 
     def _rest_reading(self, default: np.ndarray) -> np.ndarray:
         """The mean of the samples taken with nothing touching (the rest, then the descent), per finger."""

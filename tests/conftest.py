@@ -12,6 +12,27 @@ from gws.hal.robot import Robot
 from gws.sim_backend.objects import ObjectSpec
 from gws.sim_backend.sim_robot import make_sim_robot
 
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--faults", choices=("fast", "full"), default="fast",
+                     help="tests/test_faults.py: every fault kind once (fast) or at every stage (full)")
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Config) -> None:  # noqa: ANN001
+    """The fault-injection table (tests/test_faults.py), when any case ran."""
+    import sys
+
+    rows = getattr(sys.modules.get("tests.test_faults") or sys.modules.get("test_faults"), "RESULTS", None)
+    if not rows:
+        return
+    tr = terminalreporter
+    tr.section(f"fault injection: {len(rows)} cases, {sum(r['safe'] for r in rows)} ended in a safe stop")
+    width = max(len(r["case"]) for r in rows)
+    for r in rows:
+        tr.write_line(f"{r['case']:<{width}}  exit {r['exit']:>3}  {'safe' if r['safe'] else 'FAILED'}  "
+                      f"{r['line'][:110]}")
+
+
 TINY_PROTOCOL = """
 collect:
   set1: {only: [lego-brick, jenga-block], grasps: [2, 3], regrasps: [1, 1]}

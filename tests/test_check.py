@@ -73,3 +73,33 @@ def test_nothing_to_check_and_a_bad_config(tmp_path: Path, capsys) -> None:
     bad.write_text("gripper:\n  type: robotiq_tcp\n  port: 99999\n")
     assert main(["--config", str(bad)]) == 2
     assert "gripper.port = 99999 is out of range" in capsys.readouterr().err
+
+
+def test_check_says_per_finger_whether_the_push_detector_fits_the_noise(emulators, capsys) -> None:
+    """0.3 N of white noise at 1 kHz through the DAQ's 15 Hz filter: 0.07 N at 100 Hz, correlated: it fits."""
+    path, _, _ = emulators
+    assert main(["--config", str(path), "--seconds", "0.5", "--only", "sensors"]) == 0
+    lines = [x for x in capsys.readouterr().out.splitlines() if "push detector" in x]
+    assert [x.split("push detector ")[1][0] for x in lines] == ["A", "B", "C"]
+    for x in lines:
+        assert x.strip().startswith("ok")
+        assert 0.2 < float(x.split("lag-1 correlation ")[1].split()[0]) < 0.6  # the filter's 0.39
+        assert "alarm 2.00 N" in x and "(target >= 600 s)" in x and "(target <= 0.5 s)" in x
+
+
+def test_check_fails_when_the_noise_is_too_large_for_the_push_detector(tmp_path: Path, capsys) -> None:
+    """3 N at 1 kHz (0.65 N after the filter): the alarm that holds the false touches delays a 0.2 N push."""
+    daqs = [StreamingDaq(DaqEmulator(1, serial=f"EMU0000{i}"), noise_source(1, 3.0, np.random.default_rng(i))).start()
+            for i in range(3)]
+    try:
+        path = tmp_path / "noisy.yaml"
+        sensors = {"type": "optoforce", "ports": [d.port for d in daqs], "sensitivity": [[400.0] * 3] * 3}
+        path.write_text(yaml.safe_dump({"sensors": sensors}))
+        assert main(["--config", str(path), "--seconds", "0.5", "--only", "sensors"]) == 1
+    finally:
+        for d in daqs:
+            d.close()
+    out = capsys.readouterr()
+    assert sum("FAIL" in x and "push detector" in x for x in out.out.splitlines()) == 3
+    err = out.err.strip().splitlines()
+    assert len(err) == 1 and "the push detector does not fit the noise at rest of finger A, B, C" in err[0]

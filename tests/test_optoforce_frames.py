@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from fuzzing import fuzz_examples
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -173,7 +174,8 @@ def accepted(layout: Layout, frames: list) -> list[bytes]:
             for f in frames for k in range(len(f))]
 
 
-@settings(max_examples=200, deadline=None, derandomize=True)
+@pytest.mark.fuzz
+@settings(max_examples=fuzz_examples(200), deadline=None, derandomize=True)
 @given(layouts, frame_lists, st.lists(st.binary(max_size=40), min_size=VECTOR_MIN + 16, max_size=VECTOR_MIN + 16),
        st.integers(1, 50) | st.just(1 << 20))
 def test_arbitrary_bytes_never_raise_and_only_valid_frames_come_out(layout: Layout, specs: list, gaps: list[bytes],
@@ -193,7 +195,8 @@ clean_garbage = st.binary(max_size=20).map(lambda b: b.replace(b"\xaa", b"\x55")
 gap_lists = st.lists(clean_garbage | st.just(b""), min_size=VECTOR_MIN + 16, max_size=VECTOR_MIN + 16)
 
 
-@settings(max_examples=200, deadline=None, derandomize=True)
+@pytest.mark.fuzz
+@settings(max_examples=fuzz_examples(200), deadline=None, derandomize=True)
 @given(layouts, frame_lists, gap_lists)
 def test_every_frame_is_found_between_garbage(layout: Layout, specs: list, gaps: list[bytes]) -> None:
     sent, valid = encode_specs(layout, specs)
@@ -205,7 +208,8 @@ def test_every_frame_is_found_between_garbage(layout: Layout, specs: list, gaps:
     assert p.stats.bad_checksums >= len(sent) - len(valid)
 
 
-@settings(max_examples=200, deadline=None, derandomize=True)
+@pytest.mark.fuzz
+@settings(max_examples=fuzz_examples(200), deadline=None, derandomize=True)
 @given(layouts, frame_lists, st.data())
 def test_dropped_bytes_lose_at_most_the_frames_they_touch(layout: Layout, specs: list, data: st.DataObject) -> None:
     sent, valid = encode_specs(layout, specs)

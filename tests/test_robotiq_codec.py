@@ -5,6 +5,7 @@ property tests of the encode/decode round trips."""
 from __future__ import annotations
 
 import pytest
+from fuzzing import fuzz_examples
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -132,20 +133,23 @@ statuses = st.builds(Status, st.booleans(), st.sampled_from(GripperMode), st.boo
                      st.sampled_from(MotionStatus), byte, axis_status, axis_status, axis_status, axis_status)
 
 
-@settings(max_examples=300, deadline=None, derandomize=True)
+@pytest.mark.fuzz
+@settings(max_examples=fuzz_examples(300), deadline=None, derandomize=True)
 @given(commands)
 def test_command_round_trip(cmd: Command) -> None:
     assert Command.decode(cmd.encode()) == cmd
     assert Command.decode(from_registers(to_registers(cmd.encode()))) == cmd
 
 
-@settings(max_examples=300, deadline=None, derandomize=True)
+@pytest.mark.fuzz
+@settings(max_examples=fuzz_examples(300), deadline=None, derandomize=True)
 @given(statuses)
 def test_status_round_trip(status: Status) -> None:
     assert Status.decode(status.encode()) == status
 
 
-@settings(max_examples=300, deadline=None, derandomize=True)
+@pytest.mark.fuzz
+@settings(max_examples=fuzz_examples(300), deadline=None, derandomize=True)
 @given(st.binary(min_size=16, max_size=16))
 def test_any_16_bytes_are_a_status_and_a_command(data: bytes) -> None:
     status = Status.decode(data)  # never raises: every bit pattern is valid

@@ -7,6 +7,8 @@ from __future__ import annotations
 import json
 import string
 
+import pytest
+from fuzzing import fuzz_examples
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -37,7 +39,8 @@ class FakeSocket(list):
         pass
 
 
-@settings(max_examples=300, deadline=None, derandomize=True)
+@pytest.mark.fuzz
+@settings(max_examples=fuzz_examples(300), deadline=None, derandomize=True)
 @given(st.lists(raw_messages, max_size=6))
 def test_the_reader_survives_any_message_and_keeps_reading(raws: list) -> None:
     link = RosbridgeLink("ws://127.0.0.1:1")
@@ -55,7 +58,8 @@ def test_the_reader_survives_any_message_and_keeps_reading(raws: list) -> None:
     assert link.lost.is_set()  # the stream ended: the link says it dropped
 
 
-@settings(max_examples=400, deadline=None, derandomize=True)
+@pytest.mark.fuzz
+@settings(max_examples=fuzz_examples(400), deadline=None, derandomize=True)
 @given(json_values)
 def test_the_parsers_return_their_types_or_raise_ordinary_errors(value: object) -> None:
     msg = value if isinstance(value, dict) else {"x": value}

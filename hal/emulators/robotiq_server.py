@@ -61,11 +61,15 @@ class RobotiqServer:
         self._thread: threading.Thread | None = None
         self._ready = threading.Event()
         self._error: BaseException | None = None
+        self.silent = False
+        """True: requests get no answer (a hung device or link: the driver's requests time out); any thread."""
 
     # --- the datastore hook ------------------------------------------------------------------------------
     async def _action(self, function_code: int, start: int, address: int, count: int, registers: list[int],
                       values: list[int] | list[bool] | None) -> ExcCodes | None:
         """pymodbus' SimDevice action: writes go to the command, reads come from the status (filled in place)."""
+        while self.silent:  # held until silent is cleared (stop() clears it); the client times out meanwhile
+            await asyncio.sleep(0.02)
         m = self.map
         cmd_lo, st_lo = m.command_address, m.status_address
         in_cmd = cmd_lo <= address and address + count <= cmd_lo + FRAME_REGISTERS
@@ -145,6 +149,7 @@ class RobotiqServer:
 
     def stop(self) -> None:
         """Stops serving; connected drivers see the link drop."""
+        self.silent = False
         loop, server = self._loop, self._server
         if loop is not None and server is not None and loop.is_running():
             with contextlib.suppress(RuntimeError, TimeoutError, asyncio.TimeoutError):

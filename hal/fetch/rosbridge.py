@@ -53,7 +53,7 @@ from gws.hal.fetch import messages
 from gws.hal.fetch.options import FetchRosbridgeConfig, plan_arm
 from gws.hal.fetch.transport import ActionClient, RosbridgeLink
 from gws.hal.lifecycle import Lifecycle
-from gws.hal.limits import transit_palm_z
+from gws.hal.limits import check_joint_targets, transit_palm_z
 from gws.hal.protocols import Clock
 from gws.hal.wait import wait_until
 
@@ -232,7 +232,10 @@ class FetchRosbridgeExecutor(Lifecycle):
                 jacobian: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         """Sends ``trajectory`` as one goal (dry run: logs it and follows it on the clock). ``guarded``: the
         goal is cancelled when the contact force estimated from the joint efforts with ``jacobian`` rises
-        by more than ``force_limit`` (never less than ``min_force_limit``, the estimate's noise floor)."""
+        by more than ``force_limit`` (never less than ``min_force_limit``, the estimate's noise floor).
+        MotionError, and nothing is sent, when a joint target is outside the Fetch's limits
+        (:func:`~gws.hal.limits.check_joint_targets`)."""
+        check_joint_targets(trajectory.positions, device=self.name)
         if guarded:
             if jacobian is None:
                 raise ValueError("a guarded trajectory needs the tool Jacobian for its force estimate")

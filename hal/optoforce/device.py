@@ -21,8 +21,10 @@ frame that is due by the HAL clock but still in transit is waited for, for :data
   at its last value until the dead-sensor timeout fires.
 - **Status word.** A DAQ or sensor error in :data:`ERROR_FRAMES` frames in a row raises
   :class:`~gws.hal.errors.DeviceFault` (``code`` = the status word) from ``read()``/``latest()``; such
-  frames are dropped. An error about a 4-channel DAQ's unused channel is ignored. Overload flags do not
-  raise: the saturated values are kept, :meth:`OptoForceSensors.overloads` reports them.
+  frames are dropped. An error about a 4-channel DAQ's unused channel is ignored. A brief overload does
+  not raise (the saturated values are kept, :meth:`OptoForceSensors.overloads` reports them); one that
+  lasts ``overload_timeout_s`` of HAL-clock time does (:class:`~gws.hal.errors.DeviceFault`: the pad is
+  pressed beyond its range, so the sensor or the object is at risk and its readings mean nothing).
 - **Timeouts.** No frame from a port for ``dead_timeout_s`` of HAL-clock time raises
   :class:`~gws.hal.errors.DeviceTimeout`; a port that fails (unplugged) raises
   :class:`~gws.hal.errors.DeviceConnectionError`, both naming the port and the finger.
@@ -320,6 +322,7 @@ class SensorSettings:
     read_timeout_s: float = 0.05
     dead_timeout_s: float = 0.5
     config_timeout_s: float = 1.0
+    overload_timeout_s: float = 1.0
 
     @classmethod
     def from_options(cls, options: Any) -> SensorSettings:
@@ -327,7 +330,8 @@ class SensorSettings:
         return cls(speed=int(options.speed), filter=int(options.filter), sensitivity=sens,  # type: ignore[arg-type]
                    channels=tuple(int(c) for c in options.channels),  # type: ignore[arg-type]
                    zero_on_connect=bool(options.zero_on_connect), read_timeout_s=float(options.read_timeout_s),
-                   dead_timeout_s=float(options.dead_timeout_s), config_timeout_s=float(options.config_timeout_s))
+                   dead_timeout_s=float(options.dead_timeout_s), config_timeout_s=float(options.config_timeout_s),
+                   overload_timeout_s=float(getattr(options, "overload_timeout_s", cls.overload_timeout_s)))
 
     def problems(self) -> list[tuple[str, Any, str]]:
         """(key, value, expected) for each setting the schema's ranges cannot express."""
@@ -439,6 +443,7 @@ class OptoForceSensors(Lifecycle):
         self._stats = _Stats(error_run=[0] * len(self.ports))
         self._fault: DeviceFault | None = None
         self._overload = [(False, False, False)] * 3
+        self._overloaded_since: list[float | None] = [None] * 3
 
     # --- lifecycle ---------------------------------------------------------------------------------------------
     def _on_connect(self) -> None:
@@ -638,6 +643,15 @@ class OptoForceSensors(Lifecycle):
             if any(new) and not any(self._overload[finger]):
                 log.warning("%s: finger %s overloaded (%s)", self.name, FINGERS[finger], st.describe())
             self._overload[finger] = new
+            since = self._overloaded_since[finger] if any(new) else None
+            if any(new) and since is None:
+                since = self.clock.now()
+            self._overloaded_since[finger] = since
+            held = 0.0 if since is None else self.clock.now() - since
+            if held >= self.settings.overload_timeout_s and self._fault is None:
+                self._fault = DeviceFault(f"{port.label}: finger {FINGERS[finger]} overloaded for {held:.2f} s "
+                                          f"(limit {self.settings.overload_timeout_s:g} s; {st.describe()}): the "
+                                          "pad is pressed beyond its range", device=self.name, code=word)
 
     def _push(self, i: int, port: DaqPort, t: np.ndarray, values: np.ndarray) -> None:
         n = len(t)

@@ -28,3 +28,4 @@ class OptoForceConfig:
     read_timeout_s: float = spec(0.05, lo=0.001, hi=5.0, doc="longest wait of the reader thread for bytes")
     dead_timeout_s: float = spec(0.5, lo=0.01, hi=60.0, doc="no frame from a DAQ for this long: a dead sensor")
     config_timeout_s: float = spec(1.0, lo=0.01, hi=60.0, doc="for the configuration reply and the first frame")
+    overload_timeout_s: float = spec(1.0, lo=0.01, hi=60.0, doc="an overload that lasts this long is a fault")

@@ -34,6 +34,7 @@ from typing import Any
 
 from gws.hal.errors import DeviceFault, DeviceTimeout, HalError
 from gws.hal.lifecycle import Lifecycle
+from gws.hal.limits import grip_command, grip_force_cap
 from gws.hal.protocols import Clock
 from gws.hal.robotiq.codec import AxisCommand, Command, FaultClass, Status
 from gws.hal.robotiq.transport import ModbusTransport, rtu_transport, tcp_transport
@@ -81,10 +82,6 @@ class _FaultWatch:
     since: float
     retries: int = 0
     last_retry: float = 0.0
-
-
-def _clip(value: int) -> int:
-    return int(min(max(int(value), 0), 255))
 
 
 class Robotiq3F(Lifecycle):
@@ -178,9 +175,9 @@ class Robotiq3F(Lifecycle):
 
     def go_to(self, position: int, speed: int = 255, force: int = 150) -> None:
         """Moves every finger towards ``position`` (0 open .. 255 closed); values are clipped to 0..255 and
-        the force to ``max_force``. Returns at once."""
+        the force capped at ``max_force`` (:func:`~gws.hal.limits.grip_command`). Returns at once."""
         self.require_active()
-        axis = AxisCommand(_clip(position), _clip(speed), min(_clip(force), self.settings.max_force))
+        axis = AxisCommand(*grip_command(position, speed, force, self.settings.max_force))
         cmd = dataclasses.replace(self._cmd, go=True, a=axis)
         if self._cmd.go and self._cmd.a == axis and self._pending is None:
             # the same request again: clear rGTO and set it again, or an axis stopped on contact stays put
@@ -347,11 +344,11 @@ def build_tcp(options: Any, ctx: Any) -> Robotiq3F:
     """``gripper: {type: robotiq_tcp, host, port, unit, ...}``."""
     transport = tcp_transport(options.host, options.port, options.unit, timeout=options.timeout_s,
                               retries=options.retries)
-    return Robotiq3F(transport, ctx.clock, DriverSettings.from_options(options, ctx.config.safety.max_grip_force))
+    return Robotiq3F(transport, ctx.clock, DriverSettings.from_options(options, grip_force_cap(ctx.config.safety)))
 
 
 def build_rtu(options: Any, ctx: Any) -> Robotiq3F:
     """``gripper: {type: robotiq_rtu, port, baudrate, slave, ...}``."""
     transport = rtu_transport(options.port, options.baudrate, options.slave, timeout=options.timeout_s,
                               retries=options.retries)
-    return Robotiq3F(transport, ctx.clock, DriverSettings.from_options(options, ctx.config.safety.max_grip_force))
+    return Robotiq3F(transport, ctx.clock, DriverSettings.from_options(options, grip_force_cap(ctx.config.safety)))
