@@ -111,6 +111,11 @@ class Aftermath:
     requested: int
     """The gripper's requested finger position (0: told to open)."""
     positions: tuple[int, ...]
+    """The finger positions :data:`OPEN_S` later."""
+
+
+OPEN_S = 1.5
+"""Seconds after the safe stop at which the fingers' positions are read (the 3F opens fully in about 1 s)."""
 
 
 @dataclass
@@ -153,12 +158,13 @@ class Drill:
     def attach(self, root: py_trees.behaviour.Behaviour, index: int, robot: Any) -> None:
         """Arms the drill in episode ``index``'s tree: the fault fires ``delay_s`` after the stage's node
         starts; the safe stop's end is observed."""
-        if index != self.episode or self.fired_at is not None:
+        if index < self.episode or (index > self.episode and self.fired_at is None):
             return
         nodes = {n.name: n for n in root.iterate()}
         stage_node, stop = nodes.get(STAGES[self.stage]), nodes.get("SafeStop")
         world = robot.extras["world"]
-        if stage_node is not None:
+        if stage_node is not None and index == self.episode:  # later episodes: the safe stop is watched only
+            # (a fault that waits for the next command, e.g. a gripper fault late in the lift, surfaces there)
             original = stage_node.initialise
 
             def initialise() -> None:
@@ -202,6 +208,7 @@ class Drill:
         before = np.array(world.client.getBasePositionAndOrientation(body)[0])
         robot.clock.sleep(0.2)
         after = np.array(world.client.getBasePositionAndOrientation(body)[0])
+        robot.clock.sleep(OPEN_S)  # the safe stop does not wait for the fingers to arrive
         st = sim_gripper(robot).status()
         return Aftermath(float(np.linalg.norm(after - before)), int(st.fingers[0].requested), tuple(st.positions))
 
