@@ -112,6 +112,8 @@ class Aftermath:
     """The gripper's requested finger position (0: told to open)."""
     positions: tuple[int, ...]
     """The finger positions :data:`OPEN_S` later."""
+    at_stop: tuple[int, ...] = ()
+    """The finger positions when the safe stop ended."""
 
 
 OPEN_S = 1.5
@@ -205,12 +207,14 @@ class Drill:
 
     def _observe(self, world: Any, robot: Any) -> Aftermath:
         body = robot.extras["gripper_body"].body_id
+        at_stop = tuple(sim_gripper(robot).status().positions)
         before = np.array(world.client.getBasePositionAndOrientation(body)[0])
         robot.clock.sleep(0.2)
         after = np.array(world.client.getBasePositionAndOrientation(body)[0])
         robot.clock.sleep(OPEN_S)  # the safe stop does not wait for the fingers to arrive
         st = sim_gripper(robot).status()
-        return Aftermath(float(np.linalg.norm(after - before)), int(st.fingers[0].requested), tuple(st.positions))
+        return Aftermath(float(np.linalg.norm(after - before)), int(st.fingers[0].requested), tuple(st.positions),
+                         at_stop)
 
     def close(self) -> None:
         for undo in reversed(self._undo):

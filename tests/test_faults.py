@@ -90,9 +90,11 @@ def check_safe_stop(tmp_path: Path, code: int, report: dict, err: str, kind: str
         assert after["requested"] > 0 and max(after["positions"]) > 30, after  # still gripping
     elif not (unopened and kind.startswith("gripper_fault")):  # a faulted gripper may say it is still faulted
         assert not unopened, line
-        # told to open, and open: at least two fingers (one may rest against a wall of the box, e.g. where the
-        # arm stopped beside it, as the opened 3F does on the robot)
-        assert after["requested"] == 0 and sorted(after["positions"])[1] < 40, after
+        # told to open (the command reached the gripper), and no finger closing 1.5 s later: open, or resting
+        # where something stops it (a finger against the object or a wall where the arm stopped)
+        assert after["requested"] == 0, after
+        assert all(a <= s + 2 for a, s in zip(after["positions"], after["at_stop"], strict=True)), after
+        assert sorted(after["positions"])[1] < 60 or sum(after["at_stop"]) - sum(after["positions"]) < 3, after
     run_dir = Path(report["run_dir"])
     assert f"stopped: {report['reason']}" in (run_dir / "run.log").read_text()
     records = list(read_episodes(run_dir / "episodes.h5"))

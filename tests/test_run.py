@@ -37,19 +37,24 @@ def run(tmp_path: Path, objects: Path, cfg: Path, *extra: str) -> tuple[int, dic
     return code, json.loads(report.read_text())
 
 
-def test_an_episode_runs_end_to_end_and_is_recorded(tmp_path: Path, short, capsys) -> None:
+def test_episodes_run_end_to_end_find_and_lift_an_easy_object_and_are_recorded(tmp_path: Path, short,
+                                                                                capsys) -> None:
+    """Three episodes of the touch pipeline on the 5 x 6 x 8 cm box at random poses: found within 5 cm and
+    lifted in at least two (here: 1.2-1.8 cm, three of three; two asked, so that physics' bit differences
+    across CPUs cannot flip the test, while a pipeline that mislocates or never grasps fails it)."""
     objects, cfg = short
-    code, report = run(tmp_path, objects, cfg, "--plots", str(tmp_path / "plots"))
+    code, report = run(tmp_path, objects, cfg, "--plots", str(tmp_path / "plots"), "--episodes", "3")
     out = capsys.readouterr().out
     assert code == 0, out
-    (ep,) = report["episodes"]
-    assert ep["outcome"] in ("success", "failure") and ep["object"] == "box"
-    assert 1 <= ep["trials"] <= 2
-    assert ep["localization_error_m"] is not None and ep["localization_error_m"] < 0.25
-    assert report["totals"]["episodes"] == 1
+    assert report["totals"]["episodes"] == 3
+    for e in report["episodes"]:
+        assert e["object"] == "box" and 1 <= e["trials"] <= 2 and e["outcome"] in ("success", "failure")
+        assert e["localization_error_m"] is not None and e["localization_error_m"] < 0.05, e
+    assert sum(e["success"] for e in report["episodes"]) >= 2, report["episodes"]
+    ep = report["episodes"][0]
     assert "Scan: INVALID -> RUNNING" in out and "Episode: RUNNING -> SUCCESS" in out
     assert "success rate" in out
-    (record,) = list(read_episodes(Path(report["run_dir"]) / "episodes.h5"))
+    record = list(read_episodes(Path(report["run_dir"]) / "episodes.h5"))[0]
     assert record["n_trials"] == ep["trials"] and record["outcome"] == ep["outcome"]
     scans = record["probes"]["start"].shape[0]
     assert 1 <= scans <= 4 and record["beliefs"]["particles"].shape == (scans, 1000, 2)
