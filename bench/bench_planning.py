@@ -1,6 +1,7 @@
 """Benchmark of the Fetch motion planners (``python bench/bench_planning.py [--torso 0.30]``): RRTConnect
 (OMPL) against our EST on the same queries, the cost of a collision check, and the time of a whole
-``move_to``.
+``move_to``. Baselines measured in the same run: OMPL's one-tree EST at OMPL's range (``est-1tree``, the
+EST before the bidirectional one) and the collision check without pruned pairs (``pruned=False``).
 
 Scene: the default box and table of ``config.yaml`` with the sim_fetch set-up (base at x = 0.08 m, torso
 ``--torso``, default 0.38 m, the table's edge at x = 0.35 m). Planning queries, the ones the arm really
@@ -11,9 +12,14 @@ plans (``MotionPlanner.plan``, check mode ``transit``, the keep-out block over t
 - ``tuck``: from the stow posture to above a grasp pose: the way out of the tuck, a narrow passage (the
   arm has no scripted untuck: ``move_to`` plans this transit like any other).
 
-Per planner and query set: the success rate within the time limit, the median planning time of the
-successes (OMPL's solve or our EST loop, before simplification), the median number of collision checks
-(simplification included) and the mean cost of one check. The EST/RRTConnect ratio is of the medians.
+Per planner and query set: the success rate within the time limit (one attempt), the median planning time
+of the successes (OMPL's solve or our EST loop, before simplification), the 90th percentile over all
+calls (a failed call counts as longer than the limit: ``>1000``), the median number of collision checks
+(simplification included) and the mean cost of one check. The ratios are of the medians.
+
+The collision check alone: the same random postures (over the box, keep-out block set, ``transit``) on
+the pruned model and on one that computes every pair, in alternating blocks; the mean per check and the
+answers (which must agree).
 
 Then whole ``MotionPlanner.move_to`` calls, as ``sim_fetch`` makes them (its default planning attempts,
 speed and yaw rate; the same time limit): ``box`` from one grasp pose (in the box, below the transit
@@ -25,6 +31,7 @@ the successful calls (IK, the straight lines, planning, simplification and timin
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import time
 
@@ -33,7 +40,7 @@ import numpy as np
 from gws.app.config import SafetyConfig, SimFetchArmConfig, load_config
 from gws.description.fetch import HOME, STOW
 from gws.hal.types import GraspPose
-from gws.planners.collision import box_scene, planning_robot
+from gws.planners.collision import CollisionModel, box_scene, planning_robot
 from gws.planners.kinematics import FetchKinematics
 from gws.planners.motion import KEEPOUT_MARGIN, MotionPlanner, PlannerSettings, PlanningError
 
@@ -82,11 +89,17 @@ def planner_for(torso: float, settings: PlannerSettings) -> MotionPlanner:
     return MotionPlanner(kin, planning_robot(), box_scene(cfg.workspace, 0.35, 1.4, 1.2), settings)
 
 
-def run(planner: str, queries: list[tuple[np.ndarray, np.ndarray]], repeats: int, time_limit: float,
+VARIANTS = {"rrtconnect": {"planner": "rrtconnect"}, "est": {"planner": "est"},
+            "est-1tree": {"planner": "est", "est_trees": 1, "est_range": None}}
+"""The planners compared: the two of ``PlannerSettings`` at their defaults, and OMPL's EST (the baseline)."""
+
+
+def run(variant: str, queries: list[tuple[np.ndarray, np.ndarray]], repeats: int, time_limit: float,
         seed: int, torso: float) -> dict[str, float]:
-    mp = planner_for(torso, PlannerSettings(planner=planner, time_limit=time_limit, attempts=1, seed=seed))
+    mp = planner_for(torso, PlannerSettings(time_limit=time_limit, attempts=1, seed=seed,
+                                            **VARIANTS[variant]))  # type: ignore[arg-type]
     mp.collision.set_keepout(TRANSIT_Z - mp.finger_depth - KEEPOUT_MARGIN)
-    times, checks, check_us, ok, n = [], [], [], 0, 0
+    times, checks, check_us, ok, n, every = [], [], [], 0, 0, []
     try:
         for start, goal in queries:
             for _ in range(repeats):
@@ -94,16 +107,49 @@ def run(planner: str, queries: list[tuple[np.ndarray, np.ndarray]], repeats: int
                 try:
                     r = mp.plan(start, goal, "transit")
                 except PlanningError:
+                    every.append(float("inf"))
                     continue
+                every.append(r.plan_s)
                 ok += 1
                 times.append(r.plan_s)
                 checks.append(r.checks)
                 check_us.append(1e6 * r.check_s / max(r.checks, 1))
     finally:
         mp.close()
+    p90 = float(np.percentile(every, 90, method="higher")) if every else float("nan")
     return {"success": ok / n if n else 0.0, "median_ms": 1e3 * statistics.median(times) if times else float("nan"),
+            "p90_ms": 1e3 * p90,
             "checks": statistics.median(checks) if checks else float("nan"),
             "check_us": statistics.mean(check_us) if check_us else float("nan"), "n": n}
+
+
+def check_cost(torso: float, n: int, seed: int) -> dict[str, float]:
+    """Mean µs per ``transit`` check of the pruned model and of the full one on the same ``n`` random
+    postures (alternating blocks of 100), and how many answers differ."""
+    mp = planner_for(torso, PlannerSettings())
+    cfg = load_config()
+    full = CollisionModel(mp.kin, planning_robot(), box_scene(cfg.workspace, 0.35, 1.4, 1.2), pruned=False)
+    top = TRANSIT_Z - mp.finger_depth - KEEPOUT_MARGIN
+    models = {"pruned": mp.collision, "full": full}
+    qs = np.random.default_rng(seed).uniform(mp.kin.lower, mp.kin.upper, (n, 7))
+    spent = dict.fromkeys(models, 0.0)
+    answers: dict[str, list[bool]] = {k: [] for k in models}
+    try:
+        for cm in models.values():
+            cm.set_keepout(top)
+            cm.valid(qs[0])
+        for k0 in range(0, n, 100):
+            for name, cm in models.items():
+                block = qs[k0:k0 + 100]
+                t0 = time.perf_counter()
+                answers[name] += [cm.valid(q, "transit") for q in block]
+                spent[name] += time.perf_counter() - t0
+    finally:
+        mp.close()
+        full.close()
+    differ = sum(a != b for a, b in zip(answers["pruned"], answers["full"], strict=True))
+    return {"pruned_us": 1e6 * spent["pruned"] / n, "full_us": 1e6 * spent["full"] / n, "differ": differ,
+            "valid": float(np.mean(answers["full"]))}
 
 
 def run_move_to(planner: str, queries: list[tuple[np.ndarray, GraspPose]], repeats: int, time_limit: float,
@@ -137,6 +183,7 @@ def main() -> None:
     ap.add_argument("--time-limit", type=float, default=1.0, help="s per planning call")
     ap.add_argument("--torso", type=float, default=0.38, help="torso height, m (sim_fetch's default 0.38)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--checks", type=int, default=3000, help="random postures of the collision-check timing")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     helper = planner_for(args.torso, PlannerSettings())
@@ -147,20 +194,27 @@ def main() -> None:
     helper.close()
     sets = {"box": list(zip(above[:-1], above[1:], strict=True)),
             "tuck": [(np.array(STOW), q) for q in above[: args.queries]]}
-    print(f"torso {args.torso:g} m; {args.queries} queries x {args.repeats} repeats per set, "
-          f"{args.time_limit:g} s limit per call")
-    print(f"{'set':<6}{'planner':<12}{'success':>9}{'median ms':>11}{'checks':>9}{'us/check':>10}")
-    medians: dict[tuple[str, str], float] = {}
+    cost = check_cost(args.torso, args.checks, args.seed)
+    print(f"collision check ({args.checks} random postures, transit, {100 * cost['valid']:.0f} % valid): "
+          f"{cost['pruned_us']:.1f} us pruned, {cost['full_us']:.1f} us every pair (baseline), "
+          f"ratio {cost['pruned_us'] / cost['full_us']:.2f}; answers that differ: {cost['differ']}")
+    print(f"\ntorso {args.torso:g} m; {args.queries} queries x {args.repeats} repeats per set, "
+          f"{args.time_limit:g} s limit per call (one attempt)")
+    print(f"{'set':<6}{'planner':<12}{'solved':>8}{'median ms':>11}{'p90 ms':>9}{'checks':>9}{'us/check':>10}")
+    rows: dict[tuple[str, str], dict[str, float]] = {}
     for name, queries in sets.items():
-        for planner in ("rrtconnect", "est"):
+        for variant in VARIANTS:
             t0 = time.perf_counter()
-            row = run(planner, queries, args.repeats, args.time_limit, args.seed, args.torso)
-            medians[(name, planner)] = row["median_ms"]
-            print(f"{name:<6}{planner:<12}{100 * row['success']:>8.0f}%{row['median_ms']:>11.1f}{row['checks']:>9.0f}"
-                  f"{row['check_us']:>10.1f}   ({time.perf_counter() - t0:.1f} s)")
+            row = rows[(name, variant)] = run(variant, queries, args.repeats, args.time_limit, args.seed, args.torso)
+            over = ">" + format(1e3 * args.time_limit, "g")
+            p90 = f"{row['p90_ms']:>9.1f}" if math.isfinite(row["p90_ms"]) else f"{over:>9}"
+            print(f"{name:<6}{variant:<12}{100 * row['success']:>7.0f}%{row['median_ms']:>11.1f}{p90}"
+                  f"{row['checks']:>9.0f}{row['check_us']:>10.1f}   ({time.perf_counter() - t0:.1f} s)")
     for name in sets:
-        ratio = medians[(name, "est")] / medians[(name, "rrtconnect")]
-        print(f"{name}: EST / RRTConnect median planning time = {ratio:.1f}")
+        new, old, rrt = (rows[(name, v)] for v in ("est", "est-1tree", "rrtconnect"))
+        print(f"{name}: median planning time EST / RRTConnect = {new['median_ms'] / rrt['median_ms']:.2f}, "
+              f"EST / est-1tree (baseline) = {new['median_ms'] / old['median_ms']:.3f}; "
+              f"solved {100 * new['success']:.0f} % against {100 * old['success']:.0f} %")
 
     moves = {"box": list(zip(at_goal[:-1], goals[1:], strict=True)),
              "tuck": [(np.array(STOW), g) for g in goals[: args.queries]]}

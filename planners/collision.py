@@ -8,6 +8,11 @@ obstacles per *check mode* (which links against which bodies) and self-collision
 more moving joints apart that do not already touch in the zero posture (MoveIt's "adjacent" and
 "default" exclusions). The validity checker never raises (a pybullet error counts as a collision and is
 reported).
+
+The pairs a check ignores are also switched off in pybullet (``setCollisionFilterPair``: the link pairs
+not checked for self-collision, the links that do not move against every obstacle), so the narrow phase
+never computes them: the same answers (tests/test_motion.py compares with ``pruned=False`` on random
+postures and the motions between them) for about a tenth less per check (bench/bench_planning.py).
 """
 
 from __future__ import annotations
@@ -99,8 +104,9 @@ class CollisionModel:
     the fingers' contact force instead). Every mode also checks self-collision."""
 
     def __init__(self, kinematics: FetchKinematics, robot: RobotDescription, scene: Scene, *,
-                 padding: float = 0.01) -> None:
+                 padding: float = 0.01, pruned: bool = True) -> None:
         self.kin, self.robot, self.scene, self.padding = kinematics, robot, scene, float(padding)
+        self.pruned = pruned
         self.client = BulletClient(connection_mode=p.DIRECT)
         c = self.client
         orn = (0.0, 0.0, math.sin(kinematics.base_yaw / 2), math.cos(kinematics.base_yaw / 2))
@@ -124,6 +130,14 @@ class CollisionModel:
         sx, sy = scene.box_size
         self.keepout_id = self._block((sx / 2, sy / 2, 0.5), (0.0, 0.0, -10.0))
         self.footprint_id: int | None = None
+        self.fixed_links = frozenset(range(-1, n)) - self.moving_links
+        if pruned:
+            for a in range(-1, n):
+                for b in range(a + 1, n):
+                    if (a, b) not in self._self_pairs:
+                        c.setCollisionFilterPair(self.body, self.body, a, b, 0)
+            for o in self._obstacles():
+                self._ignore_fixed_links(o)
         self.modes: dict[str, list[tuple[int, frozenset[int]]]] = {}
         self._active: str | None = None
         self._build_modes()
@@ -133,6 +147,12 @@ class CollisionModel:
         self._contacts = c.getContactPoints
 
     # --- scene construction ----------------------------------------------------------------------------
+    def _ignore_fixed_links(self, obstacle: int) -> None:
+        """No collision detection between ``obstacle`` and the robot's links that do not move (a check
+        ignores those contacts: see :meth:`_hits`)."""
+        for link in self.fixed_links:
+            self.client.setCollisionFilterPair(self.body, obstacle, link, -1, 0)
+
     def _block(self, half: tuple[float, float, float], centre: tuple[float, float, float]) -> int:
         c = self.client
         shape = c.createCollisionShape(p.GEOM_BOX, halfExtents=list(half))
@@ -225,6 +245,8 @@ class CollisionModel:
         if xy is not None and radius > 0 and height > 0:
             shape = c.createCollisionShape(p.GEOM_CYLINDER, radius=float(radius), height=float(height))
             self.footprint_id = c.createMultiBody(0.0, shape, -1, [xy[0], xy[1], self.scene.table_top + height / 2])
+            if self.pruned:
+                self._ignore_fixed_links(self.footprint_id)
         self._build_modes()
 
     # --- checks --------------------------------------------------------------------------------------------

@@ -4,11 +4,13 @@ The collision model is :mod:`gws.planners.collision`, trajectories and their tim
 :mod:`gws.planners.trajectory`, our EST :mod:`gws.planners.est`.
 
 - Planners, chosen by name (``rrtconnect`` or ``est``). RRTConnect is OMPL's (the pip wheel 2.0.1, through
-  ``SimpleSetup``). **EST is ours** (:func:`~gws.planners.est.est`: the wheel has none, and a Python
-  planner subclass crashes, docs/sim-physics.md#ompl-bindings), run over **the same OMPL SpaceInformation** (state
-  space, bounds, the DiscreteMotionValidator at the same resolution, our validity checker), so that the
-  RRTConnect/EST comparison measures only the search strategy. Both planners' paths go through the same
-  OMPL ``PathSimplifier``.
+  ``SimpleSetup``). **EST is ours** (:mod:`gws.planners.est`: the wheel has none, and a Python planner
+  subclass crashes, docs/sim-physics.md#ompl-bindings): by default the bidirectional EST
+  (:func:`~gws.planners.est.biest`, ``est_trees=2``), or OMPL's one-tree EST (``est_trees=1``, with OMPL's
+  range: the planner before the bidirectional one, bench/bench_planning.py's baseline), run over **the
+  same OMPL SpaceInformation** (state space, bounds, the DiscreteMotionValidator at the same resolution,
+  our validity checker), so that the RRTConnect/EST comparison measures only the search strategy. Both
+  planners' paths go through the same OMPL ``PathSimplifier``.
 - :class:`MotionPlanner`: what the arm backends call: top-down grasp poses by IK, Cartesian lines by IK
   along the line, and ``move_to`` routes the way the kinematic wrist goes (straight up out of the box,
   a planned transit above the walls, straight down), each as a :class:`JointTrajectory`.
@@ -32,7 +34,7 @@ import numpy as np
 from gws.description.fetch import HOME
 from gws.hal.types import GraspPose, wrap_angle
 from gws.planners.collision import CollisionModel, RobotDescription, Scene
-from gws.planners.est import est
+from gws.planners.est import biest, est
 from gws.planners.kinematics import FetchKinematics, top_down
 from gws.planners.trajectory import JointTrajectory, time_parameterize
 
@@ -42,6 +44,9 @@ LINE_STEP = 0.005
 """m between IK samples along a Cartesian line."""
 LINE_MAX_JUMP = 0.15
 """rad: the largest joint change allowed between two line samples (more means a singularity or a flip)."""
+EST_RANGE = 2.0
+"""rad: the bidirectional EST's longest expansion (bench/bench_planning.py: 1-2 rad solve every query of
+the bench, 2 rad fastest out of the tuck; OMPL's default, 3.4 rad, takes twice the checks)."""
 KEEPOUT_MARGIN = 0.005
 """m between the transit height of the finger envelope and the top of the keep-out block."""
 
@@ -103,6 +108,12 @@ class PlannerSettings:
     waypoint_step: float = 0.05
     """rad between two points of a planned trajectory."""
     seed: int = 0
+    est_trees: int = 2
+    """EST: 2, the bidirectional EST (:func:`~gws.planners.est.biest`); 1, OMPL's EST
+    (:func:`~gws.planners.est.est`)."""
+    est_range: float | None = EST_RANGE
+    """rad: EST's longest expansion (None: OMPL's default range, 0.2 x the joint space's maximum extent, 3.4
+    rad for the Fetch)."""
 
 
 class MotionPlanner:
@@ -118,6 +129,8 @@ class MotionPlanner:
         self.settings = settings or PlannerSettings()
         if self.settings.planner not in PLANNERS:
             raise ValueError(f"planner {self.settings.planner!r}: expected one of {', '.join(PLANNERS)}")
+        if self.settings.est_trees not in (1, 2):
+            raise ValueError(f"est_trees {self.settings.est_trees!r}: expected 1 or 2")
         self.collision = CollisionModel(kinematics, robot, scene, padding=padding)
         self.scene = scene
         self.finger_depth = robot.finger_depth
@@ -184,11 +197,12 @@ class MotionPlanner:
                limit: float) -> tuple[np.ndarray, float, float] | None:
         import ompl.geometric as og
 
+        s = self.settings
         space, valid = self._space(mode)
         ss = og.SimpleSetup(space)
         ss.setStateValidityChecker(valid)
         si = ss.getSpaceInformation()
-        si.setStateValidityCheckingResolution(self.settings.resolution / space.getMaximumExtent())
+        si.setStateValidityCheckingResolution(s.resolution / space.getMaximumExtent())
         s0, s1 = self._state(space, start), self._state(space, goal)
         ss.setStartAndGoalStates(s0, s1)
         rrt = og.RRTConnect(si)
@@ -209,14 +223,19 @@ class MotionPlanner:
                     a[j], b[j] = float(x[j]), float(y[j])
                 return bool(si.checkMotion(a, b))
 
-            states = est(check_motion, start, goal, self.kin.lower, self.kin.upper, rrt.getRange(),
-                         t0 + limit, self.rng)
+            if s.est_trees == 1:
+                range_ = rrt.getRange() if s.est_range is None else s.est_range
+                states = est(check_motion, start, goal, self.kin.lower, self.kin.upper, range_, t0 + limit, self.rng)
+            else:
+                range_ = s.est_range or rrt.getRange()
+                states = biest(check_motion, start, goal, self.kin.lower, self.kin.upper, range_, t0 + limit,
+                               self.rng)
             plan_s = time.perf_counter() - t0
             if states is None:
                 return None
             path = og.PathGeometric(si, [self._state(space, x) for x in states])
         t1 = time.perf_counter()
-        og.PathSimplifier(si).simplify(path, self.settings.simplify_time)
+        og.PathSimplifier(si).simplify(path, s.simplify_time)
         simplify_s = time.perf_counter() - t1
         out = np.array([[path.getState(i)[j] for j in range(7)] for i in range(path.getStateCount())])
         out[0], out[-1] = start, goal

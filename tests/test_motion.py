@@ -12,8 +12,8 @@ import pytest
 from gws.app.config import load_config
 from gws.description.fetch import HOME, STOW, TUCK
 from gws.hal.types import GraspPose
-from gws.planners.collision import box_scene, planning_robot
-from gws.planners.est import est
+from gws.planners.collision import CollisionModel, box_scene, planning_robot
+from gws.planners.est import biest, est
 from gws.planners.kinematics import FetchKinematics, top_down
 from gws.planners.motion import MotionPlanner, PlannerSettings, PlanningError
 from gws.planners.trajectory import densify, time_parameterize
@@ -56,10 +56,36 @@ def test_collision_model_knows_the_table_the_walls_and_the_robot(mp: MotionPlann
     assert cm.stats.mean_us > 0 and not cm.stats.errors
 
 
+def test_pruned_collision_pairs_refuse_exactly_what_the_full_check_refused(mp: MotionPlanner) -> None:
+    """The pairs switched off in pybullet (unchecked self pairs, still links against obstacles) change no
+    answer: random postures and the motions between them (many near a surface), every mode, with the
+    keep-out block and a footprint, against a model that computes every pair."""
+    cfg = load_config()
+    full = CollisionModel(mp.kin, planning_robot(), box_scene(cfg.workspace, 0.35, 1.4, 1.2), pruned=False)
+    pruned = mp.collision
+    try:
+        rng = np.random.default_rng(3)
+        qs = rng.uniform(mp.kin.lower, mp.kin.upper, (600, 7))
+        qs = np.concatenate([qs, *(qs[:150] + (qs[150:300] - qs[:150]) * s for s in np.linspace(0.1, 0.9, 7))])
+        for footprint in (None, (0.70, 0.02)):
+            for cm in (full, pruned):
+                cm.set_keepout(_keepout_top(mp))
+                cm.set_footprint(footprint, 0.04, 0.10)
+            for mode in ("transit", "descent", "line"):
+                want = [full.valid(q, mode) for q in qs]
+                assert [pruned.valid(q, mode) for q in qs] == want
+                assert 0.2 < np.mean(want) < 0.9  # both answers well represented
+        assert not full.stats.errors and not pruned.stats.errors
+    finally:
+        pruned.set_keepout(None)
+        pruned.set_footprint(None)
+        full.close()
+
+
 @pytest.mark.parametrize("planner", ["rrtconnect", "est"])
 def test_plans_from_the_tuck_around_the_walls_to_grasp_poses(planner: str, mp: MotionPlanner) -> None:
-    # EST's paths are checked here, not its speed (bench/bench_planning.py): a wall-clock budget of 1 s per
-    # attempt failed 1 run in 5 on a busy 2-core machine (3 attempts used up), so it gets 5 s
+    # EST's paths are checked here, not its speed (bench/bench_planning.py: 100 % within 1 s); the 5 s per
+    # attempt keep a busy 2-core machine from failing the test on time alone
     planner_ = mp if planner == "rrtconnect" else _planner("est", time_limit=5.0)
     try:
         q = np.array(STOW)
@@ -154,6 +180,19 @@ def test_est_finds_a_way_around_a_wall_in_the_plane() -> None:
     assert max(x[1] for x in path) > 0.6  # over the wall's end
     assert est(lambda a, b: False, np.zeros(2), np.ones(2) * 0.5, lo, hi, 0.3, time.perf_counter() + 0.05,
                np.random.default_rng(0)) is None
+    for seed in range(3):  # the bidirectional EST: the same, and the same path for the same seed
+        path = biest(motion, np.array([-0.5, -0.5]), np.array([0.5, -0.5]), lo, hi, 0.3, time.perf_counter() + 2.0,
+                     np.random.default_rng(seed))
+        assert path is not None
+        np.testing.assert_allclose(path[0], [-0.5, -0.5])
+        np.testing.assert_allclose(path[-1], [0.5, -0.5])
+        assert all(motion(a, b) for a, b in zip(path, path[1:], strict=False))
+        assert max(x[1] for x in path) > 0.6
+        again = biest(motion, np.array([-0.5, -0.5]), np.array([0.5, -0.5]), lo, hi, 0.3, time.perf_counter() + 2.0,
+                      np.random.default_rng(seed))
+        np.testing.assert_array_equal(np.array(path), np.array(again))
+    assert biest(lambda a, b: False, np.zeros(2), np.ones(2) * 0.5, lo, hi, 0.3, time.perf_counter() + 0.05,
+                 np.random.default_rng(0)) is None
 
 
 def test_time_parameterization_respects_velocity_and_acceleration_limits() -> None:
