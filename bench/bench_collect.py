@@ -10,7 +10,8 @@ grasp timings) three ways, in the same run:
 
 It prints interactions/s per worker against the raw rate (ratio), the 1 -> 2 worker scaling, and the
 time the full default protocol would take on 2 workers at the measured rate. Targets: >= 5 interactions/s
-per core; the full protocol (about 7,800 interactions) in under 30 minutes on 2 cores.
+per core; the full protocol (about 7,800 interactions) in under 30 minutes on 2 cores; physics (``stepSimulation``)
+at least 90 % of the in-process collection's time (issue 15).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ collect:
 """
 TARGET_RATE = 5.0
 TARGET_FULL_S = 30 * 60
+TARGET_PHYSICS = 0.90
 
 
 def raw_rate(cfg, seed: int) -> tuple[int, float, float]:  # noqa: ANN001
@@ -73,6 +75,9 @@ def main() -> None:
         in_proc = n_int / wall
         print(f"in process:  {in_proc:5.2f} interactions/s; raw stepSimulation rate {raw:5.2f}/s; "
               f"ratio {in_proc / raw:.2f} (overhead above physics {100 * (wall - stepping) / stepping:.0f} %)")
+        share = stepping / wall
+        print(f"physics share of the in-process time: {100 * share:.1f} % (target >= {100 * TARGET_PHYSICS:.0f} %): "
+              f"{'PASS' if share >= TARGET_PHYSICS else 'FAIL'}")
 
         rates = {}
         for workers in (1, 2):

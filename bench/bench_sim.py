@@ -8,7 +8,7 @@ object and in all:
   of the same scene, measured in the same run), and their ratio;
 * grasp interactions per second on this one process (= per core), target >= 5;
 * the overhead of everything that is not ``stepSimulation`` (controllers, sensors, HAL, recording,
-  object placement), as a fraction of the raw stepping time, target < 20 %.
+  object placement), as a fraction of the raw stepping time, target <= 10 % (issue 15).
 
 With ``--workers 2`` it also runs the loop in 2 processes at once and prints the scaling ratio.
 """
@@ -31,7 +31,7 @@ OBJECTS = tuple(s.name for s in load_object_set("test").objects)
 """The shipped test set: 10 harder and 10 easier objects, so the mix of cheap misses and costly holds is
 the one every command sees."""
 TARGET_RATE = 5.0
-TARGET_OVERHEAD = 0.20
+TARGET_OVERHEAD = 0.10
 
 
 @dataclass
@@ -104,11 +104,11 @@ def main() -> None:
     args = ap.parse_args()
     tot = report(measure(OBJECTS, args.n, args.seed), "one process (one core)")
     ok_rate = tot.grasps_per_s >= TARGET_RATE
-    ok_over = tot.overhead < TARGET_OVERHEAD
+    ok_over = tot.overhead <= TARGET_OVERHEAD
     print(f"\ninteractions/s per core: {tot.grasps_per_s:.2f} (target >= {TARGET_RATE}): "
           f"{'PASS' if ok_rate else 'FAIL'}")
-    print(f"overhead above raw stepSimulation: {100 * tot.overhead:.1f} % (target < {100 * TARGET_OVERHEAD:.0f} %): "
-          f"{'PASS' if ok_over else 'FAIL'}")
+    print(f"overhead above raw stepSimulation: {100 * tot.overhead:.1f} % (target <= {100 * TARGET_OVERHEAD:.0f} %): "
+          f"{'PASS' if ok_over else 'FAIL'}; physics {100 * tot.step_s / tot.wall_s:.1f} % of the loop's time")
     if args.workers > 1:
         t0 = time.perf_counter()
         with ProcessPoolExecutor(args.workers) as pool:

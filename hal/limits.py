@@ -142,11 +142,12 @@ def finite_samples(samples: list[TactileSample]) -> list[TactileSample]:
     link), is a :class:`DeviceFault` naming the sensors, so the tree's safe stop runs instead of decisions
     read from garbage."""
     for smp in samples:
-        if not np.all(np.isfinite(smp.values)):
+        largest = float(np.abs(smp.values).max())  # NaN when any value is NaN, inf when any is infinite
+        if not math.isfinite(largest):
             raise DeviceFault(f"a fingertip sample at t = {smp.t:.3f} s is not finite ({smp.values.tolist()}): "
                               "a decision on it would be meaningless", device="sensors")
-        if np.max(np.abs(smp.values)) > IMPLAUSIBLE_FORCE_N:
-            raise DeviceFault(f"a fingertip sample at t = {smp.t:.3f} s reads {np.max(np.abs(smp.values)):.0f} N, "
+        if largest > IMPLAUSIBLE_FORCE_N:
+            raise DeviceFault(f"a fingertip sample at t = {smp.t:.3f} s reads {largest:.0f} N, "
                               f"beyond any plausible force ({IMPLAUSIBLE_FORCE_N:g} N): a unit, scale or link error",
                               device="sensors")
     return samples

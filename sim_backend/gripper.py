@@ -24,7 +24,6 @@ import copy
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
-import numpy as np
 import pybullet as p
 
 from gws.config import SafetyConfig, spec
@@ -72,6 +71,8 @@ TRAVEL = (Q1 - L1) + Q2 + (Q3_HI + Q1)
 """Joint-space length of the free closing path (proximal, then medial, then the distal curl)."""
 
 _VEL, _POS = p.VELOCITY_CONTROL, p.POSITION_CONTROL
+_LIMITS = (J1_LIMITS[1], J2_LIMITS[1], J3_LIMITS[1])
+"""Upper limits of the three phalanges (the closing end-stops)."""
 _POS_SCALE = 255.0 / TRAVEL
 _CURRENT_SCALE = 255.0 / sum(MAX_TORQUE)
 
@@ -166,9 +167,9 @@ class SimGripper(Lifecycle):
         c = world.client
         self._bid = body.body_id
         self._finger_joints = [body.joints[f] for f in FINGERS]
-        self._all_joints = [j for js in self._finger_joints for j in js]
+        self._all_joints = tuple(j for js in self._finger_joints for j in js)
         self._scissor_joints = [body.scissor["B"], body.scissor["C"]]
-        self._get_joints = c.getJointStates
+        self._get_joints = world.joint_states
         self._set_array = c.setJointMotorControlArray
         self._sent: dict[int, tuple[int, float, float]] = {}
         self._link_finger = body.link_finger
@@ -257,23 +258,22 @@ class SimGripper(Lifecycle):
         self.require_connected()
         s = self._s
         states = self._get_joints(self._bid, self._all_joints)
-        ready = s.init is InitStatus.READY
+        requested = s.requested
+        # without a go-to every finger reads AT_REQUEST, and so does gSTA
+        if not s.go_to:
+            objs = (ObjectStatus.AT_REQUEST,) * 3
+        elif s.init is not InitStatus.READY:
+            objs = (ObjectStatus.MOVING,) * 3
+        else:
+            objs = tuple(fs.status for fs in s.fingers)
         fingers = []
         for fi in range(3):
             a, b, c = states[3 * fi], states[3 * fi + 1], states[3 * fi + 2]
             u = 2.0 * a[0] + b[0] + c[0] - L1
             torque = (abs(a[3]) + abs(b[3]) + abs(c[3])) * _CURRENT_SCALE
-            if not s.go_to:
-                obj = ObjectStatus.AT_REQUEST
-            elif not ready:
-                obj = ObjectStatus.MOVING
-            else:
-                obj = s.fingers[fi].status
             pos = int(round(min(max(u * _POS_SCALE, 0.0), 255.0)))
-            fingers.append(FingerStatus(s.requested, pos, min(255, int(round(torque))), obj))
-        # without a go-to every finger reads AT_REQUEST, and so does gSTA
-        motion = motion_status(f.object for f in fingers)
-        return GripperStatus(self.is_active, s.mode, s.go_to, s.init, motion,
+            fingers.append(FingerStatus(requested, pos, min(255, int(round(torque))), objs[fi]))
+        return GripperStatus(self.is_active, s.mode, s.go_to, s.init, motion_status(objs),
                              (fingers[0], fingers[1], fingers[2]), 0)
 
     # --- helpers for the other sim devices ---------------------------------------------------------------
@@ -316,6 +316,7 @@ class SimGripper(Lifecycle):
             fs.status = ObjectStatus.AT_REQUEST
             fs.hold = list(open_q)
         self._sent.clear()
+        self.world.invalidate_contacts()  # the joint states were reset within this step
         self._hold_all([list(open_q)] * 3)
         self._send_scissor(ang)
 
@@ -415,22 +416,25 @@ class SimGripper(Lifecycle):
                     pending, s.pending = s.pending, None
                     self._start_go_to(*pending)
         fingers = s.fingers
-        if not any(fs.closing or fs.opening for fs in fingers):
+        f0, f1, f2 = fingers
+        if not (f0.closing or f0.opening or f1.closing or f1.opening or f2.closing or f2.opening):
             return
         st = self._get_joints(self._bid, self._all_joints)
-        touching = self._touching()
+        touching = self._touching() if (f0.closing or f1.closing or f2.closing) else None
         scale = self._torque_scale()
         rate = self._rate()
         dt = self.world.dt
         cmds: dict[int, tuple[int, float, float]] = {}
         for fi, fs in enumerate(fingers):
-            js = self._finger_joints[fi]
-            q = [st[3 * fi + k][0] for k in range(3)]
-            dq = [st[3 * fi + k][1] for k in range(3)]
+            if not (fs.closing or fs.opening):
+                continue
+            a, b, c = st[3 * fi], st[3 * fi + 1], st[3 * fi + 2]
+            q = [a[0], b[0], c[0]]
+            dq = [a[1], b[1], c[1]]
             if fs.closing:
-                self._close_finger(fi, fs, js, q, dq, touching[fi], scale, rate, cmds)
-            elif fs.opening:
-                self._open_finger(fs, js, q, dq, rate, dt, cmds)
+                self._close_finger(fi, fs, self._finger_joints[fi], q, dq, touching[fi], scale, rate, cmds)
+            else:
+                self._open_finger(fs, self._finger_joints[fi], q, dq, rate, dt, cmds)
         self._send(cmds)
 
     def _touching(self) -> list[list[bool]]:
@@ -449,8 +453,8 @@ class SimGripper(Lifecycle):
     def _close_finger(self, fi: int, fs: _Finger, js: tuple[int, int, int], q: list[float],
                       dq: list[float], touch: list[bool], scale: float, rate: float,
                       cmds: dict[int, tuple[int, float, float]]) -> None:
-        limits = (J1_LIMITS[1], J2_LIMITS[1], J3_LIMITS[1])
-        u = progress(*q)
+        limits = _LIMITS
+        u = progress(q[0], q[1], q[2])
         if fs.target_u < TRAVEL - 1e-6 and u >= fs.target_u:
             # reached a partial request: hold here
             fs.closing = False
@@ -502,9 +506,11 @@ class SimGripper(Lifecycle):
         for i, j in enumerate(js):
             goal = fs.open_goal[i]
             cur = fs.hold[i]
-            nxt = goal if abs(goal - cur) <= step else cur + step * np.sign(goal - cur)
-            fs.hold[i] = float(nxt)
-            cmds[j] = (_POS, float(nxt), OPEN_TORQUE[i])
+            # (cur + step * sign(goal - cur), without numpy: the same number)
+            nxt = goal if abs(goal - cur) <= step else (cur + step if goal > cur else cur - step)
+            nxt = float(nxt)
+            fs.hold[i] = nxt
+            cmds[j] = (_POS, nxt, OPEN_TORQUE[i])
             if abs(q[i] - goal) > AT_TARGET_RAD:
                 done = False
         if done:

@@ -40,18 +40,19 @@ def pad_forces_world(contacts: tuple, body_id: int, pad_index: dict[int, int]) -
     """Contact force ON each pad in the world frame, [[fx, fy, fz] for A, B, C], from ``getContactPoints``
     rows with the gripper as body A; None when no pad touches anything."""
     out: list[list[float]] | None = None
+    pad_of = pad_index.get
     for c in contacts:
-        i = pad_index.get(c[3])
+        i = pad_of(c[3])
         if i is None or c[2] == body_id:
             continue
         if out is None:
             out = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
-        n, f1, d1, f2, d2 = c[7], c[10], c[11], c[12], c[13]
-        fn = c[9]
+        nx, ny, nz = c[7]
+        fn, f1, (ax, ay, az), f2, (bx, by, bz) = c[9:14]
         row = out[i]
-        row[0] += fn * n[0] + f1 * d1[0] + f2 * d2[0]
-        row[1] += fn * n[1] + f1 * d1[1] + f2 * d2[1]
-        row[2] += fn * n[2] + f1 * d1[2] + f2 * d2[2]
+        row[0] += fn * nx + f1 * ax + f2 * bx
+        row[1] += fn * ny + f1 * ay + f2 * by
+        row[2] += fn * nz + f1 * az + f2 * bz
     return out
 
 
@@ -90,8 +91,11 @@ class SimTactileSensors(Lifecycle):
         self._pads = body.pad_links
         self._pad_index = {link: i for i, link in enumerate(self._pads)}
         self._get_link_state = world.client.getLinkState
+        self._get_link_states = world.client.getLinkStates
         fc = float(self.cfg.lowpass_hz)
         self._alpha = 1.0 - math.exp(-2.0 * math.pi * fc / self._rate) if fc > 0 else 1.0
+        self._noise_std = float(self.cfg.noise_std)
+        self._quant = float(self.cfg.quantization)
         self._bias = [0.0] * 9
         self._offset = [0.0] * 9
         self._filt = [0.0] * 9
@@ -167,11 +171,15 @@ class SimTactileSensors(Lifecycle):
         if fw is None:
             return [0.0] * 9
         out = [0.0] * 9
-        for i, link in enumerate(self._pads):
-            f = fw[i]
-            if f[0] == 0.0 and f[1] == 0.0 and f[2] == 0.0:
-                continue
-            fx, fy, fz = rotate_into(self._get_link_state(self._bid, link)[5], f)
+        pushed = [i for i in range(3) if fw[i][0] != 0.0 or fw[i][1] != 0.0 or fw[i][2] != 0.0]
+        if not pushed:
+            return out
+        if len(pushed) == 1:  # one link: getLinkState is the cheaper call
+            orns = [self._get_link_state(self._bid, self._pads[pushed[0]])[5]]
+        else:  # several: one getLinkStates call (the same numbers as one getLinkState each)
+            orns = [ls[5] for ls in self._get_link_states(self._bid, [self._pads[i] for i in pushed])]
+        for i, orn in zip(pushed, orns, strict=True):
+            fx, fy, fz = rotate_into(orn, fw[i])
             out[3 * i], out[3 * i + 1], out[3 * i + 2] = -fx, -fy, -fz
         return out
 
@@ -204,7 +212,7 @@ class SimTactileSensors(Lifecycle):
 
     def _noise_row(self) -> list[float]:
         if self._noise_i >= len(self._noise):
-            self._noise = (float(self.cfg.noise_std) * self._rng.standard_normal((NOISE_BLOCK, 9))).tolist()
+            self._noise = (self._noise_std * self._rng.standard_normal((NOISE_BLOCK, 9))).tolist()
             self._noise_i = 0
         row = self._noise[self._noise_i]
         self._noise_i += 1
@@ -213,22 +221,21 @@ class SimTactileSensors(Lifecycle):
     def _emit(self, t: float, raw: list[float]) -> None:
         a = self._alpha
         filt, bias, off = self._filt, self._bias, self._offset
-        noisy = self.cfg.noise_std > 0
-        noise = self._noise_row() if noisy else None
-        q = float(self.cfg.quantization)
+        noise = self._noise_row() if self._noise_std > 0 else None
+        q = self._quant
         v = [0.0] * 9
         for i in range(9):
-            filt[i] += a * (raw[i] - filt[i])
-            x = filt[i] + bias[i] - off[i]
+            f = filt[i] + a * (raw[i] - filt[i])
+            filt[i] = f
+            x = f + bias[i] - off[i]
             if noise is not None:
                 x += noise[i]
             if q > 0:
                 x = round(x / q) * q
             v[i] = x
-        vals: list[float] = []
-        for i in range(3):
-            fx, fy, fz = v[3 * i], v[3 * i + 1], v[3 * i + 2]
-            vals += (math.sqrt(fx * fx + fy * fy + fz * fz), fx, fy, fz)
+        ax, ay, az, bx, by, bz, cx, cy, cz = v
+        vals = (math.sqrt(ax * ax + ay * ay + az * az), ax, ay, az, math.sqrt(bx * bx + by * by + bz * bz),
+                bx, by, bz, math.sqrt(cx * cx + cy * cy + cz * cz), cx, cy, cz)
         sample = TactileSample(t, np.array(vals, dtype=np.float32))
         self._buf.append(sample)
         self._recent.append(sample)

@@ -15,6 +15,7 @@ replay grasps from one settled scene.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import os
 import sys
@@ -60,6 +61,22 @@ def _quiet_stdout() -> Iterator[None]:
     finally:
         os.dup2(saved, fd)
         os.close(saved)
+
+
+class _Client(BulletClient):
+    """A :class:`BulletClient` that binds each pybullet function to its client id once.
+
+    ``BulletClient.__getattr__`` builds a new ``functools.partial`` (after an ``inspect`` check) on every
+    attribute access, about 1-2 us; the hot loop makes a few such calls per physics step. This subclass
+    keeps the partial as an instance attribute, so later look-ups never reach ``__getattr__``. The calls
+    are the same; an attribute set on the instance (a benchmark's timer) still replaces the function.
+    ``disconnect`` is not kept: ``BulletClient`` marks the client closed when it is looked up."""
+
+    def __getattr__(self, name: str) -> Any:
+        attribute = super().__getattr__(name)
+        if name != "disconnect" and isinstance(attribute, functools.partial):
+            self.__dict__[name] = attribute
+        return attribute
 
 
 class SpawnedLike(Protocol):
@@ -114,7 +131,7 @@ class SimWorld:
         self.gui = gui
         try:
             with _quiet_stdout():  # pybullet prints "argv[0]=" on connect
-                self.client = BulletClient(connection_mode=p.GUI if gui else p.DIRECT)
+                self.client = _Client(connection_mode=p.GUI if gui else p.DIRECT)
         except Exception as e:  # pybullet raises a bare error when the GUI cannot open
             raise DeviceConnectionError(f"cannot start pybullet ({e})", device="sim_world") from e
         self.hz = int(self.physics.timestep_hz)
@@ -126,6 +143,7 @@ class SimWorld:
         self._object: PlacedObject | None = None
         self._radii: dict[str, float] = {}
         self._contact_cache: dict[int, tuple[int, tuple]] = {}
+        self._joint_cache: dict[int, tuple[int, tuple[int, ...], tuple]] = {}
         self.gripper_body: int | None = None
         """Body id of the gripper, set by whoever loads it (``object_lifted`` needs it)."""
         self._closed = False
@@ -232,9 +250,22 @@ class SimWorld:
         self._contact_cache[body] = (self.step_count, pts)
         return pts
 
+    def joint_states(self, body: int, joints: tuple[int, ...]) -> tuple:
+        """``getJointStates(body, joints)`` of the current step, computed at most once per step (the
+        gripper's controller and its status share one query). Whoever resets joint states within a step
+        calls :meth:`invalidate_contacts`."""
+        hit = self._joint_cache.get(body)
+        if hit is not None and hit[0] == self.step_count and hit[1] == joints:
+            return hit[2]
+        states = self.client.getJointStates(body, joints)
+        self._joint_cache[body] = (self.step_count, joints, states)
+        return states
+
     def invalidate_contacts(self) -> None:
-        """Forgets cached contacts (after a teleport or a restore within the same step)."""
+        """Forgets the cached queries, contacts and joint states (after a teleport, a joint reset or a
+        restore within the same step)."""
         self._contact_cache.clear()
+        self._joint_cache.clear()
 
     # --- state -----------------------------------------------------------------------------------------
     def register_state(self, get: Callable[[], Any], set_: Callable[[Any], None]) -> None:

@@ -25,7 +25,7 @@ of :class:`~gws.config.SafetyConfig`; violations raise :class:`~gws.hal.errors.M
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
@@ -64,6 +64,13 @@ class _Segment:
     force_limit: float
     elapsed: float = 0.0
     baseline: np.ndarray | None = None
+    # per-step constants of the interpolation, as plain floats (the same numbers numpy would compute)
+    _from: list[float] = field(init=False, repr=False, compare=False)
+    _delta: list[float] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        self._from = self.start.tolist()
+        self._delta = (self.end - self.start).tolist()
 
 
 def _quat(yaw: float) -> tuple[float, float, float, float]:
@@ -107,6 +114,7 @@ class SimWristArm(Lifecycle):
         """How many ``move_to`` calls were served by a teleport (for measurements)."""
         c = world.client
         self._change = c.changeConstraint
+        self._max_force = float(self.cfg.max_force)
         self._get_base = c.getBasePositionAndOrientation
         self._pad_index = {link: i for i, link in enumerate(body.pad_links)}
 
@@ -236,8 +244,7 @@ class SimWristArm(Lifecycle):
     def _apply_target(self) -> None:
         t = self._target
         if self._cid is not None:
-            self._change(self._cid, [t[0], t[1], t[2]], _quat(float(t[3])),
-                         maxForce=float(self.cfg.max_force))
+            self._change(self._cid, [t[0], t[1], t[2]], _quat(float(t[3])), maxForce=self._max_force)
 
     def _hold_here(self, why: str) -> None:
         self._segments.clear()
@@ -320,16 +327,21 @@ class SimWristArm(Lifecycle):
             return
         seg = self._segments[0]
         if seg.stop_on_force:
-            forces = guard_forces(self.world, self._bid, self._pad_index)
+            forces = _guard_force_list(self.world, self._bid, self._pad_index)
             if seg.baseline is None:
-                seg.baseline = forces
-            elif (forces - seg.baseline).max() > seg.force_limit:
-                self._hold_here("force")
-                return
+                seg.baseline = np.array(forces)
+            else:  # (forces - baseline).max() > limit, in floats; a NaN rise never stops, as in numpy
+                rise = [f - b for f, b in zip(forces, seg.baseline.tolist(), strict=True)]
+                if max(rise) > seg.force_limit and not any(r != r for r in rise):
+                    self._hold_here("force")
+                    return
         seg.elapsed += self.world.dt
         a = min(seg.elapsed / seg.duration, 1.0)
-        self._target = seg.start + a * (seg.end - seg.start)
-        self._apply_target()
+        (x0, y0, z0, w0), (dx, dy, dz, dw) = seg._from, seg._delta
+        x, y, z, w = x0 + a * dx, y0 + a * dy, z0 + a * dz, w0 + a * dw  # start + a * (end - start)
+        self._target = np.array((x, y, z, w))
+        if self._cid is not None:
+            self._change(self._cid, [x, y, z], _quat(w), maxForce=self._max_force)
         if a >= 1.0:
             self._segments.pop(0)
             if not self._segments:
@@ -356,16 +368,19 @@ def guard_forces(world: SimWorld, body_id: int, pad_index: dict[int, int]) -> np
     table/walls on the gripper, and that of the object on the links without a sensor. The last two stand for
     an arm's own effort monitoring, so a hand jammed on the object or a wall stops instead of crushing it.
     Shared by the kinematic wrist and the simulated Fetch."""
+    return np.array(_guard_force_list(world, body_id, pad_index))
+
+
+def _guard_force_list(world: SimWorld, body_id: int, pad_index: dict[int, int]) -> list[float]:
+    """:func:`guard_forces` as a list of floats (the wrist's per-step check needs no array)."""
     contacts = world.contacts(body_id)
-    out = np.zeros(5)
     fw = pad_forces_world(contacts, body_id, pad_index)
-    if fw is not None:
-        out[:3] = [math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) for f in fw]
+    out = [0.0] * 5 if fw is None else [math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) for f in fw] + [0.0, 0.0]
     statics = world.static_bodies
-    out[3] = sum(c[9] for c in contacts if c[2] in statics)
+    out[3] = float(sum(c[9] for c in contacts if c[2] in statics))
     obj = world.object
     if obj is not None:
-        out[4] = sum(c[9] for c in contacts if c[2] == obj.body_id and c[3] not in pad_index)
+        out[4] = float(sum(c[9] for c in contacts if c[2] == obj.body_id and c[3] not in pad_index))
     return out
 
 
