@@ -3,13 +3,15 @@
 ``gws-collect --out DIR`` collects the protocol of the config's ``collect`` section (about 7,800 grasp
 interactions on the defaults) into DIR as HDF5 shards, with all cores, a progress bar and a summary at
 the end. Re-running the same command continues where a killed run stopped; ``--repair`` re-collects a
-damaged shard instead of stopping at it; ``--ray ADDRESS`` runs the shards on a Ray cluster.
+damaged shard instead of stopping at it; ``--ray ADDRESS`` runs the shards on a Ray cluster (docs/cluster.md):
+the shards travel back and this process alone writes DIR, unless ``--ray-shared`` says every node sees DIR.
 ``--protocol NAME`` starts from a shipped protocol (``data/protocols/NAME.yaml``, laid over the defaults
 and under every ``--config``): ``test`` collects the stability test set (about 29 interactions of each of
 the 20 test objects).
 
 Exit codes: 0 done, 1 collection failed (a damaged shard, a worker died, another plan in DIR),
-2 bad configuration or arguments, 130 interrupted (the finished shards are kept).
+2 bad configuration or arguments (also: no Ray head at the --ray address, no Ray token), 130 interrupted
+(the finished shards are kept).
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from rich.progress import (
 import gws.data
 from gws.app.collection import collect
 from gws.app.config import ConfigError, add_config_argument, load_config, non_negative_int
+from gws.app.runner import RunnerError
 from gws.data.plan import CollectError, OutFolderError
 from gws.data.records import RecordError
 
@@ -78,11 +81,16 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--seed", type=non_negative_int, help="the dataset's seed (default: sim.seed of the config)")
     ap.add_argument("--workers", type=int, help="worker processes (default: collect.workers, 0 = one per core)")
     ap.add_argument("--ray", metavar="ADDRESS", help="run the shards on a Ray cluster ('auto' or host:port)")
+    ap.add_argument("--ray-shared", action="store_true",
+                    help="with --ray: every node sees --out at the same path (a shared file system), so the workers "
+                         "write their shards there instead of sending them back")
     ap.add_argument("--repair", action="store_true", help="move damaged shards to DIR/damaged/ and collect them again")
     ap.add_argument("--plain", action="store_true", help="no progress bar (also when stdout is not a terminal)")
     args = ap.parse_args(argv)
     if args.workers is not None and args.workers < 1:
         ap.error(f"--workers {args.workers}: expected at least 1")
+    if args.ray_shared and args.ray is None:
+        ap.error("--ray-shared: only with --ray ADDRESS")
     if args.protocol is not None:
         try:
             protocol_path(args.protocol)
@@ -128,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with progress:
             result = collect(cfg, args.out, seed, workers=args.workers, repair=args.repair, ray_address=args.ray,
-                             on_start=on_start, on_progress=on_progress)
+                             ray_shared=args.ray_shared, on_start=on_start, on_progress=on_progress)
     except KeyboardInterrupt:
         err.print("gws-collect: interrupted; the finished shards are kept: re-run the same command to continue",
                   highlight=False)
@@ -139,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     except (CollectError, RecordError) as e:
         err.print(f"gws-collect: {e}", markup=False, highlight=False)
         return 1
-    except ConfigError as e:
+    except (ConfigError, RunnerError) as e:
         err.print(f"gws-collect: {e}", markup=False, highlight=False)
         return 2
     for name in result.repaired:

@@ -11,6 +11,7 @@ A shard is collected by one worker on a fresh simulated robot seeded from the sh
 (temporary file, then rename) as one HDF5 record (:mod:`gws.data.records`). So:
 
 - the dataset depends on the seed and config only, not on the number of workers or the machine's pace;
+- on a Ray cluster the shards travel back to the driver, which alone writes the folder (docs/cluster.md);
 - killing collection loses at most the shards in flight (one per worker); re-running the same command
   finds the finished shards, checks them, and collects only the rest;
 - a shard that exists but does not read back as the plan says (damaged, or from another plan) stops the
@@ -26,11 +27,13 @@ grasp), ``during`` (fingers closed), ``after`` (lifted and held).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import multiprocessing
 import os
 import queue as queue_mod
+import tempfile
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -43,7 +46,9 @@ import numpy as np
 import yaml
 
 from gws.app.config import Config
+from gws.app.runner import Runner, WorkerLost, ray_session, run_units
 from gws.app.wiring import SimSession, pose_limits
+from gws.config.atomic import replacing
 from gws.data.plan import (
     DATASET_FORMAT,
     EVENTS,
@@ -244,22 +249,35 @@ def default_workers() -> int:
 
 
 def collect(cfg: Config, out: str | Path, seed: int, *, workers: int | None = None, repair: bool = False,
-            ray_address: str | None = None, on_start: Callable[[int, int, int | None], None] | None = None,
+            ray_address: str | None = None, ray_shared: bool = False,
+            on_start: Callable[[int, int, int | None], None] | None = None,
             on_progress: Callable[[int], None] | None = None) -> CollectResult:
     """Collects what the plan still lacks in ``out`` on ``workers`` processes (default ``collect.workers``,
     0 there: one per core; never more than the shards to collect). ``on_start(interactions to do,
     interactions in all, worker processes used)`` is called once (the workers are ``None`` on Ray);
-    ``on_progress(n)`` as each episode's ``n`` interactions finish."""
+    ``on_progress(n)`` as each episode's ``n`` interactions finish (as each shard's, on Ray).
+
+    ``ray_address``: the shards run as tasks on that Ray cluster (:mod:`gws.app.runner`) and travel back to
+    this process, which alone writes ``out``, unless ``ray_shared`` says every node sees ``out`` at the
+    same path (then the workers write their shards there). :class:`~gws.app.runner.RunnerError` when the
+    cluster cannot be reached."""
     t0 = time.perf_counter()
     out = Path(out)
+    with ray_session(ray_address) if ray_address is not None else contextlib.nullcontext():  # before any write
+        return _collect(cfg, out, seed, t0, workers, repair, ray_address, ray_shared, on_start, on_progress)
+
+
+def _collect(cfg: Config, out: Path, seed: int, t0: float, workers: int | None, repair: bool, ray_address: str | None,
+             ray_shared: bool, on_start: Callable[[int, int, int | None], None] | None,
+             on_progress: Callable[[int], None] | None) -> CollectResult:
     plan, todo, digest, repaired = pending_shards(cfg, out, seed, repair=repair)
     total = sum(s.interactions for s in plan)
     n_todo = sum(s.interactions for s in todo)
     n_workers = min(workers or cfg.collect.workers or default_workers(), len(todo))
     if on_start is not None:
         on_start(n_todo, total, None if ray_address is not None else n_workers)
-    if ray_address is not None:
-        _collect_ray(cfg, todo, out, digest, ray_address, on_progress)
+    if ray_address is not None and todo:
+        _collect_ray(cfg, todo, out, digest, ray_address, ray_shared, on_progress)
     elif todo:
         _collect_local(cfg, todo, out, digest, n_workers, on_progress)
     return CollectResult(out, len(plan), len(todo), n_todo, time.perf_counter() - t0, repaired)
@@ -299,23 +317,34 @@ def _collect_local(cfg: Config, todo: list[ShardPlan], out: Path, digest: str, w
     _drain(progress, on_progress)
 
 
-def _collect_ray(cfg: Config, todo: list[ShardPlan], out: Path, digest: str, address: str,
+def collect_shard_bytes(cfg: Config, shard: ShardPlan, digest: str) -> bytes:
+    """Collects ``shard`` into a temporary folder of the worker and returns the shard file's bytes: how a
+    shard travels back to the driver when the workers do not share its file system."""
+    with tempfile.TemporaryDirectory(prefix="gws-shard-") as tmp:
+        collect_shard(cfg, shard, tmp, digest)
+        return (Path(tmp) / shard.filename).read_bytes()
+
+
+def _collect_ray(cfg: Config, todo: list[ShardPlan], out: Path, digest: str, address: str, shared: bool,
                  on_progress: Callable[[int], None] | None) -> None:
-    """The same shards as Ray tasks on a cluster; ``out`` must be a folder every node can write."""
+    """The same shards as Ray tasks on a cluster. Each task returns its shard's bytes and the driver alone
+    writes them into ``out`` (atomically, as each arrives), unless ``shared``: then ``out`` is a folder every
+    node sees at the same path and the workers write their shards there themselves."""
+    out.mkdir(parents=True, exist_ok=True)
+
+    def arrived(i: int, data: bytes | None) -> None:
+        if data is not None:
+            with replacing(out / todo[i].filename) as tmp:
+                tmp.write_bytes(data)
+        if on_progress is not None:
+            on_progress(todo[i].interactions)
+
     try:
-        import ray
-    except ImportError:
-        raise CollectError("--ray needs the optional dependency: pip install 'gws[cluster]'") from None
-    ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
-    try:
-        task = ray.remote(collect_shard)
-        refs = {task.remote(cfg, s, str(out), digest): s for s in todo}
-        pending = list(refs)
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            for ref in done:
-                ray.get(ref)  # raises what the task raised
-                if on_progress is not None:
-                    on_progress(refs[ref].interactions)
-    finally:
-        ray.shutdown()
+        if shared:
+            run_units(collect_shard, [(cfg, s, str(out.resolve()), digest) for s in todo], Runner(ray_address=address),
+                      on_result=arrived)
+        else:
+            run_units(collect_shard_bytes, [(cfg, s, digest) for s in todo], Runner(ray_address=address),
+                      on_result=arrived)
+    except WorkerLost as e:
+        raise CollectError(f"{e}; the shards already written are kept: re-run the same command to continue") from None

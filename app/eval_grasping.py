@@ -27,11 +27,9 @@ from __future__ import annotations
 import argparse
 import io
 import math
-import multiprocessing
 import time
 from collections import Counter, defaultdict
 from collections.abc import Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -41,6 +39,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from gws.app.config import POLICY_TYPES, Config, ConfigError, load_config, non_negative_int
+from gws.app.runner import Runner, RunnerError, WorkerLost, default_jobs, run_units
 from gws.config.atomic import replacing, write_json
 
 SECTIONS = ("oracle", "touch", "vision")
@@ -349,6 +348,8 @@ def add_parser(sub: Any) -> None:
     g.add_argument("--regrasp", help="re-grasp policy checkpoint (default: the config's or the shipped)")
     g.add_argument("--seed", type=non_negative_int, default=0, help="episode seeds (default 0)")
     g.add_argument("--jobs", type=int, default=0, help="worker processes (default 0: one per core)")
+    g.add_argument("--ray", metavar="ADDRESS", help="run the units as tasks on a Ray cluster (HOST:PORT or auto; "
+                                                    "docs/cluster.md)")
     g.add_argument("--report", type=Path, metavar="FILE.json", help="the tables as JSON")
     g.add_argument("--out", type=Path, metavar="REPORT.md", help="the Markdown report")
     g.add_argument("--plain", action="store_true", help="no progress bar")
@@ -364,7 +365,6 @@ def _checkpoints(cfg: Config, args: argparse.Namespace) -> dict[str, str]:
 
 
 def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv: Sequence[str] = ()) -> int:
-    import os
 
     from gws.sim_backend.objects import ObjectSetError, check_object_set, load_object_set
 
@@ -402,36 +402,35 @@ def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv
     if wanted:
         units = [u for u in units if u.condition in wanted]
     total = sum(len(u.episodes) for u in units)
-    jobs = args.jobs or os.cpu_count() or 1
-    results: list[EpisodeResult] = []
+    jobs = args.jobs or default_jobs()
+    runner = Runner(jobs=jobs, ray_address=args.ray)
     t0 = time.monotonic()
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                TimeRemainingColumn())
     with Progress(*columns, console=console, disable=args.plain or not console.is_terminal) as progress:
         task = progress.add_task("episodes", total=total)
         files = [str(p) for p in (args.config or [])]
-        if jobs == 1:
-            for u in units:
-                results += run_unit(files, args.objects, args.seed, u, checkpoints)
-                progress.advance(task, len(u.episodes))
-        else:
-            ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-                pending = {pool.submit(run_unit, files, args.objects, args.seed, u, checkpoints): u for u in units}
-                while pending:
-                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                    for fut in done:
-                        u = pending.pop(fut)
-                        results += fut.result()
-                        progress.advance(task, len(u.episodes))
-                        if args.plain:
-                            console.print(f"{u.section}/{u.condition}: {object_set.objects[u.object_index].name} "
-                                          f"done ({total - sum(len(v.episodes) for v in pending.values())}/{total})",
-                                          highlight=False)
+
+        def finished(i: int, episodes: list[EpisodeResult]) -> None:
+            progress.advance(task, len(units[i].episodes))
+            if args.plain:
+                done = int(progress.tasks[0].completed)
+                console.print(f"{units[i].section}/{units[i].condition}: "
+                              f"{object_set.objects[units[i].object_index].name} done ({done}/{total})",
+                              highlight=False)
+
+        try:
+            per_unit = run_units(run_unit, [(files, args.objects, args.seed, u, checkpoints) for u in units], runner,
+                                 on_result=finished)
+        except RunnerError as e:
+            err.print(f"gws-eval grasping: {e}", markup=False, highlight=False, soft_wrap=True)
+            return 2 if not isinstance(e, WorkerLost) else 1
+        results = [r for unit_results in per_unit for r in unit_results]  # in the units' order, whatever the workers
     wall = time.monotonic() - t0
     report = summarize(results)
     settings = {"command": "gws-eval " + " ".join(argv) if argv else "gws-eval grasping", "objects": args.objects,
-                "seed": args.seed, "episodes": total, "wall_s": wall, "jobs": jobs,
+                "seed": args.seed, "episodes": total, "wall_s": wall,
+                "jobs": jobs if args.ray is None else f"Ray at {args.ray}",
                 "orientations": args.orientations, "touch_episodes": args.touch_episodes,
                 "vision_episodes": args.vision_episodes, "checkpoints": checkpoints,
                 "p_threshold": cfg.policy.p_threshold}

@@ -4,6 +4,11 @@
 random policy around the object's true centre: random yaw and mode, offsets within +-2.5 cm) and prints
 per-object and set-level success. ``--flips K`` re-runs K of each object's grasps from the same settled
 scene with 1 mm / 1 degree of jitter and reports how often the outcome flips (repeatability).
+``gws-sim localize`` runs touch localization alone and reports its error per episode.
+
+Both run their units (an object's grasps; an episode) on the runner (:mod:`gws.app.runner`): ``--jobs N``
+local processes, or ``--ray ADDRESS`` for a Ray cluster; each unit on a fresh simulated robot seeded from
+the seed and the unit, so the results are the same whatever the number of workers.
 """
 
 from __future__ import annotations
@@ -12,7 +17,6 @@ import argparse
 import sys
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,6 +34,7 @@ from rich.progress import (
 from rich.table import Table
 
 from gws.app.config import Config, ConfigError, add_config_argument, load_config, non_negative_int
+from gws.app.runner import Runner, RunnerError, run_units
 from gws.config.atomic import write_json
 
 JITTER_XYZ = 0.001
@@ -125,12 +130,12 @@ def _object_seed(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng([seed, index])
 
 
-def _worker(cfg_path: list[str] | None, set_name: str, index: int, n: int, flips: int, seed: int) -> ObjectResult:
-    from gws.sim_backend.objects import load_object_set
+def grasp_object(cfg: Config, spec: Any, index: int, n: int, flips: int, seed: int, gui: bool = False) -> ObjectResult:
+    """The grasps of one object (``index`` in its set) on a fresh simulated robot: one runner unit."""
+    import logging
 
-    cfg = load_config(cfg_path)
-    spec = load_object_set(set_name).objects[index]
-    bench = GraspBench(cfg, seed=seed)
+    logging.getLogger("gws").setLevel(logging.WARNING)
+    bench = GraspBench(cfg, gui=gui, seed=seed)
     try:
         return bench.run_object(spec, n, flips, _object_seed(seed, index))
     finally:
@@ -164,31 +169,13 @@ def grasps_main(args: argparse.Namespace, console: Console) -> int:
         specs = [s for s in specs if s.name in wanted]
     seed = cfg.sim.seed if args.seed is None else args.seed
     per_object = args.n + min(args.flips, args.n)
-    results: list[ObjectResult] = []
     t0 = time.perf_counter()
+    runner = _runner(args)
     with Progress(*_columns("grasps"), console=console, transient=False) as progress:
-        task = progress.add_task(f"{objects.name}", total=per_object * len(specs))
-        if args.jobs > 1 and not args.gui:
-            index = {s.name: i for i, s in enumerate(objects.objects)}
-            with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-                futures = [pool.submit(_worker, None if args.config is None else [str(p) for p in args.config],
-                                       str(objects.path), index[s.name], args.n, args.flips, seed)
-                           for s in specs]
-                for fut in as_completed(futures):
-                    results.append(fut.result())
-                    progress.advance(task, per_object)
-            order = {s.name: i for i, s in enumerate(specs)}
-            results.sort(key=lambda r: order[r.name])
-        else:
-            bench = GraspBench(cfg, gui=args.gui, seed=seed)
-            try:
-                index = {s.name: i for i, s in enumerate(objects.objects)}
-                for spec in specs:
-                    progress.update(task, description=f"{objects.name}: {spec.name}")
-                    results.append(bench.run_object(spec, args.n, args.flips, _object_seed(seed, index[spec.name]),
-                                                    tick=lambda k: progress.advance(task, k)))
-            finally:
-                bench.close()
+        task = progress.add_task(f"{objects.name} on {runner.label}", total=per_object * len(specs))
+        index = {s.name: i for i, s in enumerate(objects.objects)}
+        calls = [(cfg, s, index[s.name], args.n, args.flips, seed, args.gui) for s in specs]
+        results = run_units(grasp_object, calls, runner, on_result=lambda i, r: progress.advance(task, per_object))
     wall = time.perf_counter() - t0
     table = Table(title=f"random grasps on {objects.name} ({args.n} per object, seed {seed})")
     for col in ("object", "set", "material", "success", "flip"):
@@ -213,61 +200,78 @@ def grasps_main(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
-def localize_main(args: argparse.Namespace, console: Console) -> int:
-    """Touch localization alone (the tree's Scan stage) on objects at random poses: the error per episode."""
+def localize_episode(cfg: Config, objects: str | None, seed: int, i: int, gui: bool = False,
+                     plot: bool = False) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """Touch localization alone in episode ``i`` on a fresh simulated robot (one runner unit, so its result
+    depends on the seed and ``i`` only): the episode's row, and the arguments of its belief plot."""
+    import logging
+
     import py_trees
 
     from gws.app.wiring import SimSession, episode_rng, tree_parts
     from gws.behaviors.scan import ScanWorkspace
+
+    logging.getLogger("gws").setLevel(logging.WARNING)
+    session = SimSession(cfg, gui=gui, seed=seed, objects=objects)
+    session.start()
+    try:
+        rng = episode_rng(seed, i)
+        py_trees.blackboard.Blackboard.clear()
+        truth = session.begin_episode(i, rng)
+        parts = tree_parts(cfg)
+        scan = ScanWorkspace(parts.scan, parts.make_filter, parts.box_center, parts.box_size,
+                             parts.floor_z, parts.probe)
+        scan.setup(robot=session.robot, rng=rng)
+        t0 = session.robot.clock.now()
+        while True:
+            scan.tick_once()
+            if scan.status is not py_trees.common.Status.RUNNING:
+                break
+            session.robot.clock.sleep(1.0 / cfg.run.tick_hz)
+        if scan.status is not py_trees.common.Status.SUCCESS:
+            raise RuntimeError(f"episode {i}: the scan failed: {scan.feedback_message}")
+        ex, ey = scan.bb.estimate
+        now = session.world.object_pose()[0]
+        err = float(np.hypot(ex - now[0], ey - now[1]))  # where the object is when the grasp comes
+        mx, my = scan.pf.mode_estimate()
+        err_mode = float(np.hypot(mx - now[0], my - now[1]))
+        moved = float(np.hypot(now[0] - truth.xy[0], now[1] - truth.xy[1]))
+        hits = sum(p["contact"] is not None for p in scan.bb.probes)
+        row = {"episode": i, "object": truth.name, "group": truth.group, "error_m": err,
+               "error_xy_m": [float(ex - now[0]), float(ey - now[1])], "mode_error_m": err_mode,
+               "pushed_m": moved, "spread_m": float(scan.bb.spread), "scans": len(scan.bb.probes),
+               "contacts": hits, "skipped": scan.skipped, "sim_time_s": session.robot.clock.now() - t0}
+        figure = None
+        if plot:
+            figure = {"probes": list(scan.bb.probes), "beliefs": list(scan.bb.beliefs),
+                      "box_center": parts.box_center, "box_size": parts.box_size,
+                      "true_xy": (float(now[0]), float(now[1])),
+                      "title": f"episode {i}: {truth.name}, error {100 * err:.1f} cm", "start_xy": truth.xy}
+        return row, figure
+    finally:
+        session.close()
+
+
+def localize_main(args: argparse.Namespace, console: Console) -> int:
+    """Touch localization alone (the tree's Scan stage) on objects at random poses: the error per episode,
+    each episode on a fresh simulated robot (the same result for the same seed whatever the workers)."""
     from gws.sim_backend.objects import check_object_set, load_object_set
 
     cfg = load_config(args.config)
     check_object_set(load_object_set(args.objects or cfg.sim.objects))  # all of it, before an episode
     seed = cfg.sim.seed if args.seed is None else args.seed
-    session = SimSession(cfg, gui=args.gui, seed=seed, objects=args.objects)
-    session.start()
-    rows = []
-    try:
-        with Progress(*_columns("episodes"), console=console) as progress:
-            task = progress.add_task("localize", total=args.episodes)
-            for i in range(args.start, args.start + args.episodes):
-                rng = episode_rng(seed, i)
-                py_trees.blackboard.Blackboard.clear()
-                truth = session.begin_episode(i, rng)
-                parts = tree_parts(cfg)
-                scan = ScanWorkspace(parts.scan, parts.make_filter, parts.box_center, parts.box_size,
-                                     parts.floor_z, parts.probe)
-                scan.setup(robot=session.robot, rng=rng)
-                t0 = session.robot.clock.now()
-                while True:
-                    scan.tick_once()
-                    if scan.status is not py_trees.common.Status.RUNNING:
-                        break
-                    session.robot.clock.sleep(1.0 / cfg.run.tick_hz)
-                if scan.status is not py_trees.common.Status.SUCCESS:
-                    raise RuntimeError(f"episode {i}: the scan failed: {scan.feedback_message}")
-                ex, ey = scan.bb.estimate
-                now = session.world.object_pose()[0]
-                err = float(np.hypot(ex - now[0], ey - now[1]))  # where the object is when the grasp comes
-                mx, my = scan.pf.mode_estimate()
-                err_mode = float(np.hypot(mx - now[0], my - now[1]))
-                moved = float(np.hypot(now[0] - truth.xy[0], now[1] - truth.xy[1]))
-                hits = sum(p["contact"] is not None for p in scan.bb.probes)
-                rows.append({"episode": i, "object": truth.name, "group": truth.group, "error_m": err,
-                             "error_xy_m": [float(ex - now[0]), float(ey - now[1])], "mode_error_m": err_mode,
-                             "pushed_m": moved, "spread_m": float(scan.bb.spread), "scans": len(scan.bb.probes),
-                             "contacts": hits,
-                             "skipped": scan.skipped, "sim_time_s": session.robot.clock.now() - t0})
-                if args.plots:
-                    from gws.app.plots import plot_beliefs
+    runner = _runner(args)
+    calls = [(cfg, args.objects, seed, i, args.gui, args.plots is not None)
+             for i in range(args.start, args.start + args.episodes)]
+    with Progress(*_columns("episodes"), console=console) as progress:
+        task = progress.add_task(f"localize on {runner.label}", total=args.episodes)
+        done = run_units(localize_episode, calls, runner, on_result=lambda i, r: progress.advance(task))
+    rows = [row for row, _ in done]
+    if args.plots:
+        from gws.app.plots import plot_beliefs
 
-                    plot_beliefs(args.plots / f"localize_{i:04d}.png", scan.bb.probes, scan.bb.beliefs,
-                                 parts.box_center, parts.box_size, (float(now[0]), float(now[1])),
-                                 title=f"episode {i}: {truth.name}, error {100 * err:.1f} cm",
-                                 start_xy=truth.xy)
-                progress.advance(task)
-    finally:
-        session.close()
+        for row, plot in done:
+            plot_beliefs(args.plots / f"localize_{row['episode']:04d}.png", **plot)
     table = Table(title=f"touch localization ({cfg.scan.pattern}, {cfg.scan.n_scans} scans, seed {seed})")
     for col in ("#", "object", "error", "spread", "pushed", "contacts", "skipped"):
         table.add_column(col)
@@ -290,6 +294,19 @@ def localize_main(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
+def _runner(args: argparse.Namespace) -> Runner:
+    """``--jobs`` local processes, or the Ray cluster of ``--ray``; ``--gui`` runs in this process."""
+    if args.gui:
+        return Runner(jobs=1)
+    return Runner(jobs=args.jobs, ray_address=args.ray)
+
+
+def _add_runner_arguments(ap: argparse.ArgumentParser, unit: str) -> None:
+    ap.add_argument("--jobs", type=int, default=1, help=f"worker processes, one {unit} each (default 1)")
+    ap.add_argument("--ray", metavar="ADDRESS", help=f"run the {unit}s as tasks on a Ray cluster (HOST:PORT or auto; "
+                                                     "docs/cluster.md)")
+
+
 def _columns(unit: str) -> list:
     return [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn(unit),
             TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn()]
@@ -305,8 +322,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="re-run this many of each object's grasps with 1 mm / 1 deg jitter (flip rate)")
     g.add_argument("--only", help="comma-separated object names of the set to run")
     g.add_argument("--seed", type=non_negative_int, help="seed (default: sim.seed of the config)")
-    g.add_argument("--jobs", type=int, default=1, help="worker processes, one object each (default 1)")
-    g.add_argument("--gui", action="store_true", help="watch in the pybullet GUI (forces --jobs 1)")
+    _add_runner_arguments(g, "object")
+    g.add_argument("--gui", action="store_true", help="watch in the pybullet GUI (forces --jobs 1, no --ray)")
     add_config_argument(g)
     g.add_argument("--report", type=Path, help="write the figures as JSON to this file")
     loc = sub.add_parser("localize", help="touch localization alone: error of the estimate per episode")
@@ -317,20 +334,21 @@ def main(argv: list[str] | None = None) -> int:
                           "at the same pose in any run")
     loc.add_argument("--plots", type=Path, help="write the belief after each scan per episode (PNG) here")
     loc.add_argument("--seed", type=non_negative_int, help="seed (default: sim.seed of the config)")
-    loc.add_argument("--gui", action="store_true", help="watch in the pybullet GUI")
+    _add_runner_arguments(loc, "episode")
+    loc.add_argument("--gui", action="store_true", help="watch in the pybullet GUI (forces --jobs 1, no --ray)")
     add_config_argument(loc)
     loc.add_argument("--report", type=Path, help="write the figures as JSON to this file")
     args = ap.parse_args(argv)
     console = Console()
     try:
         if args.command == "localize":
-            if args.episodes < 1:
-                ap.error("--episodes must be >= 1")
+            if args.episodes < 1 or args.jobs < 1:
+                ap.error("--episodes and --jobs must be >= 1")
             return localize_main(args, console)
         if args.n < 1 or args.flips < 0 or args.jobs < 1:
             ap.error("-n and --jobs must be >= 1 and --flips >= 0")
         return grasps_main(args, console)
-    except (ConfigError, ValueError) as e:
+    except (ConfigError, RunnerError, ValueError) as e:
         Console(stderr=True, soft_wrap=True).print(f"gws-sim: {e}", markup=False, highlight=False)
         return 2
 
