@@ -27,7 +27,7 @@ from gws.description.hand import (
 from gws.hal.builders import SECTIONS, BuildContext, WallClock, assemble_robot, is_simulated
 from gws.hal.robot import Robot
 from gws.hal.types import GraspPose, GripperMode
-from gws.planners.particle_filter import DiskModel, MeasurementModel, ParticleFilter, Sensor
+from gws.planners.particle_filter import DiskModel, EllipseModel, MeasurementModel, ParticleFilter, Sensor
 from gws.planners.planned_arm import PlannedArm
 from gws.skills.decisions import InitialGraspPolicy, truth_guarded
 from gws.skills.lift_check import LiftCheck
@@ -76,10 +76,14 @@ def filter_factory(cfg: Config):  # noqa: ANN201
 
     def make(rng: np.random.Generator) -> ParticleFilter:
         model: MeasurementModel | DiskModel
+        geometric = dict(sensors=scan_sensors(), radius_range=(loc.radius_min, loc.radius_max),
+                         radius_sigma=loc.radius_sigma, contact_sigma=loc.contact_sigma,
+                         miss_weight=loc.miss_weight, stray_weight=loc.stray_weight)
         if loc.model == "disk":
-            model = DiskModel(sensors=scan_sensors(), radius_range=(loc.radius_min, loc.radius_max),
-                              radius_sigma=loc.radius_sigma, contact_sigma=loc.contact_sigma,
-                              miss_weight=loc.miss_weight, stray_weight=loc.stray_weight)
+            model = DiskModel(**geometric)
+        elif loc.model == "ellipse":
+            model = EllipseModel(**geometric, aspect_range=(loc.aspect_min, 1.0), aspect_sigma=loc.aspect_sigma,
+                                 yaw_sigma=loc.yaw_sigma)
         else:
             model = MeasurementModel(free_radius=loc.free_radius, contact_radius=loc.contact_radius,
                                      free_weight=loc.free_weight, contact_weight=loc.contact_weight,

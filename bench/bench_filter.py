@@ -6,7 +6,9 @@ Times, as the median over many repeats with ``time.perf_counter``:
   particles, against the targets of docs/benchmarks.md#particle-filter (< 1 ms at 5k, < 5 ms at 50k);
 * our systematic resampling alone next to ``filterpy.monte_carlo.systematic_resample`` on the same
   weights (filterpy is a dev dependency; its loop runs in Python);
-* the info-gain choice of the next scan line.
+* the info-gain choice of the next scan line;
+* one update with the disk and the ellipse measurement models (the hand's three sensors) at 5,000
+  particles, against the ellipse model's target (issue 16: < 2 ms), side by side.
 """
 
 from __future__ import annotations
@@ -17,7 +19,14 @@ import itertools
 import numpy as np
 from _timing import median_ms
 
-from gws.planners.particle_filter import ParticleFilter, ScanResult, systematic_resample
+from gws.planners.particle_filter import (
+    DiskModel,
+    EllipseModel,
+    ParticleFilter,
+    ScanResult,
+    Sensor,
+    systematic_resample,
+)
 from gws.planners.scan import ScanPlanner, ScanSettings
 
 CENTER = (0.70, 0.0)
@@ -98,6 +107,30 @@ def info_gain_row(n: int, reps: int) -> tuple[str, str, str, str, str, str]:
             f"{t:.3f}", "", "", "", "")
 
 
+HAND = (Sensor(0.0, 0.0, 0.008), Sensor(0.116, -0.033, 0.01), Sensor(0.116, 0.033, 0.01))
+"""The probe tip and the two trailing pads, as app/wiring.py gives them to the disk model."""
+SHAPE_TARGET_MS = 2.0
+
+
+def model_rows(n: int, reps: int) -> list[tuple[str, str, str, str, str, str]]:
+    """One update with each geometric model (three sensors), and the ellipse's cost over the disk's."""
+    times = {}
+    for name, model in (("disk", DiskModel(sensors=HAND)), ("ellipse", EllipseModel(sensors=HAND))):
+        pf = ParticleFilter(CENTER, SIZE, n, model=model, rng=0)
+        scans = itertools.cycle(SCANS)
+
+        def update(pf: ParticleFilter = pf, scans: itertools.cycle = scans) -> None:
+            pf.update(next(scans))
+            if pf.n_scans >= 8:
+                pf.reset()
+
+        times[name] = median_ms(update, reps)
+    d, e = times["disk"], times["ellipse"]
+    return [(f"update, disk model (3 sensors) n={n:,}", f"{d:.3f}", "", "", "", ""),
+            (f"update, ellipse model (3 sensors) n={n:,}, x{e / d:.2f} the disk's", f"{e:.3f}", "", "",
+             f"< {SHAPE_TARGET_MS:g}", "PASS" if e < SHAPE_TARGET_MS else "FAIL")]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--repeats", type=int, default=200, help="timed repeats at 5k (50k: a quarter)")
@@ -107,6 +140,7 @@ def main() -> None:
         rows += filter_rows(n, args.repeats if n <= 5_000 else max(20, args.repeats // 4))
     for n in (5_000, 50_000):
         rows.append(info_gain_row(n, max(20, args.repeats // 4)))
+    rows += model_rows(5_000, args.repeats)
     header = ("step", "ours ms", "filterpy ms", "filterpy/ours", "target ms", "")
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(6)]
     fmt = "  ".join(f"{{:{'<' if i == 0 else '>'}{w}}}" for i, w in enumerate(widths))

@@ -29,6 +29,7 @@ Depends on numpy only.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -357,6 +358,106 @@ def disks_touching(scan: ScanResult, model: DiskModel, n: int,
     return np.stack([cx, cy], axis=1).astype(np.float32), r
 
 
+@dataclass(frozen=True)
+class EllipseModel(DiskModel):
+    """Beyond the disk: each particle is an object *ellipse* (issue 16): centre (x, y), semi-major axis a
+    (drawn over ``radius_range``, jittered by ``radius_sigma`` as the disk's radius), aspect k = b / a over
+    ``aspect_range`` (jittered by ``aspect_sigma``) and yaw (any, jittered by ``yaw_sigma``). A sensor of
+    radius rho touches the ellipse grown to semi-axes (a + rho, b + rho) (the exact grown shape is a
+    rounded one; the grown ellipse is within rho (1 - 1/sqrt 2) of it). With k = 1 it is the disk model,
+    number for number; a bar touched from two sides and along its length is found with its yaw and extent.
+    The weights are the disk model's (``contact_sigma``, ``miss_weight``, ``stray_weight``, ``lead``)."""
+
+    aspect_range: tuple[float, float] = (0.2, 1.0)
+    aspect_sigma: float = 0.03
+    yaw_sigma: float = 0.05
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        lo, hi = self.aspect_range
+        if not 0 < lo <= hi <= 1:
+            raise ValueError(f"aspect_range must be 0 < lo <= hi <= 1, got {self.aspect_range!r}")
+        if self.aspect_sigma < 0 or self.yaw_sigma < 0:
+            raise ValueError("aspect_sigma and yaw_sigma must be >= 0")
+
+
+def _ellipse_entry(centre: FloatArray, d: FloatArray, a: FloatArray, b: FloatArray, phi: FloatArray,
+                   ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Where a sensor moving along its line meets ellipses: the line passes at lateral offset ``-d`` from
+    each centre, which it passes at progress ``centre``; semi-axes (a, b) with the major axis at ``phi`` to
+    the line. Returns (meets, entry progress, exit progress); entry/exit are meaningless where not meets."""
+    c, sn = np.cos(phi), np.sin(phi)
+    ia2, ib2 = np.float32(1.0) / (a * a), np.float32(1.0) / (b * b)
+    alpha = c * c * ia2 + sn * sn * ib2
+    beta = d * c * sn * (ib2 - ia2)
+    gamma = d * d * (sn * sn * ia2 + c * c * ib2) - np.float32(1.0)
+    disc = beta * beta - alpha * gamma
+    root = np.sqrt(np.maximum(disc, np.float32(0.0)))
+    return disc > 0, centre + (-beta - root) / alpha, centre + (-beta + root) / alpha
+
+
+def ellipse_likelihood(particles: FloatArray, a: FloatArray, k: FloatArray, yaw: FloatArray, scan: ScanResult,
+                       model: EllipseModel) -> FloatArray:
+    """Per-particle weight factors (n,) float32 of the :class:`EllipseModel` for ``scan`` (the disk model's
+    rules, with each sensor's touch where its line enters the grown ellipse)."""
+    if not 0 <= scan.finger < len(model.sensors):
+        raise ValueError(f"scan.finger {scan.finger} is not a sensor of the model ({len(model.sensors)} sensors)")
+    ax, ay = scan.start
+    ux, uy = scan.direction
+    along, left = _line_frame(particles, scan)
+    if scan.contact is None:
+        t_stop = _line_length(scan)
+    else:
+        f = model.sensors[scan.finger]
+        t_stop = (scan.contact[0] - ax) * ux + (scan.contact[1] - ay) * uy + f.back
+    phi = (yaw - np.float32(math.atan2(uy, ux))).astype(np.float32)
+    b = a * k
+    factor = np.ones(particles.shape[0], np.float32)
+    miss, lead = np.float32(model.miss_weight), np.float32(model.lead)
+    for g, sensor in enumerate(model.sensors):
+        rho = np.float32(sensor.radius)
+        meets, t_in, t_out = _ellipse_entry(along + np.float32(sensor.back), left - np.float32(sensor.side),
+                                            a + rho, b + rho, phi)
+        touches = meets & (t_out > 0)
+        t_touch = np.maximum(t_in, np.float32(0.0))
+        if scan.contact is not None and g == scan.finger:
+            z = (t_touch - np.float32(t_stop)) / np.float32(model.contact_sigma)
+            match = np.where(touches, np.exp(np.float32(-0.5) * z * z), np.float32(0.0))
+            factor *= np.maximum(match, np.float32(model.stray_weight))
+        else:
+            factor[touches & (t_touch < np.float32(t_stop) - lead)] *= miss
+    return factor
+
+
+def ellipse_half_extents(a: FloatArray, b: FloatArray, yaw: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The half-widths along x and y of ellipses with semi-axes (a, b) at ``yaw``."""
+    c, sn = np.cos(yaw), np.sin(yaw)
+    return np.sqrt((a * c) ** 2 + (b * sn) ** 2), np.sqrt((a * sn) ** 2 + (b * c) ** 2)
+
+
+def ellipses_touching(scan: ScanResult, model: EllipseModel, n: int, rng: np.random.Generator,
+                      ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """``n`` object ellipses (centres (n, 2), a, k, yaw) that the scan's contact sensor touches exactly where
+    it stopped: a shape drawn from the model's ranges, the touch anywhere across its leading edge."""
+    assert scan.contact is not None
+    f = model.sensors[scan.finger]
+    lo, hi = model.radius_range
+    klo, khi = model.aspect_range
+    a = (lo + rng.random(n) * (hi - lo)).astype(np.float32)
+    k = (klo + rng.random(n) * (khi - klo)).astype(np.float32)
+    yaw = (rng.random(n) * np.pi - np.pi / 2).astype(np.float32)
+    ux, uy = scan.direction
+    phi = (yaw - np.float32(math.atan2(uy, ux))).astype(np.float32)
+    big, small = a + np.float32(f.radius), a * k + np.float32(f.radius)
+    width = np.sqrt((big * np.sin(phi)) ** 2 + (small * np.cos(phi)) ** 2)  # half-width across the line
+    d = ((rng.random(n) * 2.0 - 1.0) * width * 0.999).astype(np.float32)
+    _, t_in, _ = _ellipse_entry(np.zeros(n, np.float32), d, big, small, phi)
+    ahead = -t_in  # the centre lies this far past the contact along the line, d to its side
+    cx = scan.contact[0] + ahead * ux - d * uy
+    cy = scan.contact[1] + ahead * uy + d * ux
+    return np.stack([cx, cy], axis=1).astype(np.float32), a, k, yaw
+
+
 class ParticleFilter:
     """Belief over the object's (x, y) in a rectangular workspace, updated one line scan at a time.
 
@@ -376,7 +477,7 @@ class ParticleFilter:
         motion_sigma: float = 0.005,
         touched_sigma: float | None = None,
         push_distance: float = 0.0,
-        model: MeasurementModel | DiskModel | None = None,
+        model: MeasurementModel | DiskModel | EllipseModel | None = None,
         rng: np.random.Generator | int | None = None,
     ) -> None:
         center = _point(box_center, "box_center")
@@ -402,7 +503,9 @@ class ParticleFilter:
         self._hi: FloatArray = (np.asarray(center, dtype=np.float32) + half).astype(np.float32)
         self._xy: FloatArray = np.empty((2, self.n_particles), dtype=np.float32)  # (2, n): contiguous axes
         self._weights: FloatArray = np.empty(self.n_particles, dtype=np.float32)
-        self._r: FloatArray | None = None  # object radius per particle (DiskModel only)
+        self._r: FloatArray | None = None  # object radius per particle (DiskModel; EllipseModel: semi-major a)
+        self._k: FloatArray | None = None  # EllipseModel only: aspect b / a and yaw per particle
+        self._yaw: FloatArray | None = None
         self.n_scans = 0
         self.injected = 0
         """Scans after which particles were drawn anew from the contact (DiskModel.inject)."""
@@ -430,6 +533,26 @@ class ParticleFilter:
     def radii(self) -> FloatArray | None:
         """The object radius per particle (n,) float32 with the :class:`DiskModel`, else None."""
         return self._r
+
+    @property
+    def shapes(self) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+        """With the :class:`EllipseModel`: per particle (a, b, yaw) float32; else None."""
+        if self._k is None or self._yaw is None or self._r is None:
+            return None
+        return self._r, self._r * self._k, self._yaw
+
+    def shape_estimate(self) -> tuple[float, float, float] | None:
+        """With the :class:`EllipseModel`: the object's (a, b, yaw) from the particles, the weighted means of
+        a and b and the circular mean of the yaw (an ellipse is the same turned by pi), or None."""
+        shapes = self.shapes
+        if shapes is None:
+            return None
+        a, b, yaw = (v.astype(np.float64) for v in shapes)
+        w = self._weights.astype(np.float64)
+        w = w / w.sum()
+        elong = a - b  # a round particle says nothing of the yaw
+        zc, zs = float(np.dot(w * elong, np.cos(2 * yaw))), float(np.dot(w * elong, np.sin(2 * yaw)))
+        return float(np.dot(w, a)), float(np.dot(w, b)), 0.5 * math.atan2(zs, zc)
 
     @property
     def weights(self) -> FloatArray:
@@ -526,6 +649,13 @@ class ParticleFilter:
                        * np.float32(hi - lo)).astype(np.float32)
         else:
             self._r = None
+        if isinstance(self.model, EllipseModel):
+            klo, khi = self.model.aspect_range
+            n = self.n_particles
+            self._k = (np.float32(klo) + self.rng.random(n, dtype=np.float32) * np.float32(khi - klo))
+            self._yaw = (self.rng.random(n, dtype=np.float32) * np.float32(np.pi) - np.float32(np.pi / 2))
+        else:
+            self._k = self._yaw = None
 
     def set_belief(self, particles: npt.ArrayLike, weights: npt.ArrayLike | None = None) -> None:
         """Replace the belief, e.g. with a prior from vision: particles (n, 2) inside the box (clipped),
@@ -555,6 +685,14 @@ class ParticleFilter:
                 self.n_particles, dtype=np.float32)
             lo, hi = self.model.radius_range
             self._r = reflect_into_box(r[:, None], np.array([lo], np.float32), np.array([hi], np.float32))[:, 0]
+        if isinstance(self.model, EllipseModel):
+            assert self._k is not None and self._yaw is not None
+            m = self.model
+            k = self._k + np.float32(m.aspect_sigma) * self.rng.standard_normal(self.n_particles, dtype=np.float32)
+            klo, khi = m.aspect_range
+            self._k = reflect_into_box(k[:, None], np.array([klo], np.float32), np.array([khi], np.float32))[:, 0]
+            self._yaw = self._yaw + np.float32(m.yaw_sigma) * self.rng.standard_normal(self.n_particles,
+                                                                                        dtype=np.float32)
         if sigma == 0.0:
             return
         noise = self.rng.standard_normal((2, self.n_particles), dtype=np.float32)
@@ -577,12 +715,20 @@ class ParticleFilter:
 
     def likelihood(self, scan: ScanResult) -> FloatArray:
         """Weight factors (n,) of the measurement model for ``scan`` at the current particles."""
-        if isinstance(self.model, DiskModel):
+        if isinstance(self.model, EllipseModel):
+            assert self._r is not None and self._k is not None and self._yaw is not None
+            factor = ellipse_likelihood(self.particles, self._r, self._k, self._yaw, scan, self.model)
+            hx, hy = ellipse_half_extents(self._r, self._r * self._k, self._yaw)
+            half = np.stack([hx, hy])
+        elif isinstance(self.model, DiskModel):
             assert self._r is not None
             factor = disk_likelihood(self.particles, self._r, scan, self.model)
-            # the object stands inside the box: a disk through a wall (by more than 5 mm) is unlikely
-            r, tol = self._r, np.float32(0.005)
-            out = ((self._xy - r < self._lo[:, None] - tol) | (self._xy + r > self._hi[:, None] + tol)).any(axis=0)
+            half = self._r
+        if isinstance(self.model, DiskModel):
+            # the object stands inside the box: a shape through a wall (by more than 5 mm) is unlikely
+            tol = np.float32(0.005)
+            lo, hi = self._lo[:, None] - tol, self._hi[:, None] + tol
+            out = ((self._xy - half < lo) | (self._xy + half > hi)).any(axis=0)
             factor[out] *= np.float32(self.model.miss_weight)
             return factor
         return measurement_likelihood(self.particles, scan, self.model)
@@ -628,11 +774,20 @@ class ParticleFilter:
         """Sensor resetting: a fraction ``model.inject`` of the mass goes to disks drawn from the contact
         alone; the resampling that follows brings the set back to ``n_particles``."""
         k = max(1, int(round(model.inject * self.n_particles)))
-        xy, r = disks_touching(scan, model, 4 * k, self.rng)
-        np.clip(xy, self._lo, self._hi, out=xy)
-        # of those, k drawn by how well they explain the whole scan (no other sensor touching them first)
-        pick = systematic_resample(disk_likelihood(xy, r, scan, model), self.rng, k)
-        xy, r = xy[pick], r[pick]
+        if isinstance(model, EllipseModel):
+            xy, r, kk, yaw = ellipses_touching(scan, model, 4 * k, self.rng)
+            np.clip(xy, self._lo, self._hi, out=xy)
+            pick = systematic_resample(ellipse_likelihood(xy, r, kk, yaw, scan, model), self.rng, k)
+            assert self._k is not None and self._yaw is not None
+            self._k = np.concatenate([self._k, kk[pick]])
+            self._yaw = np.concatenate([self._yaw, yaw[pick]])
+            xy, r = xy[pick], r[pick]
+        else:
+            xy, r = disks_touching(scan, model, 4 * k, self.rng)
+            np.clip(xy, self._lo, self._hi, out=xy)
+            # of those, k drawn by how well they explain the whole scan (no other sensor touching them first)
+            pick = systematic_resample(disk_likelihood(xy, r, scan, model), self.rng, k)
+            xy, r = xy[pick], r[pick]
         assert self._r is not None
         w = np.concatenate([self._weights * np.float32(1.0 - model.inject),
                             np.full(k, model.inject / k, np.float32)])
@@ -645,4 +800,6 @@ class ParticleFilter:
         self._xy = np.ascontiguousarray(np.take(self._xy, idx, axis=1))
         if self._r is not None:
             self._r = self._r[idx]
+        if self._k is not None and self._yaw is not None:
+            self._k, self._yaw = self._k[idx], self._yaw[idx]
         self._weights = np.full(n, 1.0 / n, dtype=np.float32)
