@@ -237,7 +237,9 @@ def localize_episode(cfg: Config, objects: str | None, seed: int, i: int, gui: b
         err_mode = float(np.hypot(mx - now[0], my - now[1]))
         moved = float(np.hypot(now[0] - truth.xy[0], now[1] - truth.xy[1]))
         hits = sum(p["contact"] is not None for p in scan.bb.probes)
+        spec = session.object_set.objects[i % len(session.object_set.objects)]
         row = {"episode": i, "object": truth.name, "group": truth.group, "error_m": err,
+               "shape_class": shape_class(session.world, spec),
                "error_xy_m": [float(ex - now[0]), float(ey - now[1])], "mode_error_m": err_mode,
                "pushed_m": moved, "spread_m": float(scan.bb.spread), "scans": len(scan.bb.probes),
                "contacts": hits, "skipped": scan.skipped, "sim_time_s": session.robot.clock.now() - t0}
@@ -250,6 +252,36 @@ def localize_episode(cfg: Config, objects: str | None, seed: int, i: int, gui: b
         return row, figure
     finally:
         session.close()
+
+
+LIGHT_KG, ELONGATED = 0.1, 2.0
+"""Shape classes for the localization figures: lighter than 0.1 kg is ``light`` (it slides or topples
+under the probe); else a footprint at least twice as long as wide is ``elongated``; else ``round``."""
+SHAPE_CLASSES = ("round", "elongated", "light")
+
+
+def shape_class(world: Any, spec: Any) -> str:
+    """The object's class (:data:`LIGHT_KG`) from its mass and its footprint at yaw 0 (the object is placed
+    anew at the box centre to measure it: call it after the episode)."""
+    cx, cy = world.workspace.center
+    placed = world.place_object(spec, cx, cy, 0.0)
+    lo, hi = world.client.getAABB(placed.body_id)
+    mass = float(world.client.getDynamicsInfo(placed.body_id, -1)[0])
+    lx, ly = hi[0] - lo[0], hi[1] - lo[1]
+    if mass < LIGHT_KG:
+        return "light"
+    return "elongated" if max(lx, ly) >= ELONGATED * max(min(lx, ly), 1e-6) else "round"
+
+
+def class_figures(rows: list[dict[str, Any]], key: str = "error_m") -> dict[str, dict[str, float]]:
+    """Per shape class present: episodes, and the mean, median and 90th percentile of ``key``."""
+    out = {}
+    for c in SHAPE_CLASSES:
+        v = np.array([r[key] for r in rows if r.get("shape_class") == c])
+        if len(v):
+            out[c] = {"episodes": int(len(v)), "mean_m": float(v.mean()), "median_m": float(np.median(v)),
+                      "p90_m": float(np.percentile(v, 90))}
+    return out
 
 
 def localize_main(args: argparse.Namespace, console: Console) -> int:
@@ -282,13 +314,17 @@ def localize_main(args: argparse.Namespace, console: Console) -> int:
     errs = np.array([r["error_m"] for r in rows])
     console.print(f"mean error {100 * errs.mean():.2f} cm, median {100 * np.median(errs):.2f} cm, "
                   f"90th percentile {100 * np.percentile(errs, 90):.2f} cm over {len(rows)} episodes")
+    by_class = class_figures(rows)
+    for c, v in by_class.items():
+        console.print(f"  {c}: mean {100 * v['mean_m']:.2f} cm, median {100 * v['median_m']:.2f} cm, "
+                      f"90th percentile {100 * v['p90_m']:.2f} cm over {v['episodes']} episodes")
     modes = np.array([r["mode_error_m"] for r in rows])
     console.print(f"main-mode estimate instead of the mean: mean error {100 * modes.mean():.2f} cm, "
                   f"median {100 * np.median(modes):.2f} cm, "
                   f"90th percentile {100 * np.percentile(modes, 90):.2f} cm")
     if args.report:
         summary = {"mean_error_m": float(errs.mean()), "median_error_m": float(np.median(errs)),
-                   "p90_error_m": float(np.percentile(errs, 90))}
+                   "p90_error_m": float(np.percentile(errs, 90)), "by_class": by_class}
         write_json(args.report, {"config": cfg.source, "seed": seed, "pattern": cfg.scan.pattern,
                                  "n_scans": cfg.scan.n_scans, "summary": summary, "episodes": rows})
     return 0
