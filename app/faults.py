@@ -147,10 +147,10 @@ class Drill:
         path, extras = self.fault.path, robot.extras
         if "world" not in extras:
             raise DrillError("--inject needs --sim: a fault drill runs on the simulated robot")
-        needs = {"emulated": ("robotiq_emulation" if self.kind.startswith(("gripper", "modbus")) else "daq_bridge")}
-        key = needs.get(path)
-        if key is not None and key not in extras:
-            section = "gripper: {type: sim_robotiq}" if key == "robotiq_emulation" else "sensors: {type: sim_optoforce}"
+        gripper = self.kind.startswith(("gripper", "modbus"))
+        key, section = (("robotiq_emulation", "gripper: {type: sim_robotiq}") if gripper
+                        else ("daq_bridge", "sensors: {type: sim_optoforce}"))
+        if path == "emulated" and key not in extras:
             raise DrillError(f"--inject {self.kind}: this fault goes through the real driver; it needs {section} "
                              "(--config config.emulated.yaml)")
         if path == "planning" and not hasattr(robot.arm, "planner"):

@@ -29,6 +29,7 @@ import hashlib
 import shlex
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -159,6 +160,33 @@ def _line(r: Any, epochs: int, eta_s: float | None) -> str:
             f"held-out {held} ({r.seconds:.1f} s{eta})")
 
 
+class EpochReporter:
+    """A training's live progress (a bar per batch) and, per epoch, its line and (every ``PLOT_EVERY_S``, and
+    at the last epoch) its curve: the features' and the decision nets' trainings alike. ``plot(meta)`` draws
+    the curve; ``line(result, epochs, eta_s)`` is the epoch's text."""
+
+    def __init__(self, console: Console, label: str, live: bool, epochs: int, done: int, n_batches: int,
+                 plot: Callable[[dict[str, Any]], None], line: Callable[[Any, int, float], str]) -> None:
+        self.epochs, self.plot, self.line = epochs, plot, line
+        self.progress = Progress(TextColumn(f"[bold]{label}[/] epoch {{task.fields[epoch]}}"), BarColumn(),
+                                 TextColumn("loss {task.fields[loss]}"), TimeElapsedColumn(), TextColumn("ETA"),
+                                 TimeRemainingColumn(), console=console, disable=not live)
+        self.task: TaskID = self.progress.add_task("train", total=max(epochs - done, 0) * n_batches,
+                                                   epoch=f"{done + 1}/{epochs}", loss="-")
+        self.started, self.seen, self.plotted = time.perf_counter(), 0, -PLOT_EVERY_S
+
+    def on_batch(self, epoch: int, batch: int, n: int, loss: float) -> None:
+        self.progress.update(self.task, advance=1, epoch=f"{epoch}/{self.epochs}", loss=f"{loss:.4f}")
+
+    def on_epoch(self, result: Any, meta: dict[str, Any]) -> None:
+        self.seen += 1
+        eta = (time.perf_counter() - self.started) / self.seen * (self.epochs - result.epoch)
+        if result.epoch == self.epochs or time.perf_counter() - self.plotted >= PLOT_EVERY_S:
+            self.plot(meta)
+            self.plotted = time.perf_counter()
+        self.progress.console.print(self.line(result, self.epochs, eta), highlight=False)
+
+
 def train_features(args: argparse.Namespace, console: Console) -> int:
     from gws.models.checkpoint import CheckpointError
     from gws.models.training import TrainingData, resume_state, train_autoencoder
@@ -188,34 +216,16 @@ def train_features(args: argparse.Namespace, console: Console) -> int:
                   f"({features.window.describe()}, {data.rate_hz:g} Hz), {len(split.train)} train / "
                   f"{len(split.test)} held out by episode; loaded in {time.perf_counter() - t0:.1f} s; "
                   + (f"continuing {args.out} after epoch {done}" if done else f"into {args.out}"), highlight=False)
-    live = console.is_terminal and not args.plain
-    n_batches = -(-len(split.train) // int(features.batch))
-    todo = max(int(features.epochs) - done, 0) * n_batches
-    progress = Progress(TextColumn("[bold]training[/] epoch {task.fields[epoch]}"), BarColumn(),
-                        TextColumn("loss {task.fields[loss]}"), TimeElapsedColumn(), TextColumn("ETA"),
-                        TimeRemainingColumn(), console=console, disable=not live)
-    task: TaskID = progress.add_task("train", total=todo, epoch=f"{done + 1}/{features.epochs}", loss="-")
-    started = time.perf_counter()
-    seen = [0]
-    plotted = [-PLOT_EVERY_S]
+    def plot(meta: dict[str, Any]) -> None:
+        plot_curve(args.out / CURVE, meta["history"],
+                   f"gws-train features: {args.data.name or args.data}, {meta['dataset']['train']} train / "
+                   f"{meta['dataset']['held_out']} held-out windows")
 
-    def on_batch(epoch: int, batch: int, n: int, loss: float) -> None:
-        progress.update(task, advance=1, epoch=f"{epoch}/{features.epochs}", loss=f"{loss:.4f}")
-
-    def on_epoch(result: Any, meta: dict[str, Any]) -> None:
-        seen[0] += 1
-        per_epoch = (time.perf_counter() - started) / seen[0]
-        eta = per_epoch * (int(features.epochs) - result.epoch)
-        if result.epoch == int(features.epochs) or time.perf_counter() - plotted[0] >= PLOT_EVERY_S:
-            plot_curve(args.out / CURVE, meta["history"],
-                       f"gws-train features: {args.data.name or args.data}, {meta['dataset']['train']} train / "
-                       f"{meta['dataset']['held_out']} held-out windows")
-            plotted[0] = time.perf_counter()
-        progress.console.print(_line(result, int(features.epochs), eta), highlight=False)
-
+    report = EpochReporter(console, "training", console.is_terminal and not args.plain, int(features.epochs), done,
+                           -(-len(split.train) // int(features.batch)), plot, _line)
     try:
-        with progress:
-            meta = train_autoencoder(features, tdata, args.out, on_batch=on_batch, on_epoch=on_epoch)
+        with report.progress:
+            meta = train_autoencoder(features, tdata, args.out, on_batch=report.on_batch, on_epoch=report.on_epoch)
     except KeyboardInterrupt:
         return fail(f"interrupted: {args.out} keeps the last finished epoch; the same command continues", 130)
     except CheckpointError as e:
@@ -349,36 +359,19 @@ def train_decision_net(args: argparse.Namespace, console: Console, argv: list[st
                   f"success rate {float(np.mean(tdata.labels)):.3f}; loaded in {load_s:.1f} s, H "
                   f"({encoder.latent}-D, {features_dir}) in {encode_s:.1f} s; "
                   + (f"continuing {args.out} after epoch {done}" if done else f"into {args.out}"), highlight=False)
-    live = console.is_terminal and not args.plain
-    n_batches = -(-len(tdata.train) // int(net_cfg.batch))
-    todo = max(int(net_cfg.epochs) - done, 0) * n_batches
-    progress = Progress(TextColumn(f"[bold]{name}[/] epoch {{task.fields[epoch]}}"), BarColumn(),
-                        TextColumn("loss {task.fields[loss]}"), TimeElapsedColumn(), TextColumn("ETA"),
-                        TimeRemainingColumn(), console=console, disable=not live)
-    task: TaskID = progress.add_task("train", total=todo, epoch=f"{done + 1}/{net_cfg.epochs}", loss="-")
-    started = time.perf_counter()
-    seen = [0]
-    plotted = [-PLOT_EVERY_S]
     title = (f"gws-train {name}: {label}, {len(tdata.train)} train / {len(tdata.held_out)} "
              "held out")
-
-    def on_batch(epoch: int, batch: int, n: int, loss: float) -> None:
-        progress.update(task, advance=1, epoch=f"{epoch}/{net_cfg.epochs}", loss=f"{loss:.4f}")
-
-    def on_epoch(result: Any, meta: dict[str, Any]) -> None:
-        seen[0] += 1
-        eta = (time.perf_counter() - started) / seen[0] * (int(net_cfg.epochs) - result.epoch)
-        if result.epoch == int(net_cfg.epochs) or time.perf_counter() - plotted[0] >= PLOT_EVERY_S:
-            plot_decision_curve(args.out / CURVE, meta["history"], title, name == "stability")
-            plotted[0] = time.perf_counter()
-        progress.console.print(_decision_line(result, int(net_cfg.epochs), eta), highlight=False)
+    report = EpochReporter(console, name, console.is_terminal and not args.plain, int(net_cfg.epochs), done,
+                           -(-len(tdata.train) // int(net_cfg.batch)),
+                           lambda meta: plot_decision_curve(args.out / CURVE, meta["history"], title,
+                                                            name == "stability"), _decision_line)
 
     extra = {"command": shlex.join(["gws-train", *argv]), "config_source": cfg.source,
              "timing": {"load_s": load_s, "encode_s": encode_s}}
     try:
-        with progress:
-            meta = train_decision(kind, net_cfg, tdata, args.out, extra_meta=extra, on_batch=on_batch,
-                                  on_epoch=on_epoch)
+        with report.progress:
+            meta = train_decision(kind, net_cfg, tdata, args.out, extra_meta=extra, on_batch=report.on_batch,
+                                  on_epoch=report.on_epoch)
     except KeyboardInterrupt:
         return fail(f"interrupted: {args.out} keeps the last finished epoch; the same command continues", 130)
     except CheckpointError as e:

@@ -49,15 +49,15 @@ class SafeStop(HardwareBehaviour):
         super().__init__(name)
         self.open_timeout = open_timeout
         self.deadline = 0.0
+        self.opens = True
 
     def initialise(self) -> None:
         assert self.robot is not None
         if self.get("fault") is None:
             self.bb.fault = "the grasp pipeline failed"
         problems = []
-        steps = [("stop arm", self.robot.arm.stop)]
-        if getattr(self.robot, "on_fault", "open") != "hold":
-            steps.append(("open gripper", self._open))
+        self.opens = self.robot.on_fault != "hold"
+        steps = [("stop arm", self.robot.arm.stop)] + ([("open gripper", self._open)] if self.opens else [])
         for what, action in steps:
             try:
                 action()
@@ -78,7 +78,7 @@ class SafeStop(HardwareBehaviour):
     def update(self) -> Status:
         assert self.robot is not None
         try:
-            opening = self.robot.gripper.status().moving and getattr(self.robot, "on_fault", "open") != "hold"
+            opening = self.opens and self.robot.gripper.status().moving
         except HalError:
             opening = False
         if opening and self.robot.clock.now() < self.deadline:

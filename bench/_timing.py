@@ -1,4 +1,5 @@
-"""What the benchmarks share: ``stepSimulation`` timed apart from everything else, and the median time of a call.
+"""What the benchmarks share: ``stepSimulation`` timed apart from everything else, the median time of a call,
+and a process's resident memory.
 
 The benchmarks run as scripts (``python bench/bench_sim.py``), which puts this folder first on
 ``sys.path``: they import this module as ``_timing``.
@@ -39,3 +40,15 @@ def median_ms(fn: Callable[[], object], repeats: int, warmup: int = 5) -> float:
         fn()
         times.append(time.perf_counter() - t0)
     return 1e3 * statistics.median(times)
+
+
+def rss_kib(pid: int | str = "self") -> int:
+    """Resident set size (VmRSS, KiB) of process ``pid`` (this one by default), 0 once it has gone."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return 0

@@ -37,6 +37,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from _timing import rss_kib
+
 from gws.app.config import load_config
 from gws.data.dataset import content_digest
 from gws.data.plan import make_plan
@@ -51,17 +53,6 @@ SEED = 7
 SAMPLE_S = 0.3
 RAY = Path(sys.executable).with_name("ray")
 MIB = 1024  # VmRSS is in kB
-
-
-def rss_kb(pid: int) -> int:
-    """VmRSS of ``pid`` in kB (0 once it has gone)."""
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    except OSError:
-        pass
-    return 0
 
 
 def cmdline(pid: int) -> bytes:
@@ -107,10 +98,10 @@ def timed_run(runner: str, cmd: list[str], env: dict[str, str], workers: Callabl
     reader.start()
     while True:
         for p in workers(proc.pid):
-            run.peak_kb[p] = max(run.peak_kb.get(p, 0), rss_kb(p))
+            run.peak_kb[p] = max(run.peak_kb.get(p, 0), rss_kib(p))
             if cmdline(p).startswith(b"ray::collect_shard"):
                 run.busy.add(p)
-        run.driver_kb = max(run.driver_kb, rss_kb(proc.pid))
+        run.driver_kb = max(run.driver_kb, rss_kib(proc.pid))
         try:
             proc.wait(timeout=SAMPLE_S)
             break

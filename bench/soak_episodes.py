@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 import pybullet
+from _timing import rss_kib
 
 from gws.app.config import load_config
 from gws.app.wiring import SimSession, episode_rng
@@ -43,14 +44,6 @@ def pybullet_clients() -> int:
 
 def open_fds() -> int:
     return len(os.listdir("/proc/self/fd"))
-
-
-def rss_kib() -> int:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    raise RuntimeError("no VmRSS in /proc/self/status")
 
 
 @dataclass(frozen=True)

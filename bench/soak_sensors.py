@@ -25,6 +25,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from _timing import rss_kib
 
 from gws.hal.builders import WallClock
 from gws.hal.emulators.optoforce_pty import DaqEmulator, StreamingDaq
@@ -38,15 +39,6 @@ RING = 1 << 17
 BIN_S = 1e-4
 BINS = 20000
 """Latency histogram: 0.1 ms bins up to 2 s (the last bin holds anything slower)."""
-
-
-def rss_kib() -> int:
-    """Resident set size of this process (KiB), from /proc/self/status."""
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    raise RuntimeError("no VmRSS in /proc/self/status")
 
 
 class NumberedSource:

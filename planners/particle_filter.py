@@ -30,7 +30,7 @@ Depends on numpy only.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -309,8 +309,14 @@ class DiskModel:
             raise ValueError("radius_sigma and lead must be >= 0")
 
 
-def disk_likelihood(particles: FloatArray, radii: FloatArray, scan: ScanResult, model: DiskModel) -> FloatArray:
-    """Per-particle weight factors (n,) float32 of the :class:`DiskModel` for ``scan``."""
+SensorTouch = Callable[[Sensor, FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
+"""For one sensor, the particles' centres passed at progress ``centre`` (n,) and lateral offset ``d`` (n,)
+from its line: whether it touches each object (n,) bool, and the progress of the first touch (n,)."""
+
+
+def _touch_likelihood(particles: FloatArray, scan: ScanResult, model: DiskModel, touch: SensorTouch) -> FloatArray:
+    """The rules of the geometric models (:class:`DiskModel`) for ``scan``, the shape given by ``touch``: the
+    contact sensor's first touch against the felt one, every other sensor's touch before the stop a miss."""
     if not 0 <= scan.finger < len(model.sensors):
         raise ValueError(f"scan.finger {scan.finger} is not a sensor of the model ({len(model.sensors)} sensors)")
     ax, ay = scan.start
@@ -324,13 +330,8 @@ def disk_likelihood(particles: FloatArray, radii: FloatArray, scan: ScanResult, 
     factor = np.ones(particles.shape[0], np.float32)
     miss, lead = np.float32(model.miss_weight), np.float32(model.lead)
     for g, sensor in enumerate(model.sensors):
-        grown = radii + np.float32(sensor.radius)
-        d = left - np.float32(sensor.side)
-        chord2 = grown * grown - d * d
-        half = np.sqrt(np.maximum(chord2, np.float32(0.0)))
-        centre = along + np.float32(sensor.back)  # progress at which this sensor passes the centre
-        touches = (chord2 > 0) & (centre + half > 0)  # the line meets the disk, not all behind the start
-        t_touch = np.maximum(centre - half, np.float32(0.0))
+        # progress at which this sensor passes each centre, and its line's offset from it
+        touches, t_touch = touch(sensor, along + np.float32(sensor.back), left - np.float32(sensor.side))
         if scan.contact is not None and g == scan.finger:
             z = (t_touch - np.float32(t_stop)) / np.float32(model.contact_sigma)
             match = np.where(touches, np.exp(np.float32(-0.5) * z * z), np.float32(0.0))
@@ -338,6 +339,19 @@ def disk_likelihood(particles: FloatArray, radii: FloatArray, scan: ScanResult, 
         else:
             factor[touches & (t_touch < np.float32(t_stop) - lead)] *= miss
     return factor
+
+
+def disk_likelihood(particles: FloatArray, radii: FloatArray, scan: ScanResult, model: DiskModel) -> FloatArray:
+    """Per-particle weight factors (n,) float32 of the :class:`DiskModel` for ``scan``."""
+
+    def touch(sensor: Sensor, centre: FloatArray, d: FloatArray) -> tuple[FloatArray, FloatArray]:
+        grown = radii + np.float32(sensor.radius)
+        chord2 = grown * grown - d * d
+        half = np.sqrt(np.maximum(chord2, np.float32(0.0)))
+        touches = (chord2 > 0) & (centre + half > 0)  # the line meets the disk, not all behind the start
+        return touches, np.maximum(centre - half, np.float32(0.0))
+
+    return _touch_likelihood(particles, scan, model, touch)
 
 
 def disks_touching(scan: ScanResult, model: DiskModel, n: int,
@@ -400,33 +414,16 @@ def ellipse_likelihood(particles: FloatArray, a: FloatArray, k: FloatArray, yaw:
                        model: EllipseModel) -> FloatArray:
     """Per-particle weight factors (n,) float32 of the :class:`EllipseModel` for ``scan`` (the disk model's
     rules, with each sensor's touch where its line enters the grown ellipse)."""
-    if not 0 <= scan.finger < len(model.sensors):
-        raise ValueError(f"scan.finger {scan.finger} is not a sensor of the model ({len(model.sensors)} sensors)")
-    ax, ay = scan.start
     ux, uy = scan.direction
-    along, left = _line_frame(particles, scan)
-    if scan.contact is None:
-        t_stop = _line_length(scan)
-    else:
-        f = model.sensors[scan.finger]
-        t_stop = (scan.contact[0] - ax) * ux + (scan.contact[1] - ay) * uy + f.back
     phi = (yaw - np.float32(math.atan2(uy, ux))).astype(np.float32)
     b = a * k
-    factor = np.ones(particles.shape[0], np.float32)
-    miss, lead = np.float32(model.miss_weight), np.float32(model.lead)
-    for g, sensor in enumerate(model.sensors):
+
+    def touch(sensor: Sensor, centre: FloatArray, d: FloatArray) -> tuple[FloatArray, FloatArray]:
         rho = np.float32(sensor.radius)
-        meets, t_in, t_out = _ellipse_entry(along + np.float32(sensor.back), left - np.float32(sensor.side),
-                                            a + rho, b + rho, phi)
-        touches = meets & (t_out > 0)
-        t_touch = np.maximum(t_in, np.float32(0.0))
-        if scan.contact is not None and g == scan.finger:
-            z = (t_touch - np.float32(t_stop)) / np.float32(model.contact_sigma)
-            match = np.where(touches, np.exp(np.float32(-0.5) * z * z), np.float32(0.0))
-            factor *= np.maximum(match, np.float32(model.stray_weight))
-        else:
-            factor[touches & (t_touch < np.float32(t_stop) - lead)] *= miss
-    return factor
+        meets, t_in, t_out = _ellipse_entry(centre, d, a + rho, b + rho, phi)
+        return meets & (t_out > 0), np.maximum(t_in, np.float32(0.0))
+
+    return _touch_likelihood(particles, scan, model, touch)
 
 
 def ellipse_half_extents(a: FloatArray, b: FloatArray, yaw: FloatArray) -> tuple[FloatArray, FloatArray]:

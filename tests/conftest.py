@@ -43,6 +43,25 @@ camera: {type: sim, width: 64, height: 48}
 """
 """A collection of about 15 interactions (seconds): two Set 1 objects, one Set 2 object, short grasps."""
 
+SHORT_RUN = """scan:
+  n_scans: 3
+  max_scans: 4
+localization:
+  n_particles: 1000
+policy:
+  max_trials: 2
+"""
+"""gws-run on short settings (3 planned scans, 1,000 particles, at most 2 grasps): end-to-end runs in seconds."""
+
+
+@pytest.fixture(scope="session")
+def short_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """:data:`SHORT_RUN` as a config overlay file."""
+    path = tmp_path_factory.mktemp("short_run") / "short.yaml"
+    path.write_text(SHORT_RUN)
+    return path
+
+
 BOX_SET = """name: one-box
 objects:
   - name: box
@@ -71,6 +90,22 @@ def tiny_protocol(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("protocol") / "tiny.yaml"
     path.write_text(TINY_PROTOCOL)
     return path
+
+
+@pytest.fixture(scope="session")
+def tiny_cfg(tiny_protocol: Path) -> tuple[Path, Config]:
+    """The tiny protocol's file and its loaded config."""
+    return tiny_protocol, load_config(tiny_protocol)
+
+
+@pytest.fixture(scope="session")
+def tiny_reference(tiny_cfg: tuple[Path, Config], tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny protocol collected uninterrupted on two local workers, seed 7 (read it, do not change it)."""
+    from gws.app.collection import collect
+
+    out = tmp_path_factory.mktemp("tiny_reference")
+    collect(tiny_cfg[1], out, seed=7, workers=2)
+    return out
 
 
 @pytest.fixture(scope="session")

@@ -22,16 +22,9 @@ from gws.models.window import WindowSpec
 
 
 @pytest.fixture(scope="module")
-def tiny_cfg(tiny_protocol: Path) -> tuple[Path, object]:
-    return tiny_protocol, load_config(tiny_protocol)
-
-
-@pytest.fixture(scope="module")
-def reference(tiny_cfg, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The tiny protocol collected uninterrupted on two workers."""
-    out = tmp_path_factory.mktemp("ref")
-    collect(tiny_cfg[1], out, seed=7, workers=2)
-    return out
+def reference(tiny_reference: Path) -> Path:
+    """The tiny protocol collected uninterrupted on two workers (conftest)."""
+    return tiny_reference
 
 
 def test_the_default_plan_is_the_papers_protocol() -> None:

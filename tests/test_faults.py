@@ -25,15 +25,8 @@ from gws.data.records import read_episodes
 
 EMULATED = Path(__file__).resolve().parents[1] / "config.emulated.yaml"
 
-DRILL = """scan:
-  n_scans: 3
-  max_scans: 4
-localization:
-  n_particles: 1000
-policy:
-  max_trials: 2
-  p_threshold: 1.0   # never stable: every episode re-grasps once and lifts, so every stage is reached
-"""
+NEVER_STABLE = "policy: {p_threshold: 1.0}\n"
+"""Laid over the short run settings: every episode re-grasps once and lifts, so every stage is reached."""
 FETCH = "arm: {type: sim_fetch}\n"
 HOLD = "safety: {on_fault: hold}\n"
 
@@ -56,9 +49,9 @@ def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
         metafunc.parametrize("case", cases, ids=[f"{k}@{s}:{e}" for k, s, e in cases])
 
 
-def drill(tmp_path: Path, box_set: Path, spec: str, *overlays: str) -> tuple[int, dict]:
-    configs = []
-    for i, text in enumerate((DRILL, *overlays)):
+def drill(tmp_path: Path, box_set: Path, short_run: Path, spec: str, *overlays: str) -> tuple[int, dict]:
+    configs = ["--config", str(short_run)]
+    for i, text in enumerate((NEVER_STABLE, *overlays)):
         path = tmp_path / f"overlay{i}.yaml"
         path.write_text(text)
         configs += ["--config", str(path)]
@@ -69,8 +62,7 @@ def drill(tmp_path: Path, box_set: Path, spec: str, *overlays: str) -> tuple[int
     return code, json.loads(report.read_text())
 
 
-def check_safe_stop(tmp_path: Path, code: int, report: dict, err: str, kind: str, episode: int,
-                    hold: bool = False) -> str:
+def check_safe_stop(code: int, report: dict, err: str, kind: str, episode: int, hold: bool = False) -> str:
     """Asserts everything a safe stop must be; returns the stop line."""
     fault = FAULTS[kind]
     assert report["drill"]["fired_at_s"] is not None, f"the drill never fired: {report['reason']}"
@@ -90,11 +82,11 @@ def check_safe_stop(tmp_path: Path, code: int, report: dict, err: str, kind: str
         assert after["requested"] > 0 and max(after["positions"]) > 30, after  # still gripping
     elif not (unopened and kind.startswith("gripper_fault")):  # a faulted gripper may say it is still faulted
         assert not unopened, line
-        # told to open (the command reached the gripper), and no finger closing 1.5 s later: open, or resting
-        # where something stops it (a finger against the object or a wall where the arm stopped)
+        # told to open (the command reached the gripper), no finger closing 1.5 s later, and at least two open
+        # (one may rest against the object or a wall where the arm stopped)
         assert after["requested"] == 0, after
         assert all(a <= s + 2 for a, s in zip(after["positions"], after["at_stop"], strict=True)), after
-        assert sorted(after["positions"])[1] < 60 or sum(after["at_stop"]) - sum(after["positions"]) < 3, after
+        assert sorted(after["positions"])[1] < 60, after
     run_dir = Path(report["run_dir"])
     assert f"stopped: {report['reason']}" in (run_dir / "run.log").read_text()
     records = list(read_episodes(run_dir / "episodes.h5"))
@@ -109,24 +101,25 @@ def check_safe_stop(tmp_path: Path, code: int, report: dict, err: str, kind: str
 
 @pytest.mark.faults
 def test_a_fault_at_a_stage_ends_in_the_safe_stop(case: tuple[str, str, int], tmp_path: Path, box_set: Path,
-                                                   capfd) -> None:
+                                                   short_run: Path, capfd) -> None:
     kind, stage, episode = case
     overlays = (FETCH,) if FAULTS[kind].path == "planning" else ()
-    code, report = drill(tmp_path, box_set, f"{kind}@{stage}:{episode}", *overlays)
+    code, report = drill(tmp_path, box_set, short_run, f"{kind}@{stage}:{episode}", *overlays)
     err = capfd.readouterr().err
     row = {"case": f"{kind}@{stage}:{episode}", "exit": code, "line": "", "safe": False}
     RESULTS.append(row)
-    row["line"] = check_safe_stop(tmp_path, code, report, err, kind, episode)
+    row["line"] = check_safe_stop(code, report, err, kind, episode)
     row["safe"] = True
 
 
 @pytest.mark.faults
-def test_on_fault_hold_keeps_the_grip_while_the_arm_stops(tmp_path: Path, box_set: Path, capfd) -> None:
-    code, report = drill(tmp_path, box_set, "sensor_stall@lift", HOLD)
+def test_on_fault_hold_keeps_the_grip_while_the_arm_stops(tmp_path: Path, box_set: Path, short_run: Path,
+                                                          capfd) -> None:
+    code, report = drill(tmp_path, box_set, short_run, "sensor_stall@lift", HOLD)
     err = capfd.readouterr().err
     row = {"case": "sensor_stall@lift:0 (on_fault: hold)", "exit": code, "line": "", "safe": False}
     RESULTS.append(row)
-    row["line"] = check_safe_stop(tmp_path, code, report, err, "sensor_stall", 0, hold=True)
+    row["line"] = check_safe_stop(code, report, err, "sensor_stall", 0, hold=True)
     row["safe"] = True
 
 

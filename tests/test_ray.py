@@ -24,8 +24,6 @@ from pathlib import Path
 
 import pytest
 
-from gws.app.collection import collect
-from gws.app.config import load_config
 from gws.data.dataset import content_digest
 from gws.data.plan import make_plan
 
@@ -95,16 +93,14 @@ def head() -> Iterator[Head]:
 
 
 @pytest.fixture(scope="module")
-def tiny(tiny_protocol: Path) -> tuple[Path, object]:
-    return tiny_protocol, load_config(tiny_protocol)
+def tiny(tiny_cfg: tuple[Path, object]) -> tuple[Path, object]:
+    return tiny_cfg
 
 
 @pytest.fixture(scope="module")
-def local_reference(tiny, tmp_path_factory: pytest.TempPathFactory) -> str:
-    """The content digest of the tiny protocol collected on the local pool of two processes."""
-    out = tmp_path_factory.mktemp("local")
-    collect(tiny[1], out, seed=7, workers=2)
-    return content_digest(out)
+def local_reference(tiny_reference: Path) -> str:
+    """The content digest of the tiny protocol collected on the local pool of two processes (conftest)."""
+    return content_digest(tiny_reference)
 
 
 def _collect_cmd(tiny_protocol: Path, out: Path, address: str, *extra: str) -> list[str]:

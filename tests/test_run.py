@@ -14,20 +14,10 @@ import pytest
 from gws.app.run import main
 from gws.data.records import read_episodes
 
-SHORT = """scan:
-  n_scans: 3
-  max_scans: 4
-localization:
-  n_particles: 1000
-policy:
-  max_trials: 2
-"""
-
 
 @pytest.fixture
-def short(tmp_path: Path, box_set: Path) -> tuple[Path, Path]:
-    (tmp_path / "short.yaml").write_text(SHORT)
-    return box_set, tmp_path / "short.yaml"
+def short(box_set: Path, short_run: Path) -> tuple[Path, Path]:
+    return box_set, short_run
 
 
 def run(tmp_path: Path, objects: Path, cfg: Path, *extra: str) -> tuple[int, dict]:

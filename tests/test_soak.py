@@ -17,6 +17,8 @@ def _bench(name: str) -> ModuleType:
     """A bench script as a module (they are scripts, not a package)."""
     if name in sys.modules:
         return sys.modules[name]
+    if str(BENCH) not in sys.path:  # as when run as a script: they import the shared bench/_timing.py
+        sys.path.insert(0, str(BENCH))
     spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)

@@ -643,11 +643,14 @@ class OptoForceSensors(Lifecycle):
             if any(new) and not any(self._overload[finger]):
                 log.warning("%s: finger %s overloaded (%s)", self.name, FINGERS[finger], st.describe())
             self._overload[finger] = new
-            since = self._overloaded_since[finger] if any(new) else None
-            if any(new) and since is None:
-                since = self.clock.now()
-            self._overloaded_since[finger] = since
-            held = 0.0 if since is None else self.clock.now() - since
+            if not any(new):
+                self._overloaded_since[finger] = None
+                continue
+            now = self.clock.now()
+            since = self._overloaded_since[finger]
+            if since is None:
+                since = self._overloaded_since[finger] = now
+            held = now - since
             if held >= self.settings.overload_timeout_s and self._fault is None:
                 self._fault = DeviceFault(f"{port.label}: finger {FINGERS[finger]} overloaded for {held:.2f} s "
                                           f"(limit {self.settings.overload_timeout_s:g} s; {st.describe()}): the "
