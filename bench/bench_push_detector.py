@@ -195,8 +195,11 @@ def main() -> None:
                     help="the same for the emulated DAQ path (default 30, about 2 min with the pushes; 0 skips it)")
     ap.add_argument("--daq-pushes", type=int, default=100, help="pushed sweeps on the DAQ path (default 100)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--false-touch-s", type=float, help="scan.push_false_touch_s to try (default: the config's)")
     args = ap.parse_args()
     cfg = load_config()
+    if args.false_touch_s is not None:
+        cfg = cfg.with_overrides(scan={"push_false_touch_s": args.false_touch_s})
     s, sigma = cfg.scan, cfg.sensors.noise_std
     rng = np.random.default_rng(args.seed)
     n = max(1, int(args.minutes * 60.0 / SWEEP_S))

@@ -134,7 +134,8 @@ def grip_command(position: float, speed: float, force: float, max_force: int) ->
 
 IMPLAUSIBLE_FORCE_N = 5000.0
 """A fingertip force no sensor of this hand can read (the OptoForce saturates near 80 N; the simulator's contact
-spikes stay under 1,000 N in 7,554 recorded grasps): a unit, scale or link error, not a touch."""
+spikes stay under 1,000 N in the default dataset's 7,554 grasps, docs/reliability/saturation.py): a unit,
+scale or link error, not a touch."""
 
 
 def finite_samples(samples: list[TactileSample]) -> list[TactileSample]:
