@@ -78,7 +78,8 @@ def filter_factory(cfg: Config):  # noqa: ANN201
         model: MeasurementModel | DiskModel
         geometric = dict(sensors=scan_sensors(), radius_range=(loc.radius_min, loc.radius_max),
                          radius_sigma=loc.radius_sigma, contact_sigma=loc.contact_sigma,
-                         miss_weight=loc.miss_weight, stray_weight=loc.stray_weight)
+                         miss_weight=loc.miss_weight, stray_weight=loc.stray_weight,
+                         footprint=(HAND_REAR, HAND_HALF_WIDTH))
         if loc.model == "disk":
             model = DiskModel(**geometric)
         elif loc.model == "ellipse":

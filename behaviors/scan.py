@@ -95,17 +95,20 @@ class ScanWorkspace(HardwareBehaviour):
         size[lateral] = max(size[lateral] - 2 * self.probe.half_width, 1e-3)
         self.planner = ScanPlanner(self.cfg, self.box_center, (size[0], size[1]), floor_z=self.floor_z,
                                    rng=self.rng)
+        half = np.asarray(self.box_size) / 2
+        self.box_lo = (self.box_center[0] - half[0], self.box_center[1] - half[1])
+        self.box_hi = (self.box_center[0] + half[0], self.box_center[1] + half[1])
+        # the extra lines: candidates across the whole box, each as the hand can sweep it (a wall-side
+        # object is scanned from the side it can be reached from), chosen by the belief's own shapes
         self.extra = ScanPlanner(dataclasses.replace(self.cfg, pattern="info_gain", allow_repeats=True),
-                                 self.box_center, (size[0], size[1]), floor_z=self.floor_z, rng=self.rng)
+                                 self.box_center, self.box_size, floor_z=self.floor_z, rng=self.rng,
+                                 reach=lambda line: clip_line(line, self.box_lo, self.box_hi, self.probe))
         self.extra_scans = 0
         self.bb.belief = self.pf
         self.bb.probes, self.bb.beliefs = [], []
         self.skipped = 0
         self.pending: ScanLine | None = None
         self.reversed = False
-        half = np.asarray(self.box_size) / 2
-        self.box_lo = (self.box_center[0] - half[0], self.box_center[1] - half[1])
-        self.box_hi = (self.box_center[0] + half[0], self.box_center[1] + half[1])
         self.stage = "posture"
         self.line: ScanLine | None = None
         self.sweep: ProbeLine | None = None
@@ -139,9 +142,9 @@ class ScanWorkspace(HardwareBehaviour):
             if self.pending is not None:  # the reverse of a line whose start was blocked
                 self.line, self.pending, self.reversed = self.pending, None, True
             else:
-                planned = self.planner.next_line(self.pf.particles, self.pf.weights)
+                planned = self.planner.next_line(self.pf.particles, self.pf.weights, self.pf.predicted_touches)
                 if planned is None and self._more_needed():
-                    planned = self.extra.best_line(self.pf.particles, self.pf.weights)
+                    planned = self.extra.best_line(self.pf.particles, self.pf.weights, self.pf.predicted_touches)
                     self.extra_scans += 1
                 if planned is None:
                     return self._finish()
@@ -161,7 +164,9 @@ class ScanWorkspace(HardwareBehaviour):
             outcome = self.sweep.outcome
             if outcome is not None and not self.booked:
                 self.booked = True
-                if outcome.blocked:  # something under the hand: sweep this line the other way
+                if outcome.blocked:  # something under the hand: weigh that, sweep this line the other way
+                    assert self.line is not None
+                    self.pf.update(ScanResult(self.line.start, self.line.end, blocked=True))
                     if not self.reversed:
                         p = self.planned
                         self.pending = clip_line(ScanLine(p.end, p.start, p.z), self.box_lo, self.box_hi, self.probe)

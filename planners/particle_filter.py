@@ -65,6 +65,9 @@ class ScanResult:
     end: Point
     contact: Point | None = None
     finger: int = 0
+    blocked: bool = False
+    """The descent to ``start`` met something (the hand's footprint there is over the object): nothing was
+    swept; ``end`` gives the line's direction. The geometric models weigh it (:attr:`DiskModel.footprint`)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _point(self.start, "start"))
@@ -294,6 +297,10 @@ class DiskModel:
     this fraction of the particles is drawn anew from the contact alone (disks that this sensor touches
     there); the object moved unfelt, e.g. a light one pushed along a free scan. 0 = never."""
     inject_below: float = 0.2
+    footprint: tuple[float, float] = (0.0, 0.0)
+    """The hand's footprint over a line's start, for a blocked descent (:attr:`ScanResult.blocked`): it
+    reaches ``rear`` metres back from the probe tip along the line and ``half_width`` to each side. A blocked
+    descent weighs the objects that do not reach under it by ``miss_weight``; (0, 0): the probe tip alone."""
 
     def __post_init__(self) -> None:
         if not (0 <= self.inject < 1 and 0 <= self.inject_below <= 1):
@@ -307,6 +314,8 @@ class DiskModel:
             raise ValueError("contact_sigma must be > 0, miss_weight and stray_weight in (0, 1]")
         if self.radius_sigma < 0 or self.lead < 0:
             raise ValueError("radius_sigma and lead must be >= 0")
+        if min(self.footprint) < 0:
+            raise ValueError(f"footprint must be (rear, half_width) >= 0, got {self.footprint!r}")
 
 
 SensorTouch = Callable[[Sensor, FloatArray, FloatArray], tuple[FloatArray, FloatArray]]
@@ -453,6 +462,91 @@ def ellipses_touching(scan: ScanResult, model: EllipseModel, n: int, rng: np.ran
     cx = scan.contact[0] + ahead * ux - d * uy
     cy = scan.contact[1] + ahead * uy + d * ux
     return np.stack([cx, cy], axis=1).astype(np.float32), a, k, yaw
+
+
+def footprint_overlap(cx: FloatArray, cy: FloatArray, a: FloatArray, b: FloatArray, yaw: FloatArray | float,
+                      start: tuple[FloatArray | float, FloatArray | float],
+                      u: tuple[FloatArray | float, FloatArray | float],
+                      rear: float, half_width: float, grow: float = 0.0) -> npt.NDArray[np.bool_]:
+    """Whether ellipses (centres, semi-axes a >= b, yaw; broadcastable arrays) reach under the hand's
+    footprint at a line's start: the rectangle from the probe tip at ``start`` back ``rear`` along the
+    line's direction ``u`` and ``half_width`` to each side, grown by ``grow``. Exact: in the ellipse's frame,
+    scaled to the unit circle, the rectangle is a parallelogram, which overlaps it when it holds the origin or
+    passes within 1 of it."""
+    sx, sy = start
+    ux, uy = u
+    c, sn = np.cos(yaw), np.sin(yaw)
+    ia, ib = np.float32(1.0) / a, np.float32(1.0) / b
+    h, r = half_width + grow, rear + grow
+    qs = []
+    for back, side in ((grow, -h), (grow, h), (-r, h), (-r, -h)):  # corners, going round
+        dx = sx + back * ux - side * uy - cx
+        dy = sy + back * uy + side * ux - cy
+        qs.append(((dx * c + dy * sn) * ia, (dy * c - dx * sn) * ib))
+    inside_pos = np.ones(np.broadcast(cx, sx, a).shape, bool)
+    inside_neg = inside_pos.copy()
+    near = np.zeros_like(inside_pos)
+    for k in range(4):
+        (px, py), (qx, qy) = qs[k], qs[(k + 1) % 4]
+        ex, ey = qx - px, qy - py
+        cross = ex * -py - ey * -px  # which side of the edge the origin is on
+        inside_pos &= cross >= 0
+        inside_neg &= cross <= 0
+        t = np.clip(-(px * ex + py * ey) / np.maximum(ex * ex + ey * ey, np.float32(1e-12)), 0.0, 1.0)
+        near |= (px + t * ex) ** 2 + (py + t * ey) ** 2 <= 1.0
+    return near | inside_pos | inside_neg
+
+
+def predicted_touches(model: DiskModel, particles: FloatArray, shape: tuple[FloatArray, ...], starts: FloatArray,
+                      ends: FloatArray) -> tuple[npt.NDArray[np.int8], FloatArray]:
+    """What each particle's object would make each candidate line report, by the model's own geometry:
+    for particles (n, 2) with their ``shape`` (the disk radii ``(r,)``, or the ellipses' ``(a, k, yaw)``)
+    and lines ``starts`` / ``ends`` (C, 2), the first sensor of ``model.sensors`` to touch the object before
+    the line's end, (n, C) int8 (-1: the line is free; ``len(model.sensors)``: the descent at the start is
+    blocked, with a ``footprint``), and the probe's travel along the line at that touch, (n, C) float32 (inf
+    where free). The planner's predictive model (:class:`~gws.planners.scan.ScanPlanner`)."""
+    d = (ends - starts).astype(np.float32)
+    length = np.sqrt((d * d).sum(axis=1))
+    u = d / np.maximum(length, np.float32(_EPS))[:, None]
+    rx = particles[:, 0:1] - starts[None, :, 0]  # (n, C)
+    ry = particles[:, 1:2] - starts[None, :, 1]
+    along = rx * u[None, :, 0] + ry * u[None, :, 1]
+    left = ry * u[None, :, 0] - rx * u[None, :, 1]
+    if isinstance(model, EllipseModel):
+        a, k, yaw = (v[:, None] for v in shape)
+        b = a * k
+        phi = (yaw - np.arctan2(u[:, 1], u[:, 0])[None, :]).astype(np.float32)
+    else:
+        (r,) = shape
+        r = r[:, None]
+    first = np.full(along.shape, np.inf, np.float32)
+    sensor = np.full(along.shape, -1, np.int8)
+    for g, s in enumerate(model.sensors):
+        centre, off = along + np.float32(s.back), left - np.float32(s.side)
+        rho = np.float32(s.radius)
+        if isinstance(model, EllipseModel):
+            meets, t_in, t_out = _ellipse_entry(centre, off, a + rho, b + rho, phi)
+            meets &= t_out > 0
+        else:
+            chord2 = (r + rho) ** 2 - off * off
+            half = np.sqrt(np.maximum(chord2, np.float32(0.0)))
+            meets, t_in = (chord2 > 0) & (centre + half > 0), centre - half
+        t = np.maximum(t_in, np.float32(0.0))
+        better = meets & (t <= length[None, :]) & (t < first)
+        first = np.where(better, t, first)
+        sensor[better] = g
+    rear, half_width = model.footprint
+    if rear > 0:  # the descent at the start meets the object: that line is blocked, its own outcome
+        if isinstance(model, EllipseModel):
+            ea, eb, eyaw = a, b, yaw
+        else:
+            ea, eb, eyaw = r, r, np.float32(0.0)
+        under = footprint_overlap(particles[:, 0:1], particles[:, 1:2], ea, eb, eyaw,
+                                  (starts[None, :, 0], starts[None, :, 1]), (u[None, :, 0], u[None, :, 1]),
+                                  rear, half_width, grow=model.sensors[0].radius)
+        sensor[under] = len(model.sensors)
+        first[under] = 0.0
+    return sensor, first
 
 
 class ParticleFilter:
@@ -712,7 +806,18 @@ class ParticleFilter:
 
     def likelihood(self, scan: ScanResult) -> FloatArray:
         """Weight factors (n,) of the measurement model for ``scan`` at the current particles."""
-        if isinstance(self.model, EllipseModel):
+        if scan.blocked:
+            if not isinstance(self.model, DiskModel):
+                return np.ones(self.n_particles, np.float32)  # the occupancy model has no shapes to weigh
+            m = self.model
+            shape = self.shapes
+            a, b, yaw = shape if shape is not None else (self._r, self._r, np.float32(0.0))
+            assert a is not None and b is not None
+            under = footprint_overlap(self._xy[0], self._xy[1], a, b, yaw, scan.start, scan.direction,
+                                      m.footprint[0], m.footprint[1], grow=m.sensors[0].radius)
+            factor = np.where(under, np.float32(1.0), np.float32(m.miss_weight)).astype(np.float32)
+            half = np.stack(ellipse_half_extents(a, b, yaw)) if shape is not None else self._r
+        elif isinstance(self.model, EllipseModel):
             assert self._r is not None and self._k is not None and self._yaw is not None
             factor = ellipse_likelihood(self.particles, self._r, self._k, self._yaw, scan, self.model)
             hx, hy = ellipse_half_extents(self._r, self._r * self._k, self._yaw)
@@ -729,6 +834,21 @@ class ParticleFilter:
             factor[out] *= np.float32(self.model.miss_weight)
             return factor
         return measurement_likelihood(self.particles, scan, self.model)
+
+    def predicted_touches(self, idx: npt.NDArray[np.intp] | None, starts: FloatArray, ends: FloatArray,
+                          ) -> tuple[npt.NDArray[np.int8], FloatArray] | None:
+        """:func:`predicted_touches` of the particles (those of ``idx``, or all) with their own shapes, or
+        None for the occupancy model, which has no shapes."""
+        if not isinstance(self.model, DiskModel):
+            return None
+        assert self._r is not None
+        pick = (lambda v: v) if idx is None else (lambda v: v[idx])
+        if isinstance(self.model, EllipseModel):
+            assert self._k is not None and self._yaw is not None
+            shape: tuple[FloatArray, ...] = (pick(self._r), pick(self._k), pick(self._yaw))
+        else:
+            shape = (pick(self._r),)
+        return predicted_touches(self.model, pick(self.particles), shape, starts, ends)
 
     def weigh(self, scan: ScanResult) -> FloatArray:
         """Multiply the weights by the measurement model and normalise; returns the factors."""

@@ -251,6 +251,19 @@ def predicted_first_contact(
     return np.where(hit, t, np.float32(np.inf))
 
 
+def outcome_entropy(outcome: npt.NDArray[np.intp], n_outcomes: int, weights: FloatArray | None,
+                    ) -> npt.NDArray[np.float64]:
+    """Entropy (nats) of each candidate's predicted outcome (C,), from each particle's outcome (N, C) in
+    0 .. ``n_outcomes - 1`` and the particles' weights (None: uniform)."""
+    n, c = outcome.shape
+    k = outcome + np.arange(c, dtype=np.intp)[None, :] * n_outcomes
+    w = np.full(n, 1.0 / n) if weights is None else np.asarray(weights, dtype=np.float64)
+    w = w / w.sum()
+    p = np.bincount(k.ravel(), weights=np.repeat(w, c), minlength=c * n_outcomes).reshape(c, n_outcomes)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return -np.where(p > 0, p * np.log(p), 0.0).sum(axis=1)
+
+
 def expected_information_gain(
     particles: FloatArray,
     weights: FloatArray | None,
@@ -265,20 +278,28 @@ def expected_information_gain(
     The outcome of a line is "free" or the first-contact position binned by ``bin_size``; with the
     deterministic disk model of :func:`predicted_first_contact` the expected reduction is the entropy
     of the predicted outcome distribution under the particle weights."""
-    n, c = particles.shape[0], starts.shape[0]
     t = predicted_first_contact(particles, starts, ends, radius)
+    sensor = np.where(np.isfinite(t), 0, -1).astype(np.int8)
+    return _touch_entropy(sensor, t, 1, starts, ends, weights, bin_size)
+
+
+def _touch_entropy(sensor: npt.NDArray[np.int8], t: FloatArray, n_sensors: int, starts: FloatArray,
+                   ends: FloatArray, weights: FloatArray | None, bin_size: float) -> npt.NDArray[np.float64]:
+    """:func:`outcome_entropy` of the outcome (which sensor touches, where along the line by ``bin_size``,
+    or free) from each particle's first touch (``sensor`` -1 = free) on each line."""
     d = ends - starts
     n_bins = int(np.ceil(float(np.sqrt((d * d).sum(axis=1)).max()) / bin_size)) + 1
-    k = np.where(np.isfinite(t), np.minimum(t / np.float32(bin_size), n_bins - 1), n_bins)
-    k = k.astype(np.intp)  # bin n_bins = free
-    k += np.arange(c, dtype=np.intp)[None, :] * (n_bins + 1)
-    w = np.full(n, 1.0 / n) if weights is None else np.asarray(weights, dtype=np.float64)
-    w = w / w.sum()
-    p = np.bincount(k.ravel(), weights=np.repeat(w, c), minlength=c * (n_bins + 1))
-    p = p.reshape(c, n_bins + 1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        h = -np.where(p > 0, p * np.log(p), 0.0).sum(axis=1)
-    return h
+    free = n_sensors * n_bins
+    k = np.where(np.isfinite(t), np.minimum(t / np.float32(bin_size), n_bins - 1), 0).astype(np.intp)
+    outcome = np.where(sensor >= 0, sensor.astype(np.intp) * n_bins + k, free)
+    return outcome_entropy(outcome, free + 1, weights)
+
+
+TouchPredictor = Callable[[npt.NDArray[np.intp] | None, FloatArray, FloatArray],
+                          tuple[npt.NDArray[np.int8], FloatArray] | None]
+"""The belief's own predictive model for the planner (``ParticleFilter.predicted_touches``): for the
+particles of an index array (None: all) and lines (starts, ends), the first sensor to touch (N, C), -1 for
+none, and the travel at that touch; None when the belief has no shapes."""
 
 
 # --------------------------------------------------------------------------- planner
@@ -299,6 +320,7 @@ class ScanPlanner:
         *,
         floor_z: float = 0.0,
         rng: np.random.Generator | int | None = None,
+        reach: Callable[[ScanLine], ScanLine | None] | None = None,
     ) -> None:
         self.config = config
         self.box_center: Point = (float(box_center[0]), float(box_center[1]))
@@ -322,11 +344,25 @@ class ScanPlanner:
             margin=config.margin,
             min_length=config.min_line_length,
         )
+        if reach is not None:
+            self.starts, self.ends = self._reachable(reach)
         d = self.ends - self.starts
         self.lengths: npt.NDArray[np.float64] = np.sqrt((d * d).sum(axis=1)).astype(np.float64)
         self.n_planned = 0
         self.last_gains: npt.NDArray[np.float64] | None = None
         self._used = np.zeros(self.starts.shape[0], dtype=bool)
+
+    def _reachable(self, reach: Callable[[ScanLine], ScanLine | None]) -> tuple[FloatArray, FloatArray]:
+        """The candidates as the hand can sweep them (``reach``: the part of a line it reaches, or None),
+        those still ``min_line_length`` long; a line planned but out of reach would be a wasted scan."""
+        kept = []
+        for i in range(self.starts.shape[0]):
+            line = reach(self.candidate(i))
+            if line is not None and line.length >= max(self.config.min_line_length, _EPS):
+                kept.append((line.start, line.end))
+        if not kept:
+            raise ValueError("no candidate line is within the hand's reach: check the box and scan.margin")
+        return (np.asarray([k[0] for k in kept], np.float32), np.asarray([k[1] for k in kept], np.float32))
 
     @property
     def z(self) -> float:
@@ -349,7 +385,8 @@ class ScanPlanner:
         return list(self._fixed)
 
     def next_line(
-        self, particles: FloatArray | None = None, weights: FloatArray | None = None
+        self, particles: FloatArray | None = None, weights: FloatArray | None = None,
+        predict: TouchPredictor | None = None,
     ) -> ScanLine | None:
         """The next line to scan, or None when the localization has its ``n_scans`` lines."""
         if self.done:
@@ -359,7 +396,7 @@ class ScanPlanner:
         else:
             if particles is None:
                 raise ValueError("the info_gain pattern needs the current particles")
-            i = self.best_index(particles, weights)
+            i = self.best_index(particles, weights, predict)
             if not self.config.allow_repeats:
                 self._used[i] = True
             line = self.candidate(i)
@@ -371,31 +408,41 @@ class ScanPlanner:
         s, e = self.starts[i], self.ends[i]
         return ScanLine((float(s[0]), float(s[1])), (float(e[0]), float(e[1])), self.z)
 
-    def gains(self, particles: FloatArray, weights: FloatArray | None = None) -> npt.NDArray[np.float64]:
-        """Expected information gain (nats) of every candidate under the belief (C,)."""
+    def gains(self, particles: FloatArray, weights: FloatArray | None = None,
+              predict: TouchPredictor | None = None) -> npt.NDArray[np.float64]:
+        """Expected information gain (nats) of every candidate under the belief (C,). With ``predict`` (the
+        belief's own shapes and sensors) the outcome is which sensor touches where; without it, or when it
+        gives None, each particle is a disk of ``object_radius`` felt by the probe alone."""
         cfg = self.config
         p = np.asarray(particles, dtype=np.float32)
         w = None if weights is None else np.asarray(weights, dtype=np.float32)
+        idx = None
         if p.shape[0] > cfg.max_eval_particles:
             ones = np.ones(p.shape[0], np.float32)
             idx = systematic_resample(ones if w is None else w, self.rng, cfg.max_eval_particles)
             p, w = p[idx], None
-        return expected_information_gain(
-            p, w, self.starts, self.ends, radius=cfg.object_radius + cfg.probe_radius, bin_size=cfg.bin_size
-        )
+        touches = None if predict is None else predict(idx, self.starts, self.ends)
+        if touches is None:
+            return expected_information_gain(
+                p, w, self.starts, self.ends, radius=cfg.object_radius + cfg.probe_radius, bin_size=cfg.bin_size
+            )
+        sensor, t = touches
+        return _touch_entropy(sensor, t, int(sensor.max(initial=0)) + 1, self.starts, self.ends, w, cfg.bin_size)
 
-    def best_index(self, particles: FloatArray, weights: FloatArray | None = None) -> int:
+    def best_index(self, particles: FloatArray, weights: FloatArray | None = None,
+                   predict: TouchPredictor | None = None) -> int:
         """Index of the candidate of highest gain minus length cost, among those not used yet."""
-        gains = self.gains(particles, weights)
+        gains = self.gains(particles, weights, predict)
         self.last_gains = gains
         score = gains - self.config.length_cost * self.lengths
         if not self._used.all():
             score = np.where(self._used, -np.inf, score)
         return int(np.argmax(score))
 
-    def best_line(self, particles: FloatArray, weights: FloatArray | None = None) -> ScanLine:
+    def best_line(self, particles: FloatArray, weights: FloatArray | None = None,
+                  predict: TouchPredictor | None = None) -> ScanLine:
         """The candidate line of highest expected information gain (does not mark it used)."""
-        return self.candidate(self.best_index(particles, weights))
+        return self.candidate(self.best_index(particles, weights, predict))
 
 
 def localize(

@@ -240,5 +240,7 @@ def test_scanning_goes_on_while_the_belief_is_wide(target: float, lines: int) ->
     run_scan(scan, robot)
     assert len(scan.bb.probes) + scan.skipped == lines
     assert scan.extra_scans == lines - 2
-    if target > 0:
-        assert (scan.bb.spread > target) == (lines == 5)
+    if target > 0:  # each extra line began with the belief wider than the target; it stopped at the target
+        spreads = [b.spread for b in scan.bb.beliefs]
+        assert all(s > target for s in spreads[1:lines - 1])
+        assert lines == 5 or spreads[-1] <= target
