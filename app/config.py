@@ -103,6 +103,8 @@ class LocalizationConfig:
     contact_sigma: float = spec(0.006, lo=1e-4, hi=0.1, doc="disk model: std of a touch vs the disk's, m")
     miss_weight: float = spec(0.1, lo=1e-6, hi=1.0, doc="disk model: factor of a predicted touch not felt")
     stray_weight: float = spec(0.0333, lo=1e-6, hi=1.0, doc="disk model: floor of a touch it does not explain")
+    push_weight: float = spec(0.0, lo=0.0, hi=1.0,
+                              doc="disk and ellipse models: odds of an unfelt push that moves a met object (0 = none)")
     aspect_min: float = spec(0.2, lo=0.05, hi=1.0, doc="ellipse model: smallest minor / major semi-axis")
     aspect_sigma: float = spec(0.03, lo=0.0, hi=0.5, doc="ellipse model: aspect jitter per scan")
     yaw_sigma: float = spec(0.05, lo=0.0, hi=1.0, doc="ellipse model: yaw jitter per scan, rad")

@@ -11,6 +11,7 @@ input, 130 after Ctrl-C, 143 after SIGTERM.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import math
@@ -32,8 +33,9 @@ from rich.table import Table
 
 from gws.app.config import Config, ConfigError, add_config_argument, load_config, non_negative_int
 from gws.app.display import TreeView, rich_tree
+from gws.app.sim_cli import class_figures, shape_classes
 from gws.app.tree import TreeParts, create_root
-from gws.app.wiring import Session, episode_rng, open_session, tree_parts
+from gws.app.wiring import Session, SimSession, episode_rng, open_session, tree_parts
 from gws.behaviors.base import NAMESPACE
 from gws.behaviors.trace import trace_line
 from gws.config.atomic import write_json
@@ -62,6 +64,8 @@ class EpisodeSummary:
     sim_time_s: float
     wall_time_s: float
     reason: str = ""
+    shape_class: str = ""
+    """round, elongated or light (simulation only: :func:`gws.app.sim_cli.shape_class`)."""
 
 
 class Interrupt:
@@ -202,6 +206,9 @@ def print_summary(console: Console, summaries: list[EpisodeSummary]) -> None:
                       f"{s.sim_time_s:.1f} s / {s.wall_time_s:.1f} s")
     console.print(table)
     console.print(totals_line(summaries))
+    for c, v in totals(summaries)["localization_by_class"].items():
+        console.print(f"  localization, {c}: mean {100 * v['mean_m']:.2f} cm, median {100 * v['median_m']:.2f} cm, "
+                      f"90th percentile {100 * v['p90_m']:.2f} cm over {v['episodes']} episodes")
 
 
 def totals(summaries: list[EpisodeSummary]) -> dict[str, Any]:
@@ -215,6 +222,9 @@ def totals(summaries: list[EpisodeSummary]) -> dict[str, Any]:
         "mean_localization_error_m": float(np.mean(errs)) if errs else None,
         "mean_trials": float(np.mean([s.trials for s in summaries])) if n else None,
     }
+    located = [s for s in summaries if s.localization_error_m is not None]
+    out["localization_by_class"] = class_figures(
+        [{"shape_class": s.shape_class, "error_m": s.localization_error_m} for s in located])
     groups = sorted({s.group for s in summaries if s.group})
     out["success_rate_by_group"] = {g: float(np.mean([s.success for s in summaries if s.group == g]))
                                     for g in groups}
@@ -351,6 +361,7 @@ def _run(args: argparse.Namespace, cfg: Config, seed: int, run_dir: Path | None,
                 session.close()
                 err.print(f"gws-run: {e}", markup=False, highlight=False, soft_wrap=True)
                 return 2
+        classes = shape_classes(cfg, session.object_set) if isinstance(session, SimSession) else {}
         try:
             session.start()
             for i in range(args.episodes):
@@ -359,6 +370,8 @@ def _run(args: argparse.Namespace, cfg: Config, seed: int, run_dir: Path | None,
                     break
                 summary, entry = run_episode(session, cfg, i, episode_rng(seed, i), live, interrupt,
                                              instrument=None if drill is None else drill.attach)
+                if classes:
+                    summary = dataclasses.replace(summary, shape_class=classes.get(summary.object, ""))
                 summaries.append(summary)
                 entries.append(entry)
                 log.info("episode %d: %s", i, json.dumps(asdict(summary)))

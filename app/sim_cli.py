@@ -273,6 +273,18 @@ def shape_class(world: Any, spec: Any) -> str:
     return "elongated" if max(lx, ly) >= ELONGATED * max(min(lx, ly), 1e-6) else "round"
 
 
+def shape_classes(cfg: Config, objects: Any) -> dict[str, str]:
+    """The :func:`shape_class` of every object of the set ``objects``, measured in a world of their own (so
+    the run's scene and its physics are left as they are)."""
+    from gws.sim_backend.world import SimWorld
+
+    world = SimWorld(cfg.physics, cfg.workspace)
+    try:
+        return {spec.name: shape_class(world, spec) for spec in objects.objects}
+    finally:
+        world.close()
+
+
 def class_figures(rows: list[dict[str, Any]], key: str = "error_m") -> dict[str, dict[str, float]]:
     """Per shape class present: episodes, and the mean, median and 90th percentile of ``key``."""
     out = {}

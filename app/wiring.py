@@ -79,7 +79,7 @@ def filter_factory(cfg: Config):  # noqa: ANN201
         geometric = dict(sensors=scan_sensors(), radius_range=(loc.radius_min, loc.radius_max),
                          radius_sigma=loc.radius_sigma, contact_sigma=loc.contact_sigma,
                          miss_weight=loc.miss_weight, stray_weight=loc.stray_weight,
-                         footprint=(HAND_REAR, HAND_HALF_WIDTH))
+                         push_weight=loc.push_weight, footprint=(HAND_REAR, HAND_HALF_WIDTH))
         if loc.model == "disk":
             model = DiskModel(**geometric)
         elif loc.model == "ellipse":

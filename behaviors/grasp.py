@@ -135,13 +135,14 @@ class InitialGrasp(GraspBehaviour):
     """g1 from the initial-grasp policy: around the location estimate (the paper's random policy), or from
     one camera frame (a :class:`~gws.skills.decisions.CameraGraspPolicy`: ``policy.initial: vision``).
 
-    Blackboard: reads estimate (location policies); writes the trial keys (trial = 1)."""
+    Blackboard: reads estimate and footprint (location policies); writes the trial keys (trial = 1)."""
 
     def __init__(self, policy: InitialGraspPolicy | CameraGraspPolicy, grasp_cfg: GraspConfig,
                  name: str = "InitialGrasp") -> None:
         super().__init__(name, grasp_cfg)
         self.policy = policy
         self.uses_camera = isinstance(policy, CameraGraspPolicy)
+        self.keys(read=("footprint",))
 
     def next_candidate(self) -> tuple[GraspPose, GripperMode, np.ndarray | None, np.ndarray | None]:
         assert self.robot is not None
@@ -159,7 +160,8 @@ class InitialGrasp(GraspBehaviour):
         else:
             x, y = self.bb.estimate
             with deciding(self.name):
-                pose, mode = self.policy(float(x), float(y), rng=self.rng)  # type: ignore[operator]
+                pose, mode = self.policy(float(x), float(y), rng=self.rng,  # type: ignore[operator]
+                                         footprint=self.get("footprint"))
         return pose, mode, None, None
 
     def step(self) -> Status:

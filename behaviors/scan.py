@@ -213,15 +213,19 @@ class ScanWorkspace(HardwareBehaviour):
 class Localize(py_trees.behaviour.Behaviour):
     """Localize: the estimate is the mean of the resampled particles, with its spread.
 
-    Blackboard: reads belief; writes estimate, spread."""
+    With the ellipse model the footprint too: the semi-axes a >= b and the yaw of a
+    (``ParticleFilter.shape_estimate``); else None.
+
+    Blackboard: reads belief; writes estimate, spread, footprint."""
 
     def __init__(self, name: str = "Localize") -> None:
         super().__init__(name)
-        self.bb = blackboard(self, read=("belief",), write=("estimate", "spread"))
+        self.bb = blackboard(self, read=("belief",), write=("estimate", "spread", "footprint"))
 
     def update(self) -> Status:
         pf: ParticleFilter = self.bb.belief
         self.bb.estimate, self.bb.spread = pf.estimate, pf.spread
+        self.bb.footprint = pf.shape_estimate()
         x, y = self.bb.estimate
         self.feedback_message = f"({x:.3f}, {y:.3f}) ± {100 * self.bb.spread:.1f} cm"
         return Status.SUCCESS

@@ -20,6 +20,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from gws.config import spec
 from gws.description.hand import FINGER_REACH
 from gws.hal.types import GRASP_MODES, GraspPose, GripperMode, wrap_angle
 
@@ -97,13 +98,20 @@ class RandomGraspPolicy:
     The default z range, -2.5 to +8.5 cm about the nominal height, is wider upwards than the re-grasp
     step: the paper samples the initial grasp from "the rest of the parameter space" (height included),
     and a random grasp only a re-grasp step from the nominal one succeeds far more often in simulation than
-    the paper's 24 % (docs/simulator.md#realism)."""
+    the paper's 24 % (docs/simulator.md#realism).
+
+    Beyond the paper, the policy receives the estimated footprint (semi-axes a >= b and the yaw of a, from
+    the ellipse model of touch localization): when a / b is at least ``align_aspect`` (0 = never, the
+    paper's uniform yaw), the palm's yaw is the footprint's major axis plus N(0, ``align_sigma``), so that
+    the fingers (which close along the palm's y axis) close across the short side, as the vision policy's
+    grasp does (:mod:`gws.planners.vision`)."""
 
     def __init__(self, table_height: float, *, finger_reach: float = FINGER_REACH,
                  clearance: float = DEFAULT_CLEARANCE, dxy: float = 0.025,
                  dz: float | tuple[float, float] = DEFAULT_DZ_RANGE,
                  modes: tuple[GripperMode, ...] = GRASP_MODES, rng: np.random.Generator | None = None,
-                 seed: int | None = None, z_limits: tuple[float, float] | None = None) -> None:
+                 seed: int | None = None, z_limits: tuple[float, float] | None = None,
+                 align_aspect: float = 0.0, align_sigma: float = 0.3) -> None:
         dz_range = (-float(dz), float(dz)) if isinstance(dz, int | float) else (float(dz[0]), float(dz[1]))
         if dxy < 0 or dz_range[0] > dz_range[1]:
             raise ValueError(f"offset ranges must be non-empty (dxy={dxy}, dz={dz})")
@@ -117,18 +125,34 @@ class RandomGraspPolicy:
         self.modes = tuple(GripperMode.parse(m) for m in modes)
         self.rng = rng if rng is not None else np.random.default_rng(seed)
         self.z_limits = z_limits
+        if align_aspect != 0 and align_aspect < 1 or align_sigma < 0:
+            raise ValueError(f"align_aspect must be 0 (never) or >= 1, align_sigma >= 0 (got {align_aspect}, "
+                             f"{align_sigma})")
+        self.align_aspect, self.align_sigma = float(align_aspect), float(align_sigma)
 
     def nominal_z(self, object_height: float | None = None) -> float:
         """The palm-underside height before the dz offset (:func:`nominal_palm_z`)."""
         return nominal_palm_z(self.table_height, self.finger_reach, self.clearance, object_height)
 
+    def aligned(self, footprint: tuple[float, float, float] | None) -> bool:
+        """Whether a grasp on this estimated footprint (a, b, yaw) follows its major axis."""
+        if footprint is None or self.align_aspect <= 0:
+            return False
+        a, b, _ = footprint
+        return a >= self.align_aspect * max(b, 1e-6)
+
     def sample(self, x: float, y: float, object_height: float | None = None, *,
-               rng: np.random.Generator | None = None) -> GraspSample:
-        """A random grasp around (x, y), drawn from ``rng`` (default: the policy's own Generator)."""
+               rng: np.random.Generator | None = None,
+               footprint: tuple[float, float, float] | None = None) -> GraspSample:
+        """A random grasp around (x, y), drawn from ``rng`` (default: the policy's own Generator); with an
+        elongated ``footprint`` (a, b, yaw), the palm along its major axis (see the class docstring)."""
         rng = self.rng if rng is None else rng
         dx, dy = rng.uniform(-self.dxy, self.dxy, 2)
         dz = rng.uniform(*self.dz_range)
         theta = rng.uniform(-math.pi, math.pi)
+        if self.aligned(footprint):
+            assert footprint is not None
+            theta = footprint[2] + self.align_sigma * float(rng.standard_normal())
         mode = self.modes[int(rng.integers(len(self.modes)))]
         z = self.nominal_z(object_height) + dz
         if self.z_limits is not None:
@@ -137,8 +161,9 @@ class RandomGraspPolicy:
         return GraspSample(pose, mode, (float(dx), float(dy), float(dz)))
 
     def __call__(self, x: float, y: float, object_height: float | None = None, *,
-                 rng: np.random.Generator | None = None) -> tuple[GraspPose, GripperMode]:
-        s = self.sample(x, y, object_height, rng=rng)
+                 rng: np.random.Generator | None = None,
+                 footprint: tuple[float, float, float] | None = None) -> tuple[GraspPose, GripperMode]:
+        s = self.sample(x, y, object_height, rng=rng, footprint=footprint)
         return s.pose, s.mode
 
 
@@ -161,7 +186,11 @@ class RandomInitialOptions:
 
     BACKEND: ClassVar[str] = "gws.planners.grasp_sampler:build_random_initial"
     type: str = "random"
+    align_aspect: float = spec(1.5, lo=0.0, hi=100.0,
+                               doc="estimated footprint a / b from which the palm follows its major axis (0 = never)")
+    align_sigma: float = spec(0.3, lo=0.0, hi=3.2, doc="rad of noise on that yaw")
 
 
 def build_random_initial(options: RandomInitialOptions, config: Any) -> RandomGraspPolicy:
-    return RandomGraspPolicy(config.workspace.table_height)
+    return RandomGraspPolicy(config.workspace.table_height, align_aspect=options.align_aspect,
+                             align_sigma=options.align_sigma)

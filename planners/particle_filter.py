@@ -297,6 +297,12 @@ class DiskModel:
     this fraction of the particles is drawn anew from the contact alone (disks that this sensor touches
     there); the object moved unfelt, e.g. a light one pushed along a free scan. 0 = never."""
     inject_below: float = 0.2
+    push_weight: float = 0.0
+    """Pushes in the motion model: an object that a sensor would have met before the scan stopped (a miss
+    under the rules above) may instead have been pushed ahead of that sensor, unfelt, to where the scan
+    stopped (a light object slides on less than the touch thresholds). Such a particle moves along the scan
+    with the sensor to the stop (to the contact, when the same sensor felt it; to the end of a free line)
+    and weighs ``push_weight``, the prior odds of an unfelt push, instead of the miss. 0 = no pushes."""
     footprint: tuple[float, float] = (0.0, 0.0)
     """The hand's footprint over a line's start, for a blocked descent (:attr:`ScanResult.blocked`): it
     reaches ``rear`` metres back from the probe tip along the line and ``half_width`` to each side. A blocked
@@ -314,6 +320,8 @@ class DiskModel:
             raise ValueError("contact_sigma must be > 0, miss_weight and stray_weight in (0, 1]")
         if self.radius_sigma < 0 or self.lead < 0:
             raise ValueError("radius_sigma and lead must be >= 0")
+        if not 0 <= self.push_weight <= 1:
+            raise ValueError(f"push_weight must be in [0, 1], got {self.push_weight}")
         if min(self.footprint) < 0:
             raise ValueError(f"footprint must be (rear, half_width) >= 0, got {self.footprint!r}")
 
@@ -326,6 +334,13 @@ from its line: whether it touches each object (n,) bool, and the progress of the
 def _touch_likelihood(particles: FloatArray, scan: ScanResult, model: DiskModel, touch: SensorTouch) -> FloatArray:
     """The rules of the geometric models (:class:`DiskModel`) for ``scan``, the shape given by ``touch``: the
     contact sensor's first touch against the felt one, every other sensor's touch before the stop a miss."""
+    return _touch_factors(particles, scan, model, touch)[0]
+
+
+def _touch_factors(particles: FloatArray, scan: ScanResult, model: DiskModel, touch: SensorTouch,
+                   ) -> tuple[FloatArray, FloatArray | None]:
+    """:func:`_touch_likelihood`'s factors (n,), and with ``model.push_weight`` the pushes: how far along the
+    scan each particle's object was pushed (n,), or None without pushes."""
     if not 0 <= scan.finger < len(model.sensors):
         raise ValueError(f"scan.finger {scan.finger} is not a sensor of the model ({len(model.sensors)} sensors)")
     ax, ay = scan.start
@@ -336,8 +351,12 @@ def _touch_likelihood(particles: FloatArray, scan: ScanResult, model: DiskModel,
     else:
         f = model.sensors[scan.finger]
         t_stop = (scan.contact[0] - ax) * ux + (scan.contact[1] - ay) * uy + f.back
-    factor = np.ones(particles.shape[0], np.float32)
+    n = particles.shape[0]
+    factor = np.ones(n, np.float32)
     miss, lead = np.float32(model.miss_weight), np.float32(model.lead)
+    pushes = model.push_weight > 0
+    first = np.full(n, np.inf, np.float32)  # the earliest touch of any sensor, and which
+    first_g = np.full(n, -1, np.int8)
     for g, sensor in enumerate(model.sensors):
         # progress at which this sensor passes each centre, and its line's offset from it
         touches, t_touch = touch(sensor, along + np.float32(sensor.back), left - np.float32(sensor.side))
@@ -347,11 +366,28 @@ def _touch_likelihood(particles: FloatArray, scan: ScanResult, model: DiskModel,
             factor *= np.maximum(match, np.float32(model.stray_weight))
         else:
             factor[touches & (t_touch < np.float32(t_stop) - lead)] *= miss
-    return factor
+        if pushes:
+            earlier = touches & (t_touch < first)
+            first = np.where(earlier, t_touch, first)
+            first_g[earlier] = g
+    if not pushes:
+        return factor, None
+    # an object met before the stop may have been pushed there, unfelt, by the sensor that met it first
+    pushed = first < np.float32(t_stop) - lead
+    if scan.contact is not None:
+        pushed &= first_g == scan.finger
+    shift = np.where(pushed, np.float32(t_stop) - first, np.float32(0.0)).astype(np.float32)
+    factor = np.where(pushed, np.maximum(factor, np.float32(model.push_weight)), factor).astype(np.float32)
+    return factor, shift
 
 
 def disk_likelihood(particles: FloatArray, radii: FloatArray, scan: ScanResult, model: DiskModel) -> FloatArray:
     """Per-particle weight factors (n,) float32 of the :class:`DiskModel` for ``scan``."""
+    return _touch_likelihood(particles, scan, model, _disk_touch(radii))
+
+
+def _disk_touch(radii: FloatArray) -> SensorTouch:
+    """The :data:`SensorTouch` of object disks of ``radii``."""
 
     def touch(sensor: Sensor, centre: FloatArray, d: FloatArray) -> tuple[FloatArray, FloatArray]:
         grown = radii + np.float32(sensor.radius)
@@ -360,7 +396,7 @@ def disk_likelihood(particles: FloatArray, radii: FloatArray, scan: ScanResult, 
         touches = (chord2 > 0) & (centre + half > 0)  # the line meets the disk, not all behind the start
         return touches, np.maximum(centre - half, np.float32(0.0))
 
-    return _touch_likelihood(particles, scan, model, touch)
+    return touch
 
 
 def disks_touching(scan: ScanResult, model: DiskModel, n: int,
@@ -423,6 +459,11 @@ def ellipse_likelihood(particles: FloatArray, a: FloatArray, k: FloatArray, yaw:
                        model: EllipseModel) -> FloatArray:
     """Per-particle weight factors (n,) float32 of the :class:`EllipseModel` for ``scan`` (the disk model's
     rules, with each sensor's touch where its line enters the grown ellipse)."""
+    return _touch_likelihood(particles, scan, model, _ellipse_touch(a, k, yaw, scan))
+
+
+def _ellipse_touch(a: FloatArray, k: FloatArray, yaw: FloatArray, scan: ScanResult) -> SensorTouch:
+    """The :data:`SensorTouch` of object ellipses (a, k, yaw) along ``scan``."""
     ux, uy = scan.direction
     phi = (yaw - np.float32(math.atan2(uy, ux))).astype(np.float32)
     b = a * k
@@ -432,7 +473,7 @@ def ellipse_likelihood(particles: FloatArray, a: FloatArray, k: FloatArray, yaw:
         meets, t_in, t_out = _ellipse_entry(centre, d, a + rho, b + rho, phi)
         return meets & (t_out > 0), np.maximum(t_in, np.float32(0.0))
 
-    return _touch_likelihood(particles, scan, model, touch)
+    return touch
 
 
 def ellipse_half_extents(a: FloatArray, b: FloatArray, yaw: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -805,10 +846,16 @@ class ParticleFilter:
         self._xy = np.ascontiguousarray(moved)
 
     def likelihood(self, scan: ScanResult) -> FloatArray:
-        """Weight factors (n,) of the measurement model for ``scan`` at the current particles."""
+        """Weight factors (n,) of the measurement model for ``scan`` at the current particles (with pushes,
+        :attr:`DiskModel.push_weight`, those of the particles as the scan would have pushed them)."""
+        return self._measure(scan)[0]
+
+    def _measure(self, scan: ScanResult) -> tuple[FloatArray, FloatArray | None]:
+        """The factors, and the particles (2, n) after the scan's pushes, or None where nothing moves."""
+        moved = None
         if scan.blocked:
             if not isinstance(self.model, DiskModel):
-                return np.ones(self.n_particles, np.float32)  # the occupancy model has no shapes to weigh
+                return np.ones(self.n_particles, np.float32), None  # the occupancy model has no shapes to weigh
             m = self.model
             shape = self.shapes
             a, b, yaw = shape if shape is not None else (self._r, self._r, np.float32(0.0))
@@ -817,23 +864,27 @@ class ParticleFilter:
                                       m.footprint[0], m.footprint[1], grow=m.sensors[0].radius)
             factor = np.where(under, np.float32(1.0), np.float32(m.miss_weight)).astype(np.float32)
             half = np.stack(ellipse_half_extents(a, b, yaw)) if shape is not None else self._r
-        elif isinstance(self.model, EllipseModel):
-            assert self._r is not None and self._k is not None and self._yaw is not None
-            factor = ellipse_likelihood(self.particles, self._r, self._k, self._yaw, scan, self.model)
-            hx, hy = ellipse_half_extents(self._r, self._r * self._k, self._yaw)
-            half = np.stack([hx, hy])
         elif isinstance(self.model, DiskModel):
             assert self._r is not None
-            factor = disk_likelihood(self.particles, self._r, scan, self.model)
-            half = self._r
-        if isinstance(self.model, DiskModel):
-            # the object stands inside the box: a shape through a wall (by more than 5 mm) is unlikely
-            tol = np.float32(0.005)
-            lo, hi = self._lo[:, None] - tol, self._hi[:, None] + tol
-            out = ((self._xy - half < lo) | (self._xy + half > hi)).any(axis=0)
-            factor[out] *= np.float32(self.model.miss_weight)
-            return factor
-        return measurement_likelihood(self.particles, scan, self.model)
+            if isinstance(self.model, EllipseModel):
+                assert self._k is not None and self._yaw is not None
+                touch = _ellipse_touch(self._r, self._k, self._yaw, scan)
+                half = np.stack(ellipse_half_extents(self._r, self._r * self._k, self._yaw))
+            else:
+                touch, half = _disk_touch(self._r), self._r
+            factor, shift = _touch_factors(self.particles, scan, self.model, touch)
+            if shift is not None and shift.any():
+                u = np.asarray(scan.direction, np.float32)[:, None]
+                moved = np.clip(self._xy + u * shift, self._lo[:, None], self._hi[:, None])  # a wall stops it
+        else:
+            return measurement_likelihood(self.particles, scan, self.model), None
+        # the object stands inside the box: a shape through a wall (by more than 5 mm) is unlikely
+        xy = self._xy if moved is None else moved
+        tol = np.float32(0.005)
+        lo, hi = self._lo[:, None] - tol, self._hi[:, None] + tol
+        out = ((xy - half < lo) | (xy + half > hi)).any(axis=0)
+        factor[out] *= np.float32(self.model.miss_weight)
+        return factor, moved
 
     def predicted_touches(self, idx: npt.NDArray[np.intp] | None, starts: FloatArray, ends: FloatArray,
                           ) -> tuple[npt.NDArray[np.int8], FloatArray] | None:
@@ -851,8 +902,11 @@ class ParticleFilter:
         return predicted_touches(self.model, pick(self.particles), shape, starts, ends)
 
     def weigh(self, scan: ScanResult) -> FloatArray:
-        """Multiply the weights by the measurement model and normalise; returns the factors."""
-        factor = self.likelihood(scan)
+        """Multiply the weights by the measurement model and normalise, moving the particles the scan pushed
+        (:attr:`DiskModel.push_weight`); returns the factors."""
+        factor, moved = self._measure(scan)
+        if moved is not None:
+            self._xy = np.ascontiguousarray(moved)
         w = self._weights * factor
         total = float(w.sum(dtype=np.float64))
         if not (np.isfinite(total) and total > 0.0):  # cannot happen with factors > 0, but stay safe

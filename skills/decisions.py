@@ -23,9 +23,11 @@ from gws.skills.interaction import GraspRecord
 
 @runtime_checkable
 class InitialGraspPolicy(Protocol):
-    """g1 around the location estimate (x, y): the paper's random policy, or a vision policy."""
+    """g1 around the location estimate (x, y): the paper's random policy, or a vision policy. ``footprint``
+    is the estimated object footprint (semi-axes a >= b, yaw of a) where localization gives one."""
 
-    def __call__(self, x: float, y: float, *, rng: np.random.Generator) -> tuple[GraspPose, GripperMode]: ...
+    def __call__(self, x: float, y: float, *, rng: np.random.Generator,
+                 footprint: tuple[float, float, float] | None = None) -> tuple[GraspPose, GripperMode]: ...
 
 
 @runtime_checkable
