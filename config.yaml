@@ -57,13 +57,17 @@ localization:              # touch-localization particle filter (docs/method.md#
   # surface, felt by A's shell or the pads of B and C that sweep beside it; a free line rules out the disks
   # any of them would have met. A contact the belief cannot explain (the object slid away unfelt) draws a
   # share of the particles anew from that contact (sensor resetting). docs/localization.md#the-disk-model.
-  model: disk               # disk or occupancy (the paper's bands, with the knobs above)
+  # model: ellipse (the default, issue 16) makes each particle an ellipse (centre, semi-axes, yaw), so that
+  # bars and bricks are found with their extent and yaw; disk is its round special case.
+  # docs/localization.md#the-ellipse-model.
+  model: ellipse            # ellipse, disk, or occupancy (the paper's bands, with the knobs above)
   radius_min: 0.01          # m, the disks' radii: uniform over this range at first
   radius_max: 0.07
   radius_sigma: 0.002       # m of radius jitter per scan
   contact_sigma: 0.006      # m: std of where a touch comes against where the disk predicts it
   miss_weight: 0.1          # factor of a disk some sensor should have touched and did not
   stray_weight: 0.0333      # floor factor of a disk that does not explain a touch
+  push_weight: 0.1          # odds that a shape met before the stop was pushed there unfelt (it moves with the scan; 0 = never)
 
 scan:
   pattern: fixed            # fixed (the paper's parallel sweeps) or info_gain (next line by expected information)

@@ -94,7 +94,7 @@ class LocalizationConfig:
     free_weight: float = spec(0.1, lo=1e-6, hi=1.0, doc="factor for particles on the free path")
     contact_weight: float = spec(30.0, lo=1.0, hi=1000.0, doc="factor for particles near the contact")
     contact_offset: float = spec(0.03, lo=0.0, hi=0.2, doc="m past the contact for the up-weighted disc (0 = paper)")
-    model: str = spec("disk", choices=("occupancy", "disk", "ellipse"),
+    model: str = spec("ellipse", choices=("occupancy", "disk", "ellipse"),
                       doc="measurement model: the paper's occupancy bands, object disks with a radius, or object "
                           "ellipses (semi-axes and yaw: elongated objects, the disk's other knobs apply)")
     radius_min: float = spec(0.01, lo=0.001, hi=0.2, doc="disk model: smallest object radius, m")
@@ -103,7 +103,7 @@ class LocalizationConfig:
     contact_sigma: float = spec(0.006, lo=1e-4, hi=0.1, doc="disk model: std of a touch vs the disk's, m")
     miss_weight: float = spec(0.1, lo=1e-6, hi=1.0, doc="disk model: factor of a predicted touch not felt")
     stray_weight: float = spec(0.0333, lo=1e-6, hi=1.0, doc="disk model: floor of a touch it does not explain")
-    push_weight: float = spec(0.0, lo=0.0, hi=1.0,
+    push_weight: float = spec(0.1, lo=0.0, hi=1.0,
                               doc="disk and ellipse models: odds of an unfelt push that moves a met object (0 = none)")
     aspect_min: float = spec(0.2, lo=0.05, hi=1.0, doc="ellipse model: smallest minor / major semi-axis")
     aspect_sigma: float = spec(0.03, lo=0.0, hi=0.5, doc="ellipse model: aspect jitter per scan")

@@ -8,7 +8,9 @@ Times, as the median over many repeats with ``time.perf_counter``:
   weights (filterpy is a dev dependency; its loop runs in Python);
 * the info-gain choice of the next scan line;
 * one update with the disk and the ellipse measurement models (the hand's three sensors) at 5,000
-  particles, against the ellipse model's target (issue 16: < 2 ms), side by side.
+  particles, against the ellipse model's target (issue 16: < 2 ms), side by side, and the ellipse model
+  with pushes and the hand's footprint (the defaults);
+* the info-gain choice by the belief's own shapes (the Scan behaviour's extra lines).
 """
 
 from __future__ import annotations
@@ -110,12 +112,16 @@ def info_gain_row(n: int, reps: int) -> tuple[str, str, str, str, str, str]:
 HAND = (Sensor(0.0, 0.0, 0.008), Sensor(0.116, -0.033, 0.01), Sensor(0.116, 0.033, 0.01))
 """The probe tip and the two trailing pads, as app/wiring.py gives them to the disk model."""
 SHAPE_TARGET_MS = 2.0
+FOOTPRINT = (0.15, 0.055)
+"""The hand's footprint behind the probe tip (rear, half width), as app/wiring.py gives it."""
 
 
 def model_rows(n: int, reps: int) -> list[tuple[str, str, str, str, str, str]]:
     """One update with each geometric model (three sensors), and the ellipse's cost over the disk's."""
     times = {}
-    for name, model in (("disk", DiskModel(sensors=HAND)), ("ellipse", EllipseModel(sensors=HAND))):
+    models = (("disk", DiskModel(sensors=HAND)), ("ellipse", EllipseModel(sensors=HAND)),
+              ("pushes", EllipseModel(sensors=HAND, push_weight=0.1, footprint=FOOTPRINT)))
+    for name, model in models:
         pf = ParticleFilter(CENTER, SIZE, n, model=model, rng=0)
         scans = itertools.cycle(SCANS)
 
@@ -125,10 +131,27 @@ def model_rows(n: int, reps: int) -> list[tuple[str, str, str, str, str, str]]:
                 pf.reset()
 
         times[name] = median_ms(update, reps)
-    d, e = times["disk"], times["ellipse"]
-    return [(f"update, disk model (3 sensors) n={n:,}", f"{d:.3f}", "", "", "", ""),
-            (f"update, ellipse model (3 sensors) n={n:,}, x{e / d:.2f} the disk's", f"{e:.3f}", "", "",
-             f"< {SHAPE_TARGET_MS:g}", "PASS" if e < SHAPE_TARGET_MS else "FAIL")]
+    d, e, q = times["disk"], times["ellipse"], times["pushes"]
+    rows = [(f"update, disk model (3 sensors) n={n:,}", f"{d:.3f}", "", "", "", "")]
+    for label, t in ((f"update, ellipse model (3 sensors) n={n:,}, x{e / d:.2f} the disk's", e),
+                     (f"the same with pushes and the footprint (the defaults), x{q / d:.2f}", q)):
+        rows.append((label, f"{t:.3f}", "", "", f"< {SHAPE_TARGET_MS:g}", "PASS" if t < SHAPE_TARGET_MS else "FAIL"))
+    return rows
+
+
+def shaped_info_gain_row(n: int, reps: int) -> tuple[str, str, str, str, str, str]:
+    """The info-gain choice by the belief's own ellipses, three sensors and the blocked outcome (the extra
+    lines of the Scan behaviour), with the belief after one scan."""
+    pf = ParticleFilter(CENTER, SIZE, n, model=EllipseModel(sensors=HAND, footprint=FOOTPRINT), rng=0)
+    pf.update(SCANS[0])
+    planner = ScanPlanner(ScanSettings(pattern="info_gain"), CENTER, SIZE, rng=0)
+
+    def choose() -> None:
+        planner.best_line(pf.particles, pf.weights, pf.predicted_touches)
+
+    t = median_ms(choose, reps)
+    m = min(n, planner.config.max_eval_particles)
+    return (f"the same by the ellipses' own shapes and 3 sensors ({m} part.)", f"{t:.3f}", "", "", "", "")
 
 
 def main() -> None:
@@ -140,6 +163,7 @@ def main() -> None:
         rows += filter_rows(n, args.repeats if n <= 5_000 else max(20, args.repeats // 4))
     for n in (5_000, 50_000):
         rows.append(info_gain_row(n, max(20, args.repeats // 4)))
+    rows.append(shaped_info_gain_row(5_000, max(20, args.repeats // 4)))
     rows += model_rows(5_000, args.repeats)
     header = ("step", "ours ms", "filterpy ms", "filterpy/ours", "target ms", "")
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(6)]
