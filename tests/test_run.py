@@ -41,6 +41,13 @@ def test_episodes_run_end_to_end_find_and_lift_an_easy_object_and_are_recorded(t
         assert e["object"] == "box" and 1 <= e["trials"] <= 2 and e["outcome"] in ("success", "failure")
         assert e["localization_error_m"] is not None and e["localization_error_m"] < 0.05, e
     assert sum(e["success"] for e in report["episodes"]) >= 2, report["episodes"]
+    # the 5 x 6 x 8 cm, 0.2 kg box is round: its class's figures are the three episodes'
+    assert {e["shape_class"] for e in report["episodes"]} == {"round"}
+    by_class = report["totals"]["localization_by_class"]
+    errs = [e["localization_error_m"] for e in report["episodes"]]
+    assert set(by_class) == {"round"} and by_class["round"]["episodes"] == 3
+    assert by_class["round"]["mean_m"] == pytest.approx(sum(errs) / 3)
+    assert "localization, round: mean" in out
     ep = report["episodes"][0]
     assert "Scan: INVALID -> RUNNING" in out and "Episode: RUNNING -> SUCCESS" in out
     assert "success rate" in out
