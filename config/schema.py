@@ -30,7 +30,7 @@ class ConfigError(ValueError):
     """A configuration file is missing, unreadable, or breaks the schema."""
 
     def __init__(self, file: str | Path, key: str, value: Any, expected: str, problem: str = "") -> None:
-        self.file, self.key, self.value, self.expected = str(file), key, value, expected
+        self.file, self.key, self.value, self.expected, self.problem = str(file), key, value, expected, problem
         what = f" {problem}" if problem else ""
         where = f"{key} = {value!r}" if key else repr(value)
         super().__init__(f"{self.file}: {where}{what}: expected {expected}")
@@ -115,7 +115,12 @@ def build_dataclass(cls: type, raw: dict[str, Any], prefix: str, src: Any) -> An
                 raise ConfigError(where(prefix or name), dotted, None, "a value", "is missing")
             continue
         values[name] = _check(raw[name], hints[name], f.metadata, dotted, where(dotted))
-    return cls(**values)
+    try:
+        return cls(**values)
+    except ConfigError as e:  # a rule across keys (the dataclass's __post_init__): name the key's file
+        if e.file:
+            raise
+        raise ConfigError(where(e.key), e.key, e.value, e.expected, e.problem) from None
 
 
 def _check(value: Any, hint: Any, meta: Any, key: str, file: str) -> Any:

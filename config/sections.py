@@ -5,16 +5,33 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gws.config.schema import spec
+from gws.config.schema import ConfigError, spec
 
 
 @dataclass(frozen=True)
 class PhysicsConfig:
-    """Fixed for the whole project: outcomes move with these (docs/sim-physics.md#physics-settings)."""
+    """Fixed for the whole project: outcomes move with these (docs/sim-physics.md#physics-settings).
+
+    ``substeps`` physics steps make one control tick: the simulated devices (gripper controller, wrist,
+    fingertip sensors) and the simulated clock run at ``timestep_hz / substeps`` while pybullet still steps
+    at ``timestep_hz`` (docs/sim-physics.md#control-ticks). It must divide ``timestep_hz``, so that the
+    tick is a whole number of physics steps and simulated time stays exact."""
 
     timestep_hz: int = spec(240, lo=60, hi=2000, doc="physics steps per simulated second")
     solver_iterations: int = spec(50, lo=1, hi=1000, doc="pybullet numSolverIterations")
     gravity: float = spec(-9.81, lo=-20.0, hi=0.0, doc="m/s^2 along z")
+    substeps: int = spec(2, lo=1, hi=16, doc="physics steps per control tick (a divisor of timestep_hz)")
+
+    def __post_init__(self) -> None:
+        if int(self.timestep_hz) % int(self.substeps):
+            raise ConfigError("", "physics.substeps", self.substeps,
+                              f"a divisor of physics.timestep_hz (= {self.timestep_hz}), so that a control tick "
+                              "is a whole number of physics steps", "does not divide the physics rate")
+
+    @property
+    def control_hz(self) -> int:
+        """Control ticks per simulated second: ``timestep_hz / substeps``."""
+        return int(self.timestep_hz) // int(self.substeps)
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ speed 0..255 scales the closing rate from 20 % to 100 % of 4 rad/s.
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -53,18 +54,20 @@ MAX_RATE = 4.0
 SCISSOR_TORQUE = 8.0
 STALL_RATE = 0.1
 """rad/s below which the active phalanx counts as stalled ..."""
-STALL_STEPS = 5
-"""... for this many consecutive steps, once it has been active for ``MIN_ACTIVE_STEPS``."""
-MIN_ACTIVE_STEPS = 8
+STALL_S = 5 / 240
+"""... for this long (5 physics steps at 240 Hz) of consecutive control ticks, once it has been active for
+``MIN_ACTIVE_S``; an opening finger counts as stalled after ``OPEN_STALL_S`` so."""
+MIN_ACTIVE_S = 8 / 240
+OPEN_STALL_S = 15 / 240
 LIMIT_EPS = 0.01
 CONTACT_FORCE = 0.05
 """N of normal force that counts as touching."""
 AT_TARGET_RAD = 0.03
-OPEN_PROGRESS_RAD = 0.005
-OPEN_STUCK_STEPS = 60
-"""An opening finger that gets no closer to its goal (by OPEN_PROGRESS_RAD) for this many steps (0.25 s)
-is stopped by contact while opening (gDTx = 1), as the 3F reports it, even if it jitters."""
 """Opening is complete when every joint is within this of its target."""
+OPEN_PROGRESS_RAD = 0.005
+OPEN_STUCK_S = 0.25
+"""An opening finger that gets no closer to its goal (by OPEN_PROGRESS_RAD) for this long is stopped by contact
+while opening (gDTx = 1), as the 3F reports it, even if it jitters."""
 
 L1, Q1, Q2, Q3_HI = J1_LIMITS[0], J1_LIMITS[1], J2_LIMITS[1], J3_LIMITS[1]
 TRAVEL = (Q1 - L1) + Q2 + (Q3_HI + Q1)
@@ -75,6 +78,27 @@ _LIMITS = (J1_LIMITS[1], J2_LIMITS[1], J3_LIMITS[1])
 """Upper limits of the three phalanges (the closing end-stops)."""
 _POS_SCALE = 255.0 / TRAVEL
 _CURRENT_SCALE = 255.0 / sum(MAX_TORQUE)
+
+
+@dataclass(frozen=True)
+class Ticks:
+    """The controller's durations in control ticks of ``dt`` seconds (the controller counts ticks).
+
+    Each is the smallest whole number of ticks that lasts at least as long as its ``*_S`` constant: at
+    240 Hz ticks (``physics.substeps: 1``) the counts the controller had before sub-stepping, 5, 8, 15 and
+    60; at 120 Hz 3, 4, 8 and 30."""
+
+    stall: int
+    min_active: int
+    open_stall: int
+    open_stuck: int
+
+    @classmethod
+    def at(cls, dt: float) -> Ticks:
+        def n(seconds: float) -> int:
+            return max(1, math.ceil(seconds / dt - 1e-9))
+
+        return cls(n(STALL_S), n(MIN_ACTIVE_S), n(OPEN_STALL_S), n(OPEN_STUCK_S))
 
 
 def progress(q1: float, q2: float, q3: float) -> float:
@@ -121,13 +145,15 @@ class _Finger:
     hold: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     """Position targets of held phalanges."""
     active_steps: int = 0
+    """Control ticks the active phalanx (or the opening) has run ..."""
     still_steps: int = 0
+    """... and of them the consecutive ones without motion (the ``*_steps`` counters count ticks)."""
     status: ObjectStatus = ObjectStatus.AT_REQUEST
     open_goal: tuple[float, float, float] = (0.0, 0.0, 0.0)
     best_err: float = float("inf")
     """Opening: the smallest distance (rad, worst joint) to the open goal so far ..."""
     stuck_steps: int = 0
-    """... and the steps since it last improved (a finger jammed against a wall jitters but gains nothing)."""
+    """... and the ticks since it last improved (a finger jammed against a wall jitters but gains nothing)."""
 
 
 @dataclass
@@ -177,6 +203,9 @@ class SimGripper(Lifecycle):
         for fi, f in enumerate(FINGERS):
             j1, j2, j3 = body.joints[f]
             self._phalanx_of.update({j1: (fi, 0), j2: (fi, 1), j3: (fi, 2), body.pads[f]: (fi, 2)})
+        self._ticks = Ticks.at(world.dt)
+        self._lead = world.dt - 1.0 / world.physics_hz
+        """Seconds from the end of a tick's first physics step to its end (0 with one sub-step)."""
         self._registered = False
 
     # --- lifecycle hooks -------------------------------------------------------------------------------
@@ -467,9 +496,13 @@ class SimGripper(Lifecycle):
         if k < 3:
             fs.active_steps += 1
             fs.still_steps = fs.still_steps + 1 if abs(dq[k]) < STALL_RATE else 0
-            hit_limit = q[k] >= limits[k] - LIMIT_EPS
+            # the end-stop looks ahead by the tick's sub-steps after the first (0 with one sub-step): the command
+            # holds for the whole tick, so without it a phalanx closing at full rate would overshoot its limit
+            # by a tick instead of a physics step (the distal by 0.025 rad instead of 0.01 at 120 Hz)
+            hit_limit = q[k] + self._lead * dq[k] >= limits[k] - LIMIT_EPS
             touched = any(touch[k:])
-            stalled = fs.active_steps >= MIN_ACTIVE_STEPS and fs.still_steps >= STALL_STEPS
+            ticks = self._ticks
+            stalled = fs.active_steps >= ticks.min_active and fs.still_steps >= ticks.stall
             if hit_limit or touched or stalled:
                 fs.at_limit[k] = hit_limit
                 fs.squeeze[k] = not hit_limit
@@ -526,8 +559,9 @@ class SimGripper(Lifecycle):
         else:
             fs.stuck_steps += 1
         ramp_done = all(fs.hold[i] == fs.open_goal[i] for i in range(3))
-        stalled = fs.active_steps > MIN_ACTIVE_STEPS and fs.still_steps >= 3 * STALL_STEPS
-        if ramp_done and (stalled or fs.stuck_steps >= OPEN_STUCK_STEPS):
+        ticks = self._ticks
+        stalled = fs.active_steps > ticks.min_active and fs.still_steps >= ticks.open_stall
+        if ramp_done and (stalled or fs.stuck_steps >= ticks.open_stuck):
             fs.opening = False
             fs.status = ObjectStatus.CONTACT_OPENING
 

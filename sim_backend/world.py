@@ -3,9 +3,11 @@
 :class:`SimWorld` owns its own :class:`~pybullet_utils.bullet_client.BulletClient` (DIRECT unless the GUI
 is asked for; never pybullet's module-global client) with the physics fixed by
 :class:`~gws.config.PhysicsConfig` (docs/sim-physics.md#physics-settings: 240 Hz, 50 solver iterations).
-Devices hook into :meth:`SimWorld.step` with pre-step callbacks (the gripper controller) and post-step callbacks
-(the wrist, the sensor sampler); the world keeps the simulated time as an integer step count so long runs
-never drift.
+Devices hook into :meth:`SimWorld.step` with pre-step callbacks (the gripper controller, the wrist) and post-step
+callbacks (the sensor sampler). They run once per *control tick* of ``physics.substeps`` physics steps
+(docs/sim-physics.md#control-ticks): pybullet steps at ``timestep_hz`` (240 Hz), the devices and the clock at
+``timestep_hz / substeps`` (120 Hz by default), so the Python work per physics step shrinks while the physics
+stays the same. The world keeps the simulated time as an integer tick count so long runs never drift.
 
 ``save()``/``restore()`` wrap pybullet's in-memory ``saveState``/``restoreState`` and also snapshot the
 Python-side state of every device registered with :meth:`SimWorld.register_state`, so a dataset can
@@ -121,8 +123,15 @@ class SimWorld:
     """One simulated scene: a pybullet client, the table, the packaging box, an object slot and the
     simulated clock.
 
-    ``step(n)`` runs, per physics step, every pre-step callback, ``stepSimulation`` and every post-step
-    callback, in registration order. ``time`` is ``step_count / timestep_hz`` exactly."""
+    ``step(n)`` runs ``n`` control ticks; each runs every pre-step callback, ``substeps`` calls of
+    ``stepSimulation`` and every post-step callback, in registration order. ``hz`` and ``dt`` are the tick's
+    rate and length, ``physics_hz`` the physics rate; ``step_count`` counts ticks and ``time`` is
+    ``step_count / hz`` exactly.
+
+    The sub-steps are separate ``stepSimulation`` calls at the physics timestep, not pybullet's
+    ``numSubSteps``: with ``numSubSteps=k`` the contact points report 1/k of the normal force (the impulse of
+    one sub-step divided by the whole call's timestep; docs/sim-physics.md#pybullet-pitfalls), and one
+    call of k sub-steps was measured no faster than k calls."""
 
     def __init__(self, physics: PhysicsConfig | None = None, workspace: WorkspaceConfig | None = None, *,
                  gui: bool = False) -> None:
@@ -134,8 +143,15 @@ class SimWorld:
                 self.client = _Client(connection_mode=p.GUI if gui else p.DIRECT)
         except Exception as e:  # pybullet raises a bare error when the GUI cannot open
             raise DeviceConnectionError(f"cannot start pybullet ({e})", device="sim_world") from e
-        self.hz = int(self.physics.timestep_hz)
+        self.physics_hz = int(self.physics.timestep_hz)
+        self.substeps = int(self.physics.substeps)
+        if self.substeps < 1 or self.physics_hz % self.substeps:
+            raise HalError(f"physics.substeps = {self.substeps} must be a divisor of physics.timestep_hz = "
+                           f"{self.physics_hz}", device="sim_world")
+        self.hz = self.physics_hz // self.substeps
+        """Control ticks per simulated second (the devices' and the clock's rate)."""
         self.dt = 1.0 / self.hz
+        """Seconds per control tick."""
         self.step_count = 0
         self._pre: list[StepCallback] = []
         self._post: list[StepCallback] = []
@@ -150,7 +166,7 @@ class SimWorld:
         self._pid = os.getpid()
         c = self.client
         c.resetSimulation()
-        c.setTimeStep(self.dt)
+        c.setTimeStep(1.0 / self.physics_hz)
         c.setPhysicsEngineParameter(numSolverIterations=int(self.physics.solver_iterations),
                                     deterministicOverlappingPairs=1)
         c.setGravity(0.0, 0.0, float(self.physics.gravity))
@@ -211,11 +227,13 @@ class SimWorld:
         return self.step_count / self.hz
 
     def add_pre_step(self, fn: StepCallback) -> None:
-        """Runs ``fn()`` before every physics step (controllers send their motor commands here)."""
+        """Runs ``fn()`` before every control tick's physics steps (controllers send their motor commands
+        here; the commands hold for the tick's ``substeps`` physics steps)."""
         self._pre.append(fn)
 
     def add_post_step(self, fn: StepCallback) -> None:
-        """Runs ``fn()`` after every physics step, with ``time`` already advanced (sensors sample here)."""
+        """Runs ``fn()`` after every control tick's physics steps, with ``time`` already advanced (sensors
+        sample here)."""
         self._post.append(fn)
 
     def remove_callback(self, fn: StepCallback) -> None:
@@ -224,25 +242,27 @@ class SimWorld:
         self._post = [f for f in self._post if f is not fn]
 
     def step(self, n: int = 1) -> None:
-        """Advances the world by ``n`` physics steps."""
+        """Advances the world by ``n`` control ticks (``n * substeps`` physics steps)."""
         self._require_open()
         step_sim = self.client.stepSimulation
+        sub = range(self.substeps)
         for _ in range(int(n)):
             for f in self._pre:
                 f()
-            step_sim()
+            for _ in sub:
+                step_sim()
             self.step_count += 1
             for f in self._post:
                 f()
 
     def steps_for(self, seconds: float) -> int:
-        """The number of physics steps closest to ``seconds``."""
+        """The number of control ticks closest to ``seconds``."""
         return max(0, int(round(seconds * self.hz)))
 
     # --- contacts --------------------------------------------------------------------------------------
     def contacts(self, body: int) -> tuple:
-        """``getContactPoints(bodyA=body)`` of the current step, computed at most once per step and body
-        (the gripper controller, the sensors and the wrist share one query)."""
+        """``getContactPoints(bodyA=body)`` of the current tick (its last physics step), computed at most
+        once per tick and body (the gripper controller, the sensors and the wrist share one query)."""
         hit = self._contact_cache.get(body)
         if hit is not None and hit[0] == self.step_count:
             return hit[1]

@@ -1,7 +1,7 @@
 """A kinematic wrist: the gripper's palm carried by a fixed constraint, as a stand-in for the arm.
 
 :class:`SimWristArm` conforms to :class:`gws.hal.protocols.Arm`. The palm is held by
-``createConstraint(JOINT_FIXED)`` whose target pose is moved every physics step with ``changeConstraint``
+``createConstraint(JOINT_FIXED)`` whose target pose is moved every control tick with ``changeConstraint``
 and a ``maxForce`` (docs/sim-physics.md#moving-the-palm), so the gripper pushes on what it meets with at most that
 force.
 
@@ -316,7 +316,8 @@ class SimWristArm(Lifecycle):
         return ok
 
     def _on_step(self) -> None:
-        """Pre-step: force checks on the last step's contacts, then the next constraint target."""
+        """Pre-tick: force checks on the last tick's contacts, then the next constraint target (held for
+        the tick's ``substeps`` physics steps)."""
         if not self._segments:
             if self._settle_until is not None:
                 pos = self._get_base(self._bid)[0]

@@ -51,7 +51,9 @@ def test_a_grasp_on_the_box_succeeds_and_records_everything(scene) -> None:
         assert name in rec.events
     times = [rec.events[name] for name in PHASES]
     assert times == sorted(times) and times[0] == 0.0
-    assert rec.events["close"] == pytest.approx(g.approach_s, abs=0.02)
+    # the close starts at the first update after the descent has settled: the descent's end, the settle (one
+    # control tick here) and the 100 Hz updates falling on the 120 Hz tick grid (up to two ticks apart)
+    assert g.approach_s <= rec.events["close"] <= g.approach_s + 3 * w.dt + 1e-9
     assert rec.events["end"] == pytest.approx(total, abs=0.12)
     assert np.all(rec.controls[:, 0] == GRASP_MODES.index(GripperMode.BASIC))
     closing = rec.t > rec.events["lift"]

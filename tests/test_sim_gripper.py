@@ -178,30 +178,43 @@ def _opening_finger(goal=(0.0, 0.0, 0.0)):
     return fs
 
 
-def test_an_opening_finger_that_jitters_in_place_is_stopped_by_contact() -> None:
+def _controller(dt: float):
+    """What ``SimGripper._open_finger`` reads of its gripper: the durations in ticks of ``dt``."""
+    from types import SimpleNamespace
+
+    from gws.sim_backend.gripper import Ticks
+
+    return SimpleNamespace(_ticks=Ticks.at(dt))
+
+
+@pytest.mark.parametrize("dt", [1 / 120, 1 / 240])
+def test_an_opening_finger_that_jitters_in_place_is_stopped_by_contact(dt: float) -> None:
     """Jammed against a wall a finger can shake (|dq| above the stall rate) without getting any closer:
-    the 3F reports that as stopped by contact while opening, rather than moving for ever."""
-    from gws.sim_backend.gripper import OPEN_STUCK_STEPS, SimGripper
+    the 3F reports that as stopped by contact while opening, rather than moving for ever, after
+    ``OPEN_STUCK_S`` (0.25 s) whatever the control tick."""
+    from gws.sim_backend.gripper import OPEN_STUCK_S, SimGripper
 
     fs = _opening_finger()
     steps = 0
     while fs.opening and steps < 1000:
         dq = [0.3 if steps % 2 else -0.3, 0.0, 0.0]
         q = [0.5 + (0.002 if steps % 2 else -0.002), 0.2, -0.2]
-        SimGripper._open_finger(None, fs, (0, 1, 2), q, dq, 4.0, 1 / 240, {})
+        SimGripper._open_finger(_controller(dt), fs, (0, 1, 2), q, dq, 4.0, dt, {})
         steps += 1
     assert fs.status is ObjectStatus.CONTACT_OPENING
-    assert OPEN_STUCK_STEPS <= steps <= OPEN_STUCK_STEPS + 2
+    ticks = round(OPEN_STUCK_S / dt)
+    assert ticks <= steps <= ticks + 2
 
 
-def test_an_opening_finger_that_keeps_gaining_ground_keeps_opening() -> None:
+@pytest.mark.parametrize("dt", [1 / 120, 1 / 240])
+def test_an_opening_finger_that_keeps_gaining_ground_keeps_opening(dt: float) -> None:
     from gws.sim_backend.gripper import SimGripper
 
     fs = _opening_finger()
     statuses = []
-    for k in range(200):
-        q = [max(0.0, 0.8 - 0.005 * k), 0.0, 0.0]  # slow but steady: 1.2 rad/s towards the goal
-        SimGripper._open_finger(None, fs, (0, 1, 2), q, [-1.2, 0.0, 0.0], 4.0, 1 / 240, {})
+    for k in range(round(200 * dt * 240)):
+        q = [max(0.0, 0.8 - 1.2 * dt * k), 0.0, 0.0]  # slow but steady: 1.2 rad/s towards the goal
+        SimGripper._open_finger(_controller(dt), fs, (0, 1, 2), q, [-1.2, 0.0, 0.0], 4.0, dt, {})
         statuses.append(fs.status)
         if not fs.opening:
             break

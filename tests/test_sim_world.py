@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -48,17 +49,52 @@ def test_world_physics_is_fixed_and_client_is_private(world: SimWorld) -> None:
         other.close()
 
 
-def test_step_runs_callbacks_in_order_and_keeps_exact_time(world: SimWorld) -> None:
-    calls: list[str] = []
-    world.add_pre_step(lambda: calls.append("pre"))
-    world.add_post_step(lambda: calls.append("post"))
-    world.step(3)
-    assert calls == ["pre", "post"] * 3
-    clock = SimClock(world)
-    for _ in range(1000):
-        clock.sleep(0.01)
-    assert world.step_count == 3 + 2400
-    assert clock.now() == pytest.approx(10.0 + 3 / 240, abs=1e-12)
+@pytest.mark.parametrize("substeps", [2, 1])
+def test_step_runs_callbacks_in_order_and_keeps_exact_time(substeps: int) -> None:
+    """One tick is ``substeps`` physics steps (stepSimulation at 1/240 s each) between one run of the pre-
+    and one of the post-step callbacks; the clock counts ticks (120 Hz by default, 240 Hz with 1 sub-step)
+    and its sleeps stay exact over many periods that are not whole ticks."""
+    world = SimWorld(PhysicsConfig(substeps=substeps), WorkspaceConfig())
+    try:
+        hz = 240 // substeps
+        assert (world.hz, world.physics_hz, world.dt) == (hz, 240, 1.0 / hz)
+        calls: list[str] = []
+        raw = world.client.stepSimulation
+        world.client.stepSimulation = lambda: (calls.append("physics"), raw())[1]
+        world.add_pre_step(lambda: calls.append("pre"))
+        world.add_post_step(lambda: calls.append("post"))
+        world.step(3)
+        assert calls == (["pre"] + ["physics"] * substeps + ["post"]) * 3
+        clock = SimClock(world)
+        for _ in range(1000):
+            clock.sleep(0.01)
+        assert world.step_count == 3 + 10 * hz
+        assert clock.now() == pytest.approx(10.0 + 3 / hz, abs=1e-12)
+        assert calls.count("physics") == (3 + 10 * hz) * substeps  # the physics still runs at 240 Hz
+    finally:
+        world.close()
+
+
+@pytest.mark.parametrize("substeps", [7, 0, 17])
+def test_a_substep_count_that_does_not_divide_the_physics_rate_is_refused(tmp_path, substeps: int) -> None:
+    from gws.config import ConfigError
+
+    overlay = tmp_path / "bad.yaml"
+    overlay.write_text(f"physics: {{substeps: {substeps}}}\n")
+    with pytest.raises(ConfigError, match="physics.substeps") as err:
+        load_config(overlay)
+    assert str(overlay) in str(err.value)  # the error names the file the value came from
+    if substeps == 7:
+        assert "divisor of physics.timestep_hz" in str(err.value)
+
+
+def test_sensors_need_ticks_at_least_as_fast_as_their_samples() -> None:
+    """At 120 Hz physics with 2 sub-steps the world ticks at 60 Hz, slower than the 100 Hz samples: refused."""
+    from gws.hal.errors import HalError
+
+    cfg = load_config()
+    with pytest.raises(HalError, match="sensors.rate_hz"):
+        make_sim_robot(dataclasses.replace(cfg, physics=PhysicsConfig(timestep_hz=120, substeps=2)))
 
 
 def test_object_slot_rest_lifted_and_save_restore(world: SimWorld) -> None:

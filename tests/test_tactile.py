@@ -46,13 +46,20 @@ def _press(robot, finger: int, push: float, lateral: tuple[float, float]) -> np.
     c.changeDynamics(block, -1, lateralFriction=1.0, linearDamping=0.5, angularDamping=0.5)
     force = (-push * z_pad + lateral[0] * x_pad + lateral[1] * y_pad).tolist()
 
-    def push_block() -> None:
+    # pybullet clears external forces after every stepSimulation: push before each physics step, not once
+    # per control tick (a pre-step callback would push during the first of the tick's sub-steps only)
+    step = c.stepSimulation
+
+    def push_then_step() -> None:
         bpos = c.getBasePositionAndOrientation(block)[0]
         c.applyExternalForce(block, -1, force, bpos, p.WORLD_FRAME)
+        step()
 
-    w.add_pre_step(push_block)
-    robot.clock.sleep(0.6)
-    w.remove_callback(push_block)
+    c.stepSimulation = push_then_step
+    try:
+        robot.clock.sleep(0.6)
+    finally:
+        c.stepSimulation = step
     values = np.mean([s.values for s in robot.sensors.read()[-10:]], axis=0)
     c.removeBody(block)
     robot.clock.sleep(0.05)
