@@ -9,9 +9,10 @@ physics:
   gravity: -9.81
   # Physics steps per control tick: the gripper controller, the wrist, the fingertip sensors and the
   # simulated clock run at timestep_hz / substeps (120 Hz), pybullet still at timestep_hz, so the physics
-  # (and its cost) is unchanged and the Python per physics step halves. It must divide timestep_hz and keep
-  # the tick rate at or above sensors.rate_hz (each sample is interpolated between the ticks around it);
-  # 1 runs the devices at every physics step, as before issue 15 (docs/sim-physics.md#control-ticks).
+  # (and its cost) is unchanged and the Python per physics step halves. It must divide timestep_hz; keep the
+  # tick rate at or above sensors.rate_hz (each sample is interpolated between the ticks around it, so slower
+  # ticks blur it). 1 runs the devices at every physics step, as before issue 15
+  # (docs/sim-physics.md#control-ticks).
   substeps: 2
 
 workspace:

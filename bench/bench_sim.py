@@ -5,7 +5,8 @@ it) on a few objects, timing every ``stepSimulation`` call separately from the r
 object and in all:
 
 * physics steps per second of wall time of the whole loop, and of ``stepSimulation`` alone (the raw rate
-  of the same scene, measured in the same run), and their ratio;
+  of the same scene, measured in the same run), and their ratio (physics steps at ``physics.timestep_hz``,
+  ``physics.substeps`` of them per control tick);
 * grasp interactions per second on this one process (= per core), target >= 5;
 * the overhead of everything that is not ``stepSimulation`` (controllers, sensors, HAL, recording,
   object placement), as a fraction of the raw stepping time, target <= 10 % (issue 15).
@@ -72,7 +73,8 @@ def measure(names: tuple[str, ...], n: int, seed: int) -> list[Timing]:
             bench.run_object(specs[name], 1, 0, rng)  # warm-up: caches, first spawn
             timer.seconds, s0, t0 = 0.0, world.step_count, time.perf_counter()
             res = bench.run_object(specs[name], n, 0, rng)
-            out.append(Timing(name, res.grasps, world.step_count - s0, time.perf_counter() - t0, timer.seconds))
+            steps = (world.step_count - s0) * getattr(world, "substeps", 1)  # ticks -> physics steps
+            out.append(Timing(name, res.grasps, steps, time.perf_counter() - t0, timer.seconds))
     finally:
         bench.close()
     return out

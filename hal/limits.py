@@ -143,10 +143,13 @@ def finite_samples(samples: list[TactileSample]) -> list[TactileSample]:
     link), is a :class:`DeviceFault` naming the sensors, so the tree's safe stop runs instead of decisions
     read from garbage."""
     for smp in samples:
-        largest = float(np.abs(smp.values).max())  # NaN when any value is NaN, inf when any is infinite
-        if not math.isfinite(largest):
+        # in Python floats, about twice as fast as numpy on 12 values (this runs for every sample a skill
+        # reads): the sum is not finite exactly when a value is not (12 float32 values cannot overflow it)
+        values = smp.values.ravel().tolist()
+        if not math.isfinite(sum(values)):
             raise DeviceFault(f"a fingertip sample at t = {smp.t:.3f} s is not finite ({smp.values.tolist()}): "
                               "a decision on it would be meaningless", device="sensors")
+        largest = max(max(values), -min(values))  # the largest |value|, as np.abs(values).max()
         if largest > IMPLAUSIBLE_FORCE_N:
             raise DeviceFault(f"a fingertip sample at t = {smp.t:.3f} s reads {largest:.0f} N, "
                               f"beyond any plausible force ({IMPLAUSIBLE_FORCE_N:g} N): a unit, scale or link error",

@@ -21,6 +21,7 @@ speed 0..255 scales the closing rate from 20 % to 100 % of 4 rad/s.
 from __future__ import annotations
 
 import copy
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -37,6 +38,7 @@ from gws.hal.types import (
     GripperMode,
     GripperStatus,
     InitStatus,
+    MotionStatus,
     ObjectStatus,
     motion_status,
 )
@@ -99,6 +101,13 @@ class Ticks:
             return max(1, math.ceil(seconds / dt - 1e-9))
 
         return cls(n(STALL_S), n(MIN_ACTIVE_S), n(OPEN_STALL_S), n(OPEN_STUCK_S))
+
+
+@functools.cache
+def _motion_of(objects: tuple[ObjectStatus, ObjectStatus, ObjectStatus]) -> MotionStatus:
+    """:func:`~gws.hal.types.motion_status` of the fingers' three flags, remembered (6^3 combinations at most;
+    ``status()`` is read at every control period)."""
+    return motion_status(objects)
 
 
 def progress(q1: float, q2: float, q3: float) -> float:
@@ -302,7 +311,7 @@ class SimGripper(Lifecycle):
             torque = (abs(a[3]) + abs(b[3]) + abs(c[3])) * _CURRENT_SCALE
             pos = int(round(min(max(u * _POS_SCALE, 0.0), 255.0)))
             fingers.append(FingerStatus(requested, pos, min(255, int(round(torque))), objs[fi]))
-        return GripperStatus(self.is_active, s.mode, s.go_to, s.init, motion_status(objs),
+        return GripperStatus(self.is_active, s.mode, s.go_to, s.init, _motion_of(objs),
                              (fingers[0], fingers[1], fingers[2]), 0)
 
     # --- helpers for the other sim devices ---------------------------------------------------------------

@@ -515,6 +515,23 @@ def spawn_object(client: BulletClient, spec: ObjectSpec, x: float, y: float, yaw
                          mass=float(mass), volume=float(volume), volume_method=method, extents=extents)
 
 
+def replace_object(client: BulletClient, spawned: SpawnedObject, x: float, y: float, yaw: float) -> SpawnedObject:
+    """Puts an object :func:`spawn_object` made back at rest at (x, y, yaw) on the floor it was spawned on: the
+    pose ``spawn_object(..., x, y, yaw, floor_z)`` gives a new body, with zero velocities (and any joints at
+    their zero, as loaded), but the same body. Spawning again loads the mesh and recomputes the volume, mass
+    and material (about 3 ms a placement, 2 % of a grasp's physics); this takes a few tens of microseconds.
+    The body's contact parameters and mass stay what the spawn set."""
+    spec, body = spawned.spec, spawned.body_id
+    q_rest = client.getQuaternionFromEuler(spec.rpy)
+    q_yaw = client.getQuaternionFromEuler([0.0, 0.0, yaw])
+    _, q = client.multiplyTransforms([0, 0, 0], q_yaw, [0, 0, 0], q_rest)
+    client.resetBasePositionAndOrientation(body, [x, y, spawned.rest_z], q)
+    client.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0])
+    for j in range(client.getNumJoints(body)):
+        client.resetJointState(body, j, 0.0, 0.0)
+    return spawned
+
+
 def _spawn_error(spec: ObjectSpec, key: str, value: Any, expected: str, problem: str) -> ObjectSetError:
     return ObjectSetError(spec.source or "<spec>", f"objects[{spec.index}].{key}", value, expected, problem,
                           spec.index, spec.name)

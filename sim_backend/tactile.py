@@ -10,7 +10,8 @@ across the pad in +x reads Fx < 0.
 
 Samples fall on an even clock, sample k at exactly ``k / rate_hz`` seconds: 120 Hz control ticks (240 Hz
 physics, 2 sub-steps) give 1 or 2 ticks per 10 ms, so each sample is interpolated linearly between the two
-ticks that bracket it; the tick rate must be at least the sample rate.
+ticks that bracket it (several samples between two ticks when the rate is above the ticks', as the emulated
+DAQ's 1 kHz).
 Then the sensor model (:class:`SimSensorsConfig`): a first-order low-pass at
 ``lowpass_hz``, a per-axis bias drawn once per connect (``bias_std``), white Gaussian noise
 (``noise_std``), the tare offset, quantisation; F is the magnitude of (Fx, Fy, Fz) after the model.
@@ -26,7 +27,6 @@ from typing import Any, ClassVar
 import numpy as np
 
 from gws.config import spec
-from gws.hal.errors import HalError
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.types import TactileSample
 from gws.sim_backend.gripper_model import GripperBody
@@ -90,10 +90,6 @@ class SimTactileSensors(Lifecycle):
         self.cfg = cfg or SimSensorsConfig()
         self._rng = rng if rng is not None else np.random.default_rng(seed)
         self._rate = float(self.cfg.rate_hz)
-        if world.hz < self._rate:
-            raise HalError(f"sensors.rate_hz = {self._rate:g} needs control ticks at least as fast, the world ticks at "
-                           f"{world.hz} Hz (physics.timestep_hz / physics.substeps = {world.physics_hz} / "
-                           f"{world.substeps}): lower physics.substeps", device="sensors")
         self._bid = body.body_id
         self._pads = body.pad_links
         self._pad_index = {link: i for i, link in enumerate(self._pads)}

@@ -324,12 +324,20 @@ class SimWorld:
 
     def place_object(self, spec: Any, x: float, y: float, yaw: float = 0.0) -> PlacedObject:
         """Spawns ``spec`` (an ``ObjectSpec``) at rest on the box floor at (x, y, yaw) with
-        ``gws.sim_backend.objects.spawn_object``, replacing any object already there."""
-        self._require_open()
-        from gws.sim_backend.objects import spawn_object  # a colleague's module, imported when needed
+        ``gws.sim_backend.objects.spawn_object``, replacing any object already there.
 
-        self.remove_object()
-        spawned = spawn_object(self.client, spec, float(x), float(y), float(yaw), self.table_z)
+        When the slot already holds a body spawned from an equal spec, that body is put at the new pose
+        instead (``objects.replace_object``: the same pose, at rest, without rebuilding it), as the random
+        grasps of ``gws-sim grasps`` place one object again and again."""
+        self._require_open()
+        from gws.sim_backend.objects import replace_object, spawn_object  # a colleague's module, when needed
+
+        held = self._object.spawned if self._object is not None else None
+        if held is not None and getattr(held, "spec", None) == spec:
+            spawned = replace_object(self.client, held, float(x), float(y), float(yaw))
+        else:
+            self.remove_object()
+            spawned = spawn_object(self.client, spec, float(x), float(y), float(yaw), self.table_z)
         return self.adopt_object(spawned)
 
     def adopt_object(self, spawned: SpawnedLike) -> PlacedObject:

@@ -239,7 +239,7 @@ class GraspInteraction:
             elif elapsed > PREPARE_TIMEOUT_S:
                 raise DeviceTimeout(f"grasp preparation did not finish within {PREPARE_TIMEOUT_S:.1f} s")
             return False
-        self._record()
+        self._record(now)
         if ph is GraspPhase.APPROACH:
             if elapsed >= float(cfg.approach_s) - 1e-9 and not r.arm.is_moving():
                 self._event("close", now)
@@ -302,16 +302,21 @@ class GraspInteraction:
         if self.on_event is not None:
             self.on_event(name)
 
-    def _record(self) -> None:
+    def _record(self, now: float) -> None:
+        """Appends the samples read since the last period, each with the gripper controls read now. A
+        period without a sample (the simulator's 100 Hz samples over its 120 Hz ticks leave one in six)
+        reads no status: nothing would carry it."""
         r = self.robot
-        samples = self._watch.feed(r.sensors.read(), r.clock.now())
-        st = r.gripper.status()
-        a, b, c = st.positions
-        self._ctrl = (float(mode_index(self.mode)), float(a), float(b), float(c))
+        samples = self._watch.feed(r.sensors.read(), now)
+        if not samples:
+            return
+        a, b, c = r.gripper.status().positions
+        ctrl = self._ctrl = (self._ctrl[0], float(a), float(b), float(c))
+        t0, ts, haptics, controls = self._t0, self._t, self._haptics, self._controls
         for s in samples:
-            self._t.append(s.t - self._t0)
-            self._haptics.append(s.values)
-            self._controls.append(self._ctrl)
+            ts.append(s.t - t0)
+            haptics.append(s.values)
+            controls.append(ctrl)
 
     def _make_record(self, success: bool | None) -> GraspRecord:
         n = len(self._t)

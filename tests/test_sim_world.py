@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -86,15 +85,6 @@ def test_a_substep_count_that_does_not_divide_the_physics_rate_is_refused(tmp_pa
     assert str(overlay) in str(err.value)  # the error names the file the value came from
     if substeps == 7:
         assert "divisor of physics.timestep_hz" in str(err.value)
-
-
-def test_sensors_need_ticks_at_least_as_fast_as_their_samples() -> None:
-    """At 120 Hz physics with 2 sub-steps the world ticks at 60 Hz, slower than the 100 Hz samples: refused."""
-    from gws.hal.errors import HalError
-
-    cfg = load_config()
-    with pytest.raises(HalError, match="sensors.rate_hz"):
-        make_sim_robot(dataclasses.replace(cfg, physics=PhysicsConfig(timestep_hz=120, substeps=2)))
 
 
 def test_object_slot_rest_lifted_and_save_restore(world: SimWorld) -> None:
