@@ -11,7 +11,8 @@ object and in all:
 * the overhead of everything that is not ``stepSimulation`` (controllers, sensors, HAL, recording,
   object placement), as a fraction of the raw stepping time, target <= 10 % (issue 15).
 
-With ``--workers 2`` it also runs the loop in 2 processes at once and prints the scaling ratio.
+With ``--workers 2`` it also runs the loop in 2 processes at once and prints the scaling ratio. ``--config
+FILE`` lays a file over the defaults, e.g. ``physics: {substeps: 1}`` for the devices at every physics step.
 """
 
 from __future__ import annotations
@@ -60,8 +61,8 @@ class Timing:
         return (self.wall_s - self.step_s) / self.step_s
 
 
-def measure(names: tuple[str, ...], n: int, seed: int) -> list[Timing]:
-    cfg = load_config()
+def measure(names: tuple[str, ...], n: int, seed: int, configs: tuple[str, ...] = ()) -> list[Timing]:
+    cfg = load_config(list(configs))
     specs = {s.name: s for s in load_object_set("test").objects}
     bench = GraspBench(cfg, seed=seed)
     world = bench.world
@@ -80,7 +81,7 @@ def measure(names: tuple[str, ...], n: int, seed: int) -> list[Timing]:
     return out
 
 
-def _job(args: tuple[tuple[str, ...], int, int]) -> list[Timing]:
+def _job(args: tuple[tuple[str, ...], int, int, tuple[str, ...]]) -> list[Timing]:
     return measure(*args)
 
 
@@ -103,8 +104,11 @@ def main() -> None:
     ap.add_argument("-n", type=int, default=5, help="timed grasps per object")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=1, help="also run this many processes at once")
+    ap.add_argument("--config", action="append", default=[], metavar="FILE",
+                    help="a YAML file laid over the default config (again for several, in order)")
     args = ap.parse_args()
-    tot = report(measure(OBJECTS, args.n, args.seed), "one process (one core)")
+    configs = tuple(args.config)
+    tot = report(measure(OBJECTS, args.n, args.seed, configs), "one process (one core)")
     ok_rate = tot.grasps_per_s >= TARGET_RATE
     ok_over = tot.overhead <= TARGET_OVERHEAD
     print(f"\ninteractions/s per core: {tot.grasps_per_s:.2f} (target >= {TARGET_RATE}): "
@@ -114,7 +118,8 @@ def main() -> None:
     if args.workers > 1:
         t0 = time.perf_counter()
         with ProcessPoolExecutor(args.workers) as pool:
-            parts = list(pool.map(_job, [(OBJECTS, args.n, args.seed + 1 + w) for w in range(args.workers)]))
+            parts = list(pool.map(_job, [(OBJECTS, args.n, args.seed + 1 + w, configs)
+                                         for w in range(args.workers)]))
         wall = time.perf_counter() - t0
         grasps = sum(r.grasps for p in parts for r in p)
         print(f"\n{args.workers} processes: {grasps / wall:.2f} interactions/s in all (including start-up), "
