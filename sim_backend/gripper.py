@@ -56,11 +56,14 @@ MAX_RATE = 4.0
 SCISSOR_TORQUE = 8.0
 STALL_RATE = 0.1
 """rad/s below which the active phalanx counts as stalled ..."""
-STALL_S = 5 / 240
-"""... for this long (5 physics steps at 240 Hz) of consecutive control ticks, once it has been active for
-``MIN_ACTIVE_S``; an opening finger counts as stalled after ``OPEN_STALL_S`` so."""
-MIN_ACTIVE_S = 8 / 240
+STALL_STEPS = 5
+"""... for this many consecutive physics steps, once it has been active for ``MIN_ACTIVE_STEPS`` (the closing
+runs at the physics rate, whatever the control tick)."""
+MIN_ACTIVE_STEPS = 8
+OPEN_MIN_ACTIVE_S = 8 / 240
+"""An opening finger counts as stalled once it has opened for longer than this ..."""
 OPEN_STALL_S = 15 / 240
+"""... and moved slower than ``STALL_RATE`` for this long (the opening runs at the control tick)."""
 LIMIT_EPS = 0.01
 CONTACT_FORCE = 0.05
 """N of normal force that counts as touching."""
@@ -84,14 +87,14 @@ _CURRENT_SCALE = 255.0 / sum(MAX_TORQUE)
 
 @dataclass(frozen=True)
 class Ticks:
-    """The controller's durations in control ticks of ``dt`` seconds (the controller counts ticks).
+    """The opening's durations in control ticks of ``dt`` seconds (the opening runs once per tick and counts
+    ticks).
 
     Each is the smallest whole number of ticks that lasts at least as long as its ``*_S`` constant: at
-    240 Hz ticks (``physics.substeps: 1``) the counts the controller had before sub-stepping, 5, 8, 15 and
-    60; at 120 Hz 3, 4, 8 and 30."""
+    240 Hz ticks (``physics.substeps: 1``) the counts the controller had before sub-stepping, 8, 15 and 60;
+    at 120 Hz 4, 8 and 30."""
 
-    stall: int
-    min_active: int
+    open_min_active: int
     open_stall: int
     open_stuck: int
 
@@ -100,7 +103,7 @@ class Ticks:
         def n(seconds: float) -> int:
             return max(1, math.ceil(seconds / dt - 1e-9))
 
-        return cls(n(STALL_S), n(MIN_ACTIVE_S), n(OPEN_STALL_S), n(OPEN_STUCK_S))
+        return cls(n(OPEN_MIN_ACTIVE_S), n(OPEN_STALL_S), n(OPEN_STUCK_S))
 
 
 @functools.cache
@@ -213,8 +216,8 @@ class SimGripper(Lifecycle):
             j1, j2, j3 = body.joints[f]
             self._phalanx_of.update({j1: (fi, 0), j2: (fi, 1), j3: (fi, 2), body.pads[f]: (fi, 2)})
         self._ticks = Ticks.at(world.dt)
-        self._lead = world.dt - 1.0 / world.physics_hz
-        """Seconds from the end of a tick's first physics step to its end (0 with one sub-step)."""
+        self._sub_stepping = False
+        """Whether :meth:`_control_closing` runs before the later physics sub-steps of each tick."""
         self._registered = False
 
     # --- lifecycle hooks -------------------------------------------------------------------------------
@@ -249,7 +252,9 @@ class SimGripper(Lifecycle):
     def _on_disconnect(self) -> None:
         if self._registered and not self.world.closed:
             self.world.remove_callback(self._control)
+            self.world.remove_callback(self._control_closing)
             self._registered = False
+            self._sub_stepping = False
 
     # --- commands --------------------------------------------------------------------------------------
     def set_mode(self, mode: GripperMode | str | int) -> None:
@@ -439,9 +444,12 @@ class SimGripper(Lifecycle):
                     self._scissor_joints[1]: (_POS, float(-angle), SCISSOR_TORQUE)})
 
     def _control(self) -> None:
-        """Pre-step callback: scissor ramp, activation/mode-change timing, finger stages."""
+        """Pre-step callback (once per control tick): scissor ramp, activation/mode-change timing, finger
+        stages. While a finger closes, :meth:`_control_closing` also runs before each later physics sub-step
+        of the tick, so the closing runs at the physics rate."""
         s = self._s
         if s.init is InitStatus.RESET:
+            self._sub_step(False)
             return
         now = self.world.time
         if s.init in (InitStatus.ACTIVATING, InitStatus.MODE_CHANGE):
@@ -456,6 +464,7 @@ class SimGripper(Lifecycle):
         fingers = s.fingers
         f0, f1, f2 = fingers
         if not (f0.closing or f0.opening or f1.closing or f1.opening or f2.closing or f2.opening):
+            self._sub_step(False)
             return
         st = self._get_joints(self._bid, self._all_joints)
         touching = self._touching() if (f0.closing or f1.closing or f2.closing) else None
@@ -474,6 +483,37 @@ class SimGripper(Lifecycle):
             else:
                 self._open_finger(fs, self._finger_joints[fi], q, dq, rate, dt, cmds)
         self._send(cmds)
+        self._sub_step(f0.closing or f1.closing or f2.closing)
+
+    def _control_closing(self) -> None:
+        """Sub-step callback while a finger closes: its stages at the physics rate, so a phalanx hands over to
+        the next on the physics step its contact, stall or end-stop shows (a tick later would drive it into
+        the object for another sub-step: 47 N instead of 40 N peaks on the box, and distals 0.025 rad past
+        their end-stops at 2 sub-steps)."""
+        s = self._s
+        fingers = s.fingers
+        if s.init is InitStatus.RESET or not (fingers[0].closing or fingers[1].closing or fingers[2].closing):
+            return
+        st = self._get_joints(self._bid, self._all_joints)
+        touching = self._touching()
+        scale = self._torque_scale()
+        rate = self._rate()
+        cmds: dict[int, tuple[int, float, float]] = {}
+        for fi, fs in enumerate(fingers):
+            if fs.closing:
+                a, b, c = st[3 * fi], st[3 * fi + 1], st[3 * fi + 2]
+                self._close_finger(fi, fs, self._finger_joints[fi], [a[0], b[0], c[0]], [a[1], b[1], c[1]],
+                                   touching[fi], scale, rate, cmds)
+        self._send(cmds)
+
+    def _sub_step(self, on: bool) -> None:
+        """(Un)registers :meth:`_control_closing` for the later sub-steps of every tick (none with one)."""
+        if on != self._sub_stepping and self.world.substeps > 1:
+            if on:
+                self.world.add_sub_step(self._control_closing)
+            else:
+                self.world.remove_callback(self._control_closing)
+            self._sub_stepping = on
 
     def _touching(self) -> list[list[bool]]:
         """Per finger, per phalanx (the pad counts as the distal): touching a non-gripper body."""
@@ -505,13 +545,9 @@ class SimGripper(Lifecycle):
         if k < 3:
             fs.active_steps += 1
             fs.still_steps = fs.still_steps + 1 if abs(dq[k]) < STALL_RATE else 0
-            # the end-stop looks ahead by the tick's sub-steps after the first (0 with one sub-step): the command
-            # holds for the whole tick, so without it a phalanx closing at full rate would overshoot its limit
-            # by a tick instead of a physics step (the distal by 0.025 rad instead of 0.01 at 120 Hz)
-            hit_limit = q[k] + self._lead * dq[k] >= limits[k] - LIMIT_EPS
+            hit_limit = q[k] >= limits[k] - LIMIT_EPS
             touched = any(touch[k:])
-            ticks = self._ticks
-            stalled = fs.active_steps >= ticks.min_active and fs.still_steps >= ticks.stall
+            stalled = fs.active_steps >= MIN_ACTIVE_STEPS and fs.still_steps >= STALL_STEPS
             if hit_limit or touched or stalled:
                 fs.at_limit[k] = hit_limit
                 fs.squeeze[k] = not hit_limit
@@ -569,7 +605,7 @@ class SimGripper(Lifecycle):
             fs.stuck_steps += 1
         ramp_done = all(fs.hold[i] == fs.open_goal[i] for i in range(3))
         ticks = self._ticks
-        stalled = fs.active_steps > ticks.min_active and fs.still_steps >= ticks.open_stall
+        stalled = fs.active_steps > ticks.open_min_active and fs.still_steps >= ticks.open_stall
         if ramp_done and (stalled or fs.stuck_steps >= ticks.open_stuck):
             fs.opening = False
             fs.status = ObjectStatus.CONTACT_OPENING

@@ -124,7 +124,8 @@ class SimWorld:
     simulated clock.
 
     ``step(n)`` runs ``n`` control ticks; each runs every pre-step callback, ``substeps`` calls of
-    ``stepSimulation`` and every post-step callback, in registration order. ``hz`` and ``dt`` are the tick's
+    ``stepSimulation`` (the sub-step callbacks before each but the first) and every post-step callback, in
+    registration order. ``hz`` and ``dt`` are the tick's
     rate and length, ``physics_hz`` the physics rate; ``step_count`` counts ticks and ``time`` is
     ``step_count / hz`` exactly.
 
@@ -154,7 +155,10 @@ class SimWorld:
         """Seconds per control tick."""
         self.step_count = 0
         self._pre: list[StepCallback] = []
+        self._sub: list[StepCallback] = []
         self._post: list[StepCallback] = []
+        self._physics_step = 0
+        """Physics steps run (the queries' cache key: a sub-step callback reads the state of its sub-step)."""
         self._hooks: list[_StateHook] = []
         self._object: PlacedObject | None = None
         self._radii: dict[str, float] = {}
@@ -231,6 +235,12 @@ class SimWorld:
         here; the commands hold for the tick's ``substeps`` physics steps)."""
         self._pre.append(fn)
 
+    def add_sub_step(self, fn: StepCallback) -> None:
+        """Runs ``fn()`` before each physics sub-step of a tick but the first (which the pre-step callbacks
+        precede): for the few things that need the physics rate, the gripper's closing. Nothing runs there
+        with one sub-step, and a registered callback costs a call per sub-step: register while needed."""
+        self._sub.append(fn)
+
     def add_post_step(self, fn: StepCallback) -> None:
         """Runs ``fn()`` after every control tick's physics steps, with ``time`` already advanced (sensors
         sample here)."""
@@ -239,18 +249,24 @@ class SimWorld:
     def remove_callback(self, fn: StepCallback) -> None:
         """Unregisters ``fn`` from both lists (no error if it was not registered)."""
         self._pre = [f for f in self._pre if f is not fn]
+        self._sub = [f for f in self._sub if f is not fn]
         self._post = [f for f in self._post if f is not fn]
 
     def step(self, n: int = 1) -> None:
         """Advances the world by ``n`` control ticks (``n * substeps`` physics steps)."""
         self._require_open()
         step_sim = self.client.stepSimulation
-        sub = range(self.substeps)
+        later = range(self.substeps - 1)
         for _ in range(int(n)):
             for f in self._pre:
                 f()
-            for _ in sub:
+            step_sim()
+            for _ in later:
+                self._physics_step += 1
+                for f in self._sub:
+                    f()
                 step_sim()
+            self._physics_step += 1
             self.step_count += 1
             for f in self._post:
                 f()
@@ -261,13 +277,14 @@ class SimWorld:
 
     # --- contacts --------------------------------------------------------------------------------------
     def contacts(self, body: int) -> tuple:
-        """``getContactPoints(bodyA=body)`` of the current tick (its last physics step), computed at most
-        once per tick and body (the gripper controller, the sensors and the wrist share one query)."""
+        """``getContactPoints(bodyA=body)`` of the current physics step (a tick's last, but in a sub-step
+        callback), computed at most once per step and body (the gripper controller, the sensors and the
+        wrist share one query)."""
         hit = self._contact_cache.get(body)
-        if hit is not None and hit[0] == self.step_count:
+        if hit is not None and hit[0] == self._physics_step:
             return hit[1]
         pts = self.client.getContactPoints(bodyA=body)
-        self._contact_cache[body] = (self.step_count, pts)
+        self._contact_cache[body] = (self._physics_step, pts)
         return pts
 
     def joint_states(self, body: int, joints: tuple[int, ...]) -> tuple:
@@ -275,10 +292,10 @@ class SimWorld:
         gripper's controller and its status share one query). Whoever resets joint states within a step
         calls :meth:`invalidate_contacts`."""
         hit = self._joint_cache.get(body)
-        if hit is not None and hit[0] == self.step_count and hit[1] == joints:
+        if hit is not None and hit[0] == self._physics_step and hit[1] == joints:
             return hit[2]
         states = self.client.getJointStates(body, joints)
-        self._joint_cache[body] = (self.step_count, joints, states)
+        self._joint_cache[body] = (self._physics_step, joints, states)
         return states
 
     def invalidate_contacts(self) -> None:

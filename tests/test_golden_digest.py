@@ -37,7 +37,7 @@ from pathlib import Path
 
 import pytest
 
-GOLDEN = {"x86_64 X86_V4 cpu 785649e2f879 numpy 2.4 pybullet 3.2.7": "0083ccd808e7883abc14d7e302a7e5a5"}
+GOLDEN = {"x86_64 X86_V4 cpu 785649e2f879 numpy 2.4 pybullet 3.2.7": "da4a7386b7354bb1296e548388389716"}
 """gws-data's content digest of PLAN per platform (:func:`platform_key`), at 2 physics sub-steps per control
 tick (issue 15). Measured on the machine of issue 15's work, whose platform had no entry before: there the code
 before issue 15 collected 0dcf72e6b36d2be725524140648f27ef, which this code collects again with one sub-step.
@@ -59,8 +59,11 @@ GOLDEN_PLAN = "1c54ce21549659af"
 """The same run's plan digest (manifest.json): the config, seed and plan alone, no simulation. Only named in
 the failure message: when it moved too, a config key or default that shapes the data changed (issue 15 added
 ``physics.substeps``: ffed414518b60a6b before)."""
-GOLDEN_COUNTS = {"episodes": 6, "interactions": 14, "initial": (6, 3), "regrasp": (8, 1)}
-"""The same run's counts, (interactions, successes) per kind: checked first, a coarser hint of what moved."""
+GOLDEN_COUNTS = {"episodes": 6, "interactions": 14, "initial": (6, 3), "regrasp": (8, 0)}
+"""The same run's counts, (interactions, successes) per kind: checked first, a coarser hint of what moved. At 2
+sub-steps one re-grasp of the 8 fails that held at 1 (:data:`GOLDEN_COUNTS_ONE_SUBSTEP`): one outcome of 14,
+within what the 1 mm / 1 degree flip rate (5.5 %) lets move."""
+GOLDEN_COUNTS_ONE_SUBSTEP = {"episodes": 6, "interactions": 14, "initial": (6, 3), "regrasp": (8, 1)}
 
 PLAN = """\
 collect:
@@ -147,7 +150,8 @@ def test_small_plan_collects_the_golden_digest(tmp_path: Path, substeps: int | N
     if golden is None:
         pytest.skip(f"no golden digest for platform {key!r}: this one collected "
                     f"{d['content_digest']} with counts {counts}; add it to GOLDEN once checked")
-    assert counts == GOLDEN_COUNTS, "the small plan's counts or outcomes changed: behaviour changed"
+    assert counts == (GOLDEN_COUNTS if substeps is None else GOLDEN_COUNTS_ONE_SUBSTEP), (
+        "the small plan's counts or outcomes changed: behaviour changed")
     try:
         plan_digest = json.loads((out / "manifest.json").read_text()).get("plan_digest")
     except (OSError, ValueError):

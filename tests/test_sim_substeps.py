@@ -3,7 +3,8 @@
 The default world runs pybullet at 240 Hz and its devices (gripper controller, wrist, fingertip sensors) and
 clock at 120 Hz. These tests check, at 2 sub-steps and at 1 (the devices at every physics step, as before),
 that the sensors still sample at exactly k / 100 s, interpolated between the ticks around each sample; that
-the fingers stop at their end-stops; and that a grasped box stays held.
+the fingers stop at their end-stops (the closing runs at the physics rate); and that a grasped box stays
+held.
 """
 
 from __future__ import annotations
@@ -65,9 +66,10 @@ def test_samples_are_interpolated_between_the_ticks_around_them(substeps: int) -
 
 @pytest.mark.parametrize("substeps", [2, 1])
 def test_closing_on_nothing_stops_at_the_end_stops(substeps: int) -> None:
-    """The software end-stop looks ahead by the tick: at full speed no phalanx passes its upper limit by more
-    than 0.02 rad (0.015 at 240 Hz ticks, the distal in wide mode; at 120 Hz without the look-ahead the distal
-    overshot by 0.025 rad, with it 0.005 at most), and every finger ends at 255 in each mode."""
+    """The closing runs at the physics rate whatever the tick: at full speed no phalanx passes its upper limit
+    by more than 0.02 rad (0.012-0.015 at most, the distal in wide mode, at 1 and at 2 sub-steps; with the
+    closing once per 120 Hz tick the distal overshot by 0.025 rad), and every finger ends at 255 in each
+    mode."""
     r, _ = _robot(substeps)
     try:
         r.activate()
