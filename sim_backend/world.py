@@ -248,9 +248,11 @@ class SimWorld:
 
     def remove_callback(self, fn: StepCallback) -> None:
         """Unregisters ``fn`` from both lists (no error if it was not registered)."""
-        self._pre = [f for f in self._pre if f is not fn]
-        self._sub = [f for f in self._sub if f is not fn]
-        self._post = [f for f in self._post if f is not fn]
+        # ``!=``, not ``is not``: a bound method is a new object at each look-up (``dev._on_step is
+        # dev._on_step`` is False), but two of the same method of the same object compare equal
+        self._pre = [f for f in self._pre if f != fn]
+        self._sub = [f for f in self._sub if f != fn]
+        self._post = [f for f in self._post if f != fn]
 
     def step(self, n: int = 1) -> None:
         """Advances the world by ``n`` control ticks (``n * substeps`` physics steps)."""

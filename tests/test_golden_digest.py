@@ -37,7 +37,7 @@ from pathlib import Path
 
 import pytest
 
-GOLDEN = {"x86_64 X86_V4 cpu 785649e2f879 numpy 2.4 pybullet 3.2.7": "da4a7386b7354bb1296e548388389716"}
+GOLDEN = {"x86_64 X86_V4 cpu 785649e2f879 numpy 2.4 pybullet 3.2.7": "6f53f236ef7a870473c47c9f98acb13a"}
 """gws-data's content digest of PLAN per platform (:func:`platform_key`), at 2 physics sub-steps per control
 tick (issue 15). Measured on the machine of issue 15's work, whose platform had no entry before: there the code
 before issue 15 collected 0dcf72e6b36d2be725524140648f27ef, which this code collects again with one sub-step.
