@@ -1,7 +1,7 @@
 """A kinematic wrist: the gripper's palm carried by a fixed constraint, as a stand-in for the arm.
 
 :class:`SimWristArm` conforms to :class:`gws.hal.protocols.Arm`. The palm is held by
-``createConstraint(JOINT_FIXED)`` whose target pose is moved every control tick with ``changeConstraint``
+``createConstraint(JOINT_FIXED)`` whose target pose is moved every physics step with ``changeConstraint``
 and a ``maxForce`` (docs/sim-physics.md#moving-the-palm), so the gripper pushes on what it meets with at most that
 force.
 
@@ -117,6 +117,9 @@ class SimWristArm(Lifecycle):
         self._max_force = float(self.cfg.max_force)
         self._get_base = c.getBasePositionAndOrientation
         self._pad_index = {link: i for i, link in enumerate(body.pad_links)}
+        self._step_dt = 1.0 / world.physics_hz
+        """Seconds the target moves per physics step (the segments advance at the physics rate)."""
+        self._sub_stepping = False
 
     # --- lifecycle hooks -------------------------------------------------------------------------------
     def _on_connect(self) -> None:
@@ -140,7 +143,9 @@ class SimWristArm(Lifecycle):
         self._segments.clear()
         if self._registered and not self.world.closed:
             self.world.remove_callback(self._on_step)
+            self.world.remove_callback(self._on_sub_step)
             self._registered = False
+            self._sub_stepping = False
 
     # --- the Arm Protocol ------------------------------------------------------------------------------
     def pose(self) -> GraspPose:
@@ -316,9 +321,13 @@ class SimWristArm(Lifecycle):
         return ok
 
     def _on_step(self) -> None:
-        """Pre-tick: force checks on the last tick's contacts, then the next constraint target (held for
-        the tick's ``substeps`` physics steps)."""
+        """Pre-tick: force checks on the last tick's contacts, then the next constraint target. While a
+        segment runs, :meth:`_on_sub_step` moves the target before the tick's later physics sub-steps too,
+        so the palm follows its line at the physics rate, as with one sub-step: a target that jumped once a
+        tick made the scan's probe push the objects it slides along about twice as far (a median of 1.6 cm
+        against 0.8 cm on ten scans of the box)."""
         if not self._segments:
+            self._sub_step(False)
             if self._settle_until is not None:
                 pos = self._get_base(self._bid)[0]
                 t = self._target
@@ -335,8 +344,28 @@ class SimWristArm(Lifecycle):
                 rise = [f - b for f, b in zip(forces, seg.baseline.tolist(), strict=True)]
                 if max(rise) > seg.force_limit and not any(r != r for r in rise):
                     self._hold_here("force")
+                    self._sub_step(False)
                     return
-        seg.elapsed += self.world.dt
+        self._advance(seg)
+        self._sub_step(bool(self._segments))
+
+    def _on_sub_step(self) -> None:
+        """Sub-step callback while a segment runs: the target one physics step further along it."""
+        if self._segments:
+            self._advance(self._segments[0])
+
+    def _sub_step(self, on: bool) -> None:
+        """(Un)registers :meth:`_on_sub_step` for the later sub-steps of every tick (none with one)."""
+        if on != self._sub_stepping and self.world.substeps > 1:
+            if on:
+                self.world.add_sub_step(self._on_sub_step)
+            else:
+                self.world.remove_callback(self._on_sub_step)
+            self._sub_stepping = on
+
+    def _advance(self, seg: _Segment) -> None:
+        """Moves the constraint's target one physics step along ``seg``; ends the segment at its end."""
+        seg.elapsed += self._step_dt
         a = min(seg.elapsed / seg.duration, 1.0)
         (x0, y0, z0, w0), (dx, dy, dz, dw) = seg._from, seg._delta
         x, y, z, w = x0 + a * dx, y0 + a * dy, z0 + a * dz, w0 + a * dw  # start + a * (end - start)

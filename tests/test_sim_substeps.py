@@ -122,3 +122,36 @@ def test_a_lifted_box_stays_held(substeps: int) -> None:
     finally:
         r.safe_stop()
         r.extras["world"].close()
+
+
+def test_a_bound_method_is_unregistered_and_the_closing_sub_step_does_not_pile_up() -> None:
+    """``remove_callback`` removes a bound method (a new object at each look-up: it compares equal, it is
+    not the same); the gripper's closing callback runs only while a finger closes, once, grasp after grasp."""
+    r, _ = _robot(2)
+    try:
+        w, g = r.extras["world"], r.gripper
+        calls: list[int] = []
+
+        class Device:
+            def tick(self) -> None:
+                calls.append(1)
+
+        dev = Device()
+        w.add_post_step(dev.tick)
+        w.step(2)
+        w.remove_callback(dev.tick)
+        w.step(2)
+        assert len(calls) == 2
+        r.activate()
+        r.clock.sleep(0.5)
+        for _ in range(3):
+            g.go_to(255)
+            r.clock.sleep(0.1)
+            assert w._sub.count(g._control_closing) == 1  # noqa: SLF001 - closing: registered once
+            r.clock.sleep(1.6)  # closing on nothing takes about 1.25 s
+            assert g.status().positions == (255, 255, 255)
+            assert g._control_closing not in w._sub  # noqa: SLF001 - closed: gone
+            g.go_to(0)
+            r.clock.sleep(1.0)
+    finally:
+        r.extras["world"].close()
