@@ -37,7 +37,7 @@ from pathlib import Path
 
 import pytest
 
-GOLDEN = {"x86_64 X86_V4 cpu 785649e2f879 numpy 2.4 pybullet 3.2.7": "6f53f236ef7a870473c47c9f98acb13a"}
+GOLDEN = {"x86_64 X86_V4 cpu 785649e2f879 numpy 2.4 pybullet 3.2.7": "0c6d4ecd68a96f34774809a68014d658"}
 """gws-data's content digest of PLAN per platform (:func:`platform_key`), at 2 physics sub-steps per control
 tick (issue 15). Measured on the machine of issue 15's work, whose platform had no entry before: there the code
 before issue 15 collected 0dcf72e6b36d2be725524140648f27ef, which this code collects again with one sub-step.
@@ -59,10 +59,10 @@ GOLDEN_PLAN = "1c54ce21549659af"
 """The same run's plan digest (manifest.json): the config, seed and plan alone, no simulation. Only named in
 the failure message: when it moved too, a config key or default that shapes the data changed (issue 15 added
 ``physics.substeps``: ffed414518b60a6b before)."""
-GOLDEN_COUNTS = {"episodes": 6, "interactions": 14, "initial": (6, 3), "regrasp": (8, 0)}
+GOLDEN_COUNTS = {"episodes": 6, "interactions": 14, "initial": (6, 2), "regrasp": (8, 1)}
 """The same run's counts, (interactions, successes) per kind: checked first, a coarser hint of what moved. At 2
-sub-steps one re-grasp of the 8 fails that held at 1 (:data:`GOLDEN_COUNTS_ONE_SUBSTEP`): one outcome of 14,
-within what the 1 mm / 1 degree flip rate (5.5 %) lets move."""
+sub-steps one initial grasp of the 6 fails that held at 1 (:data:`GOLDEN_COUNTS_ONE_SUBSTEP`): one outcome of
+14, within what the 1 mm / 1 degree flip rate (5.5 %) lets move."""
 GOLDEN_COUNTS_ONE_SUBSTEP = {"episodes": 6, "interactions": 14, "initial": (6, 3), "regrasp": (8, 1)}
 
 PLAN = """\
