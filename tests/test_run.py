@@ -20,9 +20,9 @@ def short(box_set: Path, short_run: Path) -> tuple[Path, Path]:
     return box_set, short_run
 
 
-def run(tmp_path: Path, objects: Path, cfg: Path, *extra: str, seed: int = 2) -> tuple[int, dict]:
+def run(tmp_path: Path, objects: Path, cfg: Path, *extra: str) -> tuple[int, dict]:
     report = tmp_path / "r.json"
-    code = main(["--sim", "--plain", "--config", str(cfg), "--objects", str(objects), "--seed", str(seed),
+    code = main(["--sim", "--plain", "--config", str(cfg), "--objects", str(objects), "--seed", "2",
                  "--record-dir", str(tmp_path / "runs"), "--report", str(report), *extra])
     return code, json.loads(report.read_text())
 
@@ -30,14 +30,12 @@ def run(tmp_path: Path, objects: Path, cfg: Path, *extra: str, seed: int = 2) ->
 def test_episodes_run_end_to_end_find_and_lift_an_easy_object_and_are_recorded(tmp_path: Path, short,
                                                                                 capsys) -> None:
     """Three episodes of the touch pipeline on the 5 x 6 x 8 cm box at random poses: found within 5 cm and
-    lifted in at least two (here three of three; two asked, so that physics' bit differences across CPUs
-    cannot flip the test, while a pipeline that mislocates or never grasps fails it).
-
-    Seed 4: the seed 2 this test used before issue 15's control ticks lifted three of three with the
-    devices at every physics step and one of three at two sub-steps. It was a lucky draw: over seeds 2 to 7
-    (18 episodes) the box is lifted in 8 before and 9 after, so the pipeline's rate did not move."""
+    lifted in at least two (here two of three since issue 15's control ticks, three of three before; two
+    asked, so that physics' bit differences across CPUs cannot flip the test, while a pipeline that
+    mislocates or never grasps fails it). Over seeds 2 to 7 (18 episodes) the box is lifted in 8 before the
+    ticks and 10 after."""
     objects, cfg = short
-    code, report = run(tmp_path, objects, cfg, "--plots", str(tmp_path / "plots"), "--episodes", "3", seed=4)
+    code, report = run(tmp_path, objects, cfg, "--plots", str(tmp_path / "plots"), "--episodes", "3")
     out = capsys.readouterr().out
     assert code == 0, out
     assert report["totals"]["episodes"] == 3
