@@ -21,6 +21,8 @@ speed 0..255 scales the closing rate from 20 % to 100 % of 4 rad/s.
 from __future__ import annotations
 
 import copy
+import functools
+import math
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -36,6 +38,7 @@ from gws.hal.types import (
     GripperMode,
     GripperStatus,
     InitStatus,
+    MotionStatus,
     ObjectStatus,
     motion_status,
 )
@@ -54,17 +57,22 @@ SCISSOR_TORQUE = 8.0
 STALL_RATE = 0.1
 """rad/s below which the active phalanx counts as stalled ..."""
 STALL_STEPS = 5
-"""... for this many consecutive steps, once it has been active for ``MIN_ACTIVE_STEPS``."""
+"""... for this many consecutive physics steps, once it has been active for ``MIN_ACTIVE_STEPS`` (the closing
+runs at the physics rate, whatever the control tick)."""
 MIN_ACTIVE_STEPS = 8
+OPEN_MIN_ACTIVE_S = 8 / 240
+"""An opening finger counts as stalled once it has opened for longer than this ..."""
+OPEN_STALL_S = 15 / 240
+"""... and moved slower than ``STALL_RATE`` for this long (the opening runs at the control tick)."""
 LIMIT_EPS = 0.01
 CONTACT_FORCE = 0.05
 """N of normal force that counts as touching."""
 AT_TARGET_RAD = 0.03
-OPEN_PROGRESS_RAD = 0.005
-OPEN_STUCK_STEPS = 60
-"""An opening finger that gets no closer to its goal (by OPEN_PROGRESS_RAD) for this many steps (0.25 s)
-is stopped by contact while opening (gDTx = 1), as the 3F reports it, even if it jitters."""
 """Opening is complete when every joint is within this of its target."""
+OPEN_PROGRESS_RAD = 0.005
+OPEN_STUCK_S = 0.25
+"""An opening finger that gets no closer to its goal (by OPEN_PROGRESS_RAD) for this long is stopped by contact
+while opening (gDTx = 1), as the 3F reports it, even if it jitters."""
 
 L1, Q1, Q2, Q3_HI = J1_LIMITS[0], J1_LIMITS[1], J2_LIMITS[1], J3_LIMITS[1]
 TRAVEL = (Q1 - L1) + Q2 + (Q3_HI + Q1)
@@ -75,6 +83,34 @@ _LIMITS = (J1_LIMITS[1], J2_LIMITS[1], J3_LIMITS[1])
 """Upper limits of the three phalanges (the closing end-stops)."""
 _POS_SCALE = 255.0 / TRAVEL
 _CURRENT_SCALE = 255.0 / sum(MAX_TORQUE)
+
+
+@dataclass(frozen=True)
+class Ticks:
+    """The opening's durations in control ticks of ``dt`` seconds (the opening runs once per tick and counts
+    ticks).
+
+    Each is the smallest whole number of ticks that lasts at least as long as its ``*_S`` constant: at
+    240 Hz ticks (``physics.substeps: 1``) the counts the controller had before sub-stepping, 8, 15 and 60;
+    at 120 Hz 4, 8 and 30."""
+
+    open_min_active: int
+    open_stall: int
+    open_stuck: int
+
+    @classmethod
+    def at(cls, dt: float) -> Ticks:
+        def n(seconds: float) -> int:
+            return max(1, math.ceil(seconds / dt - 1e-9))
+
+        return cls(n(OPEN_MIN_ACTIVE_S), n(OPEN_STALL_S), n(OPEN_STUCK_S))
+
+
+@functools.cache
+def _motion_of(objects: tuple[ObjectStatus, ObjectStatus, ObjectStatus]) -> MotionStatus:
+    """:func:`~gws.hal.types.motion_status` of the fingers' three flags, remembered (6^3 combinations at most;
+    ``status()`` is read at every control period)."""
+    return motion_status(objects)
 
 
 def progress(q1: float, q2: float, q3: float) -> float:
@@ -121,13 +157,15 @@ class _Finger:
     hold: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     """Position targets of held phalanges."""
     active_steps: int = 0
+    """Control ticks the active phalanx (or the opening) has run ..."""
     still_steps: int = 0
+    """... and of them the consecutive ones without motion (the ``*_steps`` counters count ticks)."""
     status: ObjectStatus = ObjectStatus.AT_REQUEST
     open_goal: tuple[float, float, float] = (0.0, 0.0, 0.0)
     best_err: float = float("inf")
     """Opening: the smallest distance (rad, worst joint) to the open goal so far ..."""
     stuck_steps: int = 0
-    """... and the steps since it last improved (a finger jammed against a wall jitters but gains nothing)."""
+    """... and the ticks since it last improved (a finger jammed against a wall jitters but gains nothing)."""
 
 
 @dataclass
@@ -177,6 +215,9 @@ class SimGripper(Lifecycle):
         for fi, f in enumerate(FINGERS):
             j1, j2, j3 = body.joints[f]
             self._phalanx_of.update({j1: (fi, 0), j2: (fi, 1), j3: (fi, 2), body.pads[f]: (fi, 2)})
+        self._ticks = Ticks.at(world.dt)
+        self._sub_stepping = False
+        """Whether :meth:`_control_closing` runs before the later physics sub-steps of each tick."""
         self._registered = False
 
     # --- lifecycle hooks -------------------------------------------------------------------------------
@@ -211,7 +252,9 @@ class SimGripper(Lifecycle):
     def _on_disconnect(self) -> None:
         if self._registered and not self.world.closed:
             self.world.remove_callback(self._control)
+            self.world.remove_callback(self._control_closing)
             self._registered = False
+            self._sub_stepping = False
 
     # --- commands --------------------------------------------------------------------------------------
     def set_mode(self, mode: GripperMode | str | int) -> None:
@@ -273,7 +316,7 @@ class SimGripper(Lifecycle):
             torque = (abs(a[3]) + abs(b[3]) + abs(c[3])) * _CURRENT_SCALE
             pos = int(round(min(max(u * _POS_SCALE, 0.0), 255.0)))
             fingers.append(FingerStatus(requested, pos, min(255, int(round(torque))), objs[fi]))
-        return GripperStatus(self.is_active, s.mode, s.go_to, s.init, motion_status(objs),
+        return GripperStatus(self.is_active, s.mode, s.go_to, s.init, _motion_of(objs),
                              (fingers[0], fingers[1], fingers[2]), 0)
 
     # --- helpers for the other sim devices ---------------------------------------------------------------
@@ -401,9 +444,12 @@ class SimGripper(Lifecycle):
                     self._scissor_joints[1]: (_POS, float(-angle), SCISSOR_TORQUE)})
 
     def _control(self) -> None:
-        """Pre-step callback: scissor ramp, activation/mode-change timing, finger stages."""
+        """Pre-step callback (once per control tick): scissor ramp, activation/mode-change timing, finger
+        stages. While a finger closes, :meth:`_control_closing` also runs before each later physics sub-step
+        of the tick, so the closing runs at the physics rate."""
         s = self._s
         if s.init is InitStatus.RESET:
+            self._sub_step(False)
             return
         now = self.world.time
         if s.init in (InitStatus.ACTIVATING, InitStatus.MODE_CHANGE):
@@ -418,6 +464,7 @@ class SimGripper(Lifecycle):
         fingers = s.fingers
         f0, f1, f2 = fingers
         if not (f0.closing or f0.opening or f1.closing or f1.opening or f2.closing or f2.opening):
+            self._sub_step(False)
             return
         st = self._get_joints(self._bid, self._all_joints)
         touching = self._touching() if (f0.closing or f1.closing or f2.closing) else None
@@ -436,6 +483,37 @@ class SimGripper(Lifecycle):
             else:
                 self._open_finger(fs, self._finger_joints[fi], q, dq, rate, dt, cmds)
         self._send(cmds)
+        self._sub_step(f0.closing or f1.closing or f2.closing)
+
+    def _control_closing(self) -> None:
+        """Sub-step callback while a finger closes: its stages at the physics rate, so a phalanx hands over to
+        the next on the physics step its contact, stall or end-stop shows (a tick later would drive it into
+        the object for another sub-step: 47 N instead of 40 N peaks on the box, and distals 0.025 rad past
+        their end-stops at 2 sub-steps)."""
+        s = self._s
+        fingers = s.fingers
+        if s.init is InitStatus.RESET or not (fingers[0].closing or fingers[1].closing or fingers[2].closing):
+            return
+        st = self._get_joints(self._bid, self._all_joints)
+        touching = self._touching()
+        scale = self._torque_scale()
+        rate = self._rate()
+        cmds: dict[int, tuple[int, float, float]] = {}
+        for fi, fs in enumerate(fingers):
+            if fs.closing:
+                a, b, c = st[3 * fi], st[3 * fi + 1], st[3 * fi + 2]
+                self._close_finger(fi, fs, self._finger_joints[fi], [a[0], b[0], c[0]], [a[1], b[1], c[1]],
+                                   touching[fi], scale, rate, cmds)
+        self._send(cmds)
+
+    def _sub_step(self, on: bool) -> None:
+        """(Un)registers :meth:`_control_closing` for the later sub-steps of every tick (none with one)."""
+        if on != self._sub_stepping and self.world.substeps > 1:
+            if on:
+                self.world.add_sub_step(self._control_closing)
+            else:
+                self.world.remove_callback(self._control_closing)
+            self._sub_stepping = on
 
     def _touching(self) -> list[list[bool]]:
         """Per finger, per phalanx (the pad counts as the distal): touching a non-gripper body."""
@@ -526,8 +604,9 @@ class SimGripper(Lifecycle):
         else:
             fs.stuck_steps += 1
         ramp_done = all(fs.hold[i] == fs.open_goal[i] for i in range(3))
-        stalled = fs.active_steps > MIN_ACTIVE_STEPS and fs.still_steps >= 3 * STALL_STEPS
-        if ramp_done and (stalled or fs.stuck_steps >= OPEN_STUCK_STEPS):
+        ticks = self._ticks
+        stalled = fs.active_steps > ticks.open_min_active and fs.still_steps >= ticks.open_stall
+        if ramp_done and (stalled or fs.stuck_steps >= ticks.open_stuck):
             fs.opening = False
             fs.status = ObjectStatus.CONTACT_OPENING
 
