@@ -8,12 +8,12 @@ physics:
   solver_iterations: 50
   gravity: -9.81
   # Physics steps per control tick: the gripper controller, the wrist, the fingertip sensors and the
-  # simulated clock run at timestep_hz / substeps (120 Hz), pybullet still at timestep_hz, so the physics
-  # (and its cost) is unchanged and the Python per physics step halves. It must divide timestep_hz; keep the
-  # tick rate at or above sensors.rate_hz (each sample is interpolated between the ticks around it, so slower
-  # ticks blur it). 1 runs the devices at every physics step, as before issue 15
-  # (docs/sim-physics.md#control-ticks).
-  substeps: 2
+  # simulated clock run at timestep_hz / substeps, pybullet still at timestep_hz. 1 (the devices at every
+  # physics step) is what every shipped dataset, model and figure was made with. 2 (120 Hz ticks,
+  # docs/sim/ticks-120hz.yaml) cuts the simulator's overhead above physics from 17.7 to 16.3 % but moves
+  # every outcome a little and lets the scan's probe push objects further (docs/sim-physics.md#control-ticks).
+  # It must divide timestep_hz; keep the tick rate at or above sensors.rate_hz.
+  substeps: 1
 
 workspace:
   center: [0.70, 0.0]       # box centre, x y

@@ -20,7 +20,7 @@ class PhysicsConfig:
     timestep_hz: int = spec(240, lo=60, hi=2000, doc="physics steps per simulated second")
     solver_iterations: int = spec(50, lo=1, hi=1000, doc="pybullet numSolverIterations")
     gravity: float = spec(-9.81, lo=-20.0, hi=0.0, doc="m/s^2 along z")
-    substeps: int = spec(2, lo=1, hi=16, doc="physics steps per control tick (a divisor of timestep_hz)")
+    substeps: int = spec(1, lo=1, hi=16, doc="physics steps per control tick (a divisor of timestep_hz)")
 
     def __post_init__(self) -> None:
         if int(self.timestep_hz) % int(self.substeps):

@@ -8,10 +8,10 @@ y along the finger towards the tip). The reported vector is the force the pad ex
 (the reaction of the contact force on the pad), so Fz > 0 when the pad is pushed; a surface dragged
 across the pad in +x reads Fx < 0.
 
-Samples fall on an even clock, sample k at exactly ``k / rate_hz`` seconds: 120 Hz control ticks (240 Hz
-physics, 2 sub-steps) give 1 or 2 ticks per 10 ms, so each sample is interpolated linearly between the two
-ticks that bracket it (several samples between two ticks when the rate is above the ticks', as the emulated
-DAQ's 1 kHz).
+Samples fall on an even clock, sample k at exactly ``k / rate_hz`` seconds: 240 Hz control ticks (the default) give
+2 or 3 ticks per 10 ms, 120 Hz ones (2 sub-steps) 1 or 2, so each sample is interpolated linearly between the two
+ticks that bracket it (several samples between two ticks when the rate is above the ticks', as the emulated DAQ's 1
+kHz).
 Then the sensor model (:class:`SimSensorsConfig`): a first-order low-pass at
 ``lowpass_hz``, a per-axis bias drawn once per connect (``bias_std``), white Gaussian noise
 (``noise_std``), the tare offset, quantisation; F is the magnitude of (Fx, Fy, Fz) after the model.

@@ -6,8 +6,9 @@ is asked for; never pybullet's module-global client) with the physics fixed by
 Devices hook into :meth:`SimWorld.step` with pre-step callbacks (the gripper controller, the wrist) and post-step
 callbacks (the sensor sampler). They run once per *control tick* of ``physics.substeps`` physics steps
 (docs/sim-physics.md#control-ticks): pybullet steps at ``timestep_hz`` (240 Hz), the devices and the clock at
-``timestep_hz / substeps`` (120 Hz by default), so the Python work per physics step shrinks while the physics
-stays the same. The world keeps the simulated time as an integer tick count so long runs never drift.
+``timestep_hz / substeps`` (240 Hz by default, one sub-step; 120 Hz at two, where the Python work per physics step
+shrinks while the physics stays the same). The world keeps the simulated time as an integer tick count so long runs
+never drift.
 
 ``save()``/``restore()`` wrap pybullet's in-memory ``saveState``/``restoreState`` and also snapshot the
 Python-side state of every device registered with :meth:`SimWorld.register_state`, so a dataset can

@@ -238,9 +238,9 @@ def test_a_grasp_in_simulation_through_the_drivers(tcp_single) -> None:
     record = run_grasp(r, GraspPose(*world.workspace.center, z, 0.0), GripperMode.BASIC, cfg.grasp,
                        lambda: world.object_lifted(cfg.grasp.success_height))
     assert record.success
-    # 3.3 s at 100 Hz plus what the phase changes wait for (the descent's settle, the updates on the 120 Hz
-    # tick grid): 334 samples with 2 physics sub-steps per tick (332 with 1), as with the simulated sensors
-    assert record.haptics.shape == (334, 12)
+    # 3.3 s at 100 Hz plus what the phase changes wait for (the descent's settle, the updates on the tick
+    # grid): 332 samples at the default one physics step per tick (334 with 2), as with the simulated sensors
+    assert record.haptics.shape == (332, 12)
     assert (record.haptics[:, 0::4].max(axis=0) > 3.0).all()  # every pad felt the squeeze, in newtons
     assert record.controls[:, 1:].max() > 30  # finger positions from the 3F status: the fingers closed
     np.testing.assert_allclose(np.diff(record.t), 0.01, atol=1e-9)

@@ -8,16 +8,15 @@ poses, adjustments, success labels, event times, RGB-D frames, camera intrinsics
 So a new digest means the collected content changed: behaviour (physics, policies, the order of draws from an
 episode's random stream, sensor noise), the record layout, or the platform (pybullet build, floating point,
 numpy's generators). It does not depend on the number of workers, the output folder or how the config is laid
-out. Explain a change before updating GOLDEN. (The content last changed with issue 15: the simulated devices
-run on control ticks of ``physics.substeps`` = 2 physics steps (120 Hz over 240 Hz physics,
-docs/sim-physics.md#control-ticks), so the controllers, the wrist and the sensors act and sample at other
-instants; the physics, the random streams and the record layout are the same, and with ``physics: {substeps:
-1}`` the content is bit for bit the previous one (:data:`GOLDEN_ONE_SUBSTEP`, checked below). Before that,
-with issue 12: every interaction records its sample rate, the ``rate_hz`` attribute (100.0 here); with that
-attribute deleted from the files the digest is the previous golden 16164ff6..., so no recorded value moved.
-Before that, at 9522720: SimSession.begin_episode draws the sensor-noise seed from the episode's stream, which
-shifts every later draw of the episode; that commit also added the probes/finger array. The layering refactor
-after 4b14f91 left every recorded value the same and took the config-derived plan_digest out of the digest.)
+out. Explain a change before updating GOLDEN. (Issue 15 left the content the same: its control ticks
+(``physics.substeps``, docs/sim-physics.md#control-ticks) default to one physics step, the stepping before it,
+bit for bit; with ``physics: {substeps: 2}`` the devices act and sample at 120 Hz and the content is
+:data:`GOLDEN_TWO_SUBSTEPS`, checked below. The content last changed with issue 12: every interaction records
+its sample rate, the ``rate_hz`` attribute (100.0 here); with that attribute deleted from the files the digest
+is the previous golden 16164ff6..., so no recorded value moved. Before that, at 9522720:
+SimSession.begin_episode draws the sensor-noise seed from the episode's stream, which shifts every later draw
+of the episode; that commit also added the probes/finger array. The layering refactor after 4b14f91 left every
+recorded value the same and took the config-derived plan_digest out of the digest.)
 
 The plan: seed 0; Set 1: metal-cylinder and plush-roll, 2 initial grasps each, 1 re-grasp each; Set 2:
 glass-vial, 2 initial grasps, 2 re-grasps each: 6 episodes, 14 interactions (a few seconds on one core).
@@ -37,13 +36,13 @@ from pathlib import Path
 
 import pytest
 
-GOLDEN = {"x86_64 X86_V4 cpu 785649e2f879 numpy 2.4 pybullet 3.2.7": "0c6d4ecd68a96f34774809a68014d658"}
-"""gws-data's content digest of PLAN per platform (:func:`platform_key`), at 2 physics sub-steps per control
-tick (issue 15). Measured on the machine of issue 15's work, whose platform had no entry before: there the code
-before issue 15 collected 0dcf72e6b36d2be725524140648f27ef, which this code collects again with one sub-step.
-The entry of the earlier development machine (``cpu f84b97a458c3``: a9747adc..., one sub-step, issue 12's
-``rate_hz`` included) was removed: it holds the stepping before issue 15 and could not be re-measured
-there; that platform's new digest is the one the skip message prints.
+GOLDEN = {"x86_64 X86_V4 cpu 785649e2f879 numpy 2.4 pybullet 3.2.7": "0dcf72e6b36d2be725524140648f27ef",
+          "x86_64 X86_V4 cpu a14d85c43748 numpy 2.4 pybullet 3.2.7": "0dcf72e6b36d2be725524140648f27ef"}
+"""gws-data's content digest of PLAN per platform (:func:`platform_key`), on the defaults (one physics step per
+control tick). Measured on the machines of issue 15's work (two CPU fingerprints, the same bits), whose platforms
+had no entry before, with the code before issue 15 and again after it. The entry of the earlier development machine
+(``cpu f84b97a458c3``: a9747adc..., issue 12's ``rate_hz`` included) was removed, as it could not be re-checked
+there; that platform's digest is the one the skip message prints.
 
 The digest is bit-exact, and bits differ between machines: 4b14f91 collects the default dataset as
 a9274ddb... on this project's development machines and as 44d336da... on another one (the same counts to
@@ -51,19 +50,19 @@ a few interactions): the last bits of floating point differ with the CPU (numpy,
 kernels by the CPU's features), and the physics carries them into outcomes. So the golden digest is held
 per platform, down to the CPU's model and flags: on one that has none, the test checks the plan's size and
 skips, saying the digest and counts to add."""
-GOLDEN_ONE_SUBSTEP = {"x86_64 X86_V4 cpu 785649e2f879 numpy 2.4 pybullet 3.2.7": "0dcf72e6b36d2be725524140648f27ef"}
-"""The same plan with ``physics: {substeps: 1}`` laid over it: the devices at every physics step, as before issue
-15; the content digest the code before issue 15 collects on that platform (a check that one sub-step changes
-nothing)."""
-GOLDEN_PLAN = "1c54ce21549659af"
-"""The same run's plan digest (manifest.json): the config, seed and plan alone, no simulation. Only named in
-the failure message: when it moved too, a config key or default that shapes the data changed (issue 15 added
-``physics.substeps``: ffed414518b60a6b before)."""
-GOLDEN_COUNTS = {"episodes": 6, "interactions": 14, "initial": (6, 2), "regrasp": (8, 1)}
-"""The same run's counts, (interactions, successes) per kind: checked first, a coarser hint of what moved. At 2
-sub-steps one initial grasp of the 6 fails that held at 1 (:data:`GOLDEN_COUNTS_ONE_SUBSTEP`): one outcome of
-14, within what the 1 mm / 1 degree flip rate (5.5 %) lets move."""
-GOLDEN_COUNTS_ONE_SUBSTEP = {"episodes": 6, "interactions": 14, "initial": (6, 3), "regrasp": (8, 1)}
+GOLDEN_TWO_SUBSTEPS = {"x86_64 X86_V4 cpu 785649e2f879 numpy 2.4 pybullet 3.2.7": "0c6d4ecd68a96f34774809a68014d658",
+                       "x86_64 X86_V4 cpu a14d85c43748 numpy 2.4 pybullet 3.2.7": "0c6d4ecd68a96f34774809a68014d658"}
+"""The same plan with ``physics: {substeps: 2}`` laid over it: the devices and the clock at 120 Hz over the 240 Hz
+physics (issue 15)."""
+GOLDEN_PLAN = "b09dba1a25ffedf1"
+"""The same run's plan digest (manifest.json) on the defaults: the config, seed and plan alone, no simulation.
+Only named in the failure message: when it moved too, a config key or default that shapes the data changed
+(issue 15 added ``physics.substeps``: ffed414518b60a6b before)."""
+GOLDEN_COUNTS = {"episodes": 6, "interactions": 14, "initial": (6, 3), "regrasp": (8, 1)}
+"""The same run's counts, (interactions, successes) per kind: checked first, a coarser hint of what moved."""
+GOLDEN_COUNTS_TWO_SUBSTEPS = {"episodes": 6, "interactions": 14, "initial": (6, 2), "regrasp": (8, 1)}
+"""At 2 sub-steps one initial grasp of the 6 fails that holds at 1: one outcome of 14, within what the 1 mm /
+1 degree flip rate (5.5 %) lets move."""
 
 PLAN = """\
 collect:
@@ -129,10 +128,10 @@ def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("substeps", [None, 1])
+@pytest.mark.parametrize("substeps", [None, 2])
 def test_small_plan_collects_the_golden_digest(tmp_path: Path, substeps: int | None) -> None:
-    """The plan on the defaults against :data:`GOLDEN`; with ``physics: {substeps: 1}`` against
-    :data:`GOLDEN_ONE_SUBSTEP` (the stepping before issue 15, bit for bit)."""
+    """The plan on the defaults against :data:`GOLDEN`; with ``physics: {substeps: 2}`` against
+    :data:`GOLDEN_TWO_SUBSTEPS`."""
     plan, out, summary = tmp_path / "plan.yaml", tmp_path / "ds", tmp_path / "summary.json"
     plan.write_text(PLAN)
     overlays = ["--config", str(plan)]
@@ -146,11 +145,11 @@ def test_small_plan_collects_the_golden_digest(tmp_path: Path, substeps: int | N
               **{k: (r["interactions"], r["successes"]) for k, r in d["by_kind"].items()}}
     assert (counts["episodes"], counts["interactions"]) == (6, 14), "the plan's size changed"
     key = platform_key()
-    golden = (GOLDEN if substeps is None else GOLDEN_ONE_SUBSTEP).get(key)
+    golden = (GOLDEN if substeps is None else GOLDEN_TWO_SUBSTEPS).get(key)
     if golden is None:
         pytest.skip(f"no golden digest for platform {key!r}: this one collected "
                     f"{d['content_digest']} with counts {counts}; add it to GOLDEN once checked")
-    assert counts == (GOLDEN_COUNTS if substeps is None else GOLDEN_COUNTS_ONE_SUBSTEP), (
+    assert counts == (GOLDEN_COUNTS if substeps is None else GOLDEN_COUNTS_TWO_SUBSTEPS), (
         "the small plan's counts or outcomes changed: behaviour changed")
     try:
         plan_digest = json.loads((out / "manifest.json").read_text()).get("plan_digest")

@@ -30,10 +30,8 @@ def run(tmp_path: Path, objects: Path, cfg: Path, *extra: str) -> tuple[int, dic
 def test_episodes_run_end_to_end_find_and_lift_an_easy_object_and_are_recorded(tmp_path: Path, short,
                                                                                 capsys) -> None:
     """Three episodes of the touch pipeline on the 5 x 6 x 8 cm box at random poses: found within 5 cm and
-    lifted in at least two (here two of three since issue 15's control ticks, three of three before; two
-    asked, so that physics' bit differences across CPUs cannot flip the test, while a pipeline that
-    mislocates or never grasps fails it). Over seeds 2 to 7 (18 episodes) the box is lifted in 8 before the
-    ticks and 10 after."""
+    lifted in at least two (here: 1.2-1.8 cm, three of three; two asked, so that physics' bit differences
+    across CPUs cannot flip the test, while a pipeline that mislocates or never grasps fails it)."""
     objects, cfg = short
     code, report = run(tmp_path, objects, cfg, "--plots", str(tmp_path / "plots"), "--episodes", "3")
     out = capsys.readouterr().out

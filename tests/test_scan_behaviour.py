@@ -46,10 +46,7 @@ def sim():
     from gws.sim_backend.sim_robot import make_sim_robot
 
     cfg = load_config()
-    # seed 6: issue 15's control ticks moved the pushes. Over these two poses and three more, seeds 3-8 (30
-    # scans), the box moved a median 0.40 cm before and 0.58 cm after (means 1.0 and 1.3 cm), more than 1.5 cm
-    # in 3 and 9 scans (6-7 cm in 2 and 3); seed 3 pushed it 6.8 cm at the second pose after (0.75 before)
-    robot = make_sim_robot(cfg, seed=6)
+    robot = make_sim_robot(cfg, seed=3)
     robot.connect()
     robot.activate()
     yield cfg, robot

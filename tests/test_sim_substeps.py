@@ -1,10 +1,10 @@
 """Control ticks of several physics steps (``physics.substeps``, issue 15): what must not move with them.
 
-The default world runs pybullet at 240 Hz and its devices (gripper controller, wrist, fingertip sensors) and
-clock at 120 Hz. These tests check, at 2 sub-steps and at 1 (the devices at every physics step, as before),
-that the sensors still sample at exactly k / 100 s, interpolated between the ticks around each sample; that
-the fingers stop at their end-stops (the closing runs at the physics rate); and that a grasped box stays
-held.
+The default world runs pybullet and its devices (gripper controller, wrist, fingertip sensors) and clock at 240 Hz;
+with ``physics: {substeps: 2}`` the devices and the clock run at 120 Hz. These tests check, at 2 sub-steps and at 1
+(the devices at every physics step, as before), that the sensors still sample at exactly k / 100 s, interpolated
+between the ticks around each sample; that the fingers stop at their end-stops (the closing runs at the physics
+rate); and that a grasped box stays held.
 """
 
 from __future__ import annotations
@@ -32,11 +32,12 @@ def _robot(substeps: int, **sensors):
     return r, cfg
 
 
-def test_the_default_ticks_at_120_hz_over_240_hz_physics() -> None:
-    r, _ = _robot(load_config().physics.substeps)
+@pytest.mark.parametrize("substeps, hz", [(None, 240), (2, 120)])
+def test_the_ticks_run_at_the_physics_rate_by_default_and_at_half_of_it_with_2_substeps(substeps, hz) -> None:
+    r, _ = _robot(load_config().physics.substeps if substeps is None else substeps)
     try:
         w = r.extras["world"]
-        assert (w.physics_hz, w.substeps, w.hz) == (240, 2, 120)
+        assert (w.physics_hz, w.substeps, w.hz) == (240, 240 // hz, hz)
         assert w.client.getPhysicsEngineParameters()["fixedTimeStep"] == pytest.approx(1 / 240)
     finally:
         r.extras["world"].close()

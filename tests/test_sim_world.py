@@ -51,7 +51,7 @@ def test_world_physics_is_fixed_and_client_is_private(world: SimWorld) -> None:
 @pytest.mark.parametrize("substeps", [2, 1])
 def test_step_runs_callbacks_in_order_and_keeps_exact_time(substeps: int) -> None:
     """One tick is ``substeps`` physics steps (stepSimulation at 1/240 s each) between one run of the pre-
-    and one of the post-step callbacks; the clock counts ticks (120 Hz by default, 240 Hz with 1 sub-step)
+    and one of the post-step callbacks; the clock counts ticks (240 Hz by default, one sub-step; 120 Hz with 2)
     and its sleeps stay exact over many periods that are not whole ticks."""
     world = SimWorld(PhysicsConfig(substeps=substeps), WorkspaceConfig())
     try:
