@@ -37,10 +37,12 @@ from pathlib import Path
 import pytest
 
 GOLDEN = {"x86_64 X86_V4 cpu 785649e2f879 numpy 2.4 pybullet 3.2.7": "0dcf72e6b36d2be725524140648f27ef",
-          "x86_64 X86_V4 cpu a14d85c43748 numpy 2.4 pybullet 3.2.7": "0dcf72e6b36d2be725524140648f27ef"}
+          "x86_64 X86_V4 cpu a14d85c43748 numpy 2.4 pybullet 3.2.7": "0dcf72e6b36d2be725524140648f27ef",
+          "x86_64 X86_V3 cpu 940c8e362aca numpy 2.4 pybullet 3.2.7": "0dcf72e6b36d2be725524140648f27ef"}
 """gws-data's content digest of PLAN per platform (:func:`platform_key`), on the defaults (one physics step per
 control tick). Measured on the machines of issue 15's work (two CPU fingerprints, the same bits), whose platforms
-had no entry before, with the code before issue 15 and again after it. The entry of the earlier development machine
+had no entry before, with the code before issue 15 and again after it; and on an AMD EPYC at numpy's X86_V3 level
+(the same bits again, 2026-12-20). The entry of the earlier development machine
 (``cpu f84b97a458c3``: a9747adc..., issue 12's ``rate_hz`` included) was removed, as it could not be re-checked
 there; that platform's digest is the one the skip message prints.
 
@@ -51,7 +53,8 @@ kernels by the CPU's features), and the physics carries them into outcomes. So t
 per platform, down to the CPU's model and flags: on one that has none, the test checks the plan's size and
 skips, saying the digest and counts to add."""
 GOLDEN_TWO_SUBSTEPS = {"x86_64 X86_V4 cpu 785649e2f879 numpy 2.4 pybullet 3.2.7": "0c6d4ecd68a96f34774809a68014d658",
-                       "x86_64 X86_V4 cpu a14d85c43748 numpy 2.4 pybullet 3.2.7": "0c6d4ecd68a96f34774809a68014d658"}
+                       "x86_64 X86_V4 cpu a14d85c43748 numpy 2.4 pybullet 3.2.7": "0c6d4ecd68a96f34774809a68014d658",
+                       "x86_64 X86_V3 cpu 940c8e362aca numpy 2.4 pybullet 3.2.7": "0c6d4ecd68a96f34774809a68014d658"}
 """The same plan with ``physics: {substeps: 2}`` laid over it: the devices and the clock at 120 Hz over the 240 Hz
 physics (issue 15)."""
 GOLDEN_PLAN = "b09dba1a25ffedf1"
