@@ -440,16 +440,24 @@ class EllipseModel(DiskModel):
             raise ValueError("aspect_sigma and yaw_sigma must be >= 0")
 
 
+def _ellipse_terms(a: FloatArray, b: FloatArray, phi: FloatArray | tuple[FloatArray, FloatArray],
+                   ) -> tuple[FloatArray, ...]:
+    """The per-ellipse terms of :func:`_ellipse_entry` that do not depend on the line's offset: for semi-axes
+    (a, b) at ``phi`` to the line (or its (cos, sin)), (cos, sin, 1/a² − … , alpha, the offset² factor)."""
+    c, sn = (np.cos(phi), np.sin(phi)) if not isinstance(phi, tuple) else phi
+    ia2, ib2 = np.float32(1.0) / (a * a), np.float32(1.0) / (b * b)
+    return c, sn, ib2 - ia2, c * c * ia2 + sn * sn * ib2, sn * sn * ia2 + c * c * ib2
+
+
 def _ellipse_entry(centre: FloatArray, d: FloatArray, a: FloatArray, b: FloatArray, phi: FloatArray,
-                   ) -> tuple[FloatArray, FloatArray, FloatArray]:
+                   terms: tuple[FloatArray, ...] | None = None) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Where a sensor moving along its line meets ellipses: the line passes at lateral offset ``-d`` from
     each centre, which it passes at progress ``centre``; semi-axes (a, b) with the major axis at ``phi`` to
-    the line. Returns (meets, entry progress, exit progress); entry/exit are meaningless where not meets."""
-    c, sn = np.cos(phi), np.sin(phi)
-    ia2, ib2 = np.float32(1.0) / (a * a), np.float32(1.0) / (b * b)
-    alpha = c * c * ia2 + sn * sn * ib2
-    beta = d * c * sn * (ib2 - ia2)
-    gamma = d * d * (sn * sn * ia2 + c * c * ib2) - np.float32(1.0)
+    the line. Returns (meets, entry progress, exit progress); entry/exit are meaningless where not meets.
+    ``terms``: :func:`_ellipse_terms` of (a, b, phi), when several lines share them (the same numbers)."""
+    c, sn, diff, alpha, off2 = _ellipse_terms(a, b, phi) if terms is None else terms
+    beta = d * c * sn * diff
+    gamma = d * d * off2 - np.float32(1.0)
     disc = beta * beta - alpha * gamma
     root = np.sqrt(np.maximum(disc, np.float32(0.0)))
     return disc > 0, centre + (-beta - root) / alpha, centre + (-beta + root) / alpha
@@ -467,10 +475,14 @@ def _ellipse_touch(a: FloatArray, k: FloatArray, yaw: FloatArray, scan: ScanResu
     ux, uy = scan.direction
     phi = (yaw - np.float32(math.atan2(uy, ux))).astype(np.float32)
     b = a * k
+    trig = (np.cos(phi), np.sin(phi))
+    terms: dict[float, tuple[FloatArray, ...]] = {}  # per sensor radius: the sensors share the angles, B and C all
 
     def touch(sensor: Sensor, centre: FloatArray, d: FloatArray) -> tuple[FloatArray, FloatArray]:
         rho = np.float32(sensor.radius)
-        meets, t_in, t_out = _ellipse_entry(centre, d, a + rho, b + rho, phi)
+        if sensor.radius not in terms:
+            terms[sensor.radius] = _ellipse_terms(a + rho, b + rho, trig)
+        meets, t_in, t_out = _ellipse_entry(centre, d, a + rho, b + rho, phi, terms[sensor.radius])
         return meets & (t_out > 0), np.maximum(t_in, np.float32(0.0))
 
     return touch
