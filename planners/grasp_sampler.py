@@ -186,8 +186,9 @@ class RandomInitialOptions:
 
     BACKEND: ClassVar[str] = "gws.planners.grasp_sampler:build_random_initial"
     type: str = "random"
-    align_aspect: float = spec(1.5, lo=0.0, hi=100.0,
-                               doc="estimated footprint a / b from which the palm follows its major axis (0 = never)")
+    align_aspect: float = spec(0.0, lo=0.0, hi=100.0,
+                               doc="estimated footprint a / b from which the palm follows its major axis (0 = never, "
+                                   "the default: at 1.5 it cost 7 points, docs/localization.md#the-footprint-for-the-grasp)")
     align_sigma: float = spec(0.3, lo=0.0, hi=3.2, doc="rad of noise on that yaw")
 
 
