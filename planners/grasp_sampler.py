@@ -188,7 +188,7 @@ class RandomInitialOptions:
     type: str = "random"
     align_aspect: float = spec(0.0, lo=0.0, hi=100.0,
                                doc="estimated footprint a / b from which the palm follows its major axis (0 = never, "
-                                   "the default: at 1.5 it cost 7 points, docs/localization.md#the-footprint-for-the-grasp)")
+                                   "the default: docs/localization.md#the-footprint-for-the-grasp)")
     align_sigma: float = spec(0.3, lo=0.0, hi=3.2, doc="rad of noise on that yaw")
 
 
