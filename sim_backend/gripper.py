@@ -216,8 +216,6 @@ class SimGripper(Lifecycle):
             j1, j2, j3 = body.joints[f]
             self._phalanx_of.update({j1: (fi, 0), j2: (fi, 1), j3: (fi, 2), body.pads[f]: (fi, 2)})
         self._ticks = Ticks.at(world.dt)
-        self._sub_stepping = False
-        """Whether :meth:`_control_closing` runs before the later physics sub-steps of each tick."""
         self._registered = False
 
     # --- lifecycle hooks -------------------------------------------------------------------------------
@@ -254,7 +252,6 @@ class SimGripper(Lifecycle):
             self.world.remove_callback(self._control)
             self.world.remove_callback(self._control_closing)
             self._registered = False
-            self._sub_stepping = False
 
     # --- commands --------------------------------------------------------------------------------------
     def set_mode(self, mode: GripperMode | str | int) -> None:
@@ -449,7 +446,7 @@ class SimGripper(Lifecycle):
         of the tick, so the closing runs at the physics rate."""
         s = self._s
         if s.init is InitStatus.RESET:
-            self._sub_step(False)
+            self.world.sub_step_while(self._control_closing, False)
             return
         now = self.world.time
         if s.init in (InitStatus.ACTIVATING, InitStatus.MODE_CHANGE):
@@ -464,26 +461,10 @@ class SimGripper(Lifecycle):
         fingers = s.fingers
         f0, f1, f2 = fingers
         if not (f0.closing or f0.opening or f1.closing or f1.opening or f2.closing or f2.opening):
-            self._sub_step(False)
+            self.world.sub_step_while(self._control_closing, False)
             return
-        st = self._get_joints(self._bid, self._all_joints)
-        touching = self._touching() if (f0.closing or f1.closing or f2.closing) else None
-        scale = self._torque_scale()
-        rate = self._rate()
-        dt = self.world.dt
-        cmds: dict[int, tuple[int, float, float]] = {}
-        for fi, fs in enumerate(fingers):
-            if not (fs.closing or fs.opening):
-                continue
-            a, b, c = st[3 * fi], st[3 * fi + 1], st[3 * fi + 2]
-            q = [a[0], b[0], c[0]]
-            dq = [a[1], b[1], c[1]]
-            if fs.closing:
-                self._close_finger(fi, fs, self._finger_joints[fi], q, dq, touching[fi], scale, rate, cmds)
-            else:
-                self._open_finger(fs, self._finger_joints[fi], q, dq, rate, dt, cmds)
-        self._send(cmds)
-        self._sub_step(f0.closing or f1.closing or f2.closing)
+        self._drive_fingers(opening=True)
+        self.world.sub_step_while(self._control_closing, f0.closing or f1.closing or f2.closing)
 
     def _control_closing(self) -> None:
         """Sub-step callback while a finger closes: its stages at the physics rate, so a phalanx hands over to
@@ -494,26 +475,30 @@ class SimGripper(Lifecycle):
         fingers = s.fingers
         if s.init is InitStatus.RESET or not (fingers[0].closing or fingers[1].closing or fingers[2].closing):
             return
+        self._drive_fingers(opening=False)
+
+    def _drive_fingers(self, *, opening: bool) -> None:
+        """One stage step of every closing finger, and with ``opening`` of every opening one (the opening runs
+        once per tick, the closing at every physics step), from this physics step's joint states."""
+        fingers = self._s.fingers
         st = self._get_joints(self._bid, self._all_joints)
-        touching = self._touching()
+        touching = self._touching() if (fingers[0].closing or fingers[1].closing or fingers[2].closing) else None
         scale = self._torque_scale()
         rate = self._rate()
+        dt = self.world.dt
         cmds: dict[int, tuple[int, float, float]] = {}
         for fi, fs in enumerate(fingers):
+            if not (fs.closing or (opening and fs.opening)):
+                continue
+            a, b, c = st[3 * fi], st[3 * fi + 1], st[3 * fi + 2]
+            q = [a[0], b[0], c[0]]
+            dq = [a[1], b[1], c[1]]
             if fs.closing:
-                a, b, c = st[3 * fi], st[3 * fi + 1], st[3 * fi + 2]
-                self._close_finger(fi, fs, self._finger_joints[fi], [a[0], b[0], c[0]], [a[1], b[1], c[1]],
-                                   touching[fi], scale, rate, cmds)
-        self._send(cmds)
-
-    def _sub_step(self, on: bool) -> None:
-        """(Un)registers :meth:`_control_closing` for the later sub-steps of every tick (none with one)."""
-        if on != self._sub_stepping and self.world.substeps > 1:
-            if on:
-                self.world.add_sub_step(self._control_closing)
+                assert touching is not None
+                self._close_finger(fi, fs, self._finger_joints[fi], q, dq, touching[fi], scale, rate, cmds)
             else:
-                self.world.remove_callback(self._control_closing)
-            self._sub_stepping = on
+                self._open_finger(fs, self._finger_joints[fi], q, dq, rate, dt, cmds)
+        self._send(cmds)
 
     def _touching(self) -> list[list[bool]]:
         """Per finger, per phalanx (the pad counts as the distal): touching a non-gripper body."""

@@ -236,11 +236,19 @@ class SimWorld:
         here; the commands hold for the tick's ``substeps`` physics steps)."""
         self._pre.append(fn)
 
-    def add_sub_step(self, fn: StepCallback) -> None:
+    def sub_step_while(self, fn: StepCallback, on: bool) -> None:
         """Runs ``fn()`` before each physics sub-step of a tick but the first (which the pre-step callbacks
-        precede): for the few things that need the physics rate, the gripper's closing. Nothing runs there
-        with one sub-step, and a registered callback costs a call per sub-step: register while needed."""
-        self._sub.append(fn)
+        precede) while ``on``: for the few things that need the physics rate (the gripper's closing, the
+        wrist's motion along a line). A device calls it every tick with whether it needs it; ``fn`` is
+        registered once, and removed when ``on`` is false. Nothing runs there with one sub-step, and a
+        registered callback costs a call per sub-step."""
+        if self.substeps == 1:
+            return
+        if on:
+            if fn not in self._sub:
+                self._sub.append(fn)
+        elif fn in self._sub:
+            self._sub = [f for f in self._sub if f != fn]
 
     def add_post_step(self, fn: StepCallback) -> None:
         """Runs ``fn()`` after every control tick's physics steps, with ``time`` already advanced (sensors

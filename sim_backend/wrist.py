@@ -119,7 +119,6 @@ class SimWristArm(Lifecycle):
         self._pad_index = {link: i for i, link in enumerate(body.pad_links)}
         self._step_dt = 1.0 / world.physics_hz
         """Seconds the target moves per physics step (the segments advance at the physics rate)."""
-        self._sub_stepping = False
 
     # --- lifecycle hooks -------------------------------------------------------------------------------
     def _on_connect(self) -> None:
@@ -145,7 +144,6 @@ class SimWristArm(Lifecycle):
             self.world.remove_callback(self._on_step)
             self.world.remove_callback(self._on_sub_step)
             self._registered = False
-            self._sub_stepping = False
 
     # --- the Arm Protocol ------------------------------------------------------------------------------
     def pose(self) -> GraspPose:
@@ -327,7 +325,7 @@ class SimWristArm(Lifecycle):
         tick made the scan's probe push the objects it slides along about twice as far (a median of 1.6 cm
         against 0.8 cm on ten scans of the box)."""
         if not self._segments:
-            self._sub_step(False)
+            self.world.sub_step_while(self._on_sub_step, False)
             if self._settle_until is not None:
                 pos = self._get_base(self._bid)[0]
                 t = self._target
@@ -344,24 +342,15 @@ class SimWristArm(Lifecycle):
                 rise = [f - b for f, b in zip(forces, seg.baseline.tolist(), strict=True)]
                 if max(rise) > seg.force_limit and not any(r != r for r in rise):
                     self._hold_here("force")
-                    self._sub_step(False)
+                    self.world.sub_step_while(self._on_sub_step, False)
                     return
         self._advance(seg)
-        self._sub_step(bool(self._segments))
+        self.world.sub_step_while(self._on_sub_step, bool(self._segments))
 
     def _on_sub_step(self) -> None:
         """Sub-step callback while a segment runs: the target one physics step further along it."""
         if self._segments:
             self._advance(self._segments[0])
-
-    def _sub_step(self, on: bool) -> None:
-        """(Un)registers :meth:`_on_sub_step` for the later sub-steps of every tick (none with one)."""
-        if on != self._sub_stepping and self.world.substeps > 1:
-            if on:
-                self.world.add_sub_step(self._on_sub_step)
-            else:
-                self.world.remove_callback(self._on_sub_step)
-            self._sub_stepping = on
 
     def _advance(self, seg: _Segment) -> None:
         """Moves the constraint's target one physics step along ``seg``; ends the segment at its end."""
