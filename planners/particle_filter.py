@@ -550,6 +550,20 @@ def footprint_overlap(cx: FloatArray, cy: FloatArray, a: FloatArray, b: FloatArr
     return near | inside_pos | inside_neg
 
 
+def lines_frame(particles: FloatArray, starts: FloatArray, ends: FloatArray,
+                ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Particles (n, 2) in the frames of lines ``starts`` / ``ends`` (C, 2): each line's length (C,) and
+    direction (C, 2), and each particle's progress along each line from its start and offset to its left,
+    (n, C) each; float32 for float32 input. The predictive models' common geometry (:func:`predicted_touches`,
+    :func:`gws.planners.scan.predicted_first_contact`)."""
+    d = (ends - starts).astype(np.float32)
+    length = np.sqrt((d * d).sum(axis=1))
+    u = d / np.maximum(length, np.float32(_EPS))[:, None]
+    rx = particles[:, 0:1] - starts[None, :, 0]  # (n, C)
+    ry = particles[:, 1:2] - starts[None, :, 1]
+    return length, u, rx * u[None, :, 0] + ry * u[None, :, 1], ry * u[None, :, 0] - rx * u[None, :, 1]
+
+
 def predicted_touches(model: DiskModel, particles: FloatArray, shape: tuple[FloatArray, ...], starts: FloatArray,
                       ends: FloatArray) -> tuple[npt.NDArray[np.int8], FloatArray]:
     """What each particle's object would make each candidate line report, by the model's own geometry:
@@ -558,13 +572,7 @@ def predicted_touches(model: DiskModel, particles: FloatArray, shape: tuple[Floa
     the line's end, (n, C) int8 (-1: the line is free; ``len(model.sensors)``: the descent at the start is
     blocked, with a ``footprint``), and the probe's travel along the line at that touch, (n, C) float32 (inf
     where free). The planner's predictive model (:class:`~gws.planners.scan.ScanPlanner`)."""
-    d = (ends - starts).astype(np.float32)
-    length = np.sqrt((d * d).sum(axis=1))
-    u = d / np.maximum(length, np.float32(_EPS))[:, None]
-    rx = particles[:, 0:1] - starts[None, :, 0]  # (n, C)
-    ry = particles[:, 1:2] - starts[None, :, 1]
-    along = rx * u[None, :, 0] + ry * u[None, :, 1]
-    left = ry * u[None, :, 0] - rx * u[None, :, 1]
+    length, u, along, left = lines_frame(particles, starts, ends)
     if isinstance(model, EllipseModel):
         a, k, yaw = (v[:, None] for v in shape)
         b = a * k

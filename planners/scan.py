@@ -35,6 +35,7 @@ from gws.planners.particle_filter import (
     ParticleFilter,
     Point,
     ScanResult,
+    lines_frame,
     systematic_resample,
 )
 
@@ -237,14 +238,8 @@ def predicted_first_contact(
     """Distance along each candidate line at which the probe would first touch an object disk of
     ``radius`` (object radius + probe radius) centred on each particle: (N, C) float32, ``inf`` where
     the line misses. A line starting inside the disk touches at 0."""
-    d = ends - starts
-    length = np.sqrt((d * d).sum(axis=1))
-    u = d / np.maximum(length, np.float32(_EPS))[:, None]
-    rx = particles[:, 0:1] - starts[None, :, 0]  # (N, C)
-    ry = particles[:, 1:2] - starts[None, :, 1]
-    along = rx * u[None, :, 0] + ry * u[None, :, 1]
-    perp = rx * u[None, :, 1] - ry * u[None, :, 0]
-    disc = np.float32(radius * radius) - perp * perp
+    length, _, along, left = lines_frame(particles, starts, ends)
+    disc = np.float32(radius * radius) - left * left
     half_chord = np.sqrt(np.maximum(disc, np.float32(0.0)))
     t = np.maximum(along - half_chord, np.float32(0.0))
     hit = (disc >= 0) & (along + half_chord >= 0) & (t <= length[None, :])
