@@ -210,3 +210,29 @@ def test_random_placement_keeps_the_whole_footprint_inside_the_walls(world: SimW
         ys.append(pos[1])
     # uniform over what is allowed: it gets near both ends on both axes
     assert min(xs) < x0 + 0.1 and max(xs) > x1 - 0.1 and min(ys) < y0 + 0.08 and max(ys) > y1 - 0.08
+
+
+@pytest.mark.parametrize("substeps", [2, 1])
+def test_a_sub_step_callback_runs_once_per_later_sub_step_while_on(substeps: int) -> None:
+    """``sub_step_while(fn, on)`` is called every tick by a device: ``fn`` is registered once however often it
+    is switched on, runs before each physics sub-step but a tick's first, and stops when switched off; with one
+    sub-step there is no later sub-step and nothing is registered."""
+    world = SimWorld(PhysicsConfig(substeps=substeps), WorkspaceConfig())
+    try:
+        calls: list[int] = []
+
+        class Device:
+            def sub(self) -> None:
+                calls.append(world.step_count)
+
+        dev = Device()
+        for _ in range(3):  # a bound method is a new object each time: still one registration
+            world.sub_step_while(dev.sub, True)
+        world.step(4)
+        assert calls == [t for t in range(4) for _ in range(substeps - 1)]
+        world.sub_step_while(dev.sub, False)
+        world.sub_step_while(dev.sub, False)
+        world.step(2)
+        assert len(calls) == 4 * (substeps - 1)
+    finally:
+        world.close()
