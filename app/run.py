@@ -361,7 +361,7 @@ def _run(args: argparse.Namespace, cfg: Config, seed: int, run_dir: Path | None,
                 session.close()
                 err.print(f"gws-run: {e}", markup=False, highlight=False, soft_wrap=True)
                 return 2
-        classes = shape_classes(cfg, session.object_set) if isinstance(session, SimSession) else {}
+        classes = shape_classes(cfg, session.object_set, args.episodes) if isinstance(session, SimSession) else {}
         try:
             session.start()
             for i in range(args.episodes):

@@ -273,14 +273,16 @@ def shape_class(world: Any, spec: Any) -> str:
     return "elongated" if max(lx, ly) >= ELONGATED * max(min(lx, ly), 1e-6) else "round"
 
 
-def shape_classes(cfg: Config, objects: Any) -> dict[str, str]:
-    """The :func:`shape_class` of every object of the set ``objects``, measured in a world of their own (so
-    the run's scene and its physics are left as they are)."""
+def shape_classes(cfg: Config, objects: Any, episodes: int) -> dict[str, str]:
+    """The :func:`shape_class` of each object that ``episodes`` episodes on the set ``objects`` meet (episode
+    i the object i modulo the set's size), measured in a world of their own (so the run's scene and its
+    physics are left as they are); loading an object is most of the cost, so only those met are."""
     from gws.sim_backend.world import SimWorld
 
+    specs = objects.objects[:episodes]
     world = SimWorld(cfg.physics, cfg.workspace)
     try:
-        return {spec.name: shape_class(world, spec) for spec in objects.objects}
+        return {spec.name: shape_class(world, spec) for spec in specs}
     finally:
         world.close()
 
