@@ -443,19 +443,20 @@ class EllipseModel(DiskModel):
 def _ellipse_terms(a: FloatArray, b: FloatArray, phi: FloatArray | tuple[FloatArray, FloatArray],
                    ) -> tuple[FloatArray, ...]:
     """The per-ellipse terms of :func:`_ellipse_entry` that do not depend on the line's offset: for semi-axes
-    (a, b) at ``phi`` to the line (or its (cos, sin)), (cos, sin, 1/a² − … , alpha, the offset² factor)."""
+    (a, b) at ``phi`` to the line (or its (cos, sin), when several sizes share the angle), the cos and sin,
+    1/b² − 1/a², the quadratic's coefficient of the progress² and that of the offset²."""
     c, sn = (np.cos(phi), np.sin(phi)) if not isinstance(phi, tuple) else phi
     ia2, ib2 = np.float32(1.0) / (a * a), np.float32(1.0) / (b * b)
     return c, sn, ib2 - ia2, c * c * ia2 + sn * sn * ib2, sn * sn * ia2 + c * c * ib2
 
 
-def _ellipse_entry(centre: FloatArray, d: FloatArray, a: FloatArray, b: FloatArray, phi: FloatArray,
-                   terms: tuple[FloatArray, ...] | None = None) -> tuple[FloatArray, FloatArray, FloatArray]:
+def _ellipse_entry(centre: FloatArray, d: FloatArray, terms: tuple[FloatArray, ...],
+                   ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Where a sensor moving along its line meets ellipses: the line passes at lateral offset ``-d`` from
-    each centre, which it passes at progress ``centre``; semi-axes (a, b) with the major axis at ``phi`` to
-    the line. Returns (meets, entry progress, exit progress); entry/exit are meaningless where not meets.
-    ``terms``: :func:`_ellipse_terms` of (a, b, phi), when several lines share them (the same numbers)."""
-    c, sn, diff, alpha, off2 = _ellipse_terms(a, b, phi) if terms is None else terms
+    each centre, which it passes at progress ``centre``; ``terms`` are :func:`_ellipse_terms` of the ellipses
+    (semi-axes, and the major axis' angle to the line). Returns (meets, entry progress, exit progress);
+    entry/exit are meaningless where not meets."""
+    c, sn, diff, alpha, off2 = terms
     beta = d * c * sn * diff
     gamma = d * d * off2 - np.float32(1.0)
     disc = beta * beta - alpha * gamma
@@ -482,7 +483,7 @@ def _ellipse_touch(a: FloatArray, k: FloatArray, yaw: FloatArray, scan: ScanResu
         rho = np.float32(sensor.radius)
         if sensor.radius not in terms:
             terms[sensor.radius] = _ellipse_terms(a + rho, b + rho, trig)
-        meets, t_in, t_out = _ellipse_entry(centre, d, a + rho, b + rho, phi, terms[sensor.radius])
+        meets, t_in, t_out = _ellipse_entry(centre, d, terms[sensor.radius])
         return meets & (t_out > 0), np.maximum(t_in, np.float32(0.0))
 
     return touch
@@ -510,7 +511,7 @@ def ellipses_touching(scan: ScanResult, model: EllipseModel, n: int, rng: np.ran
     big, small = a + np.float32(f.radius), a * k + np.float32(f.radius)
     width = np.sqrt((big * np.sin(phi)) ** 2 + (small * np.cos(phi)) ** 2)  # half-width across the line
     d = ((rng.random(n) * 2.0 - 1.0) * width * 0.999).astype(np.float32)
-    _, t_in, _ = _ellipse_entry(np.zeros(n, np.float32), d, big, small, phi)
+    _, t_in, _ = _ellipse_entry(np.zeros(n, np.float32), d, _ellipse_terms(big, small, phi))
     ahead = -t_in  # the centre lies this far past the contact along the line, d to its side
     cx = scan.contact[0] + ahead * ux - d * uy
     cy = scan.contact[1] + ahead * uy + d * ux
@@ -577,6 +578,7 @@ def predicted_touches(model: DiskModel, particles: FloatArray, shape: tuple[Floa
         a, k, yaw = (v[:, None] for v in shape)
         b = a * k
         phi = (yaw - np.arctan2(u[:, 1], u[:, 0])[None, :]).astype(np.float32)
+        trig = (np.cos(phi), np.sin(phi))  # the sensors share the angles
     else:
         (r,) = shape
         r = r[:, None]
@@ -586,7 +588,7 @@ def predicted_touches(model: DiskModel, particles: FloatArray, shape: tuple[Floa
         centre, off = along + np.float32(s.back), left - np.float32(s.side)
         rho = np.float32(s.radius)
         if isinstance(model, EllipseModel):
-            meets, t_in, t_out = _ellipse_entry(centre, off, a + rho, b + rho, phi)
+            meets, t_in, t_out = _ellipse_entry(centre, off, _ellipse_terms(a + rho, b + rho, trig))
             meets &= t_out > 0
         else:
             chord2 = (r + rho) ** 2 - off * off
