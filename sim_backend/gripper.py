@@ -83,6 +83,8 @@ _LIMITS = (J1_LIMITS[1], J2_LIMITS[1], J3_LIMITS[1])
 """Upper limits of the three phalanges (the closing end-stops)."""
 _POS_SCALE = 255.0 / TRAVEL
 _CURRENT_SCALE = 255.0 / sum(MAX_TORQUE)
+STATUS_MEMO = 4096
+"""Statuses :meth:`SimGripper.status` remembers (an equal one is the same object) before it starts afresh."""
 
 
 @dataclass(frozen=True)
@@ -210,6 +212,9 @@ class SimGripper(Lifecycle):
         self._get_joints = world.joint_states
         self._set_array = c.setJointMotorControlArray
         self._sent: dict[int, tuple[int, float, float]] = {}
+        self._status_memo: dict[tuple, GripperStatus] = {}
+        self._sub_steps = world.substeps > 1
+        """Whether the world runs physics sub-steps within a tick (the closing then runs at each)."""
         self._link_finger = body.link_finger
         self._phalanx_of = {}
         for fi, f in enumerate(FINGERS):
@@ -306,15 +311,29 @@ class SimGripper(Lifecycle):
             objs = (ObjectStatus.MOVING,) * 3
         else:
             objs = tuple(fs.status for fs in s.fingers)
-        fingers = []
-        for fi in range(3):
-            a, b, c = states[3 * fi], states[3 * fi + 1], states[3 * fi + 2]
-            u = 2.0 * a[0] + b[0] + c[0] - L1
-            torque = (abs(a[3]) + abs(b[3]) + abs(c[3])) * _CURRENT_SCALE
-            pos = int(round(min(max(u * _POS_SCALE, 0.0), 255.0)))
-            fingers.append(FingerStatus(requested, pos, min(255, int(round(torque))), objs[fi]))
-        return GripperStatus(self.is_active, s.mode, s.go_to, s.init, _motion_of(objs),
-                             (fingers[0], fingers[1], fingers[2]), 0)
+        a, b, c = states[0], states[1], states[2]
+        p0 = int(round(min(max((2.0 * a[0] + b[0] + c[0] - L1) * _POS_SCALE, 0.0), 255.0)))
+        c0 = min(255, int(round((abs(a[3]) + abs(b[3]) + abs(c[3])) * _CURRENT_SCALE)))
+        a, b, c = states[3], states[4], states[5]
+        p1 = int(round(min(max((2.0 * a[0] + b[0] + c[0] - L1) * _POS_SCALE, 0.0), 255.0)))
+        c1 = min(255, int(round((abs(a[3]) + abs(b[3]) + abs(c[3])) * _CURRENT_SCALE)))
+        a, b, c = states[6], states[7], states[8]
+        p2 = int(round(min(max((2.0 * a[0] + b[0] + c[0] - L1) * _POS_SCALE, 0.0), 255.0)))
+        c2 = min(255, int(round((abs(a[3]) + abs(b[3]) + abs(c[3])) * _CURRENT_SCALE)))
+        active = self.is_active
+        # the status is read at every control period and mostly repeats (fingers still, or all open): an
+        # equal status is the same immutable object, looked up by its fields
+        key = (active, s.mode, s.go_to, s.init, requested, objs, p0, c0, p1, c1, p2, c2)
+        memo = self._status_memo
+        st = memo.get(key)
+        if st is None:
+            if len(memo) >= STATUS_MEMO:
+                memo.clear()
+            st = memo[key] = GripperStatus(
+                active, s.mode, s.go_to, s.init, _motion_of(objs),
+                (FingerStatus(requested, p0, c0, objs[0]), FingerStatus(requested, p1, c1, objs[1]),
+                 FingerStatus(requested, p2, c2, objs[2])), 0)
+        return st
 
     # --- helpers for the other sim devices ---------------------------------------------------------------
     @property
@@ -445,11 +464,12 @@ class SimGripper(Lifecycle):
         stages. While a finger closes, :meth:`_control_closing` also runs before each later physics sub-step
         of the tick, so the closing runs at the physics rate."""
         s = self._s
-        if s.init is InitStatus.RESET:
+        init = s.init
+        if init is InitStatus.RESET:
             self.world.sub_step_while(self._control_closing, False)
             return
-        now = self.world.time
-        if s.init in (InitStatus.ACTIVATING, InitStatus.MODE_CHANGE):
+        if init is InitStatus.ACTIVATING or init is InitStatus.MODE_CHANGE:
+            now = self.world.time
             span = max(s.busy_until - s.busy_from, 1e-9)
             a = min(max((now - s.busy_from) / span, 0.0), 1.0)
             self._send_scissor(s.scissor_from + a * (s.scissor_to - s.scissor_from))
@@ -461,10 +481,12 @@ class SimGripper(Lifecycle):
         fingers = s.fingers
         f0, f1, f2 = fingers
         if not (f0.closing or f0.opening or f1.closing or f1.opening or f2.closing or f2.opening):
-            self.world.sub_step_while(self._control_closing, False)
+            if self._sub_steps:
+                self.world.sub_step_while(self._control_closing, False)
             return
         self._drive_fingers(opening=True)
-        self.world.sub_step_while(self._control_closing, f0.closing or f1.closing or f2.closing)
+        if self._sub_steps:
+            self.world.sub_step_while(self._control_closing, f0.closing or f1.closing or f2.closing)
 
     def _control_closing(self) -> None:
         """Sub-step callback while a finger closes: its stages at the physics rate, so a phalanx hands over to

@@ -202,7 +202,7 @@ class SimTactileSensors(Lifecycle):
         while k / rate <= t + 1e-12:
             s = k / rate
             w = (s - t0) / span if span > 0 else 1.0
-            self._emit(s, [a + w * (b - a) for a, b in zip(r0, cur, strict=True)])
+            self._emit(s, [a + w * (b - a) for a, b in zip(r0, cur)])
             k += 1
         self._next_k = k
         self._prev_raw, self._prev_t = cur, t
@@ -222,24 +222,41 @@ class SimTactileSensors(Lifecycle):
         return row
 
     def _emit(self, t: float, raw: list[float]) -> None:
+        # the sensor model per axis, written out (it runs for every sample): f = filt + a * (raw - filt),
+        # x = f + bias - offset (+ noise), quantised as round(x / q) * q; the same operations in the same
+        # order as a loop over the nine axes, so the same numbers
         a = self._alpha
-        filt, bias, off = self._filt, self._bias, self._offset
-        noise = self._noise_row() if self._noise_std > 0 else None
+        filt = self._filt
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = raw
+        g0, g1, g2, g3, g4, g5, g6, g7, g8 = filt
+        g0 += a * (r0 - g0)
+        g1 += a * (r1 - g1)
+        g2 += a * (r2 - g2)
+        g3 += a * (r3 - g3)
+        g4 += a * (r4 - g4)
+        g5 += a * (r5 - g5)
+        g6 += a * (r6 - g6)
+        g7 += a * (r7 - g7)
+        g8 += a * (r8 - g8)
+        self._filt = [g0, g1, g2, g3, g4, g5, g6, g7, g8]
+        b0, b1, b2, b3, b4, b5, b6, b7, b8 = self._bias
+        o0, o1, o2, o3, o4, o5, o6, o7, o8 = self._offset
+        ax, ay, az = g0 + b0 - o0, g1 + b1 - o1, g2 + b2 - o2
+        bx, by, bz = g3 + b3 - o3, g4 + b4 - o4, g5 + b5 - o5
+        cx, cy, cz = g6 + b6 - o6, g7 + b7 - o7, g8 + b8 - o8
+        if self._noise_std > 0:
+            n0, n1, n2, n3, n4, n5, n6, n7, n8 = self._noise_row()
+            ax, ay, az, bx, by, bz, cx, cy, cz = (ax + n0, ay + n1, az + n2, bx + n3, by + n4, bz + n5,
+                                                  cx + n6, cy + n7, cz + n8)
         q = self._quant
-        v = [0.0] * 9
-        for i in range(9):
-            f = filt[i] + a * (raw[i] - filt[i])
-            filt[i] = f
-            x = f + bias[i] - off[i]
-            if noise is not None:
-                x += noise[i]
-            if q > 0:
-                x = round(x / q) * q
-            v[i] = x
-        ax, ay, az, bx, by, bz, cx, cy, cz = v
-        vals = (math.sqrt(ax * ax + ay * ay + az * az), ax, ay, az, math.sqrt(bx * bx + by * by + bz * bz),
-                bx, by, bz, math.sqrt(cx * cx + cy * cy + cz * cz), cx, cy, cz)
-        sample = TactileSample(t, np.array(vals, dtype=np.float32))
+        if q > 0:
+            ax, ay, az = round(ax / q) * q, round(ay / q) * q, round(az / q) * q
+            bx, by, bz = round(bx / q) * q, round(by / q) * q, round(bz / q) * q
+            cx, cy, cz = round(cx / q) * q, round(cy / q) * q, round(cz / q) * q
+        sqrt = math.sqrt
+        sample = TactileSample(t, np.array((sqrt(ax * ax + ay * ay + az * az), ax, ay, az,
+                                            sqrt(bx * bx + by * by + bz * bz), bx, by, bz,
+                                            sqrt(cx * cx + cy * cy + cz * cz), cx, cy, cz), dtype=np.float32))
         self._buf.append(sample)
         self._recent.append(sample)
         self._latest = sample

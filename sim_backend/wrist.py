@@ -63,7 +63,8 @@ class _Segment:
     stop_on_force: bool
     force_limit: float
     elapsed: float = 0.0
-    baseline: np.ndarray | None = None
+    baseline: list[float] | None = None
+    """The guard forces at the segment's first tick, which its rises are measured from."""
     # per-step constants of the interpolation, as plain floats (the same numbers numpy would compute)
     _from: list[float] = field(init=False, repr=False, compare=False)
     _delta: list[float] = field(init=False, repr=False, compare=False)
@@ -105,7 +106,11 @@ class SimWristArm(Lifecycle):
         self._bid = body.body_id
         self._cid: int | None = None
         self._segments: list[_Segment] = []
-        self._target = np.zeros(4)
+        self._target_arr: np.ndarray | None = np.zeros(4)
+        self._target_xyzw = (0.0, 0.0, 0.0, 0.0)
+        self._yaw, self._orn = 0.0, _quat(0.0)
+        """The last yaw a segment's step set, and its quaternion (most lines keep the yaw)."""
+        self._sub_steps = world.substeps > 1
         self._registered = False
         self._settle_until: float | None = None
         self.last_stop: str = "none"
@@ -119,6 +124,19 @@ class SimWristArm(Lifecycle):
         self._pad_index = {link: i for i, link in enumerate(body.pad_links)}
         self._step_dt = 1.0 / world.physics_hz
         """Seconds the target moves per physics step (the segments advance at the physics rate)."""
+
+    @property
+    def _target(self) -> np.ndarray:
+        """The constraint's target (x, y, z of the palm link, yaw). A segment moves it as floats at every physics
+        step; the array is made when somebody reads it."""
+        arr = self._target_arr
+        if arr is None:
+            arr = self._target_arr = np.array(self._target_xyzw)
+        return arr
+
+    @_target.setter
+    def _target(self, value: np.ndarray) -> None:
+        self._target_arr = value
 
     # --- lifecycle hooks -------------------------------------------------------------------------------
     def _on_connect(self) -> None:
@@ -325,7 +343,8 @@ class SimWristArm(Lifecycle):
         tick made the scan's probe push the objects it slides along about twice as far (a median of 1.6 cm
         against 0.8 cm on ten scans of the box)."""
         if not self._segments:
-            self.world.sub_step_while(self._on_sub_step, False)
+            if self._sub_steps:
+                self.world.sub_step_while(self._on_sub_step, False)
             if self._settle_until is not None:
                 pos = self._get_base(self._bid)[0]
                 t = self._target
@@ -337,15 +356,16 @@ class SimWristArm(Lifecycle):
         if seg.stop_on_force:
             forces = _guard_force_list(self.world, self._bid, self._pad_index)
             if seg.baseline is None:
-                seg.baseline = np.array(forces)
+                seg.baseline = forces
             else:  # (forces - baseline).max() > limit, in floats; a NaN rise never stops, as in numpy
-                rise = [f - b for f, b in zip(forces, seg.baseline.tolist(), strict=True)]
+                rise = [f - b for f, b in zip(forces, seg.baseline)]
                 if max(rise) > seg.force_limit and not any(r != r for r in rise):
                     self._hold_here("force")
                     self.world.sub_step_while(self._on_sub_step, False)
                     return
         self._advance(seg)
-        self.world.sub_step_while(self._on_sub_step, bool(self._segments))
+        if self._sub_steps:
+            self.world.sub_step_while(self._on_sub_step, bool(self._segments))
 
     def _on_sub_step(self) -> None:
         """Sub-step callback while a segment runs: the target one physics step further along it."""
@@ -358,9 +378,11 @@ class SimWristArm(Lifecycle):
         a = min(seg.elapsed / seg.duration, 1.0)
         (x0, y0, z0, w0), (dx, dy, dz, dw) = seg._from, seg._delta
         x, y, z, w = x0 + a * dx, y0 + a * dy, z0 + a * dz, w0 + a * dw  # start + a * (end - start)
-        self._target = np.array((x, y, z, w))
+        self._target_arr, self._target_xyzw = None, (x, y, z, w)
+        if w != self._yaw or (w == 0.0 and math.copysign(1.0, w) != math.copysign(1.0, self._yaw)):  # -0.0 too
+            self._yaw, self._orn = w, _quat(w)
         if self._cid is not None:
-            self._change(self._cid, [x, y, z], _quat(w), maxForce=self._max_force)
+            self._change(self._cid, [x, y, z], self._orn, maxForce=self._max_force)
         if a >= 1.0:
             self._segments.pop(0)
             if not self._segments:
