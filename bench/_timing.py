@@ -1,5 +1,5 @@
-"""What the benchmarks share: ``stepSimulation`` timed apart from everything else, the median time of a call,
-and a process's resident memory.
+"""What the benchmarks share: ``stepSimulation`` timed apart from everything else, the other pybullet calls
+timed by name, the median time of a call, and a process's resident memory.
 
 The benchmarks run as scripts (``python bench/bench_sim.py``), which puts this folder first on
 ``sys.path``: they import this module as ``_timing``.
@@ -7,9 +7,12 @@ The benchmarks run as scripts (``python bench/bench_sim.py``), which puts this f
 
 from __future__ import annotations
 
+import collections
+import functools
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 
@@ -28,6 +31,54 @@ class StepTimer:
             self.seconds += clock() - t
 
         client.stepSimulation = timed
+
+
+class ApiTimer:
+    """Wall time and count of every pybullet call but ``stepSimulation``, by function name, for the worlds made
+    inside :meth:`installed`: the queries and commands the devices make (contacts, joint and link states, motor
+    commands, constraint targets), as against the Python around them. Each call gains a wrapper (about 0.3 us),
+    so the loop runs a little slower while it is installed."""
+
+    def __init__(self) -> None:
+        self.seconds: collections.Counter[str] = collections.Counter()
+        self.calls: collections.Counter[str] = collections.Counter()
+
+    @contextmanager
+    def installed(self) -> Iterator[ApiTimer]:
+        from gws.sim_backend.world import _Client
+
+        original = _Client.__getattr__
+        seconds, calls, clock = self.seconds, self.calls, time.perf_counter
+
+        def timed_getattr(client: Any, name: str) -> Any:
+            attribute = original(client, name)
+            if name == "stepSimulation" or not isinstance(attribute, functools.partial):
+                return attribute
+
+            def timed(*args: Any, **kwargs: Any) -> Any:
+                t = clock()
+                try:
+                    return attribute(*args, **kwargs)
+                finally:
+                    seconds[name] += clock() - t
+                    calls[name] += 1
+
+            client.__dict__[name] = timed
+            return timed
+
+        _Client.__getattr__ = timed_getattr  # type: ignore[method-assign]
+        try:
+            yield self
+        finally:
+            _Client.__getattr__ = original  # type: ignore[method-assign]
+
+    def reset(self) -> None:
+        self.seconds.clear()
+        self.calls.clear()
+
+    @property
+    def total(self) -> float:
+        return sum(self.seconds.values())
 
 
 def median_ms(fn: Callable[[], object], repeats: int, warmup: int = 5) -> float:

@@ -11,6 +11,10 @@ object and in all:
 * the overhead of everything that is not ``stepSimulation`` (controllers, sensors, HAL, recording,
   object placement), as a fraction of the raw stepping time, target <= 10 % (issue 15).
 
+With ``--breakdown`` it also splits the overhead, in a second run with every other pybullet call timed by name:
+the queries and commands the devices make (contacts, joint and link states, motor commands, constraint
+targets) against the Python around them, each as a share of the raw stepping time.
+
 With ``--workers 2`` it also runs the loop in 2 processes at once and prints the scaling ratio. ``--config
 FILE`` lays a file over the defaults, e.g. ``physics: {substeps: 1}`` for the devices at every physics step.
 """
@@ -18,12 +22,13 @@ FILE`` lays a file over the defaults, e.g. ``physics: {substeps: 1}`` for the de
 from __future__ import annotations
 
 import argparse
+import collections
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
-from _timing import StepTimer
+from _timing import ApiTimer, StepTimer
 
 from gws.app.config import load_config
 from gws.app.sim_cli import GraspBench
@@ -34,6 +39,9 @@ OBJECTS = tuple(s.name for s in load_object_set("test").objects)
 the one every command sees."""
 TARGET_RATE = 5.0
 TARGET_OVERHEAD = 0.10
+API_SECONDS: collections.Counter[str] = collections.Counter()
+API_CALLS: collections.Counter[str] = collections.Counter()
+"""The ``--breakdown`` run's pybullet calls by name, summed over the timed grasps of every object."""
 
 
 @dataclass
@@ -43,6 +51,8 @@ class Timing:
     steps: int
     wall_s: float
     step_s: float
+    api_s: float = 0.0
+    """Seconds in the other pybullet calls (``--breakdown`` only)."""
 
     @property
     def raw_steps_per_s(self) -> float:
@@ -61,7 +71,8 @@ class Timing:
         return (self.wall_s - self.step_s) / self.step_s
 
 
-def measure(names: tuple[str, ...], n: int, seed: int, configs: tuple[str, ...] = ()) -> list[Timing]:
+def measure(names: tuple[str, ...], n: int, seed: int, configs: tuple[str, ...] = (),
+            api: ApiTimer | None = None) -> list[Timing]:
     cfg = load_config(list(configs))
     specs = {s.name: s for s in load_object_set("test").objects}
     bench = GraspBench(cfg, seed=seed)
@@ -72,10 +83,17 @@ def measure(names: tuple[str, ...], n: int, seed: int, configs: tuple[str, ...] 
         for name in names:
             rng = np.random.default_rng([seed, len(out)])
             bench.run_object(specs[name], 1, 0, rng)  # warm-up: caches, first spawn
+            if api is not None:
+                api.reset()
             timer.seconds, s0, t0 = 0.0, world.step_count, time.perf_counter()
             res = bench.run_object(specs[name], n, 0, rng)
             steps = (world.step_count - s0) * getattr(world, "substeps", 1)  # ticks -> physics steps
-            out.append(Timing(name, res.grasps, steps, time.perf_counter() - t0, timer.seconds))
+            out.append(Timing(name, res.grasps, steps, time.perf_counter() - t0, timer.seconds,
+                              api.total if api is not None else 0.0))
+            if api is not None:
+                for k, v in api.seconds.items():
+                    API_SECONDS[k] += v
+                    API_CALLS[k] += api.calls[k]
     finally:
         bench.close()
     return out
@@ -99,11 +117,29 @@ def report(rows: list[Timing], title: str) -> Timing:
     return tot
 
 
+def breakdown(configs: tuple[str, ...], n: int, seed: int) -> None:
+    """The overhead split into the other pybullet calls, by name, and the Python around them."""
+    with ApiTimer().installed() as api:
+        rows = measure(OBJECTS, n, seed, configs, api)
+    wall, step, calls = (sum(r.wall_s for r in rows), sum(r.step_s for r in rows), sum(r.api_s for r in rows))
+    print("\nthe overhead split (a second run, every other pybullet call timed: about 0.3 us more per call), "
+          "as a share of the raw stepping time")
+    print(f"{'pybullet call':<32} {'calls':>9} {'us/call':>8} {'share':>7}")
+    for name, sec in API_SECONDS.most_common(8):
+        print(f"{name:<32} {API_CALLS[name]:>9} {1e6 * sec / API_CALLS[name]:>8.2f} {100 * sec / step:>6.1f}%")
+    rest = calls - sum(v for _, v in API_SECONDS.most_common(8))
+    print(f"{'other calls':<32} {'':>9} {'':>8} {100 * rest / step:>6.1f}%")
+    print(f"{'all pybullet calls':<32} {sum(API_CALLS.values()):>9} {'':>8} {100 * calls / step:>6.1f}%")
+    print(f"{'Python (the rest of the loop)':<32} {'':>9} {'':>8} {100 * (wall - step - calls) / step:>6.1f}%")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("-n", type=int, default=5, help="timed grasps per object")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=1, help="also run this many processes at once")
+    ap.add_argument("--breakdown", action="store_true",
+                    help="also split the overhead into pybullet calls and Python (a second, timed run)")
     ap.add_argument("--config", action="append", default=[], metavar="FILE",
                     help="a YAML file laid over the default config (again for several, in order)")
     args = ap.parse_args()
@@ -115,6 +151,8 @@ def main() -> None:
           f"{'PASS' if ok_rate else 'FAIL'}")
     print(f"overhead above raw stepSimulation: {100 * tot.overhead:.1f} % (target <= {100 * TARGET_OVERHEAD:.0f} %): "
           f"{'PASS' if ok_over else 'FAIL'}; physics {100 * tot.step_s / tot.wall_s:.1f} % of the loop's time")
+    if args.breakdown:
+        breakdown(configs, args.n, args.seed)
     if args.workers > 1:
         t0 = time.perf_counter()
         with ProcessPoolExecutor(args.workers) as pool:

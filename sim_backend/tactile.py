@@ -69,6 +69,9 @@ def rotate_into(q: tuple[float, float, float, float], v: list[float]) -> tuple[f
     return (vx + w * tx + (y * tz - z * ty), vy + w * ty + (z * tx - x * tz), vz + w * tz + (x * ty - y * tx))
 
 
+_NO_FORCE = [0.0] * 9
+"""The raw forces of a step in which no pad touches anything (one shared list: nobody changes a raw reading)."""
+
 NOISE_BLOCK = 512
 """Noise is drawn in blocks of this many samples (fewer generator calls; same stream for a seed)."""
 
@@ -172,7 +175,7 @@ class SimTactileSensors(Lifecycle):
     def _raw(self) -> list[float]:
         fw = pad_forces_world(self.world.contacts(self._bid), self._bid, self._pad_index)
         if fw is None:
-            return [0.0] * 9
+            return _NO_FORCE
         out = [0.0] * 9
         pushed = [i for i in range(3) if fw[i][0] != 0.0 or fw[i][1] != 0.0 or fw[i][2] != 0.0]
         if not pushed:
@@ -202,7 +205,9 @@ class SimTactileSensors(Lifecycle):
         while k / rate <= t + 1e-12:
             s = k / rate
             w = (s - t0) / span if span > 0 else 1.0
-            self._emit(s, [a + w * (b - a) for a, b in zip(r0, cur)])
+            # no force at either tick interpolates to exactly 0.0 (w >= 0): skip the arithmetic
+            self._emit(s, _NO_FORCE if r0 is _NO_FORCE and cur is _NO_FORCE
+                       else [a + w * (b - a) for a, b in zip(r0, cur, strict=False)])
             k += 1
         self._next_k = k
         self._prev_raw, self._prev_t = cur, t

@@ -358,7 +358,7 @@ class SimWristArm(Lifecycle):
             if seg.baseline is None:
                 seg.baseline = forces
             else:  # (forces - baseline).max() > limit, in floats; a NaN rise never stops, as in numpy
-                rise = [f - b for f, b in zip(forces, seg.baseline)]
+                rise = [f - b for f, b in zip(forces, seg.baseline, strict=False)]
                 if max(rise) > seg.force_limit and not any(r != r for r in rise):
                     self._hold_here("force")
                     self.world.sub_step_while(self._on_sub_step, False)
