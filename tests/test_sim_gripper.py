@@ -220,3 +220,57 @@ def test_an_opening_finger_that_keeps_gaining_ground_keeps_opening(dt: float) ->
             break
     assert fs.status is ObjectStatus.AT_REQUEST
     assert ObjectStatus.CONTACT_OPENING not in statuses
+
+
+def test_the_remembered_status_is_the_status_the_joints_give_at_every_tick(robot) -> None:
+    """status() hands out one object per distinct status (it is read every control period): through a mode
+    change, a closing on a box, a hold and an opening, at every control tick the remembered status equals the
+    one built afresh from that tick's joint states and controller state, and an unchanged status is the same
+    object."""
+    from gws.sim_backend import gripper as sim_gripper
+
+    g, arm = robot.gripper, robot.arm
+    w = robot.extras["world"]
+    robot.activate()
+    cx, cy = w.workspace.center
+    w.place_object(BOX5, cx, cy, 0.0)
+    arm.move_to(GraspPose(cx, cy, w.table_z + 0.135, 0.0))
+    seen: set[tuple] = set()
+    handed_out: list = []  # every status object status() returned, kept alive so their ids stay unique
+    reused = 0
+
+    def check_ticks(seconds: float) -> None:
+        nonlocal reused
+        for _ in range(w.steps_for(seconds)):
+            w.step()
+            remembered = g.status()
+            memo, g._status_memo = g._status_memo, {}
+            fresh = g.status()  # built from scratch
+            g._status_memo = memo
+            assert remembered == fresh, f"at t = {w.time:.4f} s"
+            assert g.status() is remembered  # nothing changed since: the same object
+            reused += any(remembered is old for old in handed_out[-400:])  # made at an earlier tick
+            handed_out.append(remembered)
+            seen.add((fresh.mode, fresh.init, fresh.motion, fresh.positions,
+                      tuple(f.current for f in fresh.fingers), tuple(f.object for f in fresh.fingers)))
+
+    check_ticks(0.3)  # activation
+    g.set_mode(GripperMode.PINCH)
+    check_ticks(0.4)
+    g.set_mode(GripperMode.BASIC)
+    check_ticks(0.4)
+    g.go_to(255, speed=255, force=150)
+    check_ticks(1.5)
+    g.go_to(0)
+    check_ticks(1.0)
+    modes = {s[0] for s in seen}
+    assert {GripperMode.PINCH, GripperMode.BASIC} <= modes
+    assert {InitStatus.ACTIVATING, InitStatus.MODE_CHANGE, InitStatus.READY} <= {s[1] for s in seen}
+    assert any(ObjectStatus.CONTACT_CLOSING in s[5] for s in seen)  # the box was gripped
+    assert len({s[3] for s in seen}) > 20  # the fingers moved through many positions
+    assert reused > 0  # ... and some statuses repeated, from the memory
+    assert len(g._status_memo) <= sim_gripper.STATUS_MEMO
+    before = g.status()
+    g._s.fingers[0].status = ObjectStatus.CONTACT_OPENING  # only a finger's flag changes
+    after = g.status()
+    assert after.positions == before.positions and after.fingers[0].object is ObjectStatus.CONTACT_OPENING
