@@ -50,13 +50,33 @@ def pad_forces_world(contacts: tuple, body_id: int, pad_index: dict[int, int]) -
             continue
         if out is None:
             out = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
-        nx, ny, nz = c[7]
-        fn, f1, (ax, ay, az), f2, (bx, by, bz) = c[9:14]
+        # the whole row at once, no slice: (flag, bodies, links, positions on A and B), normal on B, (distance),
+        # normal force, the two friction forces and their directions
+        _, _, _, _, _, _, _, (nx, ny, nz), _, fn, f1, (ax, ay, az), f2, (bx, by, bz) = c
         row = out[i]
         row[0] += fn * nx + f1 * ax + f2 * bx
         row[1] += fn * ny + f1 * ay + f2 * by
         row[2] += fn * nz + f1 * az + f2 * bz
     return out
+
+
+_last_pad_forces: tuple = ((), -1, {}, None)
+"""The last call of :func:`pad_forces_of`: (contacts, body_id, pad_index, result)."""
+
+
+def pad_forces_of(contacts: tuple, body_id: int, pad_index: dict[int, int]) -> list[list[float]] | None:
+    """:func:`pad_forces_world`, remembered for the last contacts tuple it was given. ``SimWorld.contacts``
+    hands every reader of a physics step the same tuple, so the sensors and the wrist's force guard, which
+    read the same step, sum its rows once (a hand closed on an object has some 36 rows, about 40 us of
+    Python). Keyed on the tuple itself (held here, so it cannot be freed and its identity reused), the body
+    and the pad links; the result is shared and must not be changed."""
+    global _last_pad_forces
+    last, last_body, last_pads, forces = _last_pad_forces
+    if last is contacts and last_body == body_id and last_pads == pad_index:
+        return forces
+    forces = pad_forces_world(contacts, body_id, pad_index)
+    _last_pad_forces = (contacts, body_id, pad_index, forces)
+    return forces
 
 
 def rotate_into(q: tuple[float, float, float, float], v: list[float]) -> tuple[float, float, float]:
@@ -173,7 +193,7 @@ class SimTactileSensors(Lifecycle):
         return np.asarray(self._raw())
 
     def _raw(self) -> list[float]:
-        fw = pad_forces_world(self.world.contacts(self._bid), self._bid, self._pad_index)
+        fw = pad_forces_of(self.world.contacts(self._bid), self._bid, self._pad_index)
         if fw is None:
             return _NO_FORCE
         out = [0.0] * 9
@@ -205,9 +225,14 @@ class SimTactileSensors(Lifecycle):
         while k / rate <= t + 1e-12:
             s = k / rate
             w = (s - t0) / span if span > 0 else 1.0
-            # no force at either tick interpolates to exactly 0.0 (w >= 0): skip the arithmetic
-            self._emit(s, _NO_FORCE if r0 is _NO_FORCE and cur is _NO_FORCE
-                       else [a + w * (b - a) for a, b in zip(r0, cur, strict=False)])
+            if r0 is _NO_FORCE and cur is _NO_FORCE:  # interpolates to exactly 0.0 (w >= 0)
+                self._emit(s, _NO_FORCE)
+            else:  # a + w * (b - a) per axis, written out
+                a0, a1, a2, a3, a4, a5, a6, a7, a8 = r0
+                b0, b1, b2, b3, b4, b5, b6, b7, b8 = cur
+                self._emit(s, [a0 + w * (b0 - a0), a1 + w * (b1 - a1), a2 + w * (b2 - a2),
+                               a3 + w * (b3 - a3), a4 + w * (b4 - a4), a5 + w * (b5 - a5),
+                               a6 + w * (b6 - a6), a7 + w * (b7 - a7), a8 + w * (b8 - a8)])
             k += 1
         self._next_k = k
         self._prev_raw, self._prev_t = cur, t

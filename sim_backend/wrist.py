@@ -38,7 +38,7 @@ from gws.hal.lifecycle import Lifecycle
 from gws.hal.limits import check_target, checked_speed, guard_limit, transit_palm_z
 from gws.hal.types import GraspPose, wrap_angle
 from gws.sim_backend.gripper_model import GripperBody
-from gws.sim_backend.tactile import pad_forces_world
+from gws.sim_backend.tactile import pad_forces_of
 from gws.sim_backend.world import SimWorld
 
 SWEEP_MARGIN = 0.005
@@ -415,13 +415,24 @@ def guard_forces(world: SimWorld, body_id: int, pad_index: dict[int, int]) -> np
 def _guard_force_list(world: SimWorld, body_id: int, pad_index: dict[int, int]) -> list[float]:
     """:func:`guard_forces` as a list of floats (the wrist's per-step check needs no array)."""
     contacts = world.contacts(body_id)
-    fw = pad_forces_world(contacts, body_id, pad_index)
+    fw = pad_forces_of(contacts, body_id, pad_index)  # the sensors have mostly summed this step already
     out = [0.0] * 5 if fw is None else [math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) for f in fw] + [0.0, 0.0]
+    if not contacts:
+        return out
     statics = world.static_bodies
-    out[3] = float(sum(c[9] for c in contacts if c[2] in statics))
     obj = world.object
+    oid = obj.body_id if obj is not None else None
+    on_statics: list[float] = []
+    on_links: list[float] = []  # the object's normal forces on the links without a sensor
+    for c in contacts:  # one pass; the sums as sum() adds them, in the rows' order
+        other = c[2]
+        if other in statics:
+            on_statics.append(c[9])
+        elif other == oid and c[3] not in pad_index:
+            on_links.append(c[9])
+    out[3] = float(sum(on_statics))
     if obj is not None:
-        out[4] = float(sum(c[9] for c in contacts if c[2] == obj.body_id and c[3] not in pad_index))
+        out[4] = float(sum(on_links))
     return out
 
 
