@@ -524,7 +524,7 @@ class SimGripper(Lifecycle):
 
     def _touching(self) -> list[list[bool]]:
         """Per finger, per phalanx (the pad counts as the distal): touching a non-gripper body."""
-        out = [[False, False, False] for _ in range(3)]
+        out = [[False, False, False], [False, False, False], [False, False, False]]
         bid = self._bid
         ph = self._phalanx_of
         for c in self.world.contacts(bid):
@@ -539,7 +539,7 @@ class SimGripper(Lifecycle):
                       dq: list[float], touch: list[bool], scale: float, rate: float,
                       cmds: dict[int, tuple[int, float, float]]) -> None:
         limits = _LIMITS
-        u = progress(q[0], q[1], q[2])
+        u = 2.0 * q[0] + q[1] + q[2] - L1  # progress(*q)
         if fs.target_u < TRAVEL - 1e-6 and u >= fs.target_u:
             # reached a partial request: hold here
             fs.closing = False
@@ -603,14 +603,16 @@ class SimGripper(Lifecycle):
             fs.status = ObjectStatus.AT_REQUEST
             return
         fs.active_steps += 1
-        moving = any(abs(v) > STALL_RATE for v in dq)
+        # (the three joints written out: this runs every tick of an opening, for every finger)
+        moving = abs(dq[0]) > STALL_RATE or abs(dq[1]) > STALL_RATE or abs(dq[2]) > STALL_RATE
         fs.still_steps = 0 if moving else fs.still_steps + 1
-        err = max(abs(q[i] - fs.open_goal[i]) for i in range(3))
+        g, h = fs.open_goal, fs.hold
+        err = max(abs(q[0] - g[0]), abs(q[1] - g[1]), abs(q[2] - g[2]))
         if err < fs.best_err - OPEN_PROGRESS_RAD:
             fs.best_err, fs.stuck_steps = err, 0
         else:
             fs.stuck_steps += 1
-        ramp_done = all(fs.hold[i] == fs.open_goal[i] for i in range(3))
+        ramp_done = h[0] == g[0] and h[1] == g[1] and h[2] == g[2]
         ticks = self._ticks
         stalled = fs.active_steps > ticks.open_min_active and fs.still_steps >= ticks.open_stall
         if ramp_done and (stalled or fs.stuck_steps >= ticks.open_stuck):
