@@ -197,7 +197,8 @@ class SimTactileSensors(Lifecycle):
         if fw is None:
             return _NO_FORCE
         out = [0.0] * 9
-        pushed = [i for i in range(3) if fw[i][0] != 0.0 or fw[i][1] != 0.0 or fw[i][2] != 0.0]
+        fa, fb, fc = fw
+        pushed = [i for i, f in ((0, fa), (1, fb), (2, fc)) if f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0]
         if not pushed:
             return out
         if len(pushed) == 1:  # one link: getLinkState is the cheaper call

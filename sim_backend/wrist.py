@@ -358,8 +358,11 @@ class SimWristArm(Lifecycle):
             if seg.baseline is None:
                 seg.baseline = forces
             else:  # (forces - baseline).max() > limit, in floats; a NaN rise never stops, as in numpy
-                rise = [f - b for f, b in zip(forces, seg.baseline, strict=False)]
-                if max(rise) > seg.force_limit and not any(r != r for r in rise):
+                f0, f1, f2, f3, f4 = forces
+                b0, b1, b2, b3, b4 = seg.baseline
+                r0, r1, r2, r3, r4 = f0 - b0, f1 - b1, f2 - b2, f3 - b3, f4 - b4
+                if (max(r0, r1, r2, r3, r4) > seg.force_limit
+                        and not (r0 != r0 or r1 != r1 or r2 != r2 or r3 != r3 or r4 != r4)):
                     self._hold_here("force")
                     self.world.sub_step_while(self._on_sub_step, False)
                     return
