@@ -60,23 +60,12 @@ def pad_forces_world(contacts: tuple, body_id: int, pad_index: dict[int, int]) -
     return out
 
 
-_last_pad_forces: tuple = ((), -1, {}, None)
-"""The last call of :func:`pad_forces_of`: (contacts, body_id, pad_index, result)."""
-
-
-def pad_forces_of(contacts: tuple, body_id: int, pad_index: dict[int, int]) -> list[list[float]] | None:
-    """:func:`pad_forces_world`, remembered for the last contacts tuple it was given. ``SimWorld.contacts``
-    hands every reader of a physics step the same tuple, so the sensors and the wrist's force guard, which
-    read the same step, sum its rows once (a hand closed on an object has some 36 rows, about 40 us of
-    Python). Keyed on the tuple itself (held here, so it cannot be freed and its identity reused), the body
-    and the pad links; the result is shared and must not be changed."""
-    global _last_pad_forces
-    last, last_body, last_pads, forces = _last_pad_forces
-    if last is contacts and last_body == body_id and last_pads == pad_index:
-        return forces
-    forces = pad_forces_world(contacts, body_id, pad_index)
-    _last_pad_forces = (contacts, body_id, pad_index, forces)
-    return forces
+def step_pad_forces(world: SimWorld, body_id: int, pad_index: dict[int, int]) -> list[list[float]] | None:
+    """:func:`pad_forces_world` of this step's contacts of ``body_id``, summed once a step
+    (:meth:`SimWorld.contact_summary`): the sensors and the wrist's force guard read the same step, and a hand
+    closed on an object has some 36 rows. ``pad_index`` is the body's pad links (the same for every reader);
+    the result is shared, not to be changed."""
+    return world.contact_summary(body_id, "pad_forces", lambda pts: pad_forces_world(pts, body_id, pad_index))
 
 
 def rotate_into(q: tuple[float, float, float, float], v: list[float]) -> tuple[float, float, float]:
@@ -193,12 +182,11 @@ class SimTactileSensors(Lifecycle):
         return np.asarray(self._raw())
 
     def _raw(self) -> list[float]:
-        fw = pad_forces_of(self.world.contacts(self._bid), self._bid, self._pad_index)
+        fw = step_pad_forces(self.world, self._bid, self._pad_index)
         if fw is None:
             return _NO_FORCE
         out = [0.0] * 9
-        fa, fb, fc = fw
-        pushed = [i for i, f in ((0, fa), (1, fb), (2, fc)) if f[0] != 0.0 or f[1] != 0.0 or f[2] != 0.0]
+        pushed = [i for i in range(3) if fw[i][0] != 0.0 or fw[i][1] != 0.0 or fw[i][2] != 0.0]
         if not pushed:
             return out
         if len(pushed) == 1:  # one link: getLinkState is the cheaper call

@@ -165,6 +165,7 @@ class SimWorld:
         self._radii: dict[str, float] = {}
         self._contact_cache: dict[int, tuple[int, tuple]] = {}
         self._joint_cache: dict[int, tuple[int, tuple[int, ...], tuple]] = {}
+        self._summaries: dict[tuple[int, str], tuple[tuple, Any]] = {}
         self.gripper_body: int | None = None
         """Body id of the gripper, set by whoever loads it (``object_lifted`` needs it)."""
         self._closed = False
@@ -298,6 +299,18 @@ class SimWorld:
         self._contact_cache[body] = (self._physics_step, pts)
         return pts
 
+    def contact_summary(self, body: int, name: str, derive: Callable[[tuple], Any]) -> Any:
+        """``derive(contacts(body))``, computed once per step's contacts and ``name``: for what several devices
+        derive from the same rows (the pad forces, which the sensors and the wrist's force guard both sum). The
+        value is shared, not to be changed; it is forgotten with the contacts it came from."""
+        pts = self.contacts(body)
+        hit = self._summaries.get((body, name))
+        if hit is not None and hit[0] is pts:  # the same step's tuple (held here, so its identity is not reused)
+            return hit[1]
+        value = derive(pts)
+        self._summaries[(body, name)] = (pts, value)
+        return value
+
     def joint_states(self, body: int, joints: tuple[int, ...]) -> tuple:
         """``getJointStates(body, joints)`` of the current step, computed at most once per step (the
         gripper's controller and its status share one query). Whoever resets joint states within a step
@@ -314,6 +327,7 @@ class SimWorld:
         restore within the same step)."""
         self._contact_cache.clear()
         self._joint_cache.clear()
+        self._summaries.clear()
 
     # --- state -----------------------------------------------------------------------------------------
     def register_state(self, get: Callable[[], Any], set_: Callable[[Any], None]) -> None:

@@ -38,7 +38,7 @@ from gws.hal.lifecycle import Lifecycle
 from gws.hal.limits import check_target, checked_speed, guard_limit, transit_palm_z
 from gws.hal.types import GraspPose, wrap_angle
 from gws.sim_backend.gripper_model import GripperBody
-from gws.sim_backend.tactile import pad_forces_of
+from gws.sim_backend.tactile import step_pad_forces
 from gws.sim_backend.world import SimWorld
 
 SWEEP_MARGIN = 0.005
@@ -108,9 +108,6 @@ class SimWristArm(Lifecycle):
         self._segments: list[_Segment] = []
         self._target_arr: np.ndarray | None = np.zeros(4)
         self._target_xyzw = (0.0, 0.0, 0.0, 0.0)
-        self._yaw, self._orn = 0.0, _quat(0.0)
-        """The last yaw a segment's step set, and its quaternion (most lines keep the yaw)."""
-        self._sub_steps = world.substeps > 1
         self._registered = False
         self._settle_until: float | None = None
         self.last_stop: str = "none"
@@ -343,8 +340,7 @@ class SimWristArm(Lifecycle):
         tick made the scan's probe push the objects it slides along about twice as far (a median of 1.6 cm
         against 0.8 cm on ten scans of the box)."""
         if not self._segments:
-            if self._sub_steps:
-                self.world.sub_step_while(self._on_sub_step, False)
+            self.world.sub_step_while(self._on_sub_step, False)
             if self._settle_until is not None:
                 pos = self._get_base(self._bid)[0]
                 t = self._target
@@ -358,17 +354,13 @@ class SimWristArm(Lifecycle):
             if seg.baseline is None:
                 seg.baseline = forces
             else:  # (forces - baseline).max() > limit, in floats; a NaN rise never stops, as in numpy
-                f0, f1, f2, f3, f4 = forces
-                b0, b1, b2, b3, b4 = seg.baseline
-                r0, r1, r2, r3, r4 = f0 - b0, f1 - b1, f2 - b2, f3 - b3, f4 - b4
-                if (max(r0, r1, r2, r3, r4) > seg.force_limit
-                        and not (r0 != r0 or r1 != r1 or r2 != r2 or r3 != r3 or r4 != r4)):
+                rise = [f - b for f, b in zip(forces, seg.baseline, strict=True)]
+                if max(rise) > seg.force_limit and not any(r != r for r in rise):
                     self._hold_here("force")
                     self.world.sub_step_while(self._on_sub_step, False)
                     return
         self._advance(seg)
-        if self._sub_steps:
-            self.world.sub_step_while(self._on_sub_step, bool(self._segments))
+        self.world.sub_step_while(self._on_sub_step, bool(self._segments))
 
     def _on_sub_step(self) -> None:
         """Sub-step callback while a segment runs: the target one physics step further along it."""
@@ -382,10 +374,8 @@ class SimWristArm(Lifecycle):
         (x0, y0, z0, w0), (dx, dy, dz, dw) = seg._from, seg._delta
         x, y, z, w = x0 + a * dx, y0 + a * dy, z0 + a * dz, w0 + a * dw  # start + a * (end - start)
         self._target_arr, self._target_xyzw = None, (x, y, z, w)
-        if w != self._yaw or (w == 0.0 and math.copysign(1.0, w) != math.copysign(1.0, self._yaw)):  # -0.0 too
-            self._yaw, self._orn = w, _quat(w)
         if self._cid is not None:
-            self._change(self._cid, [x, y, z], self._orn, maxForce=self._max_force)
+            self._change(self._cid, [x, y, z], _quat(w), maxForce=self._max_force)
         if a >= 1.0:
             self._segments.pop(0)
             if not self._segments:
@@ -418,7 +408,7 @@ def guard_forces(world: SimWorld, body_id: int, pad_index: dict[int, int]) -> np
 def _guard_force_list(world: SimWorld, body_id: int, pad_index: dict[int, int]) -> list[float]:
     """:func:`guard_forces` as a list of floats (the wrist's per-step check needs no array)."""
     contacts = world.contacts(body_id)
-    fw = pad_forces_of(contacts, body_id, pad_index)  # the sensors have mostly summed this step already
+    fw = step_pad_forces(world, body_id, pad_index)  # the sensors have mostly summed this step already
     out = [0.0] * 5 if fw is None else [math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) for f in fw] + [0.0, 0.0]
     if not contacts:
         return out

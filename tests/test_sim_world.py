@@ -236,3 +236,27 @@ def test_a_sub_step_callback_runs_once_per_later_sub_step_while_on(substeps: int
         assert len(calls) == 4 * (substeps - 1)
     finally:
         world.close()
+
+
+def test_a_contact_summary_is_derived_once_per_step_and_never_from_a_stale_step(world: SimWorld) -> None:
+    """contact_summary derives a value from a step's contacts once, however many read it that step, per
+    name; the next step, or contacts invalidated within the step, derive it afresh."""
+    obj = world.place_object(BOX, 0.70, 0.02, 0.0)
+    world.step(30)  # at rest on the box floor: contact rows every step
+    calls: list[int] = []
+
+    def normal_sum(pts: tuple) -> float:
+        calls.append(len(pts))
+        return sum(c[9] for c in pts)
+
+    first = world.contact_summary(obj.body_id, "normal", normal_sum)
+    assert len(calls) == 1 and calls[0] > 0 and first > 0
+    assert world.contact_summary(obj.body_id, "normal", normal_sum) is first and len(calls) == 1
+    assert world.contact_summary(obj.body_id, "count", len) == calls[0]  # another name: its own value
+    world.step()
+    again = world.contact_summary(obj.body_id, "normal", normal_sum)
+    assert len(calls) == 2 and again == sum(c[9] for c in world.contacts(obj.body_id))
+    world.client.resetBasePositionAndOrientation(obj.body_id, [0.6, 0.0, 0.95], [0, 0, 0, 1])
+    world.client.performCollisionDetection()
+    world.invalidate_contacts()  # a teleport within the step: the rows are new
+    assert world.contact_summary(obj.body_id, "normal", normal_sum) == 0 and len(calls) == 3

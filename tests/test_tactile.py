@@ -138,21 +138,14 @@ def _row(body_b: int, link_a: int, fn: float, normal=(0.0, 0.0, 1.0), f1: float 
             f1, (1.0, 0.0, 0.0), f2, (0.0, 1.0, 0.0))
 
 
-def test_pad_forces_of_a_steps_contacts_is_summed_once_and_never_stale() -> None:
-    """The sensors and the wrist's guard share the pad sums of one step's contacts tuple; another tuple, even
-    one with the same rows, another body or other pads, is summed afresh."""
-    from gws.sim_backend import tactile
+def test_pad_forces_sum_each_pads_rows_of_other_bodies_in_the_pads_world_frame() -> None:
+    """Normal force along the normal plus both frictions along their directions, per pad; rows of other links,
+    and of the hand against itself, do not count; None when no pad touches anything."""
+    from gws.sim_backend.tactile import pad_forces_world
 
     pads = {10: 0, 20: 1, 30: 2}
-    step1 = (_row(5, 10, 2.0), _row(5, 20, 1.0, f1=0.5), _row(5, 99, 7.0), _row(1, 30, 9.0))  # a link, itself
-    first = tactile.pad_forces_of(step1, 1, pads)
-    assert first == tactile.pad_forces_world(step1, 1, pads) == [[0.0, 0.0, 2.0], [0.5, 0.0, 1.0], [0.0, 0.0, 0.0]]
-    assert tactile.pad_forces_of(step1, 1, dict(pads)) is first  # the same step (equal pads): not summed again
-    step2 = (_row(5, 30, 4.0),)
-    assert tactile.pad_forces_of(step2, 1, pads) == [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 4.0]]
-    again = tuple(step1)  # equal rows in a new tuple: a new step
-    assert tactile.pad_forces_of(again, 1, pads) == first and tactile.pad_forces_of(again, 1, pads) is not first
-    # with body 5 as the hand, its own rows are skipped and the row against body 1 counts
-    assert tactile.pad_forces_of(again, 5, pads) == [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 9.0]]
-    assert tactile.pad_forces_of(again, 1, {99: 0, 20: 1, 30: 2})[0] == [0.0, 0.0, 7.0]  # other pads
-    assert tactile.pad_forces_of((), 1, pads) is None
+    rows = (_row(5, 10, 2.0), _row(5, 20, 1.0, f1=0.5), _row(5, 20, 1.0, normal=(0.0, 1.0, 0.0), f2=0.25),
+            _row(5, 99, 7.0), _row(1, 30, 9.0))  # a link without a pad, the hand itself
+    assert pad_forces_world(rows, 1, pads) == [[0.0, 0.0, 2.0], [0.5, 1.25, 1.0], [0.0, 0.0, 0.0]]
+    assert pad_forces_world(rows, 5, pads) == [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 9.0]]  # body 5's view
+    assert pad_forces_world(rows[3:4], 1, pads) is None and pad_forces_world((), 1, pads) is None
