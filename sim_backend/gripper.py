@@ -139,6 +139,12 @@ def position_to_progress(position: int) -> float:
     return TRAVEL * min(max(position, 0), 255) / 255.0
 
 
+def _finger_reading(a: tuple, b: tuple, c: tuple) -> tuple[int, int]:
+    """A finger's gPOx position and gCUx current (0..255) from its three joints' ``getJointStates`` rows."""
+    pos = int(round(min(max(progress(a[0], b[0], c[0]) * _POS_SCALE, 0.0), 255.0)))
+    return pos, min(255, int(round((abs(a[3]) + abs(b[3]) + abs(c[3])) * _CURRENT_SCALE)))
+
+
 def progress_to_position(u: float) -> int:
     return int(round(min(max(u / TRAVEL, 0.0), 1.0) * 255.0))
 
@@ -213,8 +219,6 @@ class SimGripper(Lifecycle):
         self._set_array = c.setJointMotorControlArray
         self._sent: dict[int, tuple[int, float, float]] = {}
         self._status_memo: dict[tuple, GripperStatus] = {}
-        self._sub_steps = world.substeps > 1
-        """Whether the world runs physics sub-steps within a tick (the closing then runs at each)."""
         self._link_finger = body.link_finger
         self._phalanx_of = {}
         for fi, f in enumerate(FINGERS):
@@ -311,15 +315,9 @@ class SimGripper(Lifecycle):
             objs = (ObjectStatus.MOVING,) * 3
         else:
             objs = tuple(fs.status for fs in s.fingers)
-        a, b, c = states[0], states[1], states[2]
-        p0 = int(round(min(max((2.0 * a[0] + b[0] + c[0] - L1) * _POS_SCALE, 0.0), 255.0)))
-        c0 = min(255, int(round((abs(a[3]) + abs(b[3]) + abs(c[3])) * _CURRENT_SCALE)))
-        a, b, c = states[3], states[4], states[5]
-        p1 = int(round(min(max((2.0 * a[0] + b[0] + c[0] - L1) * _POS_SCALE, 0.0), 255.0)))
-        c1 = min(255, int(round((abs(a[3]) + abs(b[3]) + abs(c[3])) * _CURRENT_SCALE)))
-        a, b, c = states[6], states[7], states[8]
-        p2 = int(round(min(max((2.0 * a[0] + b[0] + c[0] - L1) * _POS_SCALE, 0.0), 255.0)))
-        c2 = min(255, int(round((abs(a[3]) + abs(b[3]) + abs(c[3])) * _CURRENT_SCALE)))
+        p0, c0 = _finger_reading(states[0], states[1], states[2])
+        p1, c1 = _finger_reading(states[3], states[4], states[5])
+        p2, c2 = _finger_reading(states[6], states[7], states[8])
         active = self.is_active
         # the status is read at every control period and mostly repeats (fingers still, or all open): an
         # equal status is the same immutable object, looked up by its fields
@@ -345,12 +343,6 @@ class SimGripper(Lifecycle):
         """The go-to in effect: (position, speed, force), the force already capped by the safety limit."""
         s = self._s
         return (s.requested, s.speed, s.force)
-
-    def finger_positions(self) -> tuple[int, int, int]:
-        """Finger positions 0..255 without building a full status."""
-        st = self._get_joints(self._bid, self._all_joints)
-        return tuple(progress_to_position(progress(st[3 * i][0], st[3 * i + 1][0], st[3 * i + 2][0]))
-                     for i in range(3))  # type: ignore[return-value]
 
     def reset_open(self) -> None:
         """Teleports the fingers to the open posture of the current mode (joint states, no dynamics) and
@@ -481,12 +473,10 @@ class SimGripper(Lifecycle):
         fingers = s.fingers
         f0, f1, f2 = fingers
         if not (f0.closing or f0.opening or f1.closing or f1.opening or f2.closing or f2.opening):
-            if self._sub_steps:
-                self.world.sub_step_while(self._control_closing, False)
+            self.world.sub_step_while(self._control_closing, False)
             return
         self._drive_fingers(opening=True)
-        if self._sub_steps:
-            self.world.sub_step_while(self._control_closing, f0.closing or f1.closing or f2.closing)
+        self.world.sub_step_while(self._control_closing, f0.closing or f1.closing or f2.closing)
 
     def _control_closing(self) -> None:
         """Sub-step callback while a finger closes: its stages at the physics rate, so a phalanx hands over to
@@ -539,7 +529,7 @@ class SimGripper(Lifecycle):
                       dq: list[float], touch: list[bool], scale: float, rate: float,
                       cmds: dict[int, tuple[int, float, float]]) -> None:
         limits = _LIMITS
-        u = 2.0 * q[0] + q[1] + q[2] - L1  # progress(*q)
+        u = progress(q[0], q[1], q[2])
         if fs.target_u < TRAVEL - 1e-6 and u >= fs.target_u:
             # reached a partial request: hold here
             fs.closing = False

@@ -222,12 +222,15 @@ def test_an_opening_finger_that_keeps_gaining_ground_keeps_opening(dt: float) ->
     assert ObjectStatus.CONTACT_OPENING not in statuses
 
 
-def test_the_remembered_status_is_the_status_the_joints_give_at_every_tick(robot) -> None:
+def test_the_remembered_status_is_the_status_the_joints_give_at_every_tick(robot, monkeypatch) -> None:
     """status() hands out one object per distinct status (it is read every control period): through a mode
     change, a closing on a box, a hold and an opening, at every control tick the remembered status equals the
     one built afresh from that tick's joint states and controller state, and an unchanged status is the same
-    object."""
+    object. The memory is kept small here, so it also starts afresh many times."""
     from gws.sim_backend import gripper as sim_gripper
+
+    monkeypatch.setattr(sim_gripper, "STATUS_MEMO", 16)
+    sizes: list[int] = []
 
     g, arm = robot.gripper, robot.arm
     w = robot.extras["world"]
@@ -251,6 +254,7 @@ def test_the_remembered_status_is_the_status_the_joints_give_at_every_tick(robot
             assert g.status() is remembered  # nothing changed since: the same object
             reused += any(remembered is old for old in handed_out[-400:])  # made at an earlier tick
             handed_out.append(remembered)
+            sizes.append(len(g._status_memo))
             seen.add((fresh.mode, fresh.init, fresh.motion, fresh.positions,
                       tuple(f.current for f in fresh.fingers), tuple(f.object for f in fresh.fingers)))
 
@@ -269,7 +273,7 @@ def test_the_remembered_status_is_the_status_the_joints_give_at_every_tick(robot
     assert any(ObjectStatus.CONTACT_CLOSING in s[5] for s in seen)  # the box was gripped
     assert len({s[3] for s in seen}) > 20  # the fingers moved through many positions
     assert reused > 0  # ... and some statuses repeated, from the memory
-    assert len(g._status_memo) <= sim_gripper.STATUS_MEMO
+    assert max(sizes) == 16 and min(sizes[100:]) < 16  # full, and started afresh
     before = g.status()
     g._s.fingers[0].status = ObjectStatus.CONTACT_OPENING  # only a finger's flag changes
     after = g.status()
