@@ -37,11 +37,12 @@ class ApiTimer:
     """Wall time and count of every pybullet call but ``stepSimulation``, by function name, for the worlds made
     inside :meth:`installed`: the queries and commands the devices make (contacts, joint and link states, motor
     commands, constraint targets), as against the Python around them. Each call gains a wrapper (about 0.3 us),
-    so the loop runs a little slower while it is installed."""
+    so the loop runs a little slower while it is installed. Nothing is counted while :attr:`paused` (a warm-up)."""
 
     def __init__(self) -> None:
         self.seconds: collections.Counter[str] = collections.Counter()
         self.calls: collections.Counter[str] = collections.Counter()
+        self.paused = False
 
     @contextmanager
     def installed(self) -> Iterator[ApiTimer]:
@@ -49,6 +50,7 @@ class ApiTimer:
 
         original = _Client.__getattr__
         seconds, calls, clock = self.seconds, self.calls, time.perf_counter
+        timer = self
 
         def timed_getattr(client: Any, name: str) -> Any:
             attribute = original(client, name)
@@ -56,6 +58,8 @@ class ApiTimer:
                 return attribute
 
             def timed(*args: Any, **kwargs: Any) -> Any:
+                if timer.paused:
+                    return attribute(*args, **kwargs)
                 t = clock()
                 try:
                     return attribute(*args, **kwargs)
@@ -71,10 +75,6 @@ class ApiTimer:
             yield self
         finally:
             _Client.__getattr__ = original  # type: ignore[method-assign]
-
-    def reset(self) -> None:
-        self.seconds.clear()
-        self.calls.clear()
 
     @property
     def total(self) -> float:

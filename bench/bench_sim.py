@@ -22,7 +22,6 @@ FILE`` lays a file over the defaults, e.g. ``physics: {substeps: 1}`` for the de
 from __future__ import annotations
 
 import argparse
-import collections
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -39,9 +38,6 @@ OBJECTS = tuple(s.name for s in load_object_set("test").objects)
 the one every command sees."""
 TARGET_RATE = 5.0
 TARGET_OVERHEAD = 0.10
-API_SECONDS: collections.Counter[str] = collections.Counter()
-API_CALLS: collections.Counter[str] = collections.Counter()
-"""The ``--breakdown`` run's pybullet calls by name, summed over the timed grasps of every object."""
 
 
 @dataclass
@@ -51,8 +47,6 @@ class Timing:
     steps: int
     wall_s: float
     step_s: float
-    api_s: float = 0.0
-    """Seconds in the other pybullet calls (``--breakdown`` only)."""
 
     @property
     def raw_steps_per_s(self) -> float:
@@ -74,6 +68,8 @@ class Timing:
 def measure(names: tuple[str, ...], n: int, seed: int, configs: tuple[str, ...] = (),
             api: ApiTimer | None = None) -> list[Timing]:
     cfg = load_config(list(configs))
+    if api is not None:
+        api.paused = True  # only the timed grasps count: not the start-up, not the warm-ups
     specs = {s.name: s for s in load_object_set("test").objects}
     bench = GraspBench(cfg, seed=seed)
     world = bench.world
@@ -84,16 +80,13 @@ def measure(names: tuple[str, ...], n: int, seed: int, configs: tuple[str, ...] 
             rng = np.random.default_rng([seed, len(out)])
             bench.run_object(specs[name], 1, 0, rng)  # warm-up: caches, first spawn
             if api is not None:
-                api.reset()
+                api.paused = False
             timer.seconds, s0, t0 = 0.0, world.step_count, time.perf_counter()
             res = bench.run_object(specs[name], n, 0, rng)
             steps = (world.step_count - s0) * getattr(world, "substeps", 1)  # ticks -> physics steps
-            out.append(Timing(name, res.grasps, steps, time.perf_counter() - t0, timer.seconds,
-                              api.total if api is not None else 0.0))
+            out.append(Timing(name, res.grasps, steps, time.perf_counter() - t0, timer.seconds))
             if api is not None:
-                for k, v in api.seconds.items():
-                    API_SECONDS[k] += v
-                    API_CALLS[k] += api.calls[k]
+                api.paused = True
     finally:
         bench.close()
     return out
@@ -121,15 +114,15 @@ def breakdown(configs: tuple[str, ...], n: int, seed: int) -> None:
     """The overhead split into the other pybullet calls, by name, and the Python around them."""
     with ApiTimer().installed() as api:
         rows = measure(OBJECTS, n, seed, configs, api)
-    wall, step, calls = (sum(r.wall_s for r in rows), sum(r.step_s for r in rows), sum(r.api_s for r in rows))
+    wall, step, calls = sum(r.wall_s for r in rows), sum(r.step_s for r in rows), api.total
     print("\nthe overhead split (a second run, every other pybullet call timed: about 0.3 us more per call), "
           "as a share of the raw stepping time")
     print(f"{'pybullet call':<32} {'calls':>9} {'us/call':>8} {'share':>7}")
-    for name, sec in API_SECONDS.most_common(8):
-        print(f"{name:<32} {API_CALLS[name]:>9} {1e6 * sec / API_CALLS[name]:>8.2f} {100 * sec / step:>6.1f}%")
-    rest = calls - sum(v for _, v in API_SECONDS.most_common(8))
-    print(f"{'other calls':<32} {'':>9} {'':>8} {100 * rest / step:>6.1f}%")
-    print(f"{'all pybullet calls':<32} {sum(API_CALLS.values()):>9} {'':>8} {100 * calls / step:>6.1f}%")
+    top = api.seconds.most_common(8)
+    for name, sec in top:
+        print(f"{name:<32} {api.calls[name]:>9} {1e6 * sec / api.calls[name]:>8.2f} {100 * sec / step:>6.1f}%")
+    print(f"{'other calls':<32} {'':>9} {'':>8} {100 * (calls - sum(v for _, v in top)) / step:>6.1f}%")
+    print(f"{'all pybullet calls':<32} {sum(api.calls.values()):>9} {'':>8} {100 * calls / step:>6.1f}%")
     print(f"{'Python (the rest of the loop)':<32} {'':>9} {'':>8} {100 * (wall - step - calls) / step:>6.1f}%")
 
 
