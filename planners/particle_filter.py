@@ -440,12 +440,11 @@ class EllipseModel(DiskModel):
             raise ValueError("aspect_sigma and yaw_sigma must be >= 0")
 
 
-def _ellipse_terms(a: FloatArray, b: FloatArray, phi: FloatArray | tuple[FloatArray, FloatArray],
-                   ) -> tuple[FloatArray, ...]:
+def _ellipse_terms(a: FloatArray, b: FloatArray, c: FloatArray, sn: FloatArray) -> tuple[FloatArray, ...]:
     """The per-ellipse terms of :func:`_ellipse_entry` that do not depend on the line's offset: for semi-axes
-    (a, b) at ``phi`` to the line (or its (cos, sin), when several sizes share the angle), the cos and sin,
-    1/b² − 1/a², the quadratic's coefficient of the progress² and that of the offset²."""
-    c, sn = (np.cos(phi), np.sin(phi)) if not isinstance(phi, tuple) else phi
+    (a, b) whose major axis is at an angle with cosine ``c`` and sine ``sn`` to the line (computed once where
+    several sizes share the angle), the cos and sin, 1/b² − 1/a², the quadratic's coefficient of the
+    progress² and that of the offset²."""
     ia2, ib2 = np.float32(1.0) / (a * a), np.float32(1.0) / (b * b)
     return c, sn, ib2 - ia2, c * c * ia2 + sn * sn * ib2, sn * sn * ia2 + c * c * ib2
 
@@ -482,7 +481,7 @@ def _ellipse_touch(a: FloatArray, k: FloatArray, yaw: FloatArray, scan: ScanResu
     def touch(sensor: Sensor, centre: FloatArray, d: FloatArray) -> tuple[FloatArray, FloatArray]:
         rho = np.float32(sensor.radius)
         if sensor.radius not in terms:
-            terms[sensor.radius] = _ellipse_terms(a + rho, b + rho, trig)
+            terms[sensor.radius] = _ellipse_terms(a + rho, b + rho, *trig)
         meets, t_in, t_out = _ellipse_entry(centre, d, terms[sensor.radius])
         return meets & (t_out > 0), np.maximum(t_in, np.float32(0.0))
 
@@ -509,9 +508,10 @@ def ellipses_touching(scan: ScanResult, model: EllipseModel, n: int, rng: np.ran
     ux, uy = scan.direction
     phi = (yaw - np.float32(math.atan2(uy, ux))).astype(np.float32)
     big, small = a + np.float32(f.radius), a * k + np.float32(f.radius)
-    width = np.sqrt((big * np.sin(phi)) ** 2 + (small * np.cos(phi)) ** 2)  # half-width across the line
+    c, sn = np.cos(phi), np.sin(phi)
+    width = np.sqrt((big * sn) ** 2 + (small * c) ** 2)  # half-width across the line
     d = ((rng.random(n) * 2.0 - 1.0) * width * 0.999).astype(np.float32)
-    _, t_in, _ = _ellipse_entry(np.zeros(n, np.float32), d, _ellipse_terms(big, small, phi))
+    _, t_in, _ = _ellipse_entry(np.zeros(n, np.float32), d, _ellipse_terms(big, small, c, sn))
     ahead = -t_in  # the centre lies this far past the contact along the line, d to its side
     cx = scan.contact[0] + ahead * ux - d * uy
     cy = scan.contact[1] + ahead * uy + d * ux
@@ -588,7 +588,7 @@ def predicted_touches(model: DiskModel, particles: FloatArray, shape: tuple[Floa
         centre, off = along + np.float32(s.back), left - np.float32(s.side)
         rho = np.float32(s.radius)
         if isinstance(model, EllipseModel):
-            meets, t_in, t_out = _ellipse_entry(centre, off, _ellipse_terms(a + rho, b + rho, trig))
+            meets, t_in, t_out = _ellipse_entry(centre, off, _ellipse_terms(a + rho, b + rho, *trig))
             meets &= t_out > 0
         else:
             chord2 = (r + rho) ** 2 - off * off
