@@ -1,5 +1,6 @@
 """What the benchmarks share: ``stepSimulation`` timed apart from everything else, the other pybullet calls
-timed by name, the median time of a call, and a process's resident memory.
+timed by name, the simulated devices' step callbacks timed by device, the median time of a call, and a
+process's resident memory.
 
 The benchmarks run as scripts (``python bench/bench_sim.py``), which puts this folder first on
 ``sys.path``: they import this module as ``_timing``.
@@ -79,6 +80,67 @@ class ApiTimer:
     @property
     def total(self) -> float:
         return sum(self.seconds.values())
+
+
+class CallbackTimer:
+    """Wall time (inclusive) of the simulated devices' step callbacks, by :attr:`PARTS` key, for the devices
+    made inside :meth:`installed`: the work a device does at every physics step or control tick (the gripper's
+    controller, the wrist's target, the sensors' contact reads and interpolation), and, nested in the
+    sensors' callback, the sensor model of each sample. The methods are wrapped on their classes, so the
+    bound methods the devices register with the world are the wrapped ones (and still compare equal for
+    ``remove_callback``). Nothing is counted while :attr:`paused`."""
+
+    PARTS = {
+        "gripper controller": ("gws.sim_backend.gripper", "SimGripper", ("_control", "_control_closing")),
+        "wrist": ("gws.sim_backend.wrist", "SimWristArm", ("_on_step", "_on_sub_step")),
+        "sensors": ("gws.sim_backend.tactile", "SimTactileSensors", ("_on_step",)),
+        "sensor model (per sample)": ("gws.sim_backend.tactile", "SimTactileSensors", ("_emit",)),
+    }
+    NESTED = {"sensors": "sensor model (per sample)"}
+    """The callback whose inclusive time contains the other's: :meth:`exclusive` subtracts it."""
+
+    def __init__(self) -> None:
+        self.seconds: collections.Counter[str] = collections.Counter()
+        self.paused = False
+
+    @contextmanager
+    def installed(self) -> Iterator[CallbackTimer]:
+        import importlib
+
+        seconds, clock, timer = self.seconds, time.perf_counter, self
+        originals: list[tuple[type, str, Any]] = []
+
+        def wrap(key: str, fn: Any) -> Any:
+            @functools.wraps(fn)
+            def timed(*args: Any, **kwargs: Any) -> Any:
+                if timer.paused:
+                    return fn(*args, **kwargs)
+                t = clock()
+                try:
+                    return fn(*args, **kwargs)
+                finally:
+                    seconds[key] += clock() - t
+
+            return timed
+
+        for key, (module, cls_name, methods) in self.PARTS.items():
+            cls = getattr(importlib.import_module(module), cls_name)
+            for name in methods:
+                fn = cls.__dict__[name]
+                originals.append((cls, name, fn))
+                setattr(cls, name, wrap(key, fn))
+        try:
+            yield self
+        finally:
+            for cls, name, fn in reversed(originals):
+                setattr(cls, name, fn)
+
+    def exclusive(self) -> dict[str, float]:
+        """Seconds per part, the nested part taken out of the one that contains it."""
+        out = {key: self.seconds[key] for key in self.PARTS}
+        for outer, inner in self.NESTED.items():
+            out[outer] -= out[inner]
+        return out
 
 
 def median_ms(fn: Callable[[], object], repeats: int, warmup: int = 5) -> float:

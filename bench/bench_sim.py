@@ -13,7 +13,10 @@ object and in all:
 
 With ``--breakdown`` it also splits the overhead, in a second run with every other pybullet call timed by name:
 the queries and commands the devices make (contacts, joint and link states, motor commands, constraint
-targets) against the Python around them, each as a share of the raw stepping time.
+targets) against the Python around them, each as a share of the raw stepping time. The same run times the
+simulated devices' step callbacks (``_timing.CallbackTimer``): the work at every physics step or tick, the
+sensor model of each sample, and the rest of the loop, with the overhead that would be left were the per-step
+device work free (a bound on what moving it into the physics server, e.g. a pybullet plugin, could give).
 
 With ``--workers 2`` it also runs the loop in 2 processes at once and prints the scaling ratio. ``--config
 FILE`` lays a file over the defaults, e.g. ``physics: {substeps: 1}`` for the devices at every physics step.
@@ -27,7 +30,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
-from _timing import ApiTimer, StepTimer
+from _timing import ApiTimer, CallbackTimer, StepTimer
 
 from gws.app.config import load_config
 from gws.app.sim_cli import GraspBench
@@ -66,10 +69,10 @@ class Timing:
 
 
 def measure(names: tuple[str, ...], n: int, seed: int, configs: tuple[str, ...] = (),
-            api: ApiTimer | None = None) -> list[Timing]:
+            timers: tuple[ApiTimer | CallbackTimer, ...] = ()) -> list[Timing]:
     cfg = load_config(list(configs))
-    if api is not None:
-        api.paused = True  # only the timed grasps count: not the start-up, not the warm-ups
+    for t in timers:
+        t.paused = True  # only the timed grasps count: not the start-up, not the warm-ups
     specs = {s.name: s for s in load_object_set("test").objects}
     bench = GraspBench(cfg, seed=seed)
     world = bench.world
@@ -79,14 +82,14 @@ def measure(names: tuple[str, ...], n: int, seed: int, configs: tuple[str, ...] 
         for name in names:
             rng = np.random.default_rng([seed, len(out)])
             bench.run_object(specs[name], 1, 0, rng)  # warm-up: caches, first spawn
-            if api is not None:
-                api.paused = False
+            for t in timers:
+                t.paused = False
             timer.seconds, s0, t0 = 0.0, world.step_count, time.perf_counter()
             res = bench.run_object(specs[name], n, 0, rng)
             steps = (world.step_count - s0) * getattr(world, "substeps", 1)  # ticks -> physics steps
             out.append(Timing(name, res.grasps, steps, time.perf_counter() - t0, timer.seconds))
-            if api is not None:
-                api.paused = True
+            for t in timers:
+                t.paused = True
     finally:
         bench.close()
     return out
@@ -111,12 +114,14 @@ def report(rows: list[Timing], title: str) -> Timing:
 
 
 def breakdown(configs: tuple[str, ...], n: int, seed: int) -> None:
-    """The overhead split into the other pybullet calls, by name, and the Python around them."""
-    with ApiTimer().installed() as api:
-        rows = measure(OBJECTS, n, seed, configs, api)
+    """The overhead split two ways in one timed run: into the other pybullet calls, by name, and the Python
+    around them; and into the devices' step callbacks, by device, and the rest of the loop."""
+    cb = CallbackTimer()
+    with ApiTimer().installed() as api, cb.installed():
+        rows = measure(OBJECTS, n, seed, configs, (api, cb))
     wall, step, calls = sum(r.wall_s for r in rows), sum(r.step_s for r in rows), api.total
-    print("\nthe overhead split (a second run, every other pybullet call timed: about 0.3 us more per call), "
-          "as a share of the raw stepping time")
+    print("\nthe overhead split (a second run with every other pybullet call and every device callback timed: "
+          "about 0.3 us more per call), as a share of the raw stepping time")
     print(f"{'pybullet call':<32} {'calls':>9} {'us/call':>8} {'share':>7}")
     top = api.seconds.most_common(8)
     for name, sec in top:
@@ -124,6 +129,19 @@ def breakdown(configs: tuple[str, ...], n: int, seed: int) -> None:
     print(f"{'other calls':<32} {'':>9} {'':>8} {100 * (calls - sum(v for _, v in top)) / step:>6.1f}%")
     print(f"{'all pybullet calls':<32} {sum(api.calls.values()):>9} {'':>8} {100 * calls / step:>6.1f}%")
     print(f"{'Python (the rest of the loop)':<32} {'':>9} {'':>8} {100 * (wall - step - calls) / step:>6.1f}%")
+    parts = cb.exclusive()
+    per_sample = parts.pop("sensor model (per sample)")
+    per_step = sum(parts.values())
+    print("\nthe same run by where the time goes (pybullet calls included)")
+    for key, sec in parts.items():
+        print(f"  {key:<54} {100 * sec / step:>6.1f}%")
+    print(f"{'the devices at every physics step (what a physics-server plugin could take)':<56} "
+          f"{100 * per_step / step:>6.1f}%")
+    print(f"{'the sensor model, once per sample':<56} {100 * per_sample / step:>6.1f}%")
+    print(f"{'the rest (the grasp interaction, HAL, placements, sweeps, the loop)':<56} "
+          f"{100 * (wall - step - per_step - per_sample) / step:>6.1f}%")
+    print(f"{'overhead were the per-step device work free':<56} {100 * (wall - step - per_step) / step:>6.1f}%"
+          f" (target <= {100 * TARGET_OVERHEAD:.0f} %)")
 
 
 def main() -> None:

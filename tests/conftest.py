@@ -1,9 +1,13 @@
-"""What several test files share: a tiny collection protocol, and a simulated robot with a box before it."""
+"""What several test files share: a tiny collection protocol, a simulated robot with a box before it, and the
+bench scripts as modules."""
 
 from __future__ import annotations
 
+import importlib.util
+import sys
 from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 
 import pytest
 
@@ -126,3 +130,25 @@ def box_robot() -> Callable[[int], tuple[Robot, Config]]:
         return r, cfg
 
     return make
+
+
+BENCH = Path(__file__).resolve().parents[1] / "bench"
+
+
+@pytest.fixture(scope="session")
+def bench_script() -> Callable[[str], ModuleType]:
+    """Loads ``bench/NAME.py`` as a module (the benchmarks are scripts, not a package), once per name."""
+
+    def load(name: str) -> ModuleType:
+        if name in sys.modules:
+            return sys.modules[name]
+        if str(BENCH) not in sys.path:  # as when run as a script: they import the shared bench/_timing.py
+            sys.path.insert(0, str(BENCH))
+        spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module  # dataclasses look their module up while the class is made
+        spec.loader.exec_module(module)
+        return module
+
+    return load

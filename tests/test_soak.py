@@ -3,8 +3,7 @@ through ptys for a few seconds, and simulated episodes back to back with session
 
 from __future__ import annotations
 
-import importlib.util
-import sys
+from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 
@@ -12,23 +11,9 @@ import pytest
 
 BENCH = Path(__file__).resolve().parents[1] / "bench"
 
-
-def _bench(name: str) -> ModuleType:
-    """A bench script as a module (they are scripts, not a package)."""
-    if name in sys.modules:
-        return sys.modules[name]
-    if str(BENCH) not in sys.path:  # as when run as a script: they import the shared bench/_timing.py
-        sys.path.insert(0, str(BENCH))
-    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # dataclasses look their module up while the class is made
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_three_daqs_at_1khz_lose_no_frame_with_bounded_latency_and_flat_memory() -> None:
-    soak = _bench("soak_sensors")
+def test_three_daqs_at_1khz_lose_no_frame_with_bounded_latency_and_flat_memory(
+        bench_script: Callable[[str], ModuleType]) -> None:
+    soak = bench_script("soak_sensors")
     r = soak.soak(6.0)
     print(soak.report(r))
     for written, tally in zip(r.written, r.tallies, strict=True):
@@ -46,8 +31,9 @@ def test_three_daqs_at_1khz_lose_no_frame_with_bounded_latency_and_flat_memory()
 @pytest.mark.parametrize(("config", "episodes", "rebuild"), [(None, 20, 10), ("config.emulated.yaml", 6, 3)],
                          ids=["sim", "through-the-drivers"])
 def test_episodes_back_to_back_leak_no_client_thread_or_file(config: str | None, episodes: int,
-                                                             rebuild: int) -> None:
-    soak = _bench("soak_episodes")
+                                                             rebuild: int,
+                                                             bench_script: Callable[[str], ModuleType]) -> None:
+    soak = bench_script("soak_episodes")
     paths = None if config is None else [str(BENCH.parent / config)]
     r = soak.soak(episodes, config=paths, rebuild_every=rebuild, every=1)
     print(soak.report(r))
