@@ -34,40 +34,50 @@ class StepTimer:
         client.stepSimulation = timed
 
 
-class ApiTimer:
-    """Wall time and count of every pybullet call but ``stepSimulation``, by function name, for the worlds made
-    inside :meth:`installed`: the queries and commands the devices make (contacts, joint and link states, motor
-    commands, constraint targets), as against the Python around them. Each call gains a wrapper (about 0.3 us),
-    so the loop runs a little slower while it is installed. Nothing is counted while :attr:`paused` (a warm-up)."""
+class _Counting:
+    """Wall time and number of calls by key; nothing is counted while :attr:`paused` (a warm-up)."""
 
     def __init__(self) -> None:
         self.seconds: collections.Counter[str] = collections.Counter()
         self.calls: collections.Counter[str] = collections.Counter()
         self.paused = False
 
+
+def _timed(fn: Callable[..., Any], key: str, timer: _Counting) -> Callable[..., Any]:
+    """``fn`` wrapped to add its wall time and one call to ``timer``'s counters under ``key``, unless paused."""
+    seconds, calls, clock = timer.seconds, timer.calls, time.perf_counter
+
+    def timed(*args: Any, **kwargs: Any) -> Any:
+        if timer.paused:
+            return fn(*args, **kwargs)
+        t = clock()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            seconds[key] += clock() - t
+            calls[key] += 1
+
+    return timed
+
+
+class ApiTimer(_Counting):
+    """Wall time and count of every pybullet call but ``stepSimulation``, by function name, for the worlds made
+    inside :meth:`installed`: the queries and commands the devices make (contacts, joint and link states, motor
+    commands, constraint targets), as against the Python around them. Each call gains a wrapper (about 0.3 us),
+    so the loop runs a little slower while it is installed. Nothing is counted while :attr:`paused` (a warm-up)."""
+
     @contextmanager
     def installed(self) -> Iterator[ApiTimer]:
         from gws.sim_backend.world import _Client
 
         original = _Client.__getattr__
-        seconds, calls, clock = self.seconds, self.calls, time.perf_counter
         timer = self
 
         def timed_getattr(client: Any, name: str) -> Any:
             attribute = original(client, name)
             if name == "stepSimulation" or not isinstance(attribute, functools.partial):
                 return attribute
-
-            def timed(*args: Any, **kwargs: Any) -> Any:
-                if timer.paused:
-                    return attribute(*args, **kwargs)
-                t = clock()
-                try:
-                    return attribute(*args, **kwargs)
-                finally:
-                    seconds[name] += clock() - t
-                    calls[name] += 1
-
+            timed = _timed(attribute, name, timer)
             client.__dict__[name] = timed
             return timed
 
@@ -82,7 +92,7 @@ class ApiTimer:
         return sum(self.seconds.values())
 
 
-class CallbackTimer:
+class CallbackTimer(_Counting):
     """Wall time (inclusive) of the simulated devices' step callbacks, by :attr:`PARTS` key, for the devices
     made inside :meth:`installed`: the work a device does at every physics step or control tick (the gripper's
     controller, the wrist's target, the sensors' contact reads and interpolation), and, nested in the
@@ -99,36 +109,17 @@ class CallbackTimer:
     NESTED = {"sensors": "sensor model (per sample)"}
     """The callback whose inclusive time contains the other's: :meth:`exclusive` subtracts it."""
 
-    def __init__(self) -> None:
-        self.seconds: collections.Counter[str] = collections.Counter()
-        self.paused = False
-
     @contextmanager
     def installed(self) -> Iterator[CallbackTimer]:
         import importlib
 
-        seconds, clock, timer = self.seconds, time.perf_counter, self
         originals: list[tuple[type, str, Any]] = []
-
-        def wrap(key: str, fn: Any) -> Any:
-            @functools.wraps(fn)
-            def timed(*args: Any, **kwargs: Any) -> Any:
-                if timer.paused:
-                    return fn(*args, **kwargs)
-                t = clock()
-                try:
-                    return fn(*args, **kwargs)
-                finally:
-                    seconds[key] += clock() - t
-
-            return timed
-
         for key, (module, cls_name, methods) in self.PARTS.items():
             cls = getattr(importlib.import_module(module), cls_name)
             for name in methods:
                 fn = cls.__dict__[name]
                 originals.append((cls, name, fn))
-                setattr(cls, name, wrap(key, fn))
+                setattr(cls, name, functools.wraps(fn)(_timed(fn, key, self)))
         try:
             yield self
         finally:

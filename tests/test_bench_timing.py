@@ -36,6 +36,8 @@ def test_callback_timer_splits_the_loop_outside_physics_by_device(bench_script: 
     # no callback steps the physics: all of them fit in the time outside stepSimulation, with the rest of the
     # loop (the interaction, placements) left over
     assert sum(parts.values()) < outside_physics
+    # one count per call: the sensors' callback runs every 240 Hz tick, the sensor model at each 100 Hz sample
+    assert 2.2 < cb.calls["sensors"] / cb.calls["sensor model (per sample)"] < 2.6
     # and the pybullet calls made inside the callbacks were counted by the other timer in the same run
     assert api.calls["getContactPoints"] > 0 and api.calls["getJointStates"] > 0
 
