@@ -150,7 +150,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=1, help="also run this many processes at once")
     ap.add_argument("--breakdown", action="store_true",
-                    help="also split the overhead into pybullet calls and Python (a second, timed run)")
+                    help="also split the overhead into pybullet calls and Python, and by device callback "
+                         "(a second, timed run)")
     ap.add_argument("--config", action="append", default=[], metavar="FILE",
                     help="a YAML file laid over the default config (again for several, in order)")
     args = ap.parse_args()

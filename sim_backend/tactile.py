@@ -185,10 +185,10 @@ class SimTactileSensors(Lifecycle):
         fw = step_pad_forces(self.world, self._bid, self._pad_index)
         if fw is None:
             return _NO_FORCE
-        out = [0.0] * 9
         pushed = [i for i in range(3) if fw[i][0] != 0.0 or fw[i][1] != 0.0 or fw[i][2] != 0.0]
         if not pushed:
-            return out
+            return _NO_FORCE
+        out = [0.0] * 9
         if len(pushed) == 1:  # one link: getLinkState is the cheaper call
             orns = [self._get_link_state(self._bid, self._pads[pushed[0]])[5]]
         else:  # several: one getLinkStates call (the same numbers as one getLinkState each)

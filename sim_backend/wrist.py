@@ -74,6 +74,12 @@ class _Segment:
         self._delta = (self.end - self.start).tolist()
 
 
+def _floats(v: np.ndarray) -> tuple[float, float, float, float]:
+    """A (4,) target array as the wrist keeps its target: four floats (the same numbers)."""
+    x, y, z, w = v.tolist()
+    return (x, y, z, w)
+
+
 def _quat(yaw: float) -> tuple[float, float, float, float]:
     return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
 
@@ -106,8 +112,9 @@ class SimWristArm(Lifecycle):
         self._bid = body.body_id
         self._cid: int | None = None
         self._segments: list[_Segment] = []
-        self._target_arr: np.ndarray | None = np.zeros(4)
-        self._target_xyzw = (0.0, 0.0, 0.0, 0.0)
+        self._target: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+        """The constraint's target: x, y, z of the palm link and the yaw (floats: a segment moves it at every
+        physics step)."""
         self._registered = False
         self._settle_until: float | None = None
         self.last_stop: str = "none"
@@ -122,25 +129,12 @@ class SimWristArm(Lifecycle):
         self._step_dt = 1.0 / world.physics_hz
         """Seconds the target moves per physics step (the segments advance at the physics rate)."""
 
-    @property
-    def _target(self) -> np.ndarray:
-        """The constraint's target (x, y, z of the palm link, yaw). A segment moves it as floats at every physics
-        step; the array is made when somebody reads it."""
-        arr = self._target_arr
-        if arr is None:
-            arr = self._target_arr = np.array(self._target_xyzw)
-        return arr
-
-    @_target.setter
-    def _target(self, value: np.ndarray) -> None:
-        self._target_arr = value
-
     # --- lifecycle hooks -------------------------------------------------------------------------------
     def _on_connect(self) -> None:
         c = self.world.client
         pos, orn = self._get_base(self._bid)
         yaw = c.getEulerFromQuaternion(orn)[2]
-        self._target = np.array([pos[0], pos[1], pos[2], yaw])
+        self._target = (pos[0], pos[1], pos[2], yaw)
         if self._cid is None:
             self._cid = c.createConstraint(self._bid, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0],
                                            list(pos), _quat(yaw))
@@ -218,7 +212,7 @@ class SimWristArm(Lifecycle):
         self.require_active()
         self._check_target(x, y, z)
         limit = guard_limit(force_limit, self.safety)
-        start = self._target.copy() if self._segments else self._actual()
+        start = np.array(self._target) if self._segments else self._actual()
         end = np.array([x, y, z + PALM_HALF_HEIGHT, start[3]])
         if not self._route_clear([start, end], [self.world.walls_id], -1e-3, relative=True, restore=True):
             raise MotionError(f"the line to ({x:.3f}, {y:.3f}, {z:.3f}) passes through the box walls",
@@ -268,7 +262,7 @@ class SimWristArm(Lifecycle):
         self._segments.clear()
         self._settle_until = None
         if self.is_connected:
-            self._target = self._actual()
+            self._target = _floats(self._actual())
             self._apply_target()
         self.last_stop = why
 
@@ -280,7 +274,7 @@ class SimWristArm(Lifecycle):
             c.resetJointState(self._bid, j, c.getJointState(self._bid, j)[0], 0.0)
         self._segments.clear()
         self._settle_until = None
-        self._target = goal.copy()
+        self._target = _floats(goal)
         self._apply_target()
         self.world.invalidate_contacts()
         self.last_stop = "done"
@@ -373,7 +367,7 @@ class SimWristArm(Lifecycle):
         a = min(seg.elapsed / seg.duration, 1.0)
         (x0, y0, z0, w0), (dx, dy, dz, dw) = seg._from, seg._delta
         x, y, z, w = x0 + a * dx, y0 + a * dy, z0 + a * dz, w0 + a * dw  # start + a * (end - start)
-        self._target_arr, self._target_xyzw = None, (x, y, z, w)
+        self._target = (x, y, z, w)
         if self._cid is not None:
             self._change(self._cid, [x, y, z], _quat(w), maxForce=self._max_force)
         if a >= 1.0:
@@ -385,14 +379,14 @@ class SimWristArm(Lifecycle):
     def _snapshot(self) -> tuple:
         return ([(_Segment(s.start.copy(), s.end.copy(), s.duration, s.stop_on_force, s.force_limit,
                            s.elapsed, None if s.baseline is None else s.baseline.copy()))
-                 for s in self._segments], self._target.copy(), self.last_stop, self._settle_until)
+                 for s in self._segments], self._target, self.last_stop, self._settle_until)
 
     def _restore(self, snap: tuple) -> None:
         segs, target, last, self._settle_until = snap
         self._segments = [_Segment(s.start.copy(), s.end.copy(), s.duration, s.stop_on_force,
                                    s.force_limit, s.elapsed,
                                    None if s.baseline is None else s.baseline.copy()) for s in segs]
-        self._target = target.copy()
+        self._target = target
         self.last_stop = last
         self._apply_target()
 
