@@ -21,7 +21,7 @@ from rich.console import Console
 from rich.table import Table
 
 from gws.config.atomic import write_json
-from gws.data.dataset import content_digest, dataset_files, summarize
+from gws.data.dataset import STALL_POSITION, content_digest, dataset_files, summarize
 from gws.data.records import RecordError, open_record, read_episodes
 
 
@@ -46,6 +46,8 @@ def print_summary(console: Console, path: str | Path, *, digest: bool = False,
                   + (f"; {s.unlabelled} interactions let go before the lift (no label, not in the rates)"
                      if s.unlabelled else ""),
                   highlight=False)
+    console.print(f"grasps whose fingers all stayed below {STALL_POSITION}/255 until the lift (stalled open, as on "
+                  f"the box floor): {s.stalled_open} of {s.interactions}", highlight=False, soft_wrap=True)
     console.print(truth_lines(d["truth"]), highlight=False, markup=False, soft_wrap=True)
     for title, key in (("set", "by_set"), ("kind", "by_kind"), ("material", "by_material"), ("mode", "by_mode")):
         table = Table(title=f"success by {title}", title_justify="left")

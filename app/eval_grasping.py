@@ -33,7 +33,7 @@ import io
 import math
 import time
 from collections import Counter, defaultdict
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -81,6 +81,9 @@ PAPER: dict[str, dict[str, dict[str, float]]] = {
 """The paper's grasping results, percent (docs/method.md#the-closed-loop; SPEC section 7)."""
 
 GROUPS = ("A", "B", "all")
+NO_TWINS = "no_twins"
+"""The cell of A+B without the objects that have a near-twin in the training set
+(:func:`gws.sim_backend.object_identity.near_twins`)."""
 
 PAIRS: dict[str, tuple[tuple[str, str], ...]] = {
     "oracle": (("learned_regrasp", "random_regrasp"), ("learned_regrasp", "random_regrasp_lift_test"),
@@ -235,13 +238,17 @@ def cell(results: Sequence[EpisodeResult]) -> dict[str, Any]:
             "mean_trials": (sum(r.trials for r in results) / n) if n else None}
 
 
-def _group_of(r: EpisodeResult, group: str) -> bool:
+def _group_of(r: EpisodeResult, group: str, twins: Collection[str] = ()) -> bool:
+    if group == NO_TWINS:
+        return r.object not in twins
     return group == "all" or r.group == group
 
 
-def paired(results: Sequence[EpisodeResult], n_boot: int = DEFAULT_BOOT, seed: int = 0) -> dict[str, Any]:
-    """Per section, per (learned, baseline) pair of :data:`PAIRS` that both ran, per set (A, B, all): the
-    paired comparison over the episodes both conditions ran.
+def paired(results: Sequence[EpisodeResult], n_boot: int = DEFAULT_BOOT, seed: int = 0,
+           twins: Collection[str] = ()) -> dict[str, Any]:
+    """Per section, per (learned, baseline) pair of :data:`PAIRS` that both ran, per set (A, B, all, and all
+    without the objects named in ``twins``: :data:`NO_TWINS`): the paired comparison over the episodes both
+    conditions ran.
 
     Episodes are matched by their index within the section: episode i of every condition of a section is
     the same scene (the same object, at the same canonical yaw for the oracle, or at the placement drawn
@@ -265,8 +272,8 @@ def paired(results: Sequence[EpisodeResult], n_boot: int = DEFAULT_BOOT, seed: i
                     raise ValueError(f"{section} episode {e}: {learned} met {la[e].object!r}, {baseline} "
                                      f"{ba[e].object!r}: the conditions did not run the same scenes")
             entry: dict[str, Any] = {"learned": learned, "baseline": baseline}
-            for g_index, group in enumerate(GROUPS):
-                eps = [e for e in common if _group_of(la[e], group)]
+            for g_index, group in enumerate((*GROUPS, NO_TWINS)):
+                eps = [e for e in common if _group_of(la[e], group, twins)]
                 a = np.array([la[e].success for e in eps], bool)
                 b = np.array([ba[e].success for e in eps], bool)
                 objs = [la[e].object for e in eps]
@@ -284,9 +291,11 @@ def paired(results: Sequence[EpisodeResult], n_boot: int = DEFAULT_BOOT, seed: i
     return out
 
 
-def summarize(results: Sequence[EpisodeResult], n_boot: int = DEFAULT_BOOT, seed: int = 0) -> dict[str, Any]:
-    """The report: per section, condition and set a cell; per object; the failure causes; the paired
-    comparisons (:func:`paired`, ``n_boot`` replicates, bootstrap seeded with ``seed``)."""
+def summarize(results: Sequence[EpisodeResult], n_boot: int = DEFAULT_BOOT, seed: int = 0,
+              twins: Collection[str] = ()) -> dict[str, Any]:
+    """The report: per section, condition and set a cell (A, B, all, and all without the objects named in
+    ``twins``, :data:`NO_TWINS`); per object; the failure causes; the paired comparisons (:func:`paired`,
+    ``n_boot`` replicates, bootstrap seeded with ``seed``)."""
     by: dict[tuple[str, str], list[EpisodeResult]] = defaultdict(list)
     for r in results:
         by[(r.section, r.condition)].append(r)
@@ -297,7 +306,7 @@ def summarize(results: Sequence[EpisodeResult], n_boot: int = DEFAULT_BOOT, seed
     for (section, condition), rs in sorted(by.items(), key=lambda kv: order.get(kv[0], len(order))):
         report.setdefault(section, {})[condition] = {
             "A": cell([r for r in rs if r.group == "A"]), "B": cell([r for r in rs if r.group == "B"]),
-            "all": cell(rs)}
+            "all": cell(rs), NO_TWINS: cell([r for r in rs if r.object not in twins])}
         objs: dict[str, list[EpisodeResult]] = defaultdict(list)
         for r in rs:
             objs[r.object].append(r)
@@ -306,7 +315,7 @@ def summarize(results: Sequence[EpisodeResult], n_boot: int = DEFAULT_BOOT, seed
         causes.setdefault(section, {})[condition] = dict(Counter(r.cause for r in rs).most_common())
     report["per_object"] = per_object
     report["failure_causes"] = causes
-    report["paired"] = paired(results, n_boot, seed)
+    report["paired"] = paired(results, n_boot, seed, twins)
     report["paper"] = PAPER
     return report
 
@@ -359,13 +368,14 @@ def markdown(report: dict[str, Any], settings: dict[str, Any]) -> str:
         if section not in report:
             continue
         lines += [f"## {TITLES[section]}", "", "| condition | A | paper A | B | paper B | A+B | paper A+B | "
-                  "mean grasps |", "|---|---|---|---|---|---|---|---|"]
+                  "A+B without near-twins | mean grasps |", "|---|---|---|---|---|---|---|---|---|"]
         for condition, cells in report[section].items():
             mt = cells["all"].get("mean_trials")
             label = LABELS.get(condition, condition)
             lines.append(f"| {label} | {_fmt(cells['A'])} | {_paper(section, condition, 'A')}"
                          f" | {_fmt(cells['B'])} | {_paper(section, condition, 'B')} | {_fmt(cells['all'])} | "
-                         f"{_paper(section, condition, 'all')} | {'-' if mt is None else f'{mt:.2f}'} |")
+                         f"{_paper(section, condition, 'all')} | {_fmt(cells.get(NO_TWINS))} | "
+                         f"{'-' if mt is None else f'{mt:.2f}'} |")
         pairs = report.get("paired", {}).get(section, {})
         if pairs:
             lines += ["", "Paired, episode by episode over the same scenes: learned - baseline in percentage points, "
@@ -374,10 +384,13 @@ def markdown(report: dict[str, Any], settings: dict[str, Any]) -> str:
                       "| learned | baseline | set | learned % | baseline % | difference [95 % objects] | "
                       "discordant | McNemar p |", "|---|---|---|---|---|---|---|---|"]
             for entry in pairs.values():
-                for group in GROUPS:
+                for group in (*GROUPS, NO_TWINS):
+                    if group not in entry:
+                        continue
+                    label = {"all": "A+B", NO_TWINS: "A+B without near-twins"}.get(group, group)
                     lines.append(f"| {LABELS.get(entry['learned'], entry['learned'])} | "
                                  f"{LABELS.get(entry['baseline'], entry['baseline'])} | "
-                                 f"{'A+B' if group == 'all' else group} | {_fmt_pair(entry[group])} |")
+                                 f"{label} | {_fmt_pair(entry[group])} |")
         lines += ["", "Failure causes:", ""]
         for condition, counts in report["failure_causes"][section].items():
             lines.append(f"- {LABELS.get(condition, condition)}: "
@@ -495,6 +508,9 @@ def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv
                 err.print(f"gws-eval grasping: {shared}: expected objects the models were not trained on "
                           "(--allow-overlap evaluates on them anyway)", markup=False, highlight=False, soft_wrap=True)
                 return 2
+        from gws.sim_backend.object_identity import near_twins
+
+        twins = sorted({m.a for m in near_twins(object_set, load_object_set("train"))})
         object_set = check_object_set(object_set)
         checkpoints = _checkpoints(cfg, args)
         # every condition's decision makers load here once, so a bad checkpoint stops before any episode
@@ -543,7 +559,7 @@ def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv
         results = [r for unit_results in per_unit for r in unit_results]  # in the units' order, whatever the workers
     wall = time.monotonic() - t0
     t_stats = time.monotonic()
-    report = summarize(results, args.bootstrap, args.seed)
+    report = summarize(results, args.bootstrap, args.seed, twins)
     stats_s = time.monotonic() - t_stats
     settings = {"command": "gws-eval " + " ".join(argv) if argv else "gws-eval grasping", "objects": args.objects,
                 "allow_overlap": bool(args.allow_overlap), "seed": args.seed, "episodes": total, "wall_s": wall,
@@ -551,7 +567,7 @@ def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv
                 "jobs": jobs if args.ray is None else f"Ray at {args.ray}",
                 "orientations": args.orientations, "touch_episodes": args.touch_episodes,
                 "vision_episodes": args.vision_episodes, "checkpoints": checkpoints,
-                "p_threshold": cfg.policy.p_threshold}
+                "p_threshold": cfg.policy.p_threshold, "near_twins": sorted(twins)}
     report["settings"] = settings
     report["episodes"] = [asdict(r) for r in results]
     print_tables(console, report)

@@ -15,6 +15,7 @@ import dataclasses
 import json
 import logging
 import math
+import shlex
 import signal
 import sys
 import time
@@ -276,6 +277,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    args.command_line = shlex.join(["gws-run", *(sys.argv[1:] if argv is None else argv)])
     console = Console()
     err = Console(stderr=True, soft_wrap=True)  # one line per message, however long
     try:
@@ -411,7 +413,8 @@ def _run(args: argparse.Namespace, cfg: Config, seed: int, run_dir: Path | None,
     if drill is not None and drill.fired_at is None and not code:
         code, reason = 1, f"the fault drill {args.inject} never fired: stage {drill.stage} did not run in episode " \
                           f"{drill.episode}"
-    report = {"config": cfg.source, "seed": seed, "run_dir": None if run_dir is None else str(run_dir),
+    report = {"command": args.command_line, "objects": args.objects, "config": cfg.source, "seed": seed,
+              "run_dir": None if run_dir is None else str(run_dir),
               "exit_code": code,
               "reason": reason, "episodes": [asdict(s) for s in summaries], "totals": totals(summaries)}
     if drill is not None:

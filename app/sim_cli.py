@@ -14,6 +14,7 @@ the seed and the unit, so the results are the same whatever the number of worker
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 import time
 from collections.abc import Callable
@@ -192,7 +193,8 @@ def grasps_main(args: argparse.Namespace, console: Console) -> int:
     n_int = sum(r.grasps + r.flip_trials for r in results)
     console.print(f"{n_int} grasp interactions in {wall:.1f} s wall ({n_int / wall:.2f}/s)")
     if args.report:
-        report = {"objects": str(objects.path), "set": objects.name, "n": args.n, "flips": args.flips, "seed": seed,
+        report = {"command": args.command_line, "objects": str(objects.path), "set": objects.name,
+                  "n": args.n, "flips": args.flips, "seed": seed,
                   "config": cfg.source, "wall_time_s": wall, "summary": summary,
                   "per_object": [{**asdict(r), "success_rate": r.success_rate,
                                   "flip_rate": r.flip_rate if r.flip_trials else None} for r in results]}
@@ -339,7 +341,8 @@ def localize_main(args: argparse.Namespace, console: Console) -> int:
     if args.report:
         summary = {"mean_error_m": float(errs.mean()), "median_error_m": float(np.median(errs)),
                    "p90_error_m": float(np.percentile(errs, 90)), "by_class": by_class}
-        write_json(args.report, {"config": cfg.source, "seed": seed, "pattern": cfg.scan.pattern,
+        write_json(args.report, {"command": args.command_line, "objects": args.objects or cfg.sim.objects,
+                                 "config": cfg.source, "seed": seed, "pattern": cfg.scan.pattern,
                                  "n_scans": cfg.scan.n_scans, "summary": summary, "episodes": rows})
     return 0
 
@@ -389,6 +392,7 @@ def main(argv: list[str] | None = None) -> int:
     add_config_argument(loc)
     loc.add_argument("--report", type=Path, help="write the figures as JSON to this file")
     args = ap.parse_args(argv)
+    args.command_line = shlex.join(["gws-sim", *(sys.argv[1:] if argv is None else argv)])
     console = Console()
     try:
         if args.command == "localize":

@@ -98,6 +98,9 @@ class Summary:
     """Of those, the ones whose fingers never touched it between the approach and the lift."""
     static_force_known: int = 0
     """Interactions whose record holds the peak static force (simulator truth)."""
+    stalled_open: int = 0
+    """Interactions whose every finger stayed below :data:`STALL_POSITION` from the approach to the lift (what
+    the recorded positions show: fingers stopped at once, as on the box floor)."""
     peak_static_force: float = float("nan")
     """N, the largest force any guarded move put on the table or walls (NaN: not recorded)."""
 
@@ -119,6 +122,7 @@ class Summary:
                 "objects": len(self.objects), "success_rate": self.success.rate, "by_set": rates(self.by_set),
                 "by_kind": rates(self.by_kind), "by_material": rates(self.by_material),
                 "by_mode": rates(self.by_mode), "cut_short": self.cut_short, "unlabelled": self.unlabelled,
+                "stalled_open": self.stalled_open,
                 "truth": self.truth_dict(), "damaged": self.damaged}
 
     def truth_dict(self) -> dict[str, Any]:
@@ -145,6 +149,19 @@ class Summary:
                 self.peak_static_force, force)
 
 
+STALL_POSITION = 5
+"""Of 255: a finger whose recorded position stays below this until the lift never closed."""
+
+
+def stalled_open(ig: h5py.Group) -> bool:
+    """Whether every finger of a recorded interaction stayed below :data:`STALL_POSITION` from its first sample
+    to the lift (its ``lift`` event; the whole record when it has none)."""
+    controls, t = ig["controls"][()], ig["t"][()]
+    lift = json.loads(str(ig.attrs["events"])).get("lift", np.inf) if "events" in ig.attrs else np.inf
+    before = controls[t <= lift]
+    return bool(len(before)) and bool((before[:, 1:4].max(axis=0) < STALL_POSITION).all())
+
+
 def summarize(path: str | Path) -> Summary:
     """Counts over every record file; a file that does not read is listed in ``damaged`` by name."""
     s = Summary(Path(path))
@@ -168,6 +185,7 @@ def summarize(path: str | Path) -> Summary:
                         s.samples += int(ig["haptics"].shape[0])
                         s.frames += sum(1 for e in ig.get("frames", {}) if "rgb" in ig["frames"][e])
                         s._add_truth(ig.attrs)
+                        s.stalled_open += stalled_open(ig)
                         if not bool(ig.attrs.get("lifted", True)):  # let go before the lift: no label
                             s.unlabelled += 1
                             continue

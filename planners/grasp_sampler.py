@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from gws.config import spec
+from gws.config import ConfigError, spec
 from gws.description.hand import FINGER_REACH, MIN_GRASP_PALM_HEIGHT
 from gws.hal.types import GRASP_MODES, GraspPose, GripperMode, wrap_angle
 
@@ -209,8 +209,17 @@ class RandomInitialOptions:
                                doc="estimated footprint a / b from which the palm follows its major axis (0 = never, "
                                    "the default: docs/localization.md#the-footprint-for-the-grasp)")
     align_sigma: float = spec(0.3, lo=0.0, hi=3.2, doc="rad of noise on that yaw")
+    dz_low: float = spec(DEFAULT_DZ_RANGE[0], lo=-0.1, hi=0.2,
+                         doc="m: the lower end of the palm height offset about the nominal (cut at the grasp floor; "
+                             "chosen on the validation objects: docs/protocol.md)")
+    dz_high: float = spec(DEFAULT_DZ_RANGE[1], lo=-0.1, hi=0.2, doc="m: its upper end")
+
+    def __post_init__(self) -> None:
+        if self.dz_low > self.dz_high:
+            raise ConfigError("", "policy.initial.dz_low", self.dz_low,
+                              f"at most policy.initial.dz_high ({self.dz_high})")
 
 
 def build_random_initial(options: RandomInitialOptions, config: Any) -> RandomGraspPolicy:
     return RandomGraspPolicy(config.workspace.table_height, align_aspect=options.align_aspect,
-                             align_sigma=options.align_sigma)
+                             align_sigma=options.align_sigma, dz=(options.dz_low, options.dz_high))

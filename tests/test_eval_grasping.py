@@ -151,8 +151,9 @@ def test_gws_eval_grasping_end_to_end_writes_the_tables(tmp_path: Path, box_set:
     assert set(r["oracle"]) == set(CONDITIONS["oracle"]) and set(r["vision"]) == set(CONDITIONS["vision"])
     for section, n in (("oracle", 2), ("vision", 1)):
         for cells in r[section].values():
-            assert set(cells) == {"A", "B", "all"}
+            assert set(cells) == {"A", "B", "all", "no_twins"}
             assert cells["B"]["n"] == cells["all"]["n"] == n and cells["A"]["n"] == 0  # the box is in set B
+            assert cells["no_twins"] == cells["all"]  # the box has no near-twin in the training set
             lo, hi = cells["all"]["ci95"]
             assert 0 <= lo <= cells["all"]["rate"] <= hi <= 100
     assert r["oracle"]["random_grasp"]["all"]["mean_trials"] == 1.0
@@ -195,3 +196,16 @@ def test_gws_eval_grasping_refuses_objects_of_the_training_set(tmp_path: Path, c
     assert main(["grasping", "--objects", "train", "--sections", "oracle", "--bootstrap", "0"]) == 2
     assert main(["grasping", "--objects", "train", "--sections", "oracle"]) == 2
     assert "52 object(s) shared" in capsys.readouterr().err
+
+
+def test_the_cells_without_near_twins_leave_out_the_twinned_objects_rates_and_pairs() -> None:
+    """b2 has a near-twin in training: the no-twins cells hold a1 and b1 only, and its pairs 8 episodes."""
+    rep = summarize(_pair_results(), n_boot=500, twins=["b2"])
+    cell = rep["oracle"]["learned_regrasp"]["no_twins"]
+    assert cell["n"] == 8 and cell["rate"] == pytest.approx(50.0)  # learned: a1 2 of 4, b1 2 of 4
+    pair = rep["paired"]["oracle"]["learned_regrasp vs random_regrasp"]["no_twins"]
+    assert (pair["n"], pair["objects"]) == (8, 2)
+    assert rep["oracle"]["learned_regrasp"]["all"]["n"] == 12  # the whole set is still reported
+    text = markdown(rep, {"command": "c", "objects": "x", "seed": 0, "episodes": 24, "wall_s": 6.0, "jobs": 1})
+    assert "| A+B without near-twins |" in text and "(n=8, 2 objects)" in text
+    assert summarize(_pair_results(), n_boot=500)["oracle"]["learned_regrasp"]["no_twins"]["n"] == 12

@@ -160,3 +160,25 @@ def test_the_truth_fields_round_trip_and_older_files_read_them_as_unknown(tmp_pa
     out = capsys.readouterr().out
     assert "before the lift: not recorded in this dataset" in out
     assert "table or walls: not recorded in this dataset" in out
+
+
+def test_gws_data_info_counts_the_grasps_whose_fingers_stayed_open_until_the_lift(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    from gws.app.data_cli import main as data_main
+    from gws.data.dataset import STALL_POSITION, summarize
+
+    rng = np.random.default_rng(5)
+    ep = episode(rng)
+    stalled, closed = ep.interactions
+    for it in ep.interactions:
+        it.events = {"approach": 0.0, "close": 0.3, "lift": 2.8}
+    # the first: every finger below the threshold until the lift, closing only after it (a floor stall)
+    stalled.controls[:, 1:] = np.where(stalled.t[:, None] <= 2.8, STALL_POSITION - 0.5, 200.0)
+    # the second: finger C alone reaches the threshold before the lift (not a stall)
+    closed.controls[:, 1:3] = STALL_POSITION - 1
+    closed.controls[:, 3] = np.where(closed.t <= 2.8, STALL_POSITION, 0.0)
+    write_episodes(tmp_path / "r.h5", [ep])
+    s = summarize(tmp_path)
+    assert s.stalled_open == 1 and s.as_dict()["stalled_open"] == 1
+    assert data_main(["info", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert f"below {STALL_POSITION}/255 until the lift (stalled open, as on the box floor): 1 of 2" in out
