@@ -496,7 +496,12 @@ def evaluate(train_pre: Part, test_pre: Part, train_with: Part, test_with: Part,
     material["objects_per_material"] = {MATERIAL_CLASSES[m]: int(len(np.unique(mat.objects[mat.material == m])))
                                         for m in np.unique(mat.material)}
 
-    # grasp stability
+    # grasp stability; the test objects with a near-twin in training (their figures also without them)
+    from gws.sim_backend.object_identity import near_twins
+    from gws.sim_backend.objects import load_object_set
+
+    twins = {m.a for m in near_twins(load_object_set("test"), load_object_set("train"))}
+
     def stability_block(train: Part, test: Part, feats: dict[str, list[np.ndarray]],
                         times: dict[str, dict[str, float]], label: str) -> dict[str, Any]:
         rate = float(test.success.mean())
@@ -506,6 +511,8 @@ def evaluate(train_pre: Part, test_pre: Part, train_with: Part, test_with: Part,
                                  "success_rate": _pct(rate)}
         maj = max(rate, 1 - rate)
         block["majority_ci"] = [_pct(v) for v in wilson_interval(int(round(maj * len(test))), len(test))]
+        untwinned = ~np.isin(test.objects, sorted(twins))
+        block["no_twins"] = {"n": int(untwinned.sum()), "left_out": sorted(set(test.objects[~untwinned].tolist()))}
         preds: dict[str, dict[str, np.ndarray]] = {}
         for fname in FEATURES:
             x_tr, x_te = feats[fname]
@@ -516,6 +523,8 @@ def evaluate(train_pre: Part, test_pre: Part, train_with: Part, test_with: Part,
                 steps.advance()
                 cell[cname] = _pct(accuracy(test.success, pred))
                 cell[f"{cname}_ci"] = [_pct(v) for v in _interval(test.success, pred, "accuracy", settings)]
+                if untwinned.any():  # the test objects without a near-twin in training
+                    cell[f"{cname}_no_twins"] = _pct(accuracy(test.success[untwinned], pred[untwinned]))
                 preds.setdefault(cname, {})[fname] = pred
             block[fname] = cell
         block["paired"] = {c: _paired(test.success, p, test.objects, settings) for c, p in preds.items()}
@@ -531,7 +540,7 @@ def evaluate(train_pre: Part, test_pre: Part, train_with: Part, test_with: Part,
         "success_rate": pre["success_rate"], "paired": pre["paired"],
         "window": pre_w.describe(), "with_lift_window": with_w.describe(),
         "encoder": encoders["pre_lift"], "with_lift_encoder": encoders["with_lift"],
-        "with_lift": {k: v for k, v in with_lift.items() if k not in FEATURES},
+        "with_lift": {k: v for k, v in with_lift.items() if k not in FEATURES}, "no_twins": pre["no_twins"],
     }
     for fname in FEATURES:
         stability[fname] = {**pre[fname], "paper": PAPER["stability"][fname], "with_lift": with_lift[fname]}
@@ -787,6 +796,12 @@ def markdown(report: dict[str, Any]) -> str:
     wl = s["with_lift"]
     lines.append(f"| Majority class (always {s['majority_class']}) | – | {s['majority_rate']:.2f} [{lo:.1f}, {hi:.1f}] "
                  f"| {wl['majority_rate']:.2f} | – | {s['majority_rate']:.2f} | {wl['majority_rate']:.2f} |")
+    nt = s.get("no_twins")
+    if nt and nt["left_out"]:
+        lines += ["", "Pre-lift, without the test objects that have a near-twin in training "
+                  f"({', '.join(nt['left_out'])}; n = {nt['n']}): " + "; ".join(
+                      f"{FEATURE_LABELS[f]} {s[f]['deep_no_twins']:.2f} deep, {s[f]['svm_no_twins']:.2f} SVM"
+                      for f in FEATURES if "deep_no_twins" in s[f]) + "."]
     lines += ["", f"Auto-encoder rows: pre-lift {s['encoder']}; with lift {s['with_lift_encoder']}.", ""]
     lines += _paired_lines(s.get("paired", {}), "Auto-encoder against each baseline, pre-lift (paired over the "
                            "test objects)")

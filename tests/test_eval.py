@@ -4,6 +4,7 @@ known structure, bad input, the command end to end on tiny record files with a t
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections import Counter
 from pathlib import Path
@@ -377,3 +378,19 @@ def test_an_unknown_protocol_is_refused(capsys: pytest.CaptureFixture[str]) -> N
     with pytest.raises(SystemExit) as e:
         collect_main(["--out", "x", "--protocol", "nope"])
     assert e.value.code == 2 and "--protocol nope: expected one of loop, test" in capsys.readouterr().err
+
+
+def test_stability_is_also_reported_without_the_test_objects_that_have_a_near_twin_in_training(report: dict) -> None:
+    s = report["stability"]
+    assert s["no_twins"] == {"n": s["n"], "left_out": []}  # no synthetic object is a test object with a twin
+    for fname in FEATURES:
+        assert s[fname]["deep_no_twins"] == s[fname]["deep"] and s[fname]["svm_no_twins"] == s[fname]["svm"]
+    train, test = synthetic(8, 12, seed=0), synthetic(4, 10, seed=1, prefix="test")
+    names = test.objects.astype("<U16")
+    names[names == "test0"] = "soft-ball"  # a test object whose near-twin (rubber-ball) is in training
+    test = dataclasses.replace(test, objects=names)
+    twinned = evaluate(train, test, train, test, MeanEncoder(), None, FAST)["stability"]
+    assert twinned["no_twins"] == {"n": 30, "left_out": ["soft-ball"]}
+    assert 0 <= twinned["autoencoder"]["deep_no_twins"] <= 100
+    text = markdown({**report, "stability": twinned})
+    assert "without the test objects that have a near-twin in training (soft-ball; n = 30)" in text
