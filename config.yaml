@@ -119,7 +119,8 @@ policy:                     # the decision makers, each a type: the learned ones
   regrasp: {type: learned, checkpoint: default}      # Adjust: pi_regrasp(H), the arg-max bin per dimension
   # The paper's baselines, one line each: encoder: none, stability: lift_test (lift, then judge by what the
   # fingers feel: docs/lift_check.md), regrasp: random (uniform within the re-grasp ranges, docs/method.md#re-grasping).
-  p_threshold: null          # Stability? succeeds above this; null: the learned estimator's own (chosen on held-out data), 0.5 for the baselines
+  p_threshold: 0.3           # Stability? succeeds above this; chosen on the validation objects against the estimator's own
+                            # (null: 0.52, chosen on held-out training episodes) and 0.7 (docs/protocol.md)
   max_trials: 4             # T_max, the initial grasp included
 
 features:                   # the conditional LSTM auto-encoder (gws-train features; docs/method.md#haptic-features)

@@ -20,6 +20,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 DOCS = Path(__file__).resolve().parent
 
 
@@ -60,7 +62,20 @@ def localization() -> list[str]:
     for name, c in s["by_class"].items():
         rows.append(f"| the same, {name} objects ({c['episodes']} episodes) | {100 * c['mean_m']:.2f} / "
                     f"{100 * c['median_m']:.2f} / {100 * c['p90_m']:.2f} cm | the same |")
+    twins = _twins()
+    errs = np.array([e["error_m"] for e in d["episodes"] if e["object"] not in twins])
+    rows.append(f"| the same without the test objects that have a near-twin in training ({len(errs)} episodes) | "
+                f"{100 * errs.mean():.2f} / {100 * np.median(errs):.2f} / {100 * np.percentile(errs, 90):.2f} cm | "
+                "the same |")
     return rows
+
+
+def _twins() -> set[str]:
+    """The test objects with a near-twin in the training set (docs/protocol.md)."""
+    from gws.sim_backend.object_identity import near_twins
+    from gws.sim_backend.objects import load_object_set
+
+    return {m.a for m in near_twins(load_object_set("test"), load_object_set("train"))}
 
 
 ROWS = (("oracle", "random_grasp", "oracle location, random grasp only"),

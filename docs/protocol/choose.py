@@ -95,7 +95,7 @@ CHOICES: tuple[Choice, ...] = (
     Choice("align_aspect", "policy.initial.align_aspect", tuple(
         Candidate(f"align_{str(a).replace('.', '_')}", {"policy": {"initial": {"type": "random", "align_aspect": a}}},
                   [*TOUCH, "--conditions", "random_grasp"])
-        for a in (0.0, 1.5, 2.5)),
+        for a in (0.0, 1.5)),
         score=lambda r: _rate(r, "touch", "random_grasp"), default="align_0_0",
         rule="higher touch + random grasp success; a tie keeps 0"),
     Choice("p_threshold", "policy.p_threshold", (

@@ -1,0 +1,7 @@
+localization:
+  model: ellipse
+policy:
+  initial:
+    align_aspect: 1.5
+    dz_high: 0.085
+    type: random

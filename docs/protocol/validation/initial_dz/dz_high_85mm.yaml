@@ -1,0 +1,4 @@
+policy:
+  initial:
+    dz_high: 0.085
+    type: random
