@@ -6,7 +6,9 @@ object before the lift (count and share) and the largest force any guarded move 
 (or that the dataset did not record them). ``--json FILE`` writes them, ``--digest`` adds the content
 digest that two equal collections share. ``gws-data plot PATH --episode ID`` draws each interaction of
 the episode: the three fingers' force magnitudes over time with the events marked (the paper's Figure 5)
-and the frames at the four events, as a PNG.
+and the frames at the four events, as a PNG. ``gws-data replay RUN_DIR`` shows a ``gws-run`` record
+(``RUN_DIR/episodes.h5``) as the live 3-D view of ``gws-run --view rerun`` (the optional extra ``viz``);
+``--save FILE.rrd`` writes it to a file instead of spawning a viewer (docs/view.md).
 
 Exit codes: 0 fine, 1 a damaged file (named) or an unknown episode, 2 bad arguments.
 """
@@ -113,11 +115,26 @@ def main(argv: list[str] | None = None) -> int:
     plot.add_argument("--episode", required=True, help="episode id")
     plot.add_argument("--interaction", type=int, help="only this interaction (0 = the initial grasp)")
     plot.add_argument("--out", help="PNG file (default: <episode>.png)")
+    replay = sub.add_parser("replay", help="a gws-run record as the live 3-D view (rerun, the extra viz)")
+    replay.add_argument("run_dir", help="a gws-run folder (its episodes.h5) or a record file")
+    replay.add_argument("--save", metavar="FILE.rrd", help="write the recording to this file instead of a viewer")
     args = ap.parse_args(argv)
     console, err = Console(), Console(stderr=True, soft_wrap=True)
     try:
         if args.command == "info":
             return print_summary(console, args.path, digest=args.digest, json_out=args.json)
+        if args.command == "replay":
+            from gws.app.view import ViewError, replay_run
+
+            try:
+                record, counts = replay_run(args.run_dir, args.save)
+            except ViewError as e:
+                err.print(f"gws-data: {e}", markup=False, highlight=False, soft_wrap=True)
+                return 2
+            where = args.save or "the rerun viewer"
+            console.print(f"{record}: {counts['episodes']} episodes, {counts['scans']} scans, {counts['grasps']} "
+                          f"grasps, {counts['samples']} tactile samples -> {where}", highlight=False, markup=False)
+            return 0
         out = plot_episode(args.path, args.episode, args.out or f"{args.episode}.png", args.interaction)
         console.print(f"wrote {out}")
         return 0

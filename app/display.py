@@ -36,6 +36,15 @@ def _kind(node: py_trees.behaviour.Behaviour) -> str:
     return ""
 
 
+def feedback(node: py_trees.behaviour.Behaviour) -> str:
+    """What a node's line says: its feedback message, except for a py_trees ``Timeout`` that has not fired,
+    whose own messages ("time still ticking ...", "child finished before timeout triggered") say nothing
+    of the stage: there the stage's own feedback (its child's) is shown."""
+    if isinstance(node, py_trees.decorators.Timeout) and node.feedback_message != "timed out":
+        return node.decorated.feedback_message
+    return node.feedback_message
+
+
 def node_label(node: py_trees.behaviour.Behaviour, with_status: bool = True) -> Text:
     mark, style = _STYLE[node.status] if with_status else ("", "")
     text = Text()
@@ -45,8 +54,9 @@ def node_label(node: py_trees.behaviour.Behaviour, with_status: bool = True) -> 
     if kind:
         text.append(f"{kind} ", style="cyan")
     text.append(node.name, style="bold" if node.status is Status.RUNNING and with_status else "")
-    if with_status and node.feedback_message:
-        text.append(f"  {node.feedback_message}", style="dim")
+    message = feedback(node) if with_status else ""
+    if message:
+        text.append(f"  {message}", style="dim")
     return text
 
 
@@ -130,5 +140,6 @@ class TreeView:
                 if node.children and node.status is Status.RUNNING:
                     continue  # composites going RUNNING add nothing to the log
                 stamp = f"[t={self.clock():7.2f}s] " if self.clock else ""
-                msg = f" ({node.feedback_message})" if node.feedback_message else ""
+                message = feedback(node)
+                msg = f" ({message})" if message else ""
                 print(f"{stamp}{node.name}: {old.value} -> {node.status.value}{msg}", file=self.stream)

@@ -127,12 +127,13 @@ def _bb(key: str, default: Any = None) -> Any:
 def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Generator, view_live: bool | None,
                 interrupt: Interrupt, stream: Any = None, *, parts: TreeParts | None = None,
                 location: str = "touch", placement: tuple[float, float, float] | None = None,
-                instrument: Callable[[Any, int, Any], None] | None = None,
+                instrument: Callable[[Any, int, Any], None] | None = None, viewer: Any = None,
                 ) -> tuple[EpisodeSummary, EpisodeEntry]:
     """Builds, sets up and ticks the tree for one episode; returns its summary and record. ``parts`` (the
     decision makers, loaded once) default to the config's; ``location="oracle"`` and ``placement`` (x, y,
     yaw of the object) are evaluation conditions (simulation only). ``instrument(root, index, robot)`` is
-    called once the tree is set up (a fault drill arms itself there: :mod:`gws.app.faults`)."""
+    called once the tree is set up (a fault drill arms itself there: :mod:`gws.app.faults`). ``viewer`` (a
+    :class:`gws.app.view.LiveView`) is shown the episode after every tick."""
     py_trees.blackboard.Blackboard.clear()
     truth = session.begin_episode(index, rng, placement=placement)
     monitor = watch_truth(session)  # the labeller's view of the grasps (simulation only); no node sees it
@@ -150,6 +151,10 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
     deadline = t0_wall + cfg.run.episode_timeout_s
     localize = next((n for n in root.iterate() if n.name == "Localize"), None)
     located: tuple[float, float] | None = None  # where the object is when localization ends
+    if viewer is not None:
+        from gws.app.view import sim_truth
+
+        viewer.begin_episode(index, root, robot, clock.now(), truth=sim_truth(session))
     with TreeView(root, blackboard_values, live=view_live, stream=stream, clock=clock.now) as view:
         while True:
             if interrupt.count and _bb("fault") is None:
@@ -161,9 +166,13 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
             if located is None and localize is not None and localize.status is Status.SUCCESS:
                 located = session.object_xy()
             view.update(force=root.status is not Status.RUNNING)
+            if viewer is not None:
+                viewer.tick(clock.now())
             if root.status is not Status.RUNNING:
                 break
             clock.sleep(period)
+    if viewer is not None:
+        viewer.end_episode(clock.now())
     tree.shutdown()
     fault = _bb("fault")
     success = bool(_bb("success", False)) and root.status is Status.SUCCESS
@@ -269,9 +278,15 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--dry", action="store_true", help="plan and log every arm motion, move no arm (arm.dry_run)")
     ap.add_argument("--inject", metavar="KIND@STAGE[:EPISODE]",
                     help="--sim: a fault drill, e.g. sensor_unplug@grasp (gws.app.faults: the kinds and stages)")
+    ap.add_argument("--view", choices=("rerun",),
+                    help="stream the episode to a 3-D view (rerun, the optional extra viz: docs/view.md)")
+    ap.add_argument("--save", type=Path, metavar="FILE.rrd", help="--view rerun: write the recording to this file "
+                    "instead of spawning a viewer")
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
+    if args.save is not None and args.view is None:
+        ap.error("--save needs --view rerun")
     return args
 
 
@@ -319,6 +334,15 @@ def main(argv: list[str] | None = None) -> int:
         except (ObjectSetError, ConfigError, ValueError) as e:
             err.print(f"gws-run: {e}", markup=False, highlight=False, soft_wrap=True)
             return 2
+    viewer = None
+    if args.view:  # before the robot starts: a missing extra or a bad --save path stops here
+        from gws.app.view import LiveView, ViewError, open_recording
+
+        try:
+            viewer = LiveView(open_recording(args.save), cfg.workspace)
+        except ViewError as e:
+            err.print(f"gws-run: {e}", markup=False, highlight=False, soft_wrap=True)
+            return 2
     run_dir: Path | None = None
     handler: logging.Handler | None = None
     if not args.no_record:
@@ -327,6 +351,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             run_dir.mkdir(parents=True)
         except OSError as e:
+            if viewer is not None:
+                viewer.close()
             err.print(f"gws-run: run.record_dir {base}: cannot create the run's folder {run_dir.name} there "
                       f"({e.strerror or e}): expected a writable folder (or --record-dir DIR, or --no-record)",
                       markup=False, highlight=False, soft_wrap=True)
@@ -336,17 +362,19 @@ def main(argv: list[str] | None = None) -> int:
         logging.getLogger("gws").addHandler(handler)
     logging.getLogger("gws").setLevel(logging.INFO)
     try:
-        return _run(args, cfg, seed, run_dir, console, err, drill)
+        return _run(args, cfg, seed, run_dir, console, err, drill, viewer)
     finally:
+        if viewer is not None:
+            viewer.close()
         if handler is not None:
             logging.getLogger("gws").removeHandler(handler)
             handler.close()
 
 
 def _run(args: argparse.Namespace, cfg: Config, seed: int, run_dir: Path | None, console: Console,
-         err: Console, drill: Any = None) -> int:
+         err: Console, drill: Any = None, viewer: Any = None) -> int:
     """The episodes, the summary and the report; the run record and log go to ``run_dir`` (None: none);
-    ``drill`` (a :class:`gws.app.faults.Drill`) is armed in each episode."""
+    ``drill`` (a :class:`gws.app.faults.Drill`) is armed in each episode; ``viewer`` is shown each one."""
     log.info("gws-run %s in %s, seed %d, config %s", "--sim" if args.sim else "(robot)",
              run_dir or "(no record)", seed, cfg.source)
     summaries: list[EpisodeSummary] = []
@@ -379,7 +407,7 @@ def _run(args: argparse.Namespace, cfg: Config, seed: int, run_dir: Path | None,
                     code, reason = interrupt.exit_code, interrupt.reason
                     break
                 summary, entry = run_episode(session, cfg, i, episode_rng(seed, i), live, interrupt,
-                                             instrument=None if drill is None else drill.attach)
+                                             instrument=None if drill is None else drill.attach, viewer=viewer)
                 if classes:
                     summary = dataclasses.replace(summary, shape_class=classes.get(summary.object, ""))
                 summaries.append(summary)

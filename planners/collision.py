@@ -28,6 +28,7 @@ import numpy as np
 import pybullet as p
 from pybullet_utils.bullet_client import BulletClient
 
+from gws.config.quiet import quiet_c_output
 from gws.description.fetch import ARM_JOINTS, ENVELOPE_LINKS, FINGER_ENV_DEPTH, fetch_urdf_path
 from gws.planners.kinematics import FetchKinematics
 
@@ -107,7 +108,8 @@ class CollisionModel:
                  padding: float = 0.01, pruned: bool = True) -> None:
         self.kin, self.robot, self.scene, self.padding = kinematics, robot, scene, float(padding)
         self.pruned = pruned
-        self.client = BulletClient(connection_mode=p.DIRECT)
+        with quiet_c_output():  # pybullet prints "argv[0]=" on connect
+            self.client = BulletClient(connection_mode=p.DIRECT)
         c = self.client
         orn = (0.0, 0.0, math.sin(kinematics.base_yaw / 2), math.cos(kinematics.base_yaw / 2))
         self.body = c.loadURDF(str(robot.urdf), [*kinematics.base_xy, 0.0], orn, useFixedBase=True,

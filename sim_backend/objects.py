@@ -52,6 +52,7 @@ import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
 from gws.config import ConfigError, read_yaml
+from gws.config.quiet import quiet_c_output
 from gws.sim_backend.materials import (
     MATERIAL_NAMES,
     MATERIALS,
@@ -430,7 +431,8 @@ def check_object_set(objects: ObjectSet) -> ObjectSet:
     todo = [o for o in objects.objects if (o.source, o.name) not in _CHECKED]
     if not todo:
         return objects
-    client = BulletClient(connection_mode=pybullet.DIRECT)
+    with quiet_c_output():  # pybullet prints "argv[0]=" on connect
+        client = BulletClient(connection_mode=pybullet.DIRECT)
     try:
         for spec in todo:
             spawned = spawn_object(client, spec, 0.0, 0.0, 0.0, 0.0)

@@ -17,12 +17,10 @@ replay grasps from one settled scene.
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import math
 import os
-import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -31,6 +29,7 @@ import pybullet as p
 from pybullet_utils.bullet_client import BulletClient
 
 from gws.config import PhysicsConfig, WorkspaceConfig
+from gws.config.quiet import quiet_c_output
 from gws.hal.errors import DeviceConnectionError, HalError
 from gws.hal.limits import box_bounds
 
@@ -45,25 +44,6 @@ PLACE_CLEARANCE = 0.005
 TABLE_FRICTION = 0.6
 """Lateral friction of the table/box floor (cardboard on a wooden top); pybullet multiplies it with the
 object's own coefficient."""
-
-
-@contextlib.contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Silences what C code writes to file descriptor 1 (pybullet's banner) for the duration."""
-    try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):  # no real stdout (captured): nothing to silence
-        yield
-        return
-    sys.stdout.flush()
-    saved = os.dup(fd)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), fd)
-            yield
-    finally:
-        os.dup2(saved, fd)
-        os.close(saved)
 
 
 class _Client(BulletClient):
@@ -141,7 +121,7 @@ class SimWorld:
         self.workspace = workspace or WorkspaceConfig()
         self.gui = gui
         try:
-            with _quiet_stdout():  # pybullet prints "argv[0]=" on connect
+            with quiet_c_output():  # pybullet prints "argv[0]=" on connect
                 self.client = _Client(connection_mode=p.GUI if gui else p.DIRECT)
         except Exception as e:  # pybullet raises a bare error when the GUI cannot open
             raise DeviceConnectionError(f"cannot start pybullet ({e})", device="sim_world") from e
