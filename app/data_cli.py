@@ -133,7 +133,8 @@ def main(argv: list[str] | None = None) -> int:
                 return 2
             where = args.save or "the rerun viewer"
             console.print(f"{record}: {counts['episodes']} episodes, {counts['scans']} scans, {counts['grasps']} "
-                          f"grasps, {counts['samples']} tactile samples -> {where}", highlight=False, markup=False)
+                          f"grasps, {counts['samples']} tactile samples -> {where}", highlight=False, markup=False,
+                          soft_wrap=True)
             return 0
         out = plot_episode(args.path, args.episode, args.out or f"{args.episode}.png", args.interaction)
         console.print(f"wrote {out}")

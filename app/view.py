@@ -112,7 +112,7 @@ def open_recording(save: str | Path | None = None, name: str = "gws-run", *, int
             raise ViewError(f"--view rerun: cannot start the rerun viewer ({e}); "
                             f"write a file instead with --save FILE.rrd") from None
     rec.send_recording_name(name)
-    return rec
+    return Recording(rec)
 
 
 def close_recording(rec: Any) -> None:
@@ -285,12 +285,38 @@ def tree_text(root: py_trees.behaviour.Behaviour) -> str:
     return buf.getvalue()
 
 
+CLEARED = ("world/probes", "world/grasps", "world/belief", "world/hand", "world/truth", "camera")
+"""What belongs to one episode: cleared from the view when the next one begins."""
+
+
+class Recording:
+    """A rerun ``RecordingStream`` that remembers the episode's entities (under :data:`CLEARED`), so that
+    :meth:`clear_episode` can clear each one (rerun deprecates recursive clears)."""
+
+    def __init__(self, stream: Any) -> None:
+        self.stream = stream
+        self.paths: set[str] = set()
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.stream, name)
+
+    def log(self, path: str, entity: Any, *, static: bool = False) -> None:
+        if not static and path.startswith(CLEARED):
+            self.paths.add(path)
+        self.stream.log(path, entity, static=static)
+
+    def clear_episode(self) -> None:
+        import rerun as rr
+
+        for path in sorted(self.paths):
+            self.stream.log(path, rr.Clear(recursive=False))
+        self.paths.clear()
+
+
 def clear_episode(rec: Any) -> None:
     """Removes the previous episode's probes, grasps, belief, hand, frames and truth from the view."""
-    import rerun as rr
-
-    for path in ("world/probes", "world/grasps", "world/belief", "world/hand", "world/truth", "camera"):
-        rec.log(path, rr.Clear(recursive=True))
+    if isinstance(rec, Recording):
+        rec.clear_episode()
 
 
 # --- the live view ------------------------------------------------------------------------------------------
