@@ -17,8 +17,9 @@ grasps, frames and tree text only when they changed (``bench/bench_view.py`` mea
 
 rerun is imported only here, only when a view is asked for. Its usage analytics stay off: the SDK sends
 none unless the application enables them (gws does not), ``FORCE_RERUN_ANALYTICS`` is removed from this
-process' environment before the import, and a spawned viewer gets ``CI=1``, the setting under which
-rerun's analytics are off (docs/view.md, "No network").
+process' environment before the import, and a spawned viewer reads rerun's own switch (the
+``analytics.json`` that ``rerun analytics disable`` writes) set off, from a config folder of this process
+unless the user's own already says off (docs/view.md, "No network").
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import contextlib
 import io
 import math
 import os
+import sys
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
@@ -77,18 +79,58 @@ def load_rerun() -> Any:
     return rerun
 
 
+def user_analytics_config() -> Path:
+    """Where rerun keeps the user's analytics switch on Linux (``rerun analytics disable`` writes it)."""
+    base = os.environ.get("XDG_CONFIG_HOME") or str(Path.home() / ".config")
+    return Path(base) / "rerun" / "analytics.json"
+
+
+def analytics_disabled(path: Path) -> bool:
+    """True when the rerun analytics config at ``path`` says ``analytics_enabled: false``."""
+    import json
+
+    try:
+        return json.loads(path.read_text()).get("analytics_enabled") is False
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def private_analytics_config() -> Path:
+    """A config folder of this process for a spawned viewer, holding rerun's analytics switch set off (the
+    file ``rerun analytics disable`` writes, in rerun 0.47's format)."""
+    import json
+    import tempfile
+    import uuid
+
+    home = Path(tempfile.mkdtemp(prefix="gws-rerun-"))
+    config = home / "config" / "rerun" / "analytics.json"
+    config.parent.mkdir(parents=True)
+    config.write_text(json.dumps({"analytics_enabled": False, "analytics_id": uuid.uuid4().hex, "metadata": {},
+                                  "config_file_path": str(config),
+                                  "data_dir_path": str(home / "data" / "rerun" / "analytics")}))
+    return home / "config"
+
+
 @contextlib.contextmanager
 def _viewer_env() -> Iterator[None]:
-    """``CI=1`` for a viewer spawned inside (it inherits this environment): rerun's analytics are off there."""
-    old = os.environ.get("CI")
-    os.environ["CI"] = "1"
+    """The environment a viewer spawned inside inherits: unless the user's own rerun config already turns
+    analytics off, ``XDG_CONFIG_HOME`` points at :func:`private_analytics_config` (off). Restored after."""
+    if analytics_disabled(user_analytics_config()):
+        yield
+        return
+    old = os.environ.get("XDG_CONFIG_HOME")
+    os.environ["XDG_CONFIG_HOME"] = str(private_analytics_config())
     try:
         yield
     finally:
         if old is None:
-            os.environ.pop("CI", None)
+            os.environ.pop("XDG_CONFIG_HOME", None)
         else:
-            os.environ["CI"] = old
+            os.environ["XDG_CONFIG_HOME"] = old
+
+
+def _has_display() -> bool:
+    return not sys.platform.startswith("linux") or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 def open_recording(save: str | Path | None = None, name: str = "gws-run", *, into: str | Path | None = None) -> Any:
@@ -102,6 +144,9 @@ def open_recording(save: str | Path | None = None, name: str = "gws-run", *, int
         if not save.parent.is_dir() or not os.access(save.parent, os.W_OK):
             raise ViewError(f"--save {save}: folder {save.parent} does not exist or is not writable")
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=None, send_properties=False)
+    if save is None and not _has_display():
+        raise ViewError("--view rerun: no display to open the viewer on (DISPLAY and WAYLAND_DISPLAY are unset): "
+                        "write the recording with --save FILE.rrd and open it with `rerun FILE.rrd` where there is one")
     if save is not None:
         rec.save(str(into or save))
     else:
@@ -376,7 +421,6 @@ class LiveView:
         outcome = _bb("success")
         self.rec.log("episode", _text_log(f"episode {self.index} ends: {self.root.status.value}"
                                           + ("" if outcome is None else f", object held: {bool(outcome)}")))
-        self.rec.flush()
 
     def _sample(self) -> np.ndarray | None:
         try:

@@ -210,18 +210,34 @@ def test_particles_are_coloured_by_weight() -> None:
     assert (weight_colors(np.full(4, 0.25)) == (40, 60, 190)).all()  # uniform (just resampled): all alike
 
 
-def test_a_spawned_viewer_gets_ci_and_the_environment_is_restored(monkeypatch) -> None:
-    """rerun's analytics are off under CI=1: the viewer spawned inside gets it, this process keeps its own."""
-    from gws.app.view import _viewer_env
+def test_a_spawned_viewer_reads_rerun_analytics_switch_off_and_the_environment_is_restored(tmp_path: Path,
+                                                                                           monkeypatch) -> None:
+    """The viewer inherits the environment at spawn: there XDG_CONFIG_HOME holds rerun's analytics.json
+    (what ``rerun analytics disable`` writes) with analytics off; this process keeps its own setting."""
+    from gws.app.view import _viewer_env, analytics_disabled
 
-    monkeypatch.delenv("CI", raising=False)
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "user"))  # a user who never turned them off
     with _viewer_env():
-        assert os.environ["CI"] == "1"
-    assert "CI" not in os.environ
-    monkeypatch.setenv("CI", "github")
+        private = Path(os.environ["XDG_CONFIG_HOME"])
+        assert private != tmp_path / "user"
+        config = json.loads((private / "rerun" / "analytics.json").read_text())
+        assert config["analytics_enabled"] is False and config["config_file_path"].startswith(str(private))
+    assert os.environ["XDG_CONFIG_HOME"] == str(tmp_path / "user")
+    (tmp_path / "user" / "rerun").mkdir(parents=True)  # a user who did: their own config is left as it is
+    (tmp_path / "user" / "rerun" / "analytics.json").write_text('{"analytics_enabled": false}')
+    assert analytics_disabled(tmp_path / "user" / "rerun" / "analytics.json")
     with _viewer_env():
-        assert os.environ["CI"] == "1"
-    assert os.environ["CI"] == "github"
+        assert os.environ["XDG_CONFIG_HOME"] == str(tmp_path / "user")
+
+
+def test_without_a_display_the_viewer_is_refused_in_one_line(monkeypatch) -> None:
+    from gws.app.view import ViewError, open_recording
+
+    monkeypatch.setattr(sys, "platform", "linux")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(ViewError, match="--save FILE.rrd"):
+        open_recording(None)
 
 
 def test_view_without_rerun_is_one_line_naming_the_extra_and_exit_2(tmp_path: Path, box_set: Path,
