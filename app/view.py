@@ -45,10 +45,10 @@ from gws.behaviors.trace import trace_line
 VIEWS = ("rerun",)
 INSTALL = "pip install 'gws[viz]'"
 APPLICATION_ID = "gws"
-FLUSH_S = 0.1
+FLUSH_S = 0.2
 """Wall-clock seconds between two sends of the buffered tactile channels, the hand, the belief and the tree
-text: ten refreshes a second, whatever the tick rate (at the robot's 100 Hz, every tenth tick; a simulation
-running ten times faster than real time sends a hundred ticks at once)."""
+text: five refreshes a second, whatever the tick rate (on the robot at 100 Hz, every 20th tick; a simulation
+running ten times faster than real time sends 200 ticks at once). Every tick's sample is kept."""
 FORCE_SCALE = 0.01
 """m of arrow per newton of fingertip force."""
 FINGERS = ("A", "B", "C")

@@ -327,3 +327,11 @@ def test_a_timed_node_shows_its_stages_feedback_not_py_trees_timeout_message(cap
     assert "Scan ≤ 300 s: INVALID -> SUCCESS (3 scans, 2 contacts, spread 0.8 cm)" in out, out
     node.feedback_message = "timed out"  # a timeout that fired says so
     assert feedback(node) == "timed out"
+
+
+@pytest.mark.parametrize("name", ["missing-folder/x.rrd", "x.txt"])
+def test_a_bad_save_path_is_one_line_and_exit_2(tmp_path: Path, name: str, capsys) -> None:
+    code = main(["--sim", "--plain", "--no-record", "--view", "rerun", "--save", str(tmp_path / name)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and str(tmp_path / name) in err, err
+    assert list(tmp_path.iterdir()) == []
