@@ -5,6 +5,7 @@ stages' own feedback in the tree)."""
 from __future__ import annotations
 
 import collections
+import importlib.util
 import json
 import os
 import socket
@@ -25,7 +26,8 @@ from gws.behaviors.safety import StageTimeout
 from gws.config.quiet import quiet_c_output
 from gws.data.records import read_episodes
 
-rr = pytest.importorskip("rerun", reason="the optional extra viz (rerun-sdk) is not installed")
+needs_rerun = pytest.mark.skipif(importlib.util.find_spec("rerun") is None,
+                                 reason="the optional extra viz (rerun-sdk) is not installed")
 
 
 def entities(path: Path) -> dict[str, Any]:
@@ -33,6 +35,8 @@ def entities(path: Path) -> dict[str, Any]:
     last temporal record batch (rerun's own reader, rerun.chunk.RrdReader)."""
     out: dict[str, Any] = collections.defaultdict(lambda: {"rows": 0, "static": False, "batches": [],
                                                            "timelines": set()})
+    import rerun as rr
+
     for chunk in rr.chunk.RrdReader(path).stream():
         e = out[chunk.entity_path]
         if chunk.is_static:
@@ -131,6 +135,7 @@ def saved(box_set: Path, short_run: Path, tmp_path_factory: pytest.TempPathFacto
             "forced": forced, "run_dir": Path(rep["run_dir"]), "tmp": tmp}
 
 
+@needs_rerun
 def test_a_saved_episode_holds_every_entity_with_the_records_counts(saved: dict[str, Any]) -> None:
     """The box, the truth, the belief (1,000 particles coloured by weight after each scan), every probe with
     its contact, every grasp tried, the 12 channels at every tick, the hand's forces and the tree's text."""
@@ -179,6 +184,7 @@ def test_a_saved_episode_holds_every_entity_with_the_records_counts(saved: dict[
     assert "scans" in texts[-1] and "contacts" in texts[-1]  # Scan's own feedback under its timeout
 
 
+@needs_rerun
 def test_the_replay_of_the_run_record_has_the_same_entities(saved: dict[str, Any], capsys) -> None:
     out = saved["tmp"] / "replay.rrd"
     assert data_cli.main(["replay", str(saved["run_dir"]), "--save", str(out)]) == 0
@@ -193,6 +199,7 @@ def test_the_replay_of_the_run_record_has_the_same_entities(saved: dict[str, Any
     assert replayed["/world/belief/particles"]["rows"] == record["probes"]["start"].shape[0]
 
 
+@needs_rerun
 def test_a_saved_run_makes_no_outside_connection_and_keeps_analytics_off(saved: dict[str, Any]) -> None:
     """With --save, nothing reached for the network (every non-loopback connect was refused and none was
     tried, and no TCP socket to outside is left open), and rerun's forcing switch was removed."""
@@ -200,6 +207,7 @@ def test_a_saved_run_makes_no_outside_connection_and_keeps_analytics_off(saved: 
     assert saved["forced"] is None
 
 
+@needs_rerun
 def test_particles_are_coloured_by_weight() -> None:
     from gws.app.view import weight_colors
 
@@ -210,6 +218,7 @@ def test_particles_are_coloured_by_weight() -> None:
     assert (weight_colors(np.full(4, 0.25)) == (40, 60, 190)).all()  # uniform (just resampled): all alike
 
 
+@needs_rerun
 def test_a_spawned_viewer_reads_rerun_analytics_switch_off_and_the_environment_is_restored(tmp_path: Path,
                                                                                            monkeypatch) -> None:
     """The viewer inherits the environment at spawn: there XDG_CONFIG_HOME holds rerun's analytics.json
@@ -230,6 +239,7 @@ def test_a_spawned_viewer_reads_rerun_analytics_switch_off_and_the_environment_i
         assert os.environ["XDG_CONFIG_HOME"] == str(tmp_path / "user")
 
 
+@needs_rerun
 def test_without_a_display_the_viewer_is_refused_in_one_line(monkeypatch) -> None:
     from gws.app.view import ViewError, open_recording
 
@@ -258,6 +268,7 @@ def test_save_without_view_is_refused(capsys) -> None:
     assert e.value.code == 2 and "--save needs --view rerun" in capsys.readouterr().err
 
 
+@needs_rerun
 def test_a_damaged_run_record_is_one_line_naming_the_file_and_nothing_is_written(tmp_path: Path, saved,
                                                                                  capsys) -> None:
     import h5py
@@ -329,6 +340,7 @@ def test_a_timed_node_shows_its_stages_feedback_not_py_trees_timeout_message(cap
     assert feedback(node) == "timed out"
 
 
+@needs_rerun
 @pytest.mark.parametrize("name", ["missing-folder/x.rrd", "x.txt"])
 def test_a_bad_save_path_is_one_line_and_exit_2(tmp_path: Path, name: str, capsys) -> None:
     code = main(["--sim", "--plain", "--no-record", "--view", "rerun", "--save", str(tmp_path / name)])
