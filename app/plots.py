@@ -116,3 +116,71 @@ def plot_interactions(path: str | Path, interactions: Sequence[Mapping[str, Any]
                 fa.imshow(img)
             fa.set_title(ev, fontsize=8)
     return _save(fig, path, title, dpi=90)
+
+
+def plot_episode_overview(path: str | Path, episode: Mapping[str, Any], box_center: Sequence[float],
+                          box_size: Sequence[float], title: str = "") -> Path:
+    """One recorded episode (a :func:`gws.data.records.read_episodes` dict) in one picture: the belief after
+    the last scan with every probe line (a red cross where a sensor felt the object, the finger beside it),
+    the estimate and its spread, the object's true position (a star; the simulator's, recorded for
+    evaluation) and each grasp's palm position; beside it, per grasp, the three fingertip force magnitudes
+    over time with the close and lift marked, and the decision taken."""
+    beliefs, probes, its = episode["beliefs"], episode["probes"], episode["interactions"]
+    if "particles" not in beliefs or not len(beliefs["particles"]):
+        raise ValueError(f"episode {episode.get('id', '?')}: no belief recorded (a run without scans)")
+    n = max(1, len(its))
+    fig = plt.figure(figsize=(3.6 + 3.0 * n, 3.4))
+    grid = fig.add_gridspec(1, n + 1, width_ratios=[1.25] + [1.0] * n)
+    ax = fig.add_subplot(grid[0, 0])
+    cx, cy = box_center
+    sx, sy = box_size
+    pts = np.asarray(beliefs["particles"][-1])
+    ax.scatter(pts[:, 0], pts[:, 1], s=1, alpha=0.25, color="tab:blue", rasterized=True, label="particles")
+    ax.add_patch(Rectangle((cx - sx / 2, cy - sy / 2), sx, sy, fill=False, color="k", lw=1))
+    for k in range(len(probes["start"])):
+        contact = probes["contact"][k]
+        touched = bool(np.all(np.isfinite(contact)))
+        end = contact if touched else probes["end"][k]
+        ax.plot([probes["start"][k][0], end[0]], [probes["start"][k][1], end[1]], color="tab:orange", lw=0.9)
+        if touched:
+            ax.plot(*contact, "x", color="tab:red", ms=5, mew=1.8)
+            finger = probes["finger"][k].decode() if isinstance(probes["finger"][k], bytes) else probes["finger"][k]
+            if finger:
+                ax.annotate(finger, contact, fontsize=6, color="tab:red", xytext=(2, 2), textcoords="offset points")
+    ex, ey = beliefs["estimate"][-1]
+    ax.add_patch(plt.Circle((ex, ey), float(beliefs["spread"][-1]), fill=False, color="tab:green", lw=1.2))
+    ax.plot(ex, ey, "+", color="tab:green", ms=9, mew=2, label="estimate")
+    for j, it in enumerate(its):
+        ax.plot(it["pose"][0], it["pose"][1], "o", mfc="none", color="tab:purple", ms=6, mew=1.5)
+        ax.annotate(str(j + 1), it["pose"][:2], fontsize=6, color="tab:purple", xytext=(3, -7),
+                    textcoords="offset points")
+    true = episode.get("true_pose")
+    if true is not None and np.all(np.isfinite(np.asarray(true)[:2])):
+        ax.plot(true[0], true[1], "*", color="gold", mec="k", ms=12, label="object (truth)")
+    ax.set_title(f"{len(probes['start'])} scans, spread {100 * float(beliefs['spread'][-1]):.1f} cm; "
+                 f"grasps 1-{len(its)}", fontsize=8)
+    ax.set_aspect("equal")
+    ax.set_xlim(cx - sx / 2 - 0.02, cx + sx / 2 + 0.02)
+    ax.set_ylim(cy - sy / 2 - 0.02, cy + sy / 2 + 0.02)
+    ax.tick_params(labelsize=6)
+    ax.legend(fontsize=6, loc="lower left", markerscale=0.8)
+    for j, it in enumerate(its):
+        fa = fig.add_subplot(grid[0, j + 1])
+        t, hap = np.asarray(it["t"]), np.asarray(it["haptics"])
+        for i, name in enumerate(FINGERS):
+            fa.plot(t, hap[:, 4 * i], lw=1.0, label=f"finger {name}")
+        for ev in ("close", "lift"):
+            if ev in it["events"]:
+                fa.axvline(it["events"][ev], color="k", lw=0.6, ls="--")
+                fa.text(it["events"][ev], 0.98, ev, fontsize=6, rotation=90, va="top", ha="right",
+                        transform=fa.get_xaxis_transform())
+        p = it.get("p_stable")
+        p_text = "" if p is None or not np.isfinite(p) else f", p = {p:.2f}"
+        fa.set_title(f"grasp {j + 1} ({it['kind']}, {it['mode']}{p_text}): "
+                     f"{'held' if it['success'] else 'not held'}", fontsize=8)
+        fa.set_xlabel("s since the approach", fontsize=7)
+        fa.tick_params(labelsize=6)
+        if j == 0:
+            fa.set_ylabel("fingertip force (N)", fontsize=7)
+            fa.legend(fontsize=6, loc="upper left")
+    return _save(fig, path, title, dpi=110)

@@ -1,9 +1,11 @@
 """The README's results tables, made from the JSON reports committed under docs/.
 
-    python docs/readme_tables.py            # prints every table, to paste into README.md
+    python docs/readme_tables.py            # prints every table
     python docs/readme_tables.py grasping   # one of: dataset, localization, grasping, paired, pipeline
+    python docs/readme_tables.py --write    # rewrites each table in README.md between its markers,
+                                            # <!-- table: NAME --> and <!-- /table -->
 
-tests/test_readme_figures.py checks that every line printed here is in README.md, so a README figure that
+tests/test_readme_figures.py checks that every line made here is in README.md, so a README figure that
 drifts from its report, or a report re-made without the README, fails the tests. The reports:
 
 * docs/dataset/info.json: ``gws-data info DIR --digest --json docs/dataset/info.json`` on the default dataset;
@@ -16,6 +18,7 @@ drifts from its report, or a report re-made without the README, fails the tests.
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -141,7 +144,36 @@ TABLES = {"dataset": dataset, "localization": localization, "grasping": grasping
           "pipeline": pipeline}
 
 
+def write_readme(path: Path) -> list[str]:
+    """Replaces every marked table of ``path`` with the one made now; returns the names replaced."""
+    lines = path.read_text().splitlines()
+    out, done, i = [], [], 0
+    while i < len(lines):
+        line = lines[i]
+        out.append(line)
+        m = re.fullmatch(r"<!-- table: (\w+) -->", line.strip())
+        if m:
+            name = m.group(1)
+            if name not in TABLES:
+                raise SystemExit(f"readme_tables.py: {path}: line {i + 1}: unknown table {name!r}")
+            end = next((j for j in range(i + 1, len(lines)) if lines[j].strip() == "<!-- /table -->"), None)
+            if end is None:
+                raise SystemExit(f"readme_tables.py: {path}: line {i + 1}: table {name!r} has no <!-- /table -->")
+            out += TABLES[name]()
+            out.append(lines[end])
+            done.append(name)
+            i = end
+        i += 1
+    tmp = path.with_suffix(".md.tmp")
+    tmp.write_text("\n".join(out) + "\n")
+    tmp.replace(path)
+    return done
+
+
 def main(argv: list[str]) -> int:
+    if argv == ["--write"]:
+        print("rewrote", ", ".join(write_readme(DOCS.parent / "README.md")))
+        return 0
     names = argv or list(TABLES)
     unknown = [n for n in names if n not in TABLES]
     if unknown:

@@ -2,14 +2,16 @@
 
 Each row checked here is read from README.md and compared with the JSON report committed under docs/ that
 `gws-eval` wrote; a README figure that drifts from its report (or a report re-made without the README) fails.
-So far the perception table (docs/perception/report.json, `gws-eval perception`); the grasping, localization
-and pipeline tables join as their reports are re-made.
+The perception rows are parsed from the README; the dataset, localization, grasping and pipeline tables are
+made by docs/readme_tables.py from their reports, and every line it makes must be in the README as it is.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import re
+import sys
 from pathlib import Path
 
 import pytest
@@ -59,3 +61,30 @@ def test_the_readme_dataset_digest_is_the_model_cards(perception: dict) -> None:
     meta = json.loads((ROOT / "models" / "weights" / "features" / "meta.json").read_text())
     assert meta["dataset"]["digest"] == digest
     assert digest in (ROOT / "models" / "weights" / "MODEL_CARD.md").read_text()
+
+
+@pytest.fixture(scope="module")
+def tables():  # noqa: ANN201
+    spec = importlib.util.spec_from_file_location("readme_tables", ROOT / "docs" / "readme_tables.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["readme_tables"] = module
+    spec.loader.exec_module(module)
+    yield module
+    del sys.modules["readme_tables"]
+
+
+@pytest.mark.parametrize("name", ["dataset", "localization", "grasping", "paired", "pipeline"])
+def test_the_readme_table_is_made_from_its_committed_report(tables, name: str) -> None:  # noqa: ANN001
+    readme = set((ROOT / "README.md").read_text().splitlines())
+    missing = [line for line in tables.TABLES[name]() if line not in readme]
+    assert not missing, f"README.md lacks these lines of `python docs/readme_tables.py {name}`: {missing}"
+
+
+def test_the_grasping_report_is_the_test_objects_under_the_shipped_weights() -> None:
+    """The tables' report ran on the test objects with the shipped checkpoints and the default settings."""
+    report = json.loads((ROOT / "docs" / "grasping" / "grasping.json").read_text())
+    s = report["settings"]
+    assert s["objects"] == "test" and not s["allow_overlap"]
+    assert s["checkpoints"] == {"features": "default", "stability": "default", "regrasp": "default"}
+    assert s["near_twins"] == ["glass-bauble", "glass-jar", "soft-ball"]
+    assert s["episodes"] == 1040
