@@ -46,7 +46,8 @@ grasp:
 sim:
   gui: false
   seed: 0
-  objects: test.yaml        # a shipped set (train.yaml, test.yaml, set_a.yaml, set_b.yaml) or a path
+  objects: validation.yaml  # gws-run --sim, gws-sim: a shipped set (train, validation, test, set_a, set_b) or a path;
+                            # the validation objects, since the test objects are run for the tables only (docs/protocol.md)
 
 localization:              # touch-localization particle filter (docs/method.md#touch-localization)
   n_particles: 5000
