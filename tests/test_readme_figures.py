@@ -42,6 +42,8 @@ def test_the_readme_perception_table_is_the_committed_report(perception: dict) -
     rows = {
         "stability, pre-lift window, auto-encoder + deep net": [stability["autoencoder"]["deep"]],
         "stability, pre-lift window, hand-crafted + deep net": [stability["hand_crafted"]["deep"]],
+        "stability, pre-lift window, auto-encoder + deep net, without the three test objects":
+            [stability["autoencoder"]["deep_no_twins"]],
         "material (7 classes, mean class accuracy, chance 14.3 %), the paper's window with the lift, auto-encoder":
             [material["autoencoder"]["held_out_objects"]["deep"], material["autoencoder"]["deep"]],
         "the same, sparse coding + deep net":
@@ -50,6 +52,9 @@ def test_the_readme_perception_table_is_the_committed_report(perception: dict) -
     for start, expected in rows.items():
         ours = _numbers(_readme_row(start)[-1])
         assert ours == [round(v, 1) for v in expected], (start, ours, expected)
+    # the grasps left once the twins are out, and the twins themselves, are the report's
+    first = _readme_row("stability, pre-lift window, auto-encoder + deep net, without the three")[0]
+    assert f"({stability['no_twins']['n']} grasps)" in first and len(stability["no_twins"]["left_out"]) == 3
     # the majority rate the stability row names is the report's too
     majority = _numbers(_readme_row("stability, pre-lift window, auto-encoder + deep net")[0])
     assert round(perception["stability"]["majority_rate"], 1) in majority
