@@ -91,6 +91,19 @@ def values_table(values: Mapping[str, Any]) -> Table:
     return table
 
 
+class NullView:
+    """A :class:`TreeView` that draws and logs nothing (``run_episode(quiet=True)``)."""
+
+    def __enter__(self) -> NullView:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+    def update(self, force: bool = False) -> None:
+        return None
+
+
 class TreeView:
     """Draws the tree after each tick.
 

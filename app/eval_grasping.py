@@ -29,7 +29,6 @@ the training set (:func:`gws.sim_backend.object_identity.overlap_message`) unles
 from __future__ import annotations
 
 import argparse
-import io
 import math
 import time
 from collections import Counter, defaultdict
@@ -195,7 +194,7 @@ def run_unit(config_files: Sequence[str], objects: str, seed: int, unit: Unit,
         session.start()
         for index, placement in zip(unit.episodes, unit.placements, strict=True):
             summary, entry = run_episode(session, cfg, index, episode_rng(seed, index), False, Interrupt(),
-                                         stream=io.StringIO(), parts=parts, location=location, placement=placement)
+                                         quiet=True, parts=parts, location=location, placement=placement)
             key = f"{NAMESPACE}/trace"
             trace = py_trees.blackboard.Blackboard.get(key) if py_trees.blackboard.Blackboard.exists(key) else []
             trace = [dict(t) for t in trace or []]

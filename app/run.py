@@ -34,7 +34,7 @@ from rich.table import Table
 
 from gws.app.collection import truth_fields, watch_truth
 from gws.app.config import Config, ConfigError, add_config_argument, load_config, non_negative_int
-from gws.app.display import TreeView, rich_tree
+from gws.app.display import NullView, TreeView, rich_tree
 from gws.app.sim_cli import class_figures, shape_classes
 from gws.app.tree import TreeParts, create_root
 from gws.app.wiring import Session, SimSession, episode_rng, open_session, tree_parts
@@ -128,12 +128,13 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
                 interrupt: Interrupt, stream: Any = None, *, parts: TreeParts | None = None,
                 location: str = "touch", placement: tuple[float, float, float] | None = None,
                 instrument: Callable[[Any, int, Any], None] | None = None, viewer: Any = None,
-                ) -> tuple[EpisodeSummary, EpisodeEntry]:
+                quiet: bool = False) -> tuple[EpisodeSummary, EpisodeEntry]:
     """Builds, sets up and ticks the tree for one episode; returns its summary and record. ``parts`` (the
     decision makers, loaded once) default to the config's; ``location="oracle"`` and ``placement`` (x, y,
     yaw of the object) are evaluation conditions (simulation only). ``instrument(root, index, robot)`` is
     called once the tree is set up (a fault drill arms itself there: :mod:`gws.app.faults`). ``viewer`` (a
-    :class:`gws.app.view.LiveView`) is shown the episode after every tick."""
+    :class:`gws.app.view.LiveView`) is shown the episode after every tick. ``quiet``: no tree view nor
+    status log at all (an evaluation's workers, whose log nobody reads: about 4 % of an episode's time)."""
     py_trees.blackboard.Blackboard.clear()
     truth = session.begin_episode(index, rng, placement=placement)
     monitor = watch_truth(session)  # the labeller's view of the grasps (simulation only); no node sees it
@@ -155,7 +156,9 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
         from gws.app.view import sim_truth
 
         viewer.begin_episode(index, root, robot, clock.now(), truth=sim_truth(session))
-    with TreeView(root, blackboard_values, live=view_live, stream=stream, clock=clock.now) as view:
+    tree_view = NullView() if quiet else TreeView(root, blackboard_values, live=view_live, stream=stream,
+                                                  clock=clock.now)
+    with tree_view as view:
         while True:
             if interrupt.count and _bb("fault") is None:
                 py_trees.blackboard.Blackboard.set(f"{NAMESPACE}/fault", interrupt.reason or "interrupted")

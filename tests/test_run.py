@@ -184,3 +184,29 @@ def test_no_record_writes_nothing_and_bad_objects_or_record_dirs_stop_first(tmp_
                  "--record-dir", str(blocker / "runs")]) == 2
     err = capsys.readouterr().err.strip()
     assert f"run.record_dir {blocker / 'runs'}" in err and len(err.splitlines()) == 1
+
+
+def test_a_quiet_episode_is_the_same_episode_and_prints_nothing(box_set, short_run, capsys) -> None:  # noqa: ANN001
+    """gws-eval's workers run episodes with ``quiet=True``: no tree view, no status log, the same outcome."""
+    import io
+
+    from gws.app.config import load_config
+    from gws.app.run import Interrupt, run_episode
+    from gws.app.wiring import SimSession, episode_rng
+
+    cfg = load_config([str(short_run)])
+    outcomes = []
+    for quiet in (False, True):
+        session = SimSession(cfg, gui=False, seed=2, objects=str(box_set))
+        session.start()
+        log = io.StringIO()
+        try:
+            summary, entry = run_episode(session, cfg, 0, episode_rng(2, 0), False, Interrupt(), stream=log,
+                                         quiet=quiet)
+        finally:
+            session.close()
+        outcomes.append((summary.success, summary.trials, summary.localization_error_m,
+                         [tuple(it.pose) for it in entry.interactions]))
+        assert ("Scan: INVALID -> RUNNING" in log.getvalue()) is not quiet
+    assert outcomes[0] == outcomes[1]
+    assert "->" not in capsys.readouterr().out
