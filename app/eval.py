@@ -497,10 +497,10 @@ def evaluate(train_pre: Part, test_pre: Part, train_with: Part, test_with: Part,
                                         for m in np.unique(mat.material)}
 
     # grasp stability; the test objects with a near-twin in training (their figures also without them)
-    from gws.sim_backend.object_identity import near_twins
+    from gws.sim_backend.object_identity import twinned
     from gws.sim_backend.objects import load_object_set
 
-    twins = {m.a for m in near_twins(load_object_set("test"), load_object_set("train"))}
+    twins = twinned(load_object_set("test"))
 
     def stability_block(train: Part, test: Part, feats: dict[str, list[np.ndarray]],
                         times: dict[str, dict[str, float]], label: str) -> dict[str, Any]:

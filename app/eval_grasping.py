@@ -507,9 +507,9 @@ def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv
                 err.print(f"gws-eval grasping: {shared}: expected objects the models were not trained on "
                           "(--allow-overlap evaluates on them anyway)", markup=False, highlight=False, soft_wrap=True)
                 return 2
-        from gws.sim_backend.object_identity import near_twins
+        from gws.sim_backend.object_identity import twinned
 
-        twins = sorted({m.a for m in near_twins(object_set, load_object_set("train"))})
+        twins = sorted(twinned(object_set))
         object_set = check_object_set(object_set)
         checkpoints = _checkpoints(cfg, args)
         # every condition's decision makers load here once, so a bad checkpoint stops before any episode
@@ -566,7 +566,7 @@ def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv
                 "jobs": jobs if args.ray is None else f"Ray at {args.ray}",
                 "orientations": args.orientations, "touch_episodes": args.touch_episodes,
                 "vision_episodes": args.vision_episodes, "checkpoints": checkpoints,
-                "p_threshold": cfg.policy.p_threshold, "near_twins": sorted(twins)}
+                "p_threshold": cfg.policy.p_threshold, "near_twins": twins}
     report["settings"] = settings
     report["episodes"] = [asdict(r) for r in results]
     print_tables(console, report)

@@ -62,9 +62,6 @@ def localization() -> list[str]:
     rows = ["| touch localization alone, 20 test objects, 80 episodes: mean / median / 90th percentile error | "
             f"{100 * s['mean_error_m']:.2f} / {100 * s['median_error_m']:.2f} / {100 * s['p90_error_m']:.2f} cm | "
             f"`{d['command']}` |"]
-    for name, c in s["by_class"].items():
-        rows.append(f"| the same, {name} objects ({c['episodes']} episodes) | {100 * c['mean_m']:.2f} / "
-                    f"{100 * c['median_m']:.2f} / {100 * c['p90_m']:.2f} cm | the same |")
     twins = _twins()
     errs = np.array([e["error_m"] for e in d["episodes"] if e["object"] not in twins])
     rows.append(f"| the same without the test objects that have a near-twin in training ({len(errs)} episodes) | "
@@ -75,10 +72,10 @@ def localization() -> list[str]:
 
 def _twins() -> set[str]:
     """The test objects with a near-twin in the training set (docs/protocol.md)."""
-    from gws.sim_backend.object_identity import near_twins
+    from gws.sim_backend.object_identity import twinned
     from gws.sim_backend.objects import load_object_set
 
-    return {m.a for m in near_twins(load_object_set("test"), load_object_set("train"))}
+    return twinned(load_object_set("test"))
 
 
 ROWS = (("oracle", "random_grasp", "oracle location, random grasp only"),

@@ -38,7 +38,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from gws.sim_backend.objects import ObjectSet, ObjectSpec, reserved_random_urdf, resolve_urdf
+from gws.sim_backend.objects import ObjectSet, ObjectSpec, load_object_set, reserved_random_urdf, resolve_urdf
 
 TWIN_TOLERANCE = 0.175
 """Near-twins of one material: every intrinsic size within 17.5 % of the larger. The issue's twins differ
@@ -212,6 +212,12 @@ def overlaps(first: ObjectSet, second: ObjectSet) -> list[Match]:
 def near_twins(first: ObjectSet, second: ObjectSet, tolerance: float = TWIN_TOLERANCE) -> list[Match]:
     """The pairs that are not shared but near copies (see the module docstring)."""
     return [m for m in matches(first, second, tolerance) if m.kind in TWIN_KINDS]
+
+
+def twinned(objects: ObjectSet, training: ObjectSet | None = None) -> set[str]:
+    """The names of the objects of ``objects`` with a near-twin in ``training`` (default: the shipped training
+    set): the ones the tables also leave out."""
+    return {m.a for m in near_twins(objects, load_object_set("train") if training is None else training)}
 
 
 def overlap_message(objects: ObjectSet, training: ObjectSet) -> str | None:

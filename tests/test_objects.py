@@ -462,3 +462,10 @@ def test_what_only_a_spawn_can_check_fails_when_the_set_is_checked_naming_the_ob
     runs = tmp_path / "runs"
     assert run_main(["--sim", "--plain", "--objects", str(path), "--record-dir", str(runs)]) == 2
     assert not runs.exists()
+
+
+def test_twinned_names_the_test_objects_the_tables_leave_out() -> None:
+    from gws.sim_backend.object_identity import twinned
+
+    assert twinned(load_object_set("test")) == {"soft-ball", "glass-jar", "glass-bauble"}
+    assert twinned(load_object_set("validation")) == set()
