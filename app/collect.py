@@ -23,7 +23,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from rich.console import Console
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -38,6 +37,7 @@ from rich.progress import (
 import gws.data
 from gws.app.collection import collect
 from gws.app.config import ConfigError, add_config_argument, load_config, non_negative_int
+from gws.app.console import make_console
 from gws.app.runner import RunnerError
 from gws.data.plan import CollectError, OutFolderError
 from gws.data.records import RecordError
@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     from gws.app.data_cli import print_summary
 
     args = parse_args(argv)
-    console, err = Console(), Console(stderr=True, soft_wrap=True)
+    console, err = make_console(), make_console(stderr=True)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
         cfg = load_config(config_files(args))

@@ -35,13 +35,10 @@ import contextlib
 import dataclasses
 import logging
 import multiprocessing
-import os
 import queue as queue_mod
 import tempfile
 import time
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -50,7 +47,7 @@ import numpy as np
 import yaml
 
 from gws.app.config import Config
-from gws.app.runner import Runner, WorkerLost, ray_session, run_units
+from gws.app.runner import Runner, WorkerLost, default_jobs, ray_session, run_units
 from gws.app.wiring import SimSession, pose_limits
 from gws.config.atomic import replacing
 from gws.data.plan import (
@@ -275,10 +272,6 @@ class CollectResult:
     repaired: list[str] = field(default_factory=list)
 
 
-def default_workers() -> int:
-    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
-
-
 def collect(cfg: Config, out: str | Path, seed: int, *, workers: int | None = None, repair: bool = False,
             ray_address: str | None = None, ray_shared: bool = False,
             on_start: Callable[[int, int, int | None], None] | None = None,
@@ -304,7 +297,7 @@ def _collect(cfg: Config, out: Path, seed: int, t0: float, workers: int | None, 
     plan, todo, digest, repaired = pending_shards(cfg, out, seed, repair=repair)
     total = sum(s.interactions for s in plan)
     n_todo = sum(s.interactions for s in todo)
-    n_workers = min(workers or cfg.collect.workers or default_workers(), len(todo))
+    n_workers = min(workers or cfg.collect.workers or default_jobs(), len(todo))
     if on_start is not None:
         on_start(n_todo, total, None if ray_address is not None else n_workers)
     if ray_address is not None and todo:
@@ -326,26 +319,14 @@ def _drain(progress: Any, on_progress: Callable[[int], None] | None) -> None:
 
 def _collect_local(cfg: Config, todo: list[ShardPlan], out: Path, digest: str, workers: int,
                    on_progress: Callable[[int], None] | None) -> None:
-    ctx = multiprocessing.get_context("spawn")
-    progress = ctx.Queue()
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
-                             initargs=(progress,)) as pool:
-        futures = {pool.submit(collect_shard, cfg, s, str(out), digest): s for s in todo}
-        pending = set(futures)
-        try:
-            while pending:
-                done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-                _drain(progress, on_progress)
-                for fut in done:
-                    fut.result()
-        except BrokenProcessPool as e:
-            raise CollectError(f"a collection worker died ({e}); the shards already written are kept: "
-                               "re-run the same command to continue") from e
-        except BaseException:
-            for fut in pending:
-                fut.cancel()
-            raise
-    _drain(progress, on_progress)
+    progress = multiprocessing.get_context("spawn").Queue()
+    try:
+        run_units(collect_shard, [(cfg, s, str(out), digest) for s in todo], Runner(jobs=workers),
+                  initializer=_init_worker, initargs=(progress,), on_tick=lambda: _drain(progress, on_progress),
+                  isolate=True)
+    except WorkerLost as e:
+        raise CollectError(f"a collection worker died ({e.__cause__ or e}); the shards already written are kept: "
+                           "re-run the same command to continue") from e
 
 
 def collect_shard_bytes(cfg: Config, shard: ShardPlan, digest: str) -> bytes:

@@ -22,6 +22,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
+from gws.app.console import make_console
 from gws.config.atomic import write_json
 from gws.data.dataset import STALL_POSITION, content_digest, dataset_files, summarize
 from gws.data.records import RecordError, open_record, read_episodes
@@ -119,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     replay.add_argument("run_dir", help="a gws-run folder (its episodes.h5) or a record file")
     replay.add_argument("--save", metavar="FILE.rrd", help="write the recording to this file instead of a viewer")
     args = ap.parse_args(argv)
-    console, err = Console(), Console(stderr=True, soft_wrap=True)
+    console, err = make_console(), make_console(stderr=True)
     try:
         if args.command == "info":
             return print_summary(console, args.path, digest=args.digest, json_out=args.json)

@@ -50,6 +50,8 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from gws.app.config import non_negative_int
+from gws.app.console import make_console
+from gws.app.stats import wilson
 from gws.config.atomic import replacing, write_json
 from gws.data.dataset import HapticDataset, hold_out_episodes
 from gws.data.records import RecordError
@@ -62,7 +64,6 @@ from gws.models.classifiers import (
     bootstrap_interval,
     confusion_matrix,
     mean_class_accuracy,
-    wilson_interval,
 )
 
 FEATURES = ("autoencoder", "sparse_coding", "hand_crafted")
@@ -269,7 +270,7 @@ def _score_material(cell: dict, cname: str, y: np.ndarray, pred: np.ndarray, set
 
 def _interval(y: np.ndarray, pred: np.ndarray, metric: str, settings: Settings) -> tuple[float, float]:
     if metric == "accuracy":
-        return wilson_interval(int(np.sum(y == pred)), len(y))
+        return wilson(int(np.sum(y == pred)), len(y))
     return bootstrap_interval(y, pred, mean_class_accuracy, resamples=settings.bootstrap, seed=settings.seed)
 
 
@@ -510,7 +511,7 @@ def evaluate(train_pre: Part, test_pre: Part, train_with: Part, test_with: Part,
                                  "majority_class": "success" if rate >= 0.5 else "failure",
                                  "success_rate": _pct(rate)}
         maj = max(rate, 1 - rate)
-        block["majority_ci"] = [_pct(v) for v in wilson_interval(int(round(maj * len(test))), len(test))]
+        block["majority_ci"] = [_pct(v) for v in wilson(int(round(maj * len(test))), len(test))]
         untwinned = ~np.isin(test.objects, sorted(twins))
         block["no_twins"] = {"n": int(untwinned.sum()), "left_out": sorted(set(test.objects[~untwinned].tolist()))}
         preds: dict[str, dict[str, np.ndarray]] = {}
@@ -941,7 +942,7 @@ def main(argv: list[str] | None = None) -> int:
 
     add_parser(sub)
     args = ap.parse_args(argv)
-    console, err = Console(soft_wrap=True), Console(stderr=True, soft_wrap=True)
+    console, err = make_console(), make_console(stderr=True)
     if args.command == "grasping":
         return grasping_main(args, console, err, list(sys.argv[1:] if argv is None else argv))
     return perception_main(args, console, err)

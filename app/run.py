@@ -34,6 +34,7 @@ from rich.table import Table
 
 from gws.app.collection import truth_fields, watch_truth
 from gws.app.config import Config, ConfigError, add_config_argument, load_config, non_negative_int
+from gws.app.console import make_console
 from gws.app.display import NullView, TreeView, rich_tree
 from gws.app.sim_cli import class_figures, shape_classes
 from gws.app.tree import TreeParts, create_root
@@ -296,8 +297,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     args.command_line = shlex.join(["gws-run", *(sys.argv[1:] if argv is None else argv)])
-    console = Console()
-    err = Console(stderr=True, soft_wrap=True)  # one line per message, however long
+    console, err = make_console(), make_console(stderr=True)
     try:
         cfg = load_config(args.config)
     except ConfigError as e:

@@ -69,10 +69,14 @@ def default_jobs() -> int:
 
 def run_units(fn: Callable[..., Any], calls: Sequence[tuple[Any, ...]], runner: Runner,
               on_result: Callable[[int, Any], None] | None = None,
-              initializer: Callable[..., None] | None = None, initargs: tuple[Any, ...] = ()) -> list[Any]:
+              initializer: Callable[..., None] | None = None, initargs: tuple[Any, ...] = (),
+              *, on_tick: Callable[[], None] | None = None, isolate: bool = False) -> list[Any]:
     """``[fn(*args) for args in calls]``, on the runner's workers. ``on_result(i, result)`` as unit ``i``
     finishes (in the driver, in the order they finish). ``fn`` must be importable by name (a module-level
-    function). ``initializer(*initargs)`` runs once per local worker process (not on Ray).
+    function). ``initializer(*initargs)`` runs once per local worker process (not on Ray). ``on_tick()``
+    runs in the driver every 0.2 s while local workers run and once after the last unit (e.g. to drain a
+    progress queue the workers fill). ``isolate``: local units run in worker processes even for one worker
+    or one unit, so a unit that crashes its process never takes the driver with it.
 
     A unit that raises stops the run with that exception. A worker that dies (killed, out of memory)
     raises :class:`WorkerLost` once every other unit has run, so what could finish was delivered."""
@@ -85,19 +89,21 @@ def run_units(fn: Callable[..., Any], calls: Sequence[tuple[Any, ...]], runner: 
 
     if runner.ray_address is not None:
         _run_ray(fn, calls, runner.ray_address, deliver)
-    elif runner.jobs <= 1 or len(calls) <= 1:
+    elif (runner.jobs <= 1 or len(calls) <= 1) and not isolate:
         if initializer is not None:
             initializer(*initargs)
         for i, args in enumerate(calls):
             deliver(i, fn(*args))
-    else:
-        _run_local(fn, calls, min(runner.jobs, len(calls)), deliver, initializer, initargs)
+            if on_tick is not None:
+                on_tick()
+    elif calls:
+        _run_local(fn, calls, max(1, min(runner.jobs, len(calls))), deliver, initializer, initargs, on_tick)
     return results
 
 
 def _run_local(fn: Callable[..., Any], calls: Sequence[tuple[Any, ...]], jobs: int,
                deliver: Callable[[int, Any], None], initializer: Callable[..., None] | None,
-               initargs: tuple[Any, ...]) -> None:
+               initargs: tuple[Any, ...], on_tick: Callable[[], None] | None) -> None:
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=initializer, initargs=initargs) as pool:
         futures = {pool.submit(fn, *args): i for i, args in enumerate(calls)}
@@ -105,6 +111,8 @@ def _run_local(fn: Callable[..., Any], calls: Sequence[tuple[Any, ...]], jobs: i
         try:
             while pending:
                 done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                if on_tick is not None:
+                    on_tick()
                 for fut in done:
                     deliver(futures[fut], fut.result())
         except BrokenProcessPool as e:
@@ -113,6 +121,8 @@ def _run_local(fn: Callable[..., Any], calls: Sequence[tuple[Any, ...]], jobs: i
             for fut in pending:
                 fut.cancel()
             raise
+    if on_tick is not None:
+        on_tick()
 
 
 # --- Ray --------------------------------------------------------------------------------------------------

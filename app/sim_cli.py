@@ -35,6 +35,7 @@ from rich.progress import (
 from rich.table import Table
 
 from gws.app.config import Config, ConfigError, add_config_argument, load_config, non_negative_int
+from gws.app.console import make_console
 from gws.app.runner import Runner, RunnerError, run_units
 from gws.config.atomic import write_json
 
@@ -394,7 +395,7 @@ def main(argv: list[str] | None = None) -> int:
     loc.add_argument("--report", type=Path, help="write the figures as JSON to this file")
     args = ap.parse_args(argv)
     args.command_line = shlex.join(["gws-sim", *(sys.argv[1:] if argv is None else argv)])
-    console = Console()
+    console = make_console()
     try:
         if args.command == "localize":
             if args.episodes < 1 or args.jobs < 1:
@@ -404,7 +405,7 @@ def main(argv: list[str] | None = None) -> int:
             ap.error("-n and --jobs must be >= 1 and --flips >= 0")
         return grasps_main(args, console)
     except (ConfigError, RunnerError, ValueError) as e:
-        Console(stderr=True, soft_wrap=True).print(f"gws-sim: {e}", markup=False, highlight=False)
+        make_console(stderr=True).print(f"gws-sim: {e}", markup=False, highlight=False)
         return 2
 
 

@@ -39,6 +39,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from gws.app.config import ConfigError, add_config_argument, build_dataclass, load_config, non_negative_int
+from gws.app.console import make_console
 from gws.config.atomic import replacing
 from gws.data.dataset import HapticDataset, content_digest
 from gws.data.records import RecordError
@@ -404,7 +405,7 @@ def train_decision_net(args: argparse.Namespace, console: Console, argv: list[st
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parse_args(argv)
-    console = Console(soft_wrap=True)  # a line is one line, on a terminal or not
+    console = make_console()
     if args.command == "features":
         return train_features(args, console)
     if args.command in ("stability", "regrasp"):

@@ -13,8 +13,8 @@ Sizes and sequence length (issue 12 asks to choose, measure and justify; ``pytho
 when this was measured (2.8 s = 280 samples since the close runs at the 3F's real speed, 140 steps at 50 Hz);
 the choice was between those 180 steps and 90 (block mean of 2, 50 Hz). Measured on the default dataset
 (7,554 windows, 6,784 trained on), hidden 64, latent 32, batch 64, one thread, this 2-core machine with a
-collection running beside it: one epoch costs 6.9 s at 90 steps and 18.2 s at 180 (2.6x; FEASIBILITY.md
-saw the same super-linear growth). What the halving drops is little and mostly not signal: 5 % of the
+collection running beside it: one epoch costs 6.9 s at 90 steps and 18.2 s at 180 (2.6x: the cost grows faster than the
+sequence length). What the halving drops is little and mostly not signal: 5 % of the
 haptics' power lies above 25 Hz, the simulated pads' chatter under the 30 Hz low-pass
 (``sensors.lowpass_hz``) and the 0.2 N noise, and the 50 Hz block means differ from the 100 Hz samples
 by 1.4 N RMS, about the RMS of the samples around their 3-step moving mean (1.3-1.5 N): no auto-encoder

@@ -267,11 +267,7 @@ CLASSIFIERS = {"deep": DeepClassifier, "svm": LinearSVM}
 """The tables' two columns: name -> class."""
 
 
-# --- scores and their 95 % intervals ---------------------------------------------------------------------
-Z95 = 1.959963984540054
-"""The two-sided 95 % quantile of the standard normal."""
-
-
+# --- scores and their bootstrap intervals (a proportion's Wilson interval: gws.app.stats.wilson) -------------------
 def accuracy(y_true: np.ndarray, y_pred: np.ndarray) -> float:
     return float(np.mean(np.asarray(y_true) == np.asarray(y_pred)))
 
@@ -288,17 +284,6 @@ def confusion_matrix(y_true: np.ndarray, y_pred: np.ndarray, k: int) -> np.ndarr
     from sklearn.metrics import confusion_matrix as counts
 
     return counts(np.asarray(y_true, np.int64), np.asarray(y_pred, np.int64), labels=np.arange(k)).astype(np.int64)
-
-
-def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """The Wilson score interval of a binomial proportion (95 % by default); (0, 1) for n = 0."""
-    if n <= 0:
-        return 0.0, 1.0
-    p = successes / n
-    denom = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return float(max(0.0, centre - half)), float(min(1.0, centre + half))
 
 
 def bootstrap_interval(y_true: np.ndarray, y_pred: np.ndarray, score=mean_class_accuracy,  # type: ignore[no-untyped-def]

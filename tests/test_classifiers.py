@@ -13,7 +13,6 @@ from gws.models.classifiers import (
     confusion_matrix,
     mean_class_accuracy,
     validation_split,
-    wilson_interval,
 )
 
 SMALL = {"hidden": (32, 32, 16, 16, 8), "epochs": 60}
@@ -98,14 +97,6 @@ def test_the_validation_split_keeps_groups_whole() -> None:
     fit, val = validation_split(y, 0.2, seed=0, groups=groups)
     assert set(groups[fit]).isdisjoint(groups[val]) and len(fit) + len(val) == 30
     assert sorted(set(y[val])) == [0, 1]  # one group of each class
-
-
-def test_wilson_interval_known_values() -> None:
-    assert wilson_interval(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
-    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
-    assert wilson_interval(10, 10) == pytest.approx((0.7225, 1.0), abs=1e-4)
-    assert wilson_interval(86, 100) == pytest.approx((0.7786, 0.9147), abs=1e-4)
-    assert wilson_interval(0, 0) == (0.0, 1.0)
 
 
 def test_mean_class_accuracy_confusion_and_the_bootstrap() -> None:
