@@ -101,7 +101,7 @@ class CallbackTimer(_Counting):
     ``remove_callback``). Nothing is counted while :attr:`paused`."""
 
     PARTS = {
-        "gripper controller": ("gws.sim_backend.gripper", "SimGripper", ("_control", "_control_closing")),
+        "gripper controller": ("gws.sim_backend.finger_control", "FingerController", ("_control", "_control_closing")),
         "wrist": ("gws.sim_backend.wrist", "SimWristArm", ("_on_step", "_on_sub_step")),
         "sensors": ("gws.sim_backend.tactile", "SimTactileSensors", ("_on_step",)),
         "sensor model (per sample)": ("gws.sim_backend.tactile", "SimTactileSensors", ("_emit",)),

@@ -7,7 +7,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from types import ModuleType
 
-from gws.sim_backend.gripper import SimGripper
+from gws.sim_backend.finger_control import FingerController
 from gws.sim_backend.tactile import SimTactileSensors
 from gws.sim_backend.wrist import SimWristArm
 
@@ -16,7 +16,7 @@ def test_callback_timer_splits_the_loop_outside_physics_by_device(bench_script: 
     bench = bench_script("bench_sim")
     timing = bench_script("_timing")
     originals = {(cls, name): cls.__dict__[name] for cls, name in
-                 ((SimGripper, "_control"), (SimGripper, "_control_closing"), (SimWristArm, "_on_step"),
+                 ((FingerController, "_control"), (FingerController, "_control_closing"), (SimWristArm, "_on_step"),
                   (SimWristArm, "_on_sub_step"), (SimTactileSensors, "_on_step"), (SimTactileSensors, "_emit"))}
     cb, api = timing.CallbackTimer(), timing.ApiTimer()
     with api.installed(), cb.installed():

@@ -214,7 +214,7 @@ def test_the_sim_gripper_caps_the_force() -> None:
         robot.connect()
         robot.activate()
         robot.gripper.go_to(255, speed=300, force=255)
-        s = robot.gripper._s
+        s = robot.gripper.controller.state
         assert robot.gripper.command == (255, 255, 120) or s.pending == (255, 255, 120)
     finally:
         robot.safe_stop()

@@ -9,7 +9,7 @@ from gws.app.config import load_config
 from gws.hal.errors import NotActivated
 from gws.hal.types import GraspPose, GripperMode, InitStatus, MotionStatus, ObjectStatus
 from gws.hal.wait import wait_until
-from gws.sim_backend.gripper import TRAVEL, free_configuration, progress, progress_to_position
+from gws.sim_backend.finger_model import TRAVEL, free_configuration, progress, progress_to_position
 from gws.sim_backend.objects import ObjectSpec
 from gws.sim_backend.sim_robot import make_sim_robot
 
@@ -138,7 +138,7 @@ def test_closing_on_a_box_stops_early_and_flags_contacts(robot) -> None:
 
 def test_the_speed_register_maps_onto_the_3f_fingertip_speed() -> None:
     """The Robotiq manuals: 22 mm/s at 0, 110 mm/s at 255, 0.34 mm/s per count (linear)."""
-    from gws.sim_backend.gripper import fingertip_speed, joint_rates
+    from gws.sim_backend.finger_model import fingertip_speed, joint_rates
 
     assert fingertip_speed(0) == pytest.approx(0.022)
     assert fingertip_speed(255) == pytest.approx(0.110)
@@ -168,7 +168,7 @@ def test_a_finger_closing_on_nothing_moves_its_pad_at_the_registers_fingertip_sp
         def sample() -> None:
             pos, orn = c.getBasePositionAndOrientation(bid)
             inv = c.invertTransform(pos, orn)
-            rows.append((w.time, g._s.fingers[0].stage,
+            rows.append((w.time, g.controller.state.fingers[0].stage,
                          c.multiplyTransforms(*inv, c.getLinkState(bid, pad)[4], (0, 0, 0, 1))[0]))
 
         w.add_post_step(sample)
@@ -223,18 +223,18 @@ def test_a_finger_blocked_while_opening_reports_contact_opening(robot) -> None:
 
 
 def _opening_finger(goal=(0.0, 0.0, 0.0)):
-    from gws.sim_backend.gripper import _Finger
+    from gws.sim_backend.gripper_state import FingerState
 
-    fs = _Finger(opening=True, status=ObjectStatus.MOVING, open_goal=goal)
+    fs = FingerState(opening=True, status=ObjectStatus.MOVING, open_goal=goal)
     fs.hold = list(goal)  # the position ramp has reached the goal: only the finger lags
     return fs
 
 
 def _controller(dt: float):
-    """What ``SimGripper._open_finger`` reads of its gripper: the durations in ticks of ``dt``."""
+    """What ``FingerController._open_finger`` reads of its controller: the durations in ticks of ``dt``."""
     from types import SimpleNamespace
 
-    from gws.sim_backend.gripper import Ticks
+    from gws.sim_backend.finger_control import Ticks
 
     return SimpleNamespace(_ticks=Ticks.at(dt))
 
@@ -244,14 +244,14 @@ def test_an_opening_finger_that_jitters_in_place_is_stopped_by_contact(dt: float
     """Jammed against a wall a finger can shake (|dq| above the stall rate) without getting any closer:
     the 3F reports that as stopped by contact while opening, rather than moving for ever, after
     ``OPEN_STUCK_S`` (0.25 s) whatever the control tick."""
-    from gws.sim_backend.gripper import OPEN_STUCK_S, SimGripper
+    from gws.sim_backend.finger_control import OPEN_STUCK_S, FingerController
 
     fs = _opening_finger()
     steps = 0
     while fs.opening and steps < 1000:
         dq = [0.3 if steps % 2 else -0.3, 0.0, 0.0]
         q = [0.5 + (0.002 if steps % 2 else -0.002), 0.2, -0.2]
-        SimGripper._open_finger(_controller(dt), fs, (0, 1, 2), q, dq, 4.0, dt, {})
+        FingerController._open_finger(_controller(dt), fs, (0, 1, 2), q, dq, 4.0, dt, {})
         steps += 1
     assert fs.status is ObjectStatus.CONTACT_OPENING
     ticks = round(OPEN_STUCK_S / dt)
@@ -260,13 +260,13 @@ def test_an_opening_finger_that_jitters_in_place_is_stopped_by_contact(dt: float
 
 @pytest.mark.parametrize("dt", [1 / 120, 1 / 240])
 def test_an_opening_finger_that_keeps_gaining_ground_keeps_opening(dt: float) -> None:
-    from gws.sim_backend.gripper import SimGripper
+    from gws.sim_backend.finger_control import FingerController
 
     fs = _opening_finger()
     statuses = []
     for k in range(round(200 * dt * 240)):
         q = [max(0.0, 0.8 - 1.2 * dt * k), 0.0, 0.0]  # slow but steady: 1.2 rad/s towards the goal
-        SimGripper._open_finger(_controller(dt), fs, (0, 1, 2), q, [-1.2, 0.0, 0.0], 4.0, dt, {})
+        FingerController._open_finger(_controller(dt), fs, (0, 1, 2), q, [-1.2, 0.0, 0.0], 4.0, dt, {})
         statuses.append(fs.status)
         if not fs.opening:
             break
@@ -327,6 +327,6 @@ def test_the_remembered_status_is_the_status_the_joints_give_at_every_tick(robot
     assert reused > 0  # ... and some statuses repeated, from the memory
     assert max(sizes) == 16 and min(sizes[100:]) < 16  # full, and started afresh
     before = g.status()
-    g._s.fingers[0].status = ObjectStatus.CONTACT_OPENING  # only a finger's flag changes
+    g.controller.state.fingers[0].status = ObjectStatus.CONTACT_OPENING  # only a finger's flag changes
     after = g.status()
     assert after.positions == before.positions and after.fingers[0].object is ObjectStatus.CONTACT_OPENING

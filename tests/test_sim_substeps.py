@@ -18,7 +18,7 @@ from conftest import BOX
 from gws.app.config import load_config
 from gws.description.hand import FINGER_REACH
 from gws.hal.types import GraspPose, GripperMode
-from gws.sim_backend.gripper import _LIMITS
+from gws.sim_backend.finger_control import _LIMITS
 from gws.sim_backend.sim_robot import make_sim_robot
 from gws.skills.interaction import run_grasp
 
@@ -79,7 +79,7 @@ def test_closing_on_nothing_stops_at_the_end_stops(substeps: int) -> None:
         worst = [0.0]
 
         def watch() -> None:
-            q = [s[0] for s in w.client.getJointStates(g._bid, g._all_joints)]  # noqa: SLF001
+            q = [s[0] for s in w.client.getJointStates(g.controller._bid, g.controller._all_joints)]  # noqa: SLF001
             worst[0] = max(worst[0], max(q[i] - _LIMITS[i % 3] for i in range(9)))
 
         w.add_post_step(watch)
@@ -148,10 +148,10 @@ def test_a_bound_method_is_unregistered_and_the_closing_sub_step_does_not_pile_u
         for _ in range(3):
             g.go_to(255)
             r.clock.sleep(0.1)
-            assert w._sub.count(g._control_closing) == 1  # noqa: SLF001 - closing: registered once
+            assert w._sub.count(g.controller._control_closing) == 1  # noqa: SLF001 - closing: registered once
             r.clock.sleep(2.9)  # closing on nothing takes about 2.44 s (110 mm/s at the pad, every stage)
             assert g.status().positions == (255, 255, 255)
-            assert g._control_closing not in w._sub  # noqa: SLF001 - closed: gone
+            assert g.controller._control_closing not in w._sub  # noqa: SLF001 - closed: gone
             g.go_to(0)
             r.clock.sleep(1.0)
     finally:
