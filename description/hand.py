@@ -1,4 +1,5 @@
-"""The Robotiq 3-Finger gripper as we model it: dimensions, joint limits, the probe posture, URDF text.
+"""The Robotiq 3-Finger gripper as we model it: dimensions, joint limits, the probe posture, URDF text, and the
+objects it can grasp.
 
 Layout, in the palm frame (origin at the palm's centre, z up, the fingers hanging along -z); the numbers
 come from the 3F's published outline and the simulator prototype (docs/sim-physics.md):
@@ -218,3 +219,16 @@ and C out furthest in x, 6.6 cm; the splayed fingers reach 9.8-10.0 cm in y): th
 posture on the simulated gripper, which ``tests/test_wall_clearance.py`` measures again. The fingers hang 13.9 cm
 below the palm's centre, so at every grasp height they reach below the box walls' top: a grasp whose footprint
 crosses a wall drives the open fingers onto it."""
+
+
+# --- what an object must be for the hand (and the box it stands in) -----------------------------------------
+HAND_OPENING = 0.14
+"""m: the fingers open to about 14 cm, so an object's narrower footprint side must be below this."""
+MAX_FOOTPRINT_DIAMETER = 0.25
+"""m: twice the footprint bounding radius; the box is 0.40 x 0.30 m and the fingers need room around."""
+MAX_HEIGHT = 0.20
+"""m: taller objects tip over under a top-down grasp and exceed the approach height."""
+MIN_SIZE = 0.005
+"""m: thinner than this (in every dimension that matters) the pads cannot close on it."""
+MASS_RANGE = (0.05, 1.0)
+"""kg: lighter objects fly off on contact, heavier ones exceed a fingertip grasp."""

@@ -53,6 +53,7 @@ from pybullet_utils.bullet_client import BulletClient
 
 from gws.config import ConfigError, read_yaml
 from gws.config.quiet import quiet_c_output
+from gws.description.hand import HAND_OPENING, MASS_RANGE, MAX_FOOTPRINT_DIAMETER, MAX_HEIGHT, MIN_SIZE
 from gws.sim_backend.materials import (
     MATERIAL_NAMES,
     MATERIALS,
@@ -73,18 +74,6 @@ RESERVED_RANDOM_URDFS = range(900, 1000)
 """``random_urdfs/900``-``999`` are held out for the project's external evaluation: no shipped object set
 (so nothing gws trains, tunes or tests on) names one (tests/test_objects.py); users' sets may."""
 _RESERVED_RE = re.compile(r"random_urdfs[/\\]+(9\d\d)(?!\d)")
-
-# --- what the hand and the box allow ------------------------------------------------------------------
-HAND_OPENING = 0.14
-"""m: the fingers open to about 14 cm, so an object's narrower footprint side must be below this."""
-MAX_FOOTPRINT_DIAMETER = 0.25
-"""m: twice the footprint bounding radius; the box is 0.40 x 0.30 m and the fingers need room around."""
-MAX_HEIGHT = 0.20
-"""m: taller objects tip over under a top-down grasp and exceed the approach height."""
-MIN_SIZE = 0.005
-"""m: thinner than this (in every dimension that matters) the pads cannot close on it."""
-MASS_RANGE = (0.05, 1.0)
-"""kg: lighter objects fly off on contact, heavier ones exceed a fingertip grasp."""
 
 PRIMITIVE_KEYS: dict[str, tuple[str, ...]] = {
     "box": ("size",),

@@ -13,10 +13,9 @@ import pytest
 from pybullet_utils.bullet_client import BulletClient
 
 from gws.app.config import ConfigError
+from gws.description.hand import HAND_OPENING, MASS_RANGE
 from gws.sim_backend.materials import MATERIAL_NAMES, MATERIALS, Material, apply_material
 from gws.sim_backend.objects import (
-    HAND_OPENING,
-    MASS_RANGE,
     SHIPPED_DIR,
     ObjectSetError,
     ObjectSpec,
