@@ -498,7 +498,7 @@ def evaluate(train_pre: Part, test_pre: Part, train_with: Part, test_with: Part,
 
     # grasp stability; the test objects with a near-twin in training (their figures also without them)
     from gws.sim_backend.object_identity import twinned
-    from gws.sim_backend.objects import load_object_set
+    from gws.sim_backend.object_set import load_object_set
 
     twins = twinned(load_object_set("test"))
 

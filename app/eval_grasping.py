@@ -480,7 +480,8 @@ def _checkpoints(cfg: Config, args: argparse.Namespace) -> dict[str, str]:
 
 def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv: Sequence[str] = ()) -> int:
 
-    from gws.sim_backend.objects import ObjectSetError, check_object_set, load_object_set
+    from gws.sim_backend.object_set import ObjectSetError, load_object_set
+    from gws.sim_backend.spawn import check_object_set
 
     sections = [s.strip() for s in args.sections.split(",") if s.strip()]
     bad = [s for s in sections if s not in SECTIONS]

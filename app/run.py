@@ -330,7 +330,8 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     seed = cfg.sim.seed if args.seed is None else args.seed
     if args.sim:  # the object set is checked now, before anything is created or started
-        from gws.sim_backend.objects import ObjectSetError, check_object_set, load_object_set
+        from gws.sim_backend.object_set import ObjectSetError, load_object_set
+        from gws.sim_backend.spawn import check_object_set
 
         try:
             check_object_set(load_object_set(args.objects or cfg.sim.objects))

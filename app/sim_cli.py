@@ -158,7 +158,8 @@ def summarize(results: list[ObjectResult]) -> dict[str, Any]:
 
 
 def grasps_main(args: argparse.Namespace, console: Console) -> int:
-    from gws.sim_backend.objects import check_object_set, load_object_set
+    from gws.sim_backend.object_set import load_object_set
+    from gws.sim_backend.spawn import check_object_set
 
     cfg = load_config(args.config)
     objects = check_object_set(load_object_set(args.objects or cfg.sim.objects))  # all of it, before a grasp
@@ -304,7 +305,8 @@ def class_figures(rows: list[dict[str, Any]], key: str = "error_m") -> dict[str,
 def localize_main(args: argparse.Namespace, console: Console) -> int:
     """Touch localization alone (the tree's Scan stage) on objects at random poses: the error per episode,
     each episode on a fresh simulated robot (the same result for the same seed whatever the workers)."""
-    from gws.sim_backend.objects import check_object_set, load_object_set
+    from gws.sim_backend.object_set import load_object_set
+    from gws.sim_backend.spawn import check_object_set
 
     cfg = load_config(args.config)
     check_object_set(load_object_set(args.objects or cfg.sim.objects))  # all of it, before an episode

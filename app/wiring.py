@@ -190,7 +190,7 @@ class SimSession(Session):
     SETTLE_S = 0.3
 
     def __init__(self, cfg: Config, *, gui: bool, seed: int, objects: str | None) -> None:
-        from gws.sim_backend.objects import load_object_set
+        from gws.sim_backend.object_set import load_object_set
         from gws.sim_backend.sim_robot import make_sim_robot
 
         self.object_set = load_object_set(objects or cfg.sim.objects)

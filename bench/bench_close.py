@@ -26,7 +26,7 @@ import numpy as np
 
 from gws.app.config import load_config
 from gws.app.sim_cli import GraspBench
-from gws.sim_backend.objects import load_object_set
+from gws.sim_backend.object_set import load_object_set
 
 STILL_COUNTS, STILL_S = 5, 0.1
 TOUCHED_BELOW = 250

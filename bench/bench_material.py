@@ -46,7 +46,7 @@ from gws.app.config import load_config
 from gws.app.sim_cli import GraspBench
 from gws.hal.types import TACTILE_CHANNELS, GraspPose, GripperMode
 from gws.sim_backend.materials import MATERIAL_NAMES, attach_creep
-from gws.sim_backend.objects import load_object_set
+from gws.sim_backend.object_set import load_object_set
 
 BOX_SIZE = (0.06, 0.06, 0.08)
 """m: a box the hand closes on in every mode, well inside the opening."""

@@ -34,7 +34,7 @@ from _timing import ApiTimer, CallbackTimer, StepTimer
 
 from gws.app.config import load_config
 from gws.app.sim_cli import GraspBench
-from gws.sim_backend.objects import load_object_set
+from gws.sim_backend.object_set import load_object_set
 
 OBJECTS = tuple(s.name for s in load_object_set("test").objects)
 """The shipped test set: 10 harder and 10 easier objects, so the mix of cheap misses and costly holds is

@@ -123,7 +123,8 @@ def _check_set(cfg: Any, cset: CollectSet, where: str) -> list[tuple[int, str]]:
     """The (index, name) of the set's objects to collect; :class:`ConfigError` (naming the key and
     ``cfg.source``) for a [lo, hi] with lo > hi or an ``only`` name the object set does not hold: what
     the schema cannot check by itself (it checks each count >= 0)."""
-    from gws.sim_backend.objects import check_object_set, load_object_set
+    from gws.sim_backend.object_set import load_object_set
+    from gws.sim_backend.spawn import check_object_set
 
     for key in ("grasps", "regrasps"):
         lo, hi = getattr(cset, key)

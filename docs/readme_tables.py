@@ -73,7 +73,7 @@ def localization() -> list[str]:
 def _twins() -> set[str]:
     """The test objects with a near-twin in the training set (docs/protocol.md)."""
     from gws.sim_backend.object_identity import twinned
-    from gws.sim_backend.objects import load_object_set
+    from gws.sim_backend.object_set import load_object_set
 
     return twinned(load_object_set("test"))
 

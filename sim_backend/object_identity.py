@@ -38,7 +38,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from gws.sim_backend.objects import ObjectSet, ObjectSpec, load_object_set, reserved_random_urdf, resolve_urdf
+from gws.sim_backend.object_set import ObjectSet, ObjectSpec, load_object_set, reserved_random_urdf, resolve_urdf
 
 TWIN_TOLERANCE = 0.175
 """Near-twins of one material: every intrinsic size within 17.5 % of the larger. The issue's twins differ

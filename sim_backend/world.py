@@ -63,7 +63,7 @@ class _Client(BulletClient):
 
 
 class SpawnedLike(Protocol):
-    """What the object slot needs from ``gws.sim_backend.objects.SpawnedObject``."""
+    """What the object slot needs from ``gws.sim_backend.spawn.SpawnedObject``."""
 
     body_id: int
     rest_z: float
@@ -346,13 +346,13 @@ class SimWorld:
 
     def place_object(self, spec: Any, x: float, y: float, yaw: float = 0.0) -> PlacedObject:
         """Spawns ``spec`` (an ``ObjectSpec``) at rest on the box floor at (x, y, yaw) with
-        ``gws.sim_backend.objects.spawn_object``, replacing any object already there.
+        ``gws.sim_backend.spawn.spawn_object``, replacing any object already there.
 
         When the slot already holds a body spawned from an equal spec, that body is put at the new pose
-        instead (``objects.replace_object``: the same pose, at rest, without rebuilding it), as the random
+        instead (``spawn.replace_object``: the same pose, at rest, without rebuilding it), as the random
         grasps of ``gws-sim grasps`` place one object again and again."""
         self._require_open()
-        from gws.sim_backend.objects import replace_object, spawn_object  # a colleague's module, when needed
+        from gws.sim_backend.spawn import replace_object, spawn_object  # a colleague's module, when needed
 
         held = self._object.spawned if self._object is not None else None
         if held is not None and getattr(held, "spec", None) == spec:

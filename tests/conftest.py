@@ -13,7 +13,7 @@ import pytest
 
 from gws.app.config import Config, load_config
 from gws.hal.robot import Robot
-from gws.sim_backend.objects import ObjectSpec
+from gws.sim_backend.object_set import ObjectSpec
 from gws.sim_backend.sim_robot import make_sim_robot
 
 

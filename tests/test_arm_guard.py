@@ -16,7 +16,7 @@ from gws.hal.limits import workspace_transit_z
 from gws.hal.types import GraspPose, GripperMode
 from gws.hal.wait import wait_until
 from gws.sim_backend.effort import EffortMonitor, external_force, static_normal_force
-from gws.sim_backend.objects import load_object_set
+from gws.sim_backend.object_set import load_object_set
 from gws.sim_backend.sim_robot import make_sim_robot
 from gws.sim_backend.wrist import GUARD_DRIVE_MARGIN
 

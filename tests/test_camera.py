@@ -19,7 +19,8 @@ from gws.sim_backend.camera import (
     pixel_to_world,
     world_to_pixel,
 )
-from gws.sim_backend.objects import load_object_set, spawn_object
+from gws.sim_backend.object_set import load_object_set
+from gws.sim_backend.spawn import spawn_object
 
 FLOOR_Z = 0.72
 

@@ -50,7 +50,7 @@ def test_the_default_plan_is_the_papers_protocol() -> None:
 
 def test_set2_spans_the_seven_materials() -> None:
     from gws.hal.types import MATERIAL_CLASSES
-    from gws.sim_backend.objects import load_object_set
+    from gws.sim_backend.object_set import load_object_set
 
     cfg = load_config()
     materials = {o.name: o.material for o in load_object_set(cfg.collect.set2.objects).objects}

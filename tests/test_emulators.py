@@ -225,7 +225,7 @@ def rtu_quad():
 def test_a_grasp_in_simulation_through_the_drivers(tcp_single) -> None:
     from gws.hal.types import GraspPose
     from gws.planners.grasp_sampler import RandomGraspPolicy
-    from gws.sim_backend.objects import load_object_set
+    from gws.sim_backend.object_set import load_object_set
     from gws.skills.interaction import run_grasp
 
     r = tcp_single

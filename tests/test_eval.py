@@ -343,7 +343,7 @@ def test_the_test_protocol_plans_about_29_grasps_of_each_test_object() -> None:
     from gws.app.collect import config_files, parse_args
     from gws.app.config import load_config
     from gws.data.plan import make_plan
-    from gws.sim_backend.objects import load_object_set, reserved_random_urdf
+    from gws.sim_backend.object_set import load_object_set, reserved_random_urdf
 
     cfg = load_config(config_files(parse_args(["--out", "x", "--protocol", "test"])))
     plan = make_plan(cfg, cfg.sim.seed)

@@ -15,7 +15,7 @@ from gws.hal.types import GraspPose, GripperMode
 from gws.hal.wait import wait_until
 from gws.planners.planned_arm import PlannedArm
 from gws.sim_backend.fetch_arm import SimFetchExecutor
-from gws.sim_backend.objects import load_object_set
+from gws.sim_backend.object_set import load_object_set
 from gws.sim_backend.sim_robot import make_sim_robot
 from gws.skills.interaction import run_grasp
 

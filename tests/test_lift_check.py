@@ -190,7 +190,7 @@ def sim_grasps():  # noqa: ANN201
     from gws.app.config import load_config
     from gws.app.wiring import Session
     from gws.planners.grasp_sampler import RandomGraspPolicy
-    from gws.sim_backend.objects import load_object_set
+    from gws.sim_backend.object_set import load_object_set
     from gws.sim_backend.sim_robot import make_sim_robot
     from gws.skills.interaction import run_grasp
 

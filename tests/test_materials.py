@@ -24,7 +24,7 @@ from gws.sim_backend.materials import (
     material_from_mapping,
     material_of,
 )
-from gws.sim_backend.objects import ObjectSetError, load_object_set
+from gws.sim_backend.object_set import ObjectSetError, load_object_set
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
 import bench_material  # noqa: E402
@@ -80,7 +80,7 @@ def test_object_set_material_overrides_are_checked_before_anything_spawns(tmp_pa
 
 
 def test_an_override_reaches_the_spawned_body(tmp_path):
-    from gws.sim_backend.objects import spawn_object
+    from gws.sim_backend.spawn import spawn_object
 
     spec = load_object_set(_set(tmp_path, "{class: hard_plastic, contact_stiffness: 5.0e4}")).objects[0]
     assert spec.material == "hard_plastic" and material_of(spec).contact_stiffness == 5e4

@@ -1,4 +1,4 @@
-"""Object sets, materials and spawning (sim_backend/objects.py, materials.py, object_sets/*.yaml)."""
+"""Object sets, materials and spawning (sim_backend/object_set.py, spawn.py, mass.py, materials.py, object_sets/)."""
 
 from __future__ import annotations
 
@@ -15,15 +15,15 @@ from pybullet_utils.bullet_client import BulletClient
 from gws.app.config import ConfigError
 from gws.description.hand import HAND_OPENING, MASS_RANGE
 from gws.sim_backend.materials import MATERIAL_NAMES, MATERIALS, Material, apply_material
-from gws.sim_backend.objects import (
+from gws.sim_backend.object_set import (
     SHIPPED_DIR,
     ObjectSetError,
     ObjectSpec,
     load_object_set,
     reserved_random_urdf,
     shipped_sets,
-    spawn_object,
 )
+from gws.sim_backend.spawn import spawn_object
 
 FLOOR_Z = 0.72
 BOX = (0.40, 0.30)
@@ -448,7 +448,7 @@ def test_what_only_a_spawn_can_check_fails_when_the_set_is_checked_naming_the_ob
     """A URDF object's mass comes from its meshes' volume: out of range, the set's check names it before any
     episode (the first object being fine), and gws-run stops with one line and nothing created."""
     from gws.app.run import main as run_main
-    from gws.sim_backend.objects import check_object_set
+    from gws.sim_backend.spawn import check_object_set
 
     path = tmp_path / "heavy.yaml"
     path.write_text(_set_text(_obj(name="light", primitive=GOOD["primitive"], material="wood", mass="0.2"),

@@ -56,7 +56,7 @@ def sim():
 
 @pytest.mark.parametrize("pose", [(0.62, -0.05, 0.3), (0.80, 0.06, 1.2)])
 def test_scan_localizes_a_box_in_the_simulator_without_pushing_it(sim, pose) -> None:
-    from gws.sim_backend.objects import ObjectSpec
+    from gws.sim_backend.object_set import ObjectSpec
 
     cfg, robot = sim
     world = robot.extras["world"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from gws.app.sim_cli import class_figures, shape_class
-from gws.sim_backend.objects import ObjectSpec
+from gws.sim_backend.object_set import ObjectSpec
 
 
 def _spec(name: str, size: list[float], mass: float) -> ObjectSpec:

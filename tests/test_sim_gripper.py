@@ -10,7 +10,7 @@ from gws.hal.errors import NotActivated
 from gws.hal.types import GraspPose, GripperMode, InitStatus, MotionStatus, ObjectStatus
 from gws.hal.wait import wait_until
 from gws.sim_backend.finger_model import TRAVEL, free_configuration, progress, progress_to_position
-from gws.sim_backend.objects import ObjectSpec
+from gws.sim_backend.object_set import ObjectSpec
 from gws.sim_backend.sim_robot import make_sim_robot
 
 BOX5 = ObjectSpec(name="box-5cm", urdf=None, primitive={"shape": "box", "size": [0.05, 0.05, 0.08]},

@@ -11,7 +11,7 @@ from gws.app.config import PhysicsConfig, WorkspaceConfig, load_config
 from gws.hal.errors import DeviceConnectionError, MotionError
 from gws.hal.types import GraspPose
 from gws.sim_backend.clock import SimClock
-from gws.sim_backend.objects import ObjectSpec
+from gws.sim_backend.object_set import ObjectSpec
 from gws.sim_backend.sim_robot import make_sim_robot
 from gws.sim_backend.world import SimWorld
 

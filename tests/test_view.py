@@ -296,7 +296,8 @@ def test_simulated_commands_print_no_pybullet_banner_nor_argv() -> None:
     connects): neither pybullet's build banner nor ``argv[0]=`` on stdout or stderr, and its own output
     kept."""
     code = ("from gws.sim_backend.world import SimWorld\n"
-            "from gws.sim_backend.objects import check_object_set, load_object_set\n"
+            "from gws.sim_backend.object_set import load_object_set\n"
+            "from gws.sim_backend.spawn import check_object_set\n"
             "w = SimWorld(); check_object_set(load_object_set('test')); print('world ready', flush=True)\n"
             "import sys; print('to stderr', file=sys.stderr)\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

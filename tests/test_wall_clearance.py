@@ -21,7 +21,7 @@ from gws.app.wiring import pose_limits
 from gws.description.hand import OPEN_HALF_EXTENTS
 from gws.hal.limits import WALL_MARGIN, box_bounds, off_walls, open_footprint
 from gws.hal.types import GRASP_MODES, GraspPose, GripperMode
-from gws.sim_backend.objects import ObjectSpec
+from gws.sim_backend.object_set import ObjectSpec
 from gws.sim_backend.sim_robot import make_sim_robot
 from gws.skills.interaction import run_grasp
 

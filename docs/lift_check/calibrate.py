@@ -32,7 +32,7 @@ import numpy as np
 from gws.data.dataset import dataset_files, hold_out_episodes
 from gws.data.records import open_record
 from gws.hal.types import GRASP_MODES, GraspPose, GripperMode
-from gws.sim_backend.objects import load_object_set
+from gws.sim_backend.object_set import load_object_set
 from gws.skills.interaction import GraspRecord
 from gws.skills.lift_check import LiftCheck
 

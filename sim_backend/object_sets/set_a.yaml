@@ -1,5 +1,5 @@
 # Test Set A: 10 harder objects (concave, elongated, thin or flat, light or slippery, irregular)
-# Written for gws; see sim_backend/objects.py for the schema.
+# Written for gws; see sim_backend/object_set.py for the schema.
 name: set-a
 description: "Test Set A: 10 harder objects (concave, elongated, thin or flat, light or slippery, irregular)"
 objects:

@@ -1,5 +1,5 @@
 # Test Set B: 10 easier objects (compact blocks, cans, blobs)
-# Written for gws; see sim_backend/objects.py for the schema.
+# Written for gws; see sim_backend/object_set.py for the schema.
 name: set-b
 description: "Test Set B: 10 easier objects (compact blocks, cans, blobs)"
 objects:

@@ -1,5 +1,5 @@
 # The 20 test objects never seen in training: Set A (harder) + Set B (easier), tagged with set
-# Written for gws; see sim_backend/objects.py for the schema.
+# Written for gws; see sim_backend/object_set.py for the schema.
 name: test
 description: "The 20 test objects never seen in training: Set A (harder) + Set B (easier), tagged with set"
 objects:

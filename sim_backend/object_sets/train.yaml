@@ -1,5 +1,5 @@
 # 52 training objects: pybullet_data meshes, random_urdfs 000-899 and primitives over all seven materials
-# Written for gws; see sim_backend/objects.py for the schema.
+# Written for gws; see sim_backend/object_set.py for the schema.
 name: train
 description: "52 training objects: pybullet_data meshes, random_urdfs 000-899 and primitives over all seven materials"
 objects:

@@ -4,7 +4,7 @@
 # Disjoint from train.yaml and test.yaml (no shared mesh file, no primitive of the same shape, size and
 # material) with no near-twin in training (sim_backend/object_identity.py; tests/test_objects.py checks
 # both); nothing from random_urdfs 900-999.
-# Written for gws; see sim_backend/objects.py for the schema.
+# Written for gws; see sim_backend/object_set.py for the schema.
 name: validation
 description: "The 20 validation objects (choices are made here, never on test): Set A-like (harder) + Set B-like (easier), tagged with set"
 objects:

@@ -11,7 +11,7 @@ import numpy as np
 
 from gws.app.config import load_config
 from gws.app.sim_cli import GraspBench
-from gws.sim_backend.objects import load_object_set
+from gws.sim_backend.object_set import load_object_set
 
 
 class GwsPads(ctypes.Structure):

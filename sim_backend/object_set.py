@@ -1,4 +1,4 @@
-"""Object sets (YAML files naming the objects to grasp) and spawning one object into a pybullet world.
+"""Object sets: YAML files naming the objects to grasp, their schema, loading and validation.
 
 An object-set file::
 
@@ -32,8 +32,12 @@ expected. The shipped sets live in ``sim_backend/object_sets/``: ``train.yaml`` 
 *this project*: no shipped set (training, tuning, testing) holds one, which a test checks; a user's set
 file may name any valid URDF, those included.
 
-:func:`spawn_object` builds the body in a :class:`~pybullet_utils.bullet_client.BulletClient`, sets
-its mass (explicit, or density x volume) and inertia, applies the material and rests it on the floor.
+Everything a file says is checked here, the sizes of primitives against the hand's limits
+(:mod:`gws.description.hand`) included; what only a spawned body shows (a URDF's size and mass) is checked
+by :func:`gws.sim_backend.spawn.check_object_set`. No simulator runs here, but the module stays in
+``sim_backend/``: it reads the material classes (:mod:`gws.sim_backend.materials`), resolves
+``pybullet_data:`` paths with ``pybullet_data`` (a simulator package to the layers' test) and names the
+shipped sets' folder beside it.
 """
 
 from __future__ import annotations
@@ -41,27 +45,21 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Iterator
-from dataclasses import dataclass, field
-from functools import lru_cache
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pybullet
 import pybullet_data
-from pybullet_utils.bullet_client import BulletClient
 
 from gws.config import ConfigError, read_yaml
-from gws.config.quiet import quiet_c_output
 from gws.description.hand import HAND_OPENING, MASS_RANGE, MAX_FOOTPRINT_DIAMETER, MAX_HEIGHT, MIN_SIZE
 from gws.sim_backend.materials import (
     MATERIAL_NAMES,
     MATERIALS,
     Material,
     MaterialError,
-    apply_material,
     material_from_mapping,
-    material_of,
 )
 
 SHIPPED_DIR = Path(__file__).resolve().parent / "object_sets"
@@ -84,16 +82,6 @@ PRIMITIVE_KEYS: dict[str, tuple[str, ...]] = {
 
 OBJECT_KEYS = ("name", "urdf", "primitive", "scale", "material", "mass", "set", "rpy", "color", "note")
 SET_KEYS = ("name", "objects", "description")
-
-_MATERIAL_COLORS: dict[str, tuple[float, float, float, float]] = {
-    "metal": (0.62, 0.64, 0.68, 1.0),
-    "hard_plastic": (0.15, 0.45, 0.85, 1.0),
-    "elastic_plastic": (0.95, 0.55, 0.15, 1.0),
-    "stuffed_fabric": (0.75, 0.35, 0.55, 1.0),
-    "wood": (0.72, 0.52, 0.30, 1.0),
-    "glass": (0.70, 0.90, 0.95, 1.0),
-    "ceramic": (0.93, 0.92, 0.86, 1.0),
-}
 
 
 class ObjectSetError(ConfigError):
@@ -166,25 +154,6 @@ class ObjectSet:
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(s.name for s in self.objects)
-
-
-@dataclass(frozen=True)
-class SpawnedObject:
-    """An object standing in a world: ``rest_z`` is the base (centre-of-mass frame) z at rest,
-    ``height`` the top above the floor, ``radius`` the footprint's bounding radius about (x, y).
-
-    ``extents`` are the x, y, z sizes of the body at zero spawn yaw; ``volume_method`` says where
-    ``volume`` came from (``primitive``, ``mesh`` = closed collision mesh, ``aabb`` = 0.5 x bounding box)."""
-
-    body_id: int
-    spec: ObjectSpec
-    rest_z: float
-    height: float
-    radius: float
-    mass: float = 0.0
-    volume: float = 0.0
-    volume_method: str = ""
-    extents: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0))
 
 
 # --- loading -------------------------------------------------------------------------------------------
@@ -330,8 +299,8 @@ def _parse_object(item: Any, i: int, path: Path) -> ObjectSpec:
         urdf_path = str(resolved)
     else:
         primitive = _check_primitive(primitive, err)
-        scaled = _scaled_primitive(primitive, float(scale))
-        _check_fit(primitive_extents(scaled), lambda v, exp, prob: err("primitive", primitive, exp, prob))
+        scaled = scaled_primitive(primitive, float(scale))
+        check_fit(primitive_extents(scaled), lambda v, exp, prob: err("primitive", primitive, exp, prob))
         if mass is None:
             derived = params.density * primitive_volume(scaled)
             if not MASS_RANGE[0] <= derived <= MASS_RANGE[1]:
@@ -382,7 +351,7 @@ def _check_primitive(primitive: Any, err: Any) -> dict[str, Any]:
     return out
 
 
-def _check_fit(extents: tuple[float, float, float], err: Any) -> None:
+def check_fit(extents: tuple[float, float, float], err: Any) -> None:
     """Raises ``err(value, expected, problem)`` unless a body of x, y, z sizes ``extents`` suits the hand
     and the box."""
     sx, sy, sz = extents
@@ -407,29 +376,6 @@ def resolve_urdf(urdf: str, base_dir: str | Path) -> Path:
         return Path(pybullet_data.getDataPath()) / urdf[len(PYBULLET_DATA_PREFIX):]
     p = Path(urdf).expanduser()
     return p if p.is_absolute() else (Path(base_dir) / p).resolve()
-
-
-_CHECKED: set[tuple[str, str]] = set()
-
-
-def check_object_set(objects: ObjectSet) -> ObjectSet:
-    """Spawns every object of ``objects`` once in a scratch physics client (no stepping), so that what only
-    a spawn can check (a URDF's mass from its meshes' volume, its size against the hand) fails when the set
-    is loaded, naming the object, not when its episode comes. Once per object per process; about 20 ms an
-    object."""
-    todo = [o for o in objects.objects if (o.source, o.name) not in _CHECKED]
-    if not todo:
-        return objects
-    with quiet_c_output():  # pybullet prints "argv[0]=" on connect
-        client = BulletClient(connection_mode=pybullet.DIRECT)
-    try:
-        for spec in todo:
-            spawned = spawn_object(client, spec, 0.0, 0.0, 0.0, 0.0)
-            client.removeBody(spawned.body_id)
-            _CHECKED.add((spec.source, spec.name))
-    finally:
-        client.disconnect()
-    return objects
 
 
 def reserved_random_urdf(path: str) -> int | None:
@@ -461,96 +407,8 @@ def primitive_volume(primitive: dict[str, Any]) -> float:
     return 4.0 / 3.0 * math.pi * primitive["radius"] ** 3
 
 
-# --- spawning ------------------------------------------------------------------------------------------
-def spawn_object(client: BulletClient, spec: ObjectSpec, x: float, y: float, yaw: float,
-                 floor_z: float) -> SpawnedObject:
-    """Creates ``spec`` in ``client`` with its lowest point on ``z = floor_z``, its base at (x, y) and
-    rotated by ``yaw`` about the vertical (after the spec's ``rpy``).
-
-    Mass is ``spec.mass`` or the material density x the volume: exact for primitives; for meshes the
-    enclosed volume of the collision mesh (sum of signed tetrahedra, which for VHACD files is the sum
-    of the convex parts), falling back to half the bounding-box volume when the mesh is not closed. The
-    inertia is pybullet's (computed from the collision shape) rescaled to that mass. Raises
-    :class:`ObjectSetError` (and removes the body) when the spawned object does not fit the hand or the
-    box or its mass is out of :data:`MASS_RANGE`."""
-    material = material_of(spec)
-    q_rest = client.getQuaternionFromEuler(spec.rpy)
-    if spec.urdf is not None:
-        urdf_path = spec.urdf_path or str(resolve_urdf(spec.urdf, Path(spec.source).parent if spec.source
-                                                       else Path.cwd()))
-        try:
-            body = client.loadURDF(urdf_path, basePosition=[x, y, floor_z + 1.0], baseOrientation=q_rest,
-                                   globalScaling=spec.scale)
-        except pybullet.error as e:
-            raise _spawn_error(spec, "urdf", spec.urdf, "a URDF pybullet can load",
-                               f"failed to load ({e})") from e
-        if spec.color is not None:
-            for link in [-1, *range(client.getNumJoints(body))]:
-                client.changeVisualShape(body, link, rgbaColor=list(spec.color))
-        volume, method = _body_volume(client, body)
-    else:
-        assert spec.primitive is not None
-        body = _create_primitive(client, spec, [x, y, floor_z + 1.0], q_rest)
-        volume, method = primitive_volume(_scaled_primitive(spec.primitive, spec.scale)), "primitive"
-
-    mass = spec.mass if spec.mass is not None else material.density * volume
-    # local footprint and height at zero yaw (radius is yaw-invariant about the base)
-    lo, hi = _body_aabb(client, body)
-    base = np.array(client.getBasePositionAndOrientation(body)[0])
-    bottom, top = _vertical_bounds(client, body, float(lo[2]), float(hi[2]))
-    extents = (float(hi[0] - lo[0]), float(hi[1] - lo[1]), top - bottom)
-    corners = np.array([[lo[0], lo[1]], [lo[0], hi[1]], [hi[0], lo[1]], [hi[0], hi[1]]]) - base[:2]
-    radius = float(np.max(np.hypot(corners[:, 0], corners[:, 1])))
-    below = float(base[2] - bottom)
-
-    def fit_err(value: Any, expected: str, problem: str) -> ObjectSetError:
-        return _spawn_error(spec, "urdf" if spec.urdf else "primitive", value, expected,
-                            f"{problem} once spawned (scale {spec.scale:g})")
-
-    try:
-        _check_fit(extents, fit_err)
-        if not MASS_RANGE[0] <= mass <= MASS_RANGE[1]:
-            raise _spawn_error(spec, "mass", spec.mass, f"an explicit mass in [{MASS_RANGE[0]}, "
-                               f"{MASS_RANGE[1]}] kg", f"defaults to {mass:.3f} kg ({spec.material} density "
-                               f"x {method} volume {volume * 1e6:.0f} cm^3), out of the hand's range")
-    except ObjectSetError:
-        client.removeBody(body)
-        raise
-
-    _set_mass(client, body, mass)
-    apply_material(client, body, material)
-    q_yaw = client.getQuaternionFromEuler([0.0, 0.0, yaw])
-    _, q = client.multiplyTransforms([0, 0, 0], q_yaw, [0, 0, 0], q_rest)
-    rest_z = floor_z + below
-    client.resetBasePositionAndOrientation(body, [x, y, rest_z], q)
-    client.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0])
-    return SpawnedObject(body_id=body, spec=spec, rest_z=rest_z, height=extents[2], radius=radius,
-                         mass=float(mass), volume=float(volume), volume_method=method, extents=extents)
-
-
-def replace_object(client: BulletClient, spawned: SpawnedObject, x: float, y: float, yaw: float) -> SpawnedObject:
-    """Puts an object :func:`spawn_object` made back at rest at (x, y, yaw) on the floor it was spawned on: the
-    pose ``spawn_object(..., x, y, yaw, floor_z)`` gives a new body, with zero velocities (and any joints at
-    their zero, as loaded), but the same body. Spawning again loads the mesh and recomputes the volume, mass
-    and material (about 3 ms a placement, 2 % of a grasp's physics); this takes a few tens of microseconds.
-    The body's contact parameters and mass stay what the spawn set."""
-    spec, body = spawned.spec, spawned.body_id
-    q_rest = client.getQuaternionFromEuler(spec.rpy)
-    q_yaw = client.getQuaternionFromEuler([0.0, 0.0, yaw])
-    _, q = client.multiplyTransforms([0, 0, 0], q_yaw, [0, 0, 0], q_rest)
-    client.resetBasePositionAndOrientation(body, [x, y, spawned.rest_z], q)
-    client.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0])
-    for j in range(client.getNumJoints(body)):
-        client.resetJointState(body, j, 0.0, 0.0)
-    return spawned
-
-
-def _spawn_error(spec: ObjectSpec, key: str, value: Any, expected: str, problem: str) -> ObjectSetError:
-    return ObjectSetError(spec.source or "<spec>", f"objects[{spec.index}].{key}", value, expected, problem,
-                          spec.index, spec.name)
-
-
-def _scaled_primitive(primitive: dict[str, Any], scale: float) -> dict[str, Any]:
+def scaled_primitive(primitive: dict[str, Any], scale: float) -> dict[str, Any]:
+    """A copy of a validated primitive with its dimensions times ``scale``."""
     out = dict(primitive)
     if "size" in out:
         out["size"] = [v * scale for v in out["size"]]
@@ -559,159 +417,3 @@ def _scaled_primitive(primitive: dict[str, Any], scale: float) -> dict[str, Any]
             out[key] = out[key] * scale
     return out
 
-
-def _create_primitive(client: BulletClient, spec: ObjectSpec, pos: list[float], orn: Any) -> int:
-    assert spec.primitive is not None
-    prim = _scaled_primitive(spec.primitive, spec.scale)
-    shape = prim["shape"]
-    color = list(spec.color or _MATERIAL_COLORS[spec.material])
-    if shape == "box":
-        half = [v / 2.0 for v in prim["size"]]
-        col = client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
-        vis = client.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=color)
-    elif shape == "cylinder":
-        col = client.createCollisionShape(pybullet.GEOM_CYLINDER, radius=prim["radius"],
-                                          height=prim["height"])
-        vis = client.createVisualShape(pybullet.GEOM_CYLINDER, radius=prim["radius"], length=prim["height"],
-                                       rgbaColor=color)
-    else:
-        col = client.createCollisionShape(pybullet.GEOM_SPHERE, radius=prim["radius"])
-        vis = client.createVisualShape(pybullet.GEOM_SPHERE, radius=prim["radius"], rgbaColor=color)
-    return client.createMultiBody(baseMass=1.0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
-                                  basePosition=pos, baseOrientation=orn)
-
-
-def _body_aabb(client: BulletClient, body: int) -> tuple[np.ndarray, np.ndarray]:
-    """World AABB over the base and all links."""
-    lo, hi = (np.array(v) for v in client.getAABB(body, -1))
-    for link in range(client.getNumJoints(body)):
-        l2, h2 = (np.array(v) for v in client.getAABB(body, link))
-        lo, hi = np.minimum(lo, l2), np.maximum(hi, h2)
-    return lo, hi
-
-
-def _plane_shapes(client: BulletClient, fresh: bool = False) -> tuple[int, int]:
-    """The up- and down-facing plane shapes used to find a body's lowest/highest point, cached on the
-    client object itself (physics client ids are reused after a disconnect, client objects are not)."""
-    planes = getattr(client, "_gws_planes", None)
-    if fresh or planes is None:
-        planes = (client.createCollisionShape(pybullet.GEOM_PLANE, planeNormal=[0, 0, 1]),
-                  client.createCollisionShape(pybullet.GEOM_PLANE, planeNormal=[0, 0, -1]))
-        client._gws_planes = planes
-    return planes
-
-
-def _vertical_bounds(client: BulletClient, body: int, aabb_lo: float, aabb_hi: float) -> tuple[float, float]:
-    """Exact z of the lowest and highest point of the body's collision geometry (margins included, as
-    contacts see them), from closest-point queries against an up- and a down-facing plane shape.
-
-    The two planes are created once per client and reused (pybullet never frees collision shapes). The
-    planes are queried 100 m to the side: a plane's distance does not depend on that, any finite shape's
-    would, so a cached id that no longer names our plane (after ``resetSimulation``) is detected and the
-    planes are made again. The AABB (which pads meshes by a few mm) is the last fallback."""
-    for fresh in (False, True):
-        up, down = _plane_shapes(client, fresh)
-        below_z, above_z = aabb_lo - 1.0, aabb_hi + 1.0
-        try:
-            low = client.getClosestPoints(bodyA=body, bodyB=-1, distance=5.0, collisionShapeB=up,
-                                          collisionShapePositionB=[100.0, -100.0, below_z])
-            high = client.getClosestPoints(bodyA=body, bodyB=-1, distance=5.0, collisionShapeB=down,
-                                           collisionShapePositionB=[100.0, -100.0, above_z])
-        except pybullet.error:
-            low = high = ()
-        if low and high:
-            bottom = below_z + min(c[8] for c in low)
-            top = above_z - min(c[8] for c in high)
-            if -1e-3 <= bottom - aabb_lo <= 0.05 and -1e-3 <= aabb_hi - top <= 0.05:
-                return float(bottom), float(top)
-    return float(aabb_lo), float(aabb_hi)
-
-
-def _body_volume(client: BulletClient, body: int) -> tuple[float, str]:
-    """Volume (m^3) of a loaded body's collision shapes and how it was found: ``primitive``, ``mesh`` or
-    ``aabb``."""
-    total, methods = 0.0, set()
-    for link in [-1, *range(client.getNumJoints(body))]:
-        for shape in client.getCollisionShapeData(body, link):
-            geom, dims, filename = shape[2], shape[3], shape[4]
-            if geom == pybullet.GEOM_BOX:
-                total += float(np.prod(dims))
-                methods.add("primitive")
-            elif geom == pybullet.GEOM_SPHERE:
-                total += 4.0 / 3.0 * math.pi * dims[0] ** 3
-                methods.add("primitive")
-            elif geom in (pybullet.GEOM_CYLINDER, pybullet.GEOM_CAPSULE):
-                h, r = dims[0], dims[1]
-                extra = 4.0 / 3.0 * math.pi * r ** 3 if geom == pybullet.GEOM_CAPSULE else 0.0
-                total += math.pi * r * r * h + extra
-                methods.add("primitive")
-            elif geom == pybullet.GEOM_MESH and filename:
-                vol = _mesh_volume(filename.decode() if isinstance(filename, bytes) else str(filename),
-                                   (float(dims[0]), float(dims[1]), float(dims[2])))
-                if vol is not None:
-                    total += vol
-                    methods.add("mesh")
-                else:
-                    methods.add("aabb")
-            else:
-                methods.add("aabb")
-    lo, hi = _body_aabb(client, body)
-    box = float(np.prod(hi - lo))
-    if "aabb" in methods or total <= 0.0 or total > 1.05 * box:
-        return 0.5 * box, "aabb"
-    return total, "mesh" if "mesh" in methods else "primitive"
-
-
-def _mesh_volume(filename: str, scale: tuple[float, float, float]) -> float | None:
-    """Enclosed volume of an .obj mesh at ``scale``, or None if it is not a closed, outward mesh."""
-    unit = _obj_unit_volume(filename)
-    if unit is None:
-        return None
-    return unit * scale[0] * scale[1] * scale[2]
-
-
-@lru_cache(maxsize=256)
-def _obj_unit_volume(filename: str) -> float | None:
-    """Volume of the .obj at scale 1 by the divergence theorem (per ``o`` group, absolute, summed)."""
-    try:
-        lines = Path(filename).read_text(errors="replace").splitlines()
-    except OSError:
-        return None
-    verts: list[tuple[float, float, float]] = []
-    groups: list[float] = [0.0]
-    for line in lines:
-        if line.startswith("v "):
-            parts = line.split()
-            verts.append((float(parts[1]), float(parts[2]), float(parts[3])))
-        elif line.startswith("o ") or line.startswith("g "):
-            if groups[-1] != 0.0:
-                groups.append(0.0)
-        elif line.startswith("f "):
-            idx = []
-            for tok in line.split()[1:]:
-                k = int(tok.split("/")[0])
-                idx.append(k - 1 if k > 0 else len(verts) + k)
-            if len(idx) < 3:
-                continue
-            a = np.array(verts[idx[0]])
-            for j in range(1, len(idx) - 1):
-                b, c = np.array(verts[idx[j]]), np.array(verts[idx[j + 1]])
-                groups[-1] += float(np.dot(a, np.cross(b, c))) / 6.0
-    vol = sum(abs(g) for g in groups)
-    return vol if vol > 0 else None
-
-
-def _set_mass(client: BulletClient, body: int, mass: float) -> None:
-    """Scales every link's mass and inertia so the body weighs ``mass`` in total."""
-    links = [-1, *range(client.getNumJoints(body))]
-    infos = {link: client.getDynamicsInfo(body, link) for link in links}
-    total = sum(info[0] for info in infos.values())
-    if total <= 0:
-        raise ValueError("body has no mass to rescale")
-    factor = mass / total
-    for link, info in infos.items():
-        m0, inertia = info[0], info[2]
-        if m0 <= 0:
-            continue
-        client.changeDynamics(body, link, mass=m0 * factor,
-                              localInertiaDiagonal=[float(v) * factor for v in inertia])
