@@ -34,10 +34,10 @@ file may name any valid URDF, those included.
 
 Everything a file says is checked here, the sizes of primitives against the hand's limits
 (:mod:`gws.description.hand`) included; what only a spawned body shows (a URDF's size and mass) is checked
-by :func:`gws.sim_backend.spawn.check_object_set`. No simulator runs here, but the module stays in
-``sim_backend/``: it reads the material classes (:mod:`gws.sim_backend.materials`), resolves
-``pybullet_data:`` paths with ``pybullet_data`` (a simulator package to the layers' test) and names the
-shipped sets' folder beside it.
+by :func:`gws.sim_backend.spawn.check_object_set`. Nothing here calls the simulator (the module imports
+no pybullet, though its package does), but it stays in ``sim_backend/``: it reads the material classes
+(:mod:`gws.sim_backend.materials`), resolves ``pybullet_data:`` paths with ``pybullet_data`` (a simulator
+package to the layers' test) and names the shipped sets' folder beside it.
 """
 
 from __future__ import annotations
