@@ -24,6 +24,10 @@ linkage; the simulator emulates the under-actuation here (docs/sim-physics.md#un
   :data:`LOST_S` lost its object and closes again (the 3F goes on towards its requested position);
 - the finger position 0..255 is the finger's progress along that staged closing
   (:mod:`gws.sim_backend.finger_model`, with the speed and force registers' joint rates and torques).
+
+A little over 500 lines: one state machine, whose closing, opening, stop and re-close read and write the same
+finger state at every physics step; the state (:mod:`gws.sim_backend.gripper_state`) and the registers'
+arithmetic (:mod:`gws.sim_backend.finger_model`) are apart already.
 """
 
 from __future__ import annotations
