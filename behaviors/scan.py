@@ -14,8 +14,9 @@ import py_trees
 from py_trees.common import Status
 
 from gws.behaviors.base import HardwareBehaviour, blackboard
-from gws.planners.particle_filter import ParticleFilter, ScanResult
+from gws.planners.particle_filter import ParticleFilter
 from gws.planners.scan import ScanLine, ScanPlanner, ScanSettings
+from gws.planners.touch_observations import ScanResult
 from gws.skills.decisions import deciding
 from gws.skills.probe import LineOutcome, ProbeGeometry, ProbeLine
 

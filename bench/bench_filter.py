@@ -25,11 +25,11 @@ from gws.planners.particle_filter import (
     DiskModel,
     EllipseModel,
     ParticleFilter,
-    ScanResult,
     Sensor,
-    systematic_resample,
 )
+from gws.planners.particles import systematic_resample
 from gws.planners.scan import ScanPlanner, ScanSettings
+from gws.planners.touch_observations import ScanResult
 
 CENTER = (0.70, 0.0)
 SIZE = (0.40, 0.30)

@@ -37,73 +37,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from gws.planners.particles import reflect_into_box, systematic_resample
+from gws.planners.touch_observations import Point, ScanResult, as_point
+
 FloatArray = npt.NDArray[np.float32]
-IndexArray = npt.NDArray[np.intp]
-Point = tuple[float, float]
 
 _EPS = 1e-9
-
-
-def _point(p: Sequence[float] | npt.ArrayLike, name: str) -> Point:
-    a = np.asarray(p, dtype=np.float64).reshape(-1)
-    if a.shape != (2,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be a finite (x, y) pair, got {p!r}")
-    return (float(a[0]), float(a[1]))
-
-
-@dataclass(frozen=True)
-class ScanResult:
-    """One executed line scan in the scan plane (metres, world frame).
-
-    ``start`` and ``end`` are the commanded probe path; ``contact`` is where the probe stopped because the
-    fingertip force exceeded the threshold, or None when it reached ``end`` without contact (a free scan).
-    ``finger`` is the sensor that felt the contact, an index into :attr:`DiskModel.sensors` (0 = the probe
-    tip; ``contact`` is then that sensor's position at the stop). The occupancy model ignores it.
-    """
-
-    start: Point
-    end: Point
-    contact: Point | None = None
-    finger: int = 0
-    blocked: bool = False
-    """The descent to ``start`` met something (the hand's footprint there is over the object): nothing was
-    swept; ``end`` gives the line's direction. The geometric models weigh it (:attr:`DiskModel.footprint`)."""
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "start", _point(self.start, "start"))
-        object.__setattr__(self, "end", _point(self.end, "end"))
-        if self.contact is not None:
-            object.__setattr__(self, "contact", _point(self.contact, "contact"))
-
-    @property
-    def hit(self) -> bool:
-        """True when the probe stopped on contact."""
-        return self.contact is not None
-
-    @property
-    def direction(self) -> Point:
-        """Unit vector from start to end ((1, 0) for a zero-length path)."""
-        dx, dy = self.end[0] - self.start[0], self.end[1] - self.start[1]
-        n = float(np.hypot(dx, dy))
-        if n < _EPS:
-            return (1.0, 0.0)
-        return (dx / n, dy / n)
-
-    @property
-    def free_end(self) -> Point:
-        """Where the contact-free swept part of the path ends: the contact point, or ``end``."""
-        return self.contact if self.contact is not None else self.end
-
-    @property
-    def swept_length(self) -> float:
-        """Length of the contact-free part of the path, measured along the scan direction."""
-        ux, uy = self.direction
-        fx, fy = self.free_end
-        return max(0.0, (fx - self.start[0]) * ux + (fy - self.start[1]) * uy)
-
-
-Scan = ScanResult
-"""Alias: a scan is recorded by its result."""
 
 
 @dataclass(frozen=True)
@@ -133,50 +72,6 @@ class BeliefSnapshot:
             "ess": self.ess,
             "n_scans": self.n_scans,
         }
-
-
-def systematic_resample(
-    weights: npt.ArrayLike, rng: np.random.Generator, n_out: int | None = None
-) -> IndexArray:
-    """Indices of a systematic resample of ``weights`` (need not be normalised; must sum > 0).
-
-    One uniform offset u places m evenly spaced pointers (u + i) / m on the normalised cumulative sum
-    (m = ``n_out``, default len(weights)); index i is chosen ``floor(m w_i)`` or ``ceil(m w_i)`` times.
-    cumsum + searchsorted, no Python loop. The cumulative sum runs in float64 so that the counts keep
-    that bound at 50,000 particles.
-    """
-    w = np.asarray(weights)
-    n = w.shape[0]
-    m = n if n_out is None else int(n_out)
-    if n == 0 or m == 0:
-        return np.empty(0, dtype=np.intp)
-    cum = np.cumsum(w, dtype=np.float64)
-    total = cum[-1]
-    if not (np.isfinite(total) and total > 0.0):
-        raise ValueError("weights must be finite and sum to a positive number")
-    positions = (np.arange(m, dtype=np.float64) + rng.random()) * (total / m)
-    idx = np.searchsorted(cum, positions, side="right")
-    np.minimum(idx, n - 1, out=idx)
-    return idx
-
-
-def reflect_into_box(xy: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
-    """Reflect points (n, d) at the box walls into [lo, hi] (d values each), in place (returned).
-
-    One reflection per wall, then a clip for the rare point that would need two (a jump larger than the
-    box). Works column by column, so a (d, n) array seen as its transpose is processed contiguously.
-    """
-    for k in range(xy.shape[1]):
-        col = xy[:, k]
-        a, b = np.float32(lo[k]), np.float32(hi[k])
-        np.subtract(col, a, out=col)
-        np.abs(col, out=col)
-        np.add(col, a, out=col)
-        np.subtract(b, col, out=col)
-        np.abs(col, out=col)
-        np.subtract(b, col, out=col)
-        np.clip(col, a, b, out=col)
-    return xy
 
 
 @dataclass(frozen=True)
@@ -634,8 +529,8 @@ class ParticleFilter:
         model: MeasurementModel | DiskModel | EllipseModel | None = None,
         rng: np.random.Generator | int | None = None,
     ) -> None:
-        center = _point(box_center, "box_center")
-        size = _point(box_size, "box_size")
+        center = as_point(box_center, "box_center")
+        size = as_point(box_size, "box_size")
         if size[0] <= 0 or size[1] <= 0:
             raise ValueError(f"box_size must be positive, got {box_size!r}")
         if n_particles < 1:

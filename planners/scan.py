@@ -2,7 +2,7 @@
 
 One finger is the probe. It moves along a straight line in a fixed horizontal plane of the workspace
 until the fingertip force magnitude exceeds a threshold (contact) or the line ends (free); the result
-is a :class:`~gws.planners.particle_filter.ScanResult` for the particle filter.
+is a :class:`~gws.planners.touch_observations.ScanResult` for the particle filter.
 
 Two patterns (``ScanSettings.pattern``):
 
@@ -30,14 +30,9 @@ import numpy as np
 import numpy.typing as npt
 
 from gws.config import spec
-from gws.planners.particle_filter import (
-    BeliefSnapshot,
-    ParticleFilter,
-    Point,
-    ScanResult,
-    lines_frame,
-    systematic_resample,
-)
+from gws.planners.particle_filter import BeliefSnapshot, ParticleFilter, lines_frame
+from gws.planners.particles import systematic_resample
+from gws.planners.touch_observations import Point, ScanResult
 
 Pattern = Literal["fixed", "info_gain"]
 Axis = Literal["x", "y"]

@@ -9,12 +9,12 @@ import pytest
 from gws.planners.particle_filter import (
     DiskModel,
     ParticleFilter,
-    ScanResult,
     Sensor,
     disk_likelihood,
     disks_touching,
 )
 from gws.planners.scan import Disk, Rectangle, ScanLine, ScanPlanner, ScanSettings, localize, simulate_scan
+from gws.planners.touch_observations import ScanResult
 
 CENTER = (0.70, 0.0)
 SIZE = (0.40, 0.30)

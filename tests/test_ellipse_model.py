@@ -12,13 +12,13 @@ from gws.planners.particle_filter import (
     DiskModel,
     EllipseModel,
     ParticleFilter,
-    ScanResult,
     Sensor,
     disk_likelihood,
     ellipse_likelihood,
     ellipses_touching,
 )
 from gws.planners.scan import Rectangle, ScanLine, simulate_scan
+from gws.planners.touch_observations import ScanResult
 
 CENTER = (0.70, 0.0)
 SIZE = (0.40, 0.30)

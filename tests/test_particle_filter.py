@@ -11,12 +11,11 @@ import pytest
 from gws.planners.particle_filter import (
     MeasurementModel,
     ParticleFilter,
-    ScanResult,
     measurement_likelihood,
-    reflect_into_box,
-    systematic_resample,
 )
+from gws.planners.particles import reflect_into_box, systematic_resample
 from gws.planners.scan import Disk, Rectangle, ScanPlanner, ScanSettings, localize, simulate_scan
+from gws.planners.touch_observations import ScanResult
 
 CENTER = (0.70, 0.0)
 SIZE = (0.40, 0.30)

@@ -16,7 +16,8 @@ from gws.data.records import (
     read_episodes,
     write_episodes,
 )
-from gws.planners.particle_filter import ParticleFilter, ScanResult
+from gws.planners.particle_filter import ParticleFilter
+from gws.planners.touch_observations import ScanResult
 
 
 def episode(rng: np.random.Generator, eid: str = "0001") -> EpisodeEntry:
