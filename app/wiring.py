@@ -29,7 +29,10 @@ from gws.hal.builders import SECTIONS, BuildContext, WallClock, assemble_robot, 
 from gws.hal.limits import off_walls
 from gws.hal.robot import Robot, guard_attributes
 from gws.hal.types import GraspPose, GripperMode
-from gws.planners.particle_filter import DiskModel, EllipseModel, MeasurementModel, ParticleFilter, Sensor
+from gws.planners.measurement.disk import DiskModel, Sensor
+from gws.planners.measurement.ellipse import EllipseModel
+from gws.planners.measurement.occupancy import MeasurementModel
+from gws.planners.particle_filter import ParticleFilter
 from gws.planners.planned_arm import PlannedArm
 from gws.skills.decisions import InitialGraspPolicy, refuse_truth, truth_guarded
 from gws.skills.lift_check import LiftCheck

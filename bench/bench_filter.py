@@ -21,12 +21,9 @@ import itertools
 import numpy as np
 from _timing import median_ms
 
-from gws.planners.particle_filter import (
-    DiskModel,
-    EllipseModel,
-    ParticleFilter,
-    Sensor,
-)
+from gws.planners.measurement.disk import DiskModel, Sensor
+from gws.planners.measurement.ellipse import EllipseModel
+from gws.planners.particle_filter import ParticleFilter
 from gws.planners.particles import systematic_resample
 from gws.planners.scan import ScanPlanner, ScanSettings
 from gws.planners.touch_observations import ScanResult

@@ -16,7 +16,9 @@ Two patterns (``ScanSettings.pattern``):
   the entropy of the predicted outcome, H(Z) = I(X; Z), computed vectorised over particles x candidates.
 
 Also pure-geometry helpers that simulate a scan against a known disk or (rotated) rectangle footprint,
-for tests and benchmarks. Depends on numpy and :mod:`gws.planners.particle_filter` only.
+for tests and benchmarks. Depends on numpy and the particle filter's modules only
+(:mod:`gws.planners.particle_filter`, :mod:`~gws.planners.touch_observations`, :mod:`~gws.planners.particles`,
+:mod:`gws.planners.measurement.geometry`).
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ import numpy as np
 import numpy.typing as npt
 
 from gws.config import spec
-from gws.planners.particle_filter import BeliefSnapshot, ParticleFilter, lines_frame
+from gws.planners.measurement.geometry import lines_frame
+from gws.planners.particle_filter import BeliefSnapshot, ParticleFilter
 from gws.planners.particles import systematic_resample
 from gws.planners.touch_observations import Point, ScanResult
 

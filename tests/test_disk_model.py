@@ -6,13 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gws.planners.particle_filter import (
-    DiskModel,
-    ParticleFilter,
-    Sensor,
-    disk_likelihood,
-    disks_touching,
-)
+from gws.planners.measurement.disk import DiskModel, Sensor, disk_likelihood, disks_touching
+from gws.planners.particle_filter import ParticleFilter
 from gws.planners.scan import Disk, Rectangle, ScanLine, ScanPlanner, ScanSettings, localize, simulate_scan
 from gws.planners.touch_observations import ScanResult
 

@@ -8,15 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from gws.planners.particle_filter import (
-    DiskModel,
-    EllipseModel,
-    ParticleFilter,
-    Sensor,
-    disk_likelihood,
-    ellipse_likelihood,
-    ellipses_touching,
-)
+from gws.planners.measurement.disk import DiskModel, Sensor, disk_likelihood
+from gws.planners.measurement.ellipse import EllipseModel, ellipse_likelihood, ellipses_touching
+from gws.planners.particle_filter import ParticleFilter
 from gws.planners.scan import Rectangle, ScanLine, simulate_scan
 from gws.planners.touch_observations import ScanResult
 

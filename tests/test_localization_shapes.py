@@ -11,14 +11,10 @@ import pytest
 
 from gws.app.wiring import probe_geometry, scan_sensors
 from gws.behaviors.scan import clip_line
-from gws.planners.particle_filter import (
-    DiskModel,
-    EllipseModel,
-    ParticleFilter,
-    Sensor,
-    footprint_overlap,
-    predicted_touches,
-)
+from gws.planners.measurement.disk import DiskModel, Sensor
+from gws.planners.measurement.ellipse import EllipseModel
+from gws.planners.measurement.geometry import footprint_overlap
+from gws.planners.particle_filter import ParticleFilter
 from gws.planners.scan import ScanPlanner, ScanSettings
 from gws.planners.touch_observations import ScanResult
 
@@ -151,7 +147,7 @@ def test_the_planner_predicts_what_the_likelihood_weighs(ellipse: bool) -> None:
         shape = (a,)
     starts = np.array([[0.55, 0.0], [0.85, 0.05], [0.7, -0.14]], np.float32)
     ends = np.array([[0.88, 0.0], [0.52, -0.03], [0.7, 0.14]], np.float32)
-    sensor, travel = predicted_touches(model, xy, shape, starts, ends)
+    sensor, travel = model.predicted_touches(xy, shape, starts, ends)
     assert (sensor >= 0).any() and (sensor < 0).any()
     pf = ParticleFilter(CENTER, SIZE, n, motion_sigma=0.0, model=model, rng=0)
     seen = 0
@@ -160,11 +156,7 @@ def test_the_planner_predicts_what_the_likelihood_weighs(ellipse: bool) -> None:
         u = (e[0] - s[0], e[1] - s[1])
         u = (u[0] / math.hypot(*u), u[1] / math.hypot(*u))
         for i in rng.choice(n, 40, replace=False):
-            pf._xy = np.ascontiguousarray(xy[i:i + 1].T)
-            pf._r = a[i:i + 1]
-            if ellipse:
-                pf._k, pf._yaw = k[i:i + 1], yaw[i:i + 1]
-            pf.n_particles = 1
+            pf.set_belief(xy[i:i + 1], state=tuple(v[i:i + 1] for v in shape))
             g = int(sensor[i, c])
             if g < 0:
                 scan = ScanResult(s, e)
@@ -210,10 +202,9 @@ def test_the_planner_chooses_by_the_beliefs_own_shapes() -> None:
     model = EllipseModel(sensors=(Sensor(radius=0.008),))
     n = 2000
     pf = ParticleFilter(CENTER, SIZE, n, model=model, rng=6)
-    pf._xy = np.ascontiguousarray(np.tile(np.array([[0.70], [0.0]], np.float32), (1, n)))
-    pf._r = np.full(n, 0.06, np.float32)
-    pf._k = np.full(n, 0.2, np.float32)
-    pf._yaw = np.where(np.arange(n) % 2 == 0, 0.0, math.pi / 2).astype(np.float32)
+    yaw = np.where(np.arange(n) % 2 == 0, 0.0, math.pi / 2).astype(np.float32)
+    pf.set_belief(np.tile(np.array([0.70, 0.0], np.float32), (n, 1)),
+                  state=(np.full(n, 0.06, np.float32), np.full(n, 0.2, np.float32), yaw))
     planner = ScanPlanner(ScanSettings(pattern="info_gain", candidate_offsets=41), CENTER, SIZE, rng=0)
     assert planner.gains(pf.particles, pf.weights).max() < 1e-6  # a disk: the outcome is the same for all
     gains = planner.gains(pf.particles, pf.weights, pf.predicted_touches)
@@ -253,9 +244,8 @@ def test_localize_gives_the_footprint_of_the_ellipse_belief() -> None:
 
     py_trees.blackboard.Blackboard.clear()
     pf = ParticleFilter(CENTER, SIZE, 1000, model=EllipseModel(sensors=HAND), rng=0)
-    pf._r = np.full(1000, 0.06, np.float32)
-    pf._k = np.full(1000, 0.25, np.float32)
-    pf._yaw = np.full(1000, 0.3, np.float32)
+    pf.set_belief(pf.particles, state=(np.full(1000, 0.06, np.float32), np.full(1000, 0.25, np.float32),
+                                       np.full(1000, 0.3, np.float32)))
     writer = py_trees.blackboard.Client(name="test", namespace="gws")
     writer.register_key("belief", access=py_trees.common.Access.WRITE)
     writer.register_key("footprint", access=py_trees.common.Access.READ)

@@ -8,11 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from gws.planners.particle_filter import (
-    MeasurementModel,
-    ParticleFilter,
-    measurement_likelihood,
-)
+from gws.planners.measurement.occupancy import MeasurementModel, measurement_likelihood
+from gws.planners.particle_filter import ParticleFilter
 from gws.planners.particles import reflect_into_box, systematic_resample
 from gws.planners.scan import Disk, Rectangle, ScanPlanner, ScanSettings, localize, simulate_scan
 from gws.planners.touch_observations import ScanResult

@@ -15,7 +15,8 @@ from gws.app.wiring import probe_geometry, tree_parts
 from gws.behaviors.scan import ScanWorkspace, clip_line
 from gws.hal.fake import fake_robot
 from gws.hal.types import GraspPose
-from gws.planners.particle_filter import MeasurementModel, ParticleFilter
+from gws.planners.measurement.occupancy import MeasurementModel
+from gws.planners.particle_filter import ParticleFilter
 from gws.planners.scan import ScanLine, ScanSettings
 from gws.skills.probe import ProbeGeometry
 
