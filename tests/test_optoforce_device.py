@@ -12,8 +12,9 @@ from gws.hal.builders import WallClock
 from gws.hal.emulators.optoforce_pty import DaqEmulator, PtyDaq, StreamingDaq
 from gws.hal.emulators.pty import RawPty
 from gws.hal.errors import DeviceConnectionError, DeviceFault, DeviceTimeout, NotConnected
-from gws.hal.optoforce.device import CounterClock, OptoForceSensors, SensorSettings, check_settings, make_sensors
+from gws.hal.optoforce.device import OptoForceSensors, SensorSettings, check_settings, make_sensors
 from gws.hal.optoforce.frames import ZERO_CLEAR, ZERO_SET, DaqConfig, encode_status
+from gws.hal.optoforce.timing import CounterClock
 from gws.hal.protocols import TactileSensors
 
 SENS = ((400.0, 200.0, 100.0), (400.0, 400.0, 400.0), (50.0, -50.0, 80.0))

@@ -9,16 +9,13 @@ moment (they also read the port themselves, so they see every frame even in simu
 as the main thread steps the world), decode the buffered frames in one batch and turn them into samples. A
 frame that is due by the HAL clock but still in transit is waited for, for :data:`SETTLE_S` at most.
 
-- **Time.** A frame's time comes from the DAQ's 1 kHz sample counter (unwrapped), mapped onto the HAL clock
-  by the lower envelope of the arrival latencies (:class:`CounterClock`): samples are evenly spaced and
-  never stamped after they arrived; a latency that stays :data:`REANCHOR_S` above the envelope for
-  :data:`DRIFT_WINDOW_S` moves it forward (the DAQ's clock runs slow), a frame that arrives sooner moves it
-  back at once (fast).
+- **Time.** A frame's time comes from the DAQ's 1 kHz sample counter, mapped onto the HAL clock
+  (:class:`~gws.hal.optoforce.timing.CounterClock`): samples are evenly spaced and never stamped after they
+  arrived.
 - **Newtons.** F = counts / sensitivity, per sensor and axis (counts/N from each sensor's sensitivity
   report; a negative value flips that axis into the HAL's fingertip frame, z out of the pad).
 - **Alignment.** Three DAQs sample on their own clocks: each sample of finger A is combined with the frames
-  of B and C nearest to it (within half a period); a DAQ that falls behind by more than 3 periods is held
-  at its last value until the dead-sensor timeout fires.
+  of B and C nearest to it (:class:`~gws.hal.optoforce.timing.Aligner`).
 - **Status word.** A DAQ or sensor error in :data:`ERROR_FRAMES` frames in a row raises
   :class:`~gws.hal.errors.DeviceFault` (``code`` = the status word) from ``read()``/``latest()``; such
   frames are dropped. An error about a 4-channel DAQ's unused channel is ignored. A brief overload does
@@ -36,7 +33,6 @@ frame that is due by the HAL clock but still in transit is waited for, for :data
 from __future__ import annotations
 
 import logging
-import math
 import threading
 import time
 from collections import deque
@@ -49,7 +45,6 @@ import numpy as np
 from gws.hal.errors import DeviceConnectionError, DeviceFault, DeviceTimeout, HalError
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.optoforce.frames import (
-    COUNTER_HZ,
     DAQ_ERROR_MASK,
     OVERLOAD_MASK,
     SENSOR_ERROR_MASK,
@@ -66,6 +61,7 @@ from gws.hal.optoforce.frames import (
     decode_status,
     serial_number_request,
 )
+from gws.hal.optoforce.timing import Aligner, CounterClock
 from gws.hal.optoforce.transport import DAQ_BAUDRATE, SerialLink
 from gws.hal.protocols import Clock
 from gws.hal.types import FINGERS, TactileSample
@@ -78,10 +74,6 @@ BUFFER_S = 60.0
 TARE_SAMPLES = 10
 ERROR_FRAMES = 3
 """Consecutive frames with a DAQ or sensor error that make a fault (a single one is dropped quietly)."""
-REANCHOR_S = 0.01
-"""A latency above the offset by this much, for a whole drift window, moves the offset forward."""
-DRIFT_WINDOW_S = 10.0
-"""The forward correction looks at the smallest latency over windows of this length."""
 POLL_S = 0.002
 """Period of the polls while waiting for a reply during ``connect()`` (HAL clock)."""
 REZERO_GAP_S = 0.003
@@ -92,57 +84,6 @@ SETTLE_S = 0.02
 """Longest wall-clock wait of ``read()``/``latest()`` for a frame that is due by the HAL clock but still in
 transit (USB latency; a pty delivers asynchronously too). Normally the frame is there, or comes within a
 millisecond or two."""
-
-
-class CounterClock:
-    """Maps a DAQ's u16 1 kHz sample counter onto the HAL clock (module docstring, "Time").
-
-    time = counter / 1 kHz (unwrapped) + offset, the offset being the lower envelope of the arrival
-    latencies: it follows a frame that arrives sooner than any before at once (the DAQ's clock runs fast, or
-    the first frames were read late), and a latency that stays above it by :data:`REANCHOR_S` for
-    :data:`DRIFT_WINDOW_S` (the DAQ's clock runs slow). Stamps are therefore evenly spaced and never later
-    than the arrival."""
-
-    def __init__(self, reanchor_s: float = REANCHOR_S) -> None:
-        self.reanchor_s = reanchor_s
-        self.reset()
-
-    def reset(self) -> None:
-        self._last: int | None = None
-        self._ticks = 0
-        self.offset: float | None = None
-        self._window_min = math.inf
-        self._window_start = -math.inf
-        self.corrections = 0
-        """Offset changes larger than ``reanchor_s`` (clock drift, or frames lost for a second and more)."""
-
-    def stamp(self, counter: np.ndarray, arrival: np.ndarray | float) -> np.ndarray:
-        """HAL-clock times of frames with these counters; ``arrival`` (per frame, or one for all) is when each
-        had arrived at the latest."""
-        c = counter.astype(np.int64)
-        steps = np.diff(c, prepend=c[0] if self._last is None else self._last) & 0xFFFF
-        if (steps > COUNTER_HZ).any():  # a jump of more than a second: frames lost or the DAQ restarted
-            self.offset = None
-        ticks = self._ticks + np.cumsum(steps)
-        self._ticks = int(ticks[-1])
-        self._last = int(c[-1])
-        device_t = ticks / COUNTER_HZ
-        arrivals = np.broadcast_to(np.asarray(arrival, dtype=np.float64), device_t.shape)
-        latency = float(np.min(arrivals - device_t))  # upper bounds of each frame's latency: take the tightest
-        last_arrival = float(arrivals[-1])
-        if self.offset is None or latency < self.offset:
-            if self.offset is not None and latency < self.offset - self.reanchor_s:
-                self.corrections += 1
-            self.offset = latency
-            self._window_min, self._window_start = math.inf, last_arrival
-        else:
-            self._window_min = min(self._window_min, latency)
-            if last_arrival - self._window_start >= DRIFT_WINDOW_S:
-                if self._window_min > self.offset + self.reanchor_s:
-                    self.offset = self._window_min
-                    self.corrections += 1
-                self._window_min, self._window_start = math.inf, last_arrival
-        return device_t + self.offset
 
 
 @dataclass
@@ -353,55 +294,6 @@ def _literal(text: str) -> str:
     return text.replace("{", "{{").replace("}", "}}")
 
 
-class _Aligner:
-    """Combines per-port streams of (t, xyz per finger) into 3-finger samples (module docstring)."""
-
-    def __init__(self, groups: list[tuple[int, ...]], period: float) -> None:
-        self.groups = groups
-        self._rows = [list(g) for g in groups]
-        """Per port: the rows (fingers) of a (3, 3) sample it fills."""
-        self.tol = period / 2
-        self.max_lag = 3 * period
-        self.queues: list[deque[tuple[float, np.ndarray]]] = [deque() for _ in groups]
-        self.newest = [-math.inf] * len(groups)
-        self.held = [np.zeros((len(g), 3)) for g in groups]
-
-    def push(self, i: int, t: np.ndarray, xyz: np.ndarray) -> None:
-        q = self.queues[i]
-        for k in range(len(t)):
-            q.append((float(t[k]), xyz[k]))
-        if len(t):
-            self.newest[i] = max(self.newest[i], float(t[-1]))
-
-    def pop(self) -> list[tuple[float, np.ndarray]]:
-        out: list[tuple[float, np.ndarray]] = []
-        primary = self.queues[0]
-        if len(self.groups) == 1:  # one DAQ for all fingers: nothing to align
-            out = list(primary)
-            primary.clear()
-            return out
-        others = range(1, len(self.groups))
-        while primary:
-            t0, v0 = primary[0]
-            behind = any(self.newest[j] < t0 - self.tol for j in others)
-            if behind and self.newest[0] - t0 < self.max_lag:
-                break
-            primary.popleft()
-            row = np.zeros((3, 3))
-            row[self._rows[0]] = v0
-            for j in others:
-                q = self.queues[j]
-                while q and q[0][0] <= t0 + self.tol:
-                    self.held[j] = q.popleft()[1]
-                row[self._rows[j]] = self.held[j]
-            out.append((t0, row))
-        return out
-
-    def clear(self) -> None:
-        for q in self.queues:
-            q.clear()
-
-
 @dataclass
 class _Stats:
     error_frames: int = 0
@@ -434,7 +326,7 @@ class OptoForceSensors(Lifecycle):
         scale = 1.0 / np.asarray(s.sensitivity, dtype=np.float64)  # (3 fingers, 3 axes): N per count
         self._port_scale = [scale[list(p.fingers)][None, :, :] for p in self.ports]
         """Per port: N per count of its fingers, shape (1, fingers, 3)."""
-        self._aligner = _Aligner([p.fingers for p in self.ports], 1.0 / self._rate)
+        self._aligner = Aligner([p.fingers for p in self.ports], 1.0 / self._rate)
         self._buf: deque[TactileSample] = deque(maxlen=int(BUFFER_S * self._rate) + 1)
         self._recent: deque[np.ndarray] = deque(maxlen=TARE_SAMPLES)
         self._offset = np.zeros((3, 3))
