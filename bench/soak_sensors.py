@@ -29,7 +29,8 @@ from _timing import rss_kib
 
 from gws.hal.builders import WallClock
 from gws.hal.emulators.optoforce_pty import DaqEmulator, StreamingDaq
-from gws.hal.optoforce.device import DaqPort, OptoForceSensors, SensorSettings, make_sensors
+from gws.hal.optoforce.device import OptoForceSensors, SensorSettings, make_sensors
+from gws.hal.optoforce.port import DaqPort
 
 FINGERS = 3
 SPLIT = 30000

@@ -1,13 +1,14 @@
 """The three OptoForce fingertip sensors as a HAL :class:`~gws.hal.protocols.TactileSensors`.
 
 Either three single-channel DAQs (one port per finger A, B, C: 16-byte frames) or one 4-channel DAQ (one
-port, 34-byte frames, fingers on three of its channels). Per port a :class:`DaqPort` runs a reader thread
-that waits for bytes with a timeout (``read_timeout_s``; it never blocks forever), checks the frames in
-them (header, checksum, resynchronisation: :class:`~gws.hal.optoforce.frames.StreamParser`), notes their
-arrival time on the HAL clock and buffers them; ``read()`` and ``latest()`` take whatever has arrived at that
-moment (they also read the port themselves, so they see every frame even in simulation, where frames appear
-as the main thread steps the world), decode the buffered frames in one batch and turn them into samples. A
-frame that is due by the HAL clock but still in transit is waited for, for :data:`SETTLE_S` at most.
+port, 34-byte frames, fingers on three of its channels). Per port a :class:`~gws.hal.optoforce.port.DaqPort`
+runs a reader thread that waits for bytes with a timeout (``read_timeout_s``; it never blocks forever),
+checks the frames in them (header, checksum, resynchronisation:
+:class:`~gws.hal.optoforce.frames.StreamParser`), notes their arrival time on the HAL clock and buffers them;
+``read()`` and ``latest()`` take whatever has arrived at that moment (they also read the port themselves, so
+they see every frame even in simulation, where frames appear as the main thread steps the world), decode the
+buffered frames in one batch and turn them into samples. A frame that is due by the HAL clock but still in
+transit is waited for, for :data:`SETTLE_S` at most.
 
 - **Time.** A frame's time comes from the DAQ's 1 kHz sample counter, mapped onto the HAL clock
   (:class:`~gws.hal.optoforce.timing.CounterClock`): samples are evenly spaced and never stamped after they
@@ -33,7 +34,6 @@ frame that is due by the HAL clock but still in transit is waited for, for :data
 from __future__ import annotations
 
 import logging
-import threading
 import time
 from collections import deque
 from collections.abc import Callable
@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from gws.hal.errors import DeviceConnectionError, DeviceFault, DeviceTimeout, HalError
+from gws.hal.errors import DeviceFault, DeviceTimeout, HalError
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.optoforce.frames import (
     DAQ_ERROR_MASK,
@@ -55,13 +55,12 @@ from gws.hal.optoforce.frames import (
     ConfigReply,
     DaqConfig,
     Layout,
-    Reply,
     SerialNumber,
-    StreamParser,
     decode_status,
     serial_number_request,
 )
-from gws.hal.optoforce.timing import Aligner, CounterClock
+from gws.hal.optoforce.port import POLL_S, Chunk, DaqPort
+from gws.hal.optoforce.timing import Aligner
 from gws.hal.optoforce.transport import DAQ_BAUDRATE, SerialLink
 from gws.hal.protocols import Clock
 from gws.hal.types import FINGERS, TactileSample
@@ -74,8 +73,6 @@ BUFFER_S = 60.0
 TARE_SAMPLES = 10
 ERROR_FRAMES = 3
 """Consecutive frames with a DAQ or sensor error that make a fault (a single one is dropped quietly)."""
-POLL_S = 0.002
-"""Period of the polls while waiting for a reply during ``connect()`` (HAL clock)."""
 REZERO_GAP_S = 0.003
 """Between clearing and setting the DAQ's zero (the DAQ needs 2 ms)."""
 ANCHOR_FRAMES = 5
@@ -84,171 +81,6 @@ SETTLE_S = 0.02
 """Longest wall-clock wait of ``read()``/``latest()`` for a frame that is due by the HAL clock but still in
 transit (USB latency; a pty delivers asynchronously too). Normally the frame is there, or comes within a
 millisecond or two."""
-
-
-@dataclass
-class _Chunk:
-    t: np.ndarray
-    values: np.ndarray
-    status: np.ndarray
-
-
-class DaqPort:
-    """One DAQ: its serial link, parser, reader thread and clock mapping. ``fingers[i]`` is fed by frame
-    channel ``channels[i]`` (0-based)."""
-
-    def __init__(self, link: SerialLink, layout: Layout, fingers: tuple[int, ...], channels: tuple[int, ...],
-                 clock: Clock, read_timeout: float) -> None:
-        self.link = link
-        self.layout = layout
-        self.fingers = fingers
-        self.channels = channels
-        self.clock = clock
-        self.read_timeout = read_timeout
-        self.parser = StreamParser(layout)
-        self.reports_used = np.zeros(SENSOR_MASK + 1, dtype=bool)
-        """Indexed by a status word's sensor field: 0 (no sensor named) or one of ``channels`` (1-based)."""
-        self.reports_used[[0, *(c + 1 for c in channels)]] = True
-        self.counter_clock = CounterClock()
-        self._lock = threading.Lock()
-        self._raw: list[tuple[float, bytes]] = []
-        """(arrival, validated frame bytes) appended by :meth:`pump`, decoded by :meth:`decode`."""
-        self._chunks: list[_Chunk] = []
-        self._replies: deque[Reply] = deque(maxlen=16)
-        self.error: HalError | None = None
-        self.last_arrival: float | None = None
-        self.newest: float | None = None
-        """HAL-clock stamp of the newest frame."""
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-
-    @property
-    def frames(self) -> int:
-        """Valid data frames received since the port was made (the parser's count)."""
-        return self.parser.stats.frames
-
-    @property
-    def label(self) -> str:
-        names = "/".join(FINGERS[f] for f in self.fingers)
-        return f"{self.link.port} (finger {names})"
-
-    def open(self) -> None:
-        self.link.open()
-        self.link.reset_input()
-        self.parser.reset()
-        self.counter_clock.reset()
-        self.error = None
-        self.newest = None
-        self._raw.clear()
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name=f"optoforce {self.link.port}", daemon=True)
-        self._thread.start()
-
-    def close(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(4 * self.read_timeout + 0.5)
-            self._thread = None
-        self.link.close()
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            try:
-                if self.link.wait_readable(self.read_timeout):
-                    self.pump()
-            except HalError as e:
-                self.fail(e)
-                return
-
-    def pump(self) -> None:
-        """Takes what has arrived, checks its frames and notes the arrival time (reader thread or caller).
-
-        Only the cheap part runs here, per USB packet; :meth:`decode` turns the frames into numbers."""
-        with self._lock:
-            if self.error is not None or not self.link.is_open:
-                return
-            data = self.link.read_available()
-            if not data:
-                return
-            now = self.clock.now()
-            runs, replies = self.parser.feed_runs(data)
-            if runs:
-                raw = runs[0] if len(runs) == 1 else b"".join(runs)
-                self._raw.append((now, raw))
-                self.last_arrival = now
-            self._replies.extend(replies)
-
-    def decode(self) -> None:
-        """Decodes and timestamps the frames :meth:`pump` kept, in one batch (caller's thread)."""
-        with self._lock:
-            raw, self._raw = self._raw, []
-            if not raw:
-                return
-            size = self.layout.size
-            frames = self.parser.decode([r for _, r in raw])
-            arrival = np.repeat([a for a, _ in raw], [len(r) // size for _, r in raw])
-            t = self.counter_clock.stamp(frames.counter, arrival)
-            self._chunks.append(_Chunk(t, frames.values, frames.status))
-            self.newest = float(t[-1])
-
-    def sync(self) -> None:
-        """:meth:`pump` then :meth:`decode` from the caller's thread, keeping a failure for :meth:`check`."""
-        try:
-            self.pump()
-        except HalError as e:
-            self.fail(e)
-        self.decode()
-
-    def fail(self, error: HalError) -> None:
-        with self._lock:
-            self.error = self.error or error
-
-    def overdue(self, now: float, period: float) -> bool:
-        """The next frame's stamp has passed on the HAL clock, but the frame is not here (yet)."""
-        return self.error is None and self.newest is not None and self.newest + period <= now + 1e-9
-
-    def take(self) -> list[_Chunk]:
-        with self._lock:
-            out, self._chunks = self._chunks, []
-            return out
-
-    def take_reply(self, kind: type) -> Reply | None:
-        with self._lock:
-            for r in list(self._replies):
-                if isinstance(r, kind):
-                    self._replies.remove(r)
-                    return r
-        return None
-
-    def send(self, data: bytes) -> None:
-        self.link.write(data)
-
-    def wait_reply(self, kind: type, timeout: float, what: str, device: str) -> Reply:
-        """Polls (on the HAL clock) for a reply of ``kind``; raises :class:`DeviceTimeout` after ``timeout``."""
-        got: list[Reply] = []
-
-        def replied() -> bool:
-            self.sync()
-            self.check(device)
-            reply = self.take_reply(kind)
-            if reply is not None:
-                got.append(reply)
-            return bool(got)
-
-        message = _literal(f"{self.label}: no reply to {what} within ") + "{timeout}" + \
-            _literal(f" (is it an OptoForce DAQ, at {self.link.baudrate} bd?)")
-        wait_until(self.clock, replied, timeout, what=f"the reply to {what}", device=device, period=POLL_S,
-                   message=message)
-        return got[0]
-
-    def check(self, device: str) -> None:
-        """Raises the port's failure, if any, naming the port and its finger."""
-        err = self.error
-        if err is not None:
-            text = str(err)
-            for prefix in (f"{err.device}: ", f"{self.link.port}: "):
-                text = text.removeprefix(prefix)
-            raise DeviceConnectionError(f"{self.label}: {text}", device=device) from err
 
 
 @dataclass(frozen=True)
@@ -287,11 +119,6 @@ class SensorSettings:
         if len(set(self.channels)) != 3:
             out.append(("channels", list(self.channels), "three different channels 1-4"))
         return out
-
-
-def _literal(text: str) -> str:
-    """``text`` as a part of a ``str.format`` string that comes out unchanged (braces doubled)."""
-    return text.replace("{", "{{").replace("}", "}}")
 
 
 @dataclass
@@ -500,7 +327,7 @@ class OptoForceSensors(Lifecycle):
                 if ready:
                     port.sync()
 
-    def _screen(self, i: int, port: DaqPort, chunk: _Chunk) -> np.ndarray:
+    def _screen(self, i: int, port: DaqPort, chunk: Chunk) -> np.ndarray:
         """Mask of the frames without errors; updates the fault and overload state."""
         status = chunk.status.astype(np.int64)
         sensor_err = (status & SENSOR_ERROR_MASK) != 0
