@@ -29,8 +29,9 @@ if __package__ in (None, ""):  # run as a script from a checkout: the package is
 from gws.hal.builders import WallClock  # noqa: E402
 from gws.hal.emulators.robotiq_model import Kinematic3F  # noqa: E402
 from gws.hal.emulators.robotiq_server import RobotiqServer  # noqa: E402
-from gws.hal.optoforce.device import OptoForceSensors, SensorSettings  # noqa: E402
+from gws.hal.optoforce.device import OptoForceSensors  # noqa: E402
 from gws.hal.optoforce.frames import ConfigReply, Layout, StreamParser, encode_frame  # noqa: E402
+from gws.hal.optoforce.options import SensorSettings  # noqa: E402
 from gws.hal.robotiq.device import Robotiq3F  # noqa: E402
 from gws.hal.robotiq.transport import rtu_transport, tcp_transport  # noqa: E402
 
@@ -158,7 +159,8 @@ def driver_frames_per_second(chunk: int, seconds: float) -> float:
     data = b"".join(encode_frame(Layout.FOUR_CHANNELS, i, 0, [100 + i % 7] * 12) for i in range(65536))
     clock = ReplayClock()
     link = ReplayLink(data, chunk * FRAME_34, clock)
-    sensors = OptoForceSensors([link], clock, SensorSettings(speed=1, zero_on_connect=False))  # type: ignore[list-item]
+    settings = SensorSettings(speed=1, sensitivity=((400.0,) * 3,) * 3, zero_on_connect=False)
+    sensors = OptoForceSensors([link], clock, settings)  # type: ignore[list-item]
     sensors.connect()
     port = sensors.ports[0]
     every = max(1, 10 // chunk)

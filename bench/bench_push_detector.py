@@ -38,8 +38,9 @@ import numpy as np
 from gws.app.config import load_config
 from gws.description.hand import PUSH_AXES
 from gws.hal.emulators.optoforce_pty import DaqEmulator, PtyDaq
-from gws.hal.optoforce.device import SensorSettings, make_sensors
+from gws.hal.optoforce.device import make_sensors
 from gws.hal.optoforce.frames import COUNTER_HZ, FILTER_HZ
+from gws.hal.optoforce.options import SensorSettings
 from gws.skills.push_detector import PushDetector, push_cusum
 
 RATE_HZ = 100.0

@@ -29,7 +29,8 @@ from _timing import rss_kib
 
 from gws.hal.builders import WallClock
 from gws.hal.emulators.optoforce_pty import DaqEmulator, StreamingDaq
-from gws.hal.optoforce.device import OptoForceSensors, SensorSettings, make_sensors
+from gws.hal.optoforce.device import OptoForceSensors, make_sensors
+from gws.hal.optoforce.options import SensorSettings
 from gws.hal.optoforce.port import DaqPort
 
 FINGERS = 3

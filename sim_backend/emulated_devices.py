@@ -35,7 +35,8 @@ from gws.hal.emulators.robotiq_model import (
 )
 from gws.hal.emulators.robotiq_server import RobotiqServer
 from gws.hal.limits import grip_force_cap
-from gws.hal.optoforce.device import OptoForceSensors, SensorSettings, check_settings, make_sensors
+from gws.hal.optoforce.device import OptoForceSensors, make_sensors
+from gws.hal.optoforce.options import SensorSettings, check_settings
 from gws.hal.robotiq.codec import AxisStatus, Command, Status
 from gws.hal.robotiq.device import DriverSettings, Robotiq3F
 from gws.hal.robotiq.options import RobotiqDriverOptions

@@ -3,6 +3,7 @@ timestamps, resynchronisation, the status word, a dead and an unplugged sensor, 
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -12,12 +13,16 @@ from gws.hal.builders import WallClock
 from gws.hal.emulators.optoforce_pty import DaqEmulator, PtyDaq, StreamingDaq
 from gws.hal.emulators.pty import RawPty
 from gws.hal.errors import DeviceConnectionError, DeviceFault, DeviceTimeout, NotConnected
-from gws.hal.optoforce.device import OptoForceSensors, SensorSettings, check_settings, make_sensors
+from gws.hal.optoforce.device import OptoForceSensors, make_sensors
 from gws.hal.optoforce.frames import ZERO_CLEAR, ZERO_SET, DaqConfig, encode_status
+from gws.hal.optoforce.options import OptoForceConfig, SensorSettings, check_settings
 from gws.hal.optoforce.timing import CounterClock
 from gws.hal.protocols import TactileSensors
+from gws.sim_backend.emulated_devices import SimOptoForceConfig
 
 SENS = ((400.0, 200.0, 100.0), (400.0, 400.0, 400.0), (50.0, -50.0, 80.0))
+EMULATED = ((400.0,) * 3,) * 3
+"""The counts/N that a DaqEmulator reports unless told otherwise."""
 
 
 class PumpClock:
@@ -121,7 +126,7 @@ def test_a_four_channel_daq_maps_its_channels_and_ignores_an_unused_one(quad) ->
 def test_zero_on_connect_clears_then_sets_and_tare_zeroes_on_the_host() -> None:
     daqs = [PtyDaq(DaqEmulator(1)) for _ in range(3)]
     clock = PumpClock(daqs, constant(FORCES))
-    s = make_sensors([d.port for d in daqs], SensorSettings(speed=10, filter=0), clock)
+    s = make_sensors([d.port for d in daqs], SensorSettings(speed=10, filter=0, sensitivity=EMULATED), clock)
     try:
         clock.sleep(0.05)  # the DAQs have been measuring before the driver connects
         s.connect()
@@ -203,7 +208,7 @@ def test_a_silent_daq_trips_the_dead_sensor_timeout_on_the_robot_clock(single) -
 def test_no_reply_to_the_configuration_is_a_timeout_naming_the_port() -> None:
     pty = RawPty()
     clock = PumpClock([], constant(FORCES))
-    s = make_sensors([pty.name], SensorSettings(config_timeout_s=0.05), clock)
+    s = make_sensors([pty.name], SensorSettings(sensitivity=EMULATED, config_timeout_s=0.05), clock)
     try:
         with pytest.raises(DeviceTimeout, match=rf"{pty.name} \(finger A/B/C\): no reply to the configuration"):
             s.connect()
@@ -221,7 +226,8 @@ def test_a_rejected_configuration_is_a_fault(single) -> None:
 
 def test_unplugging_a_daq_mid_stream_is_a_connection_error_naming_it() -> None:
     daqs = [StreamingDaq(DaqEmulator(1)).start() for _ in range(3)]
-    s = make_sensors([d.port for d in daqs], SensorSettings(speed=1, zero_on_connect=False), WallClock())
+    s = make_sensors([d.port for d in daqs], SensorSettings(speed=1, sensitivity=EMULATED, zero_on_connect=False),
+                     WallClock())
     try:
         s.connect()
         time.sleep(0.05)
@@ -243,7 +249,8 @@ def test_unplugging_a_daq_mid_stream_is_a_connection_error_naming_it() -> None:
 def test_the_reader_thread_buffers_without_being_asked() -> None:
     daqs = [StreamingDaq(DaqEmulator(4))]
     daqs[0].start()
-    s = make_sensors([daqs[0].port], SensorSettings(speed=1, zero_on_connect=False), WallClock())
+    s = make_sensors([daqs[0].port], SensorSettings(speed=1, sensitivity=EMULATED, zero_on_connect=False),
+                     WallClock())
     try:
         s.connect()
         port = s.ports[0]
@@ -284,6 +291,22 @@ def test_settings_that_the_schema_cannot_check_are_named() -> None:
     with pytest.raises(ValueError, match=r"sensors\.sensitivity\[1\]\[2\] = 0\.0 is not allowed: .*sensitivity report"):
         check_settings(["a"], SensorSettings(sensitivity=((1, 1, 1), (1, 1, 0.0), (1, 1, 1))), "")
     with pytest.raises(ValueError, match=r"sensors\.speed = 7 is not allowed: expected one of 1, 3, 10, 33, 100"):
-        check_settings(["a"], SensorSettings(speed=7), "")
+        check_settings(["a"], SensorSettings(speed=7, sensitivity=SENS), "")
     with pytest.raises(ValueError, match="expected 3 .* or 1"):
-        OptoForceSensors([], WallClock())
+        OptoForceSensors([], WallClock(), ok)
+
+
+def test_the_driver_settings_default_to_the_options_and_the_emulated_type_agrees() -> None:
+    """Each default exists once (hal/optoforce/options.py): the settings take the options', and the sensitivity,
+    which must come from the sensor's report, has none (the options' zeros are refused)."""
+    options = OptoForceConfig()
+    from_options = SensorSettings.from_options(options)
+    for f in dataclasses.fields(SensorSettings):
+        if f.name == "sensitivity":
+            assert f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        else:
+            assert getattr(SensorSettings(sensitivity=SENS), f.name) == getattr(from_options, f.name), f.name
+    with pytest.raises(ValueError, match=r"sensors\.sensitivity\[0\]\[0\] = 0\.0 is not allowed"):
+        check_settings(options.ports, from_options, "")
+    emulated = SensorSettings.from_options(SimOptoForceConfig())  # the emulator's sensors: 400 counts/N
+    assert emulated == SensorSettings(sensitivity=EMULATED)

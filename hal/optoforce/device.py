@@ -59,6 +59,7 @@ from gws.hal.optoforce.frames import (
     decode_status,
     serial_number_request,
 )
+from gws.hal.optoforce.options import SensorSettings, check_settings
 from gws.hal.optoforce.port import POLL_S, Chunk, DaqPort
 from gws.hal.optoforce.timing import Aligner
 from gws.hal.optoforce.transport import DAQ_BAUDRATE, SerialLink
@@ -83,44 +84,6 @@ transit (USB latency; a pty delivers asynchronously too). Normally the frame is 
 millisecond or two."""
 
 
-@dataclass(frozen=True)
-class SensorSettings:
-    """The ``sensors:`` keys of the optoforce type that the driver uses."""
-
-    speed: int = 10
-    filter: int = 4
-    sensitivity: tuple[tuple[float, float, float], ...] = ((400.0,) * 3,) * 3
-    channels: tuple[int, int, int] = (1, 2, 3)
-    zero_on_connect: bool = True
-    read_timeout_s: float = 0.05
-    dead_timeout_s: float = 0.5
-    config_timeout_s: float = 1.0
-    overload_timeout_s: float = 1.0
-
-    @classmethod
-    def from_options(cls, options: Any) -> SensorSettings:
-        sens = tuple(tuple(float(v) for v in row) for row in options.sensitivity)
-        return cls(speed=int(options.speed), filter=int(options.filter), sensitivity=sens,  # type: ignore[arg-type]
-                   channels=tuple(int(c) for c in options.channels),  # type: ignore[arg-type]
-                   zero_on_connect=bool(options.zero_on_connect), read_timeout_s=float(options.read_timeout_s),
-                   dead_timeout_s=float(options.dead_timeout_s), config_timeout_s=float(options.config_timeout_s),
-                   overload_timeout_s=float(getattr(options, "overload_timeout_s", cls.overload_timeout_s)))
-
-    def problems(self) -> list[tuple[str, Any, str]]:
-        """(key, value, expected) for each setting the schema's ranges cannot express."""
-        out: list[tuple[str, Any, str]] = []
-        if self.speed not in SPEEDS:
-            out.append(("speed", self.speed, f"one of {', '.join(map(str, SPEEDS))} (1000/333/100/30/10 Hz)"))
-        for i, row in enumerate(self.sensitivity):
-            for j, v in enumerate(row):
-                if abs(v) < 1e-6:
-                    out.append((f"sensitivity[{i}][{j}]", v,
-                                "the sensor's counts per newton from its sensitivity report (not 0)"))
-        if len(set(self.channels)) != 3:
-            out.append(("channels", list(self.channels), "three different channels 1-4"))
-        return out
-
-
 @dataclass
 class _Stats:
     error_frames: int = 0
@@ -133,13 +96,13 @@ class OptoForceSensors(Lifecycle):
 
     name = "sensors"
 
-    def __init__(self, links: list[SerialLink], clock: Clock, settings: SensorSettings | None = None,
+    def __init__(self, links: list[SerialLink], clock: Clock, settings: SensorSettings,
                  name: str | None = None) -> None:
         super().__init__(name)
         if len(links) not in (1, 3):
             raise ValueError(f"{len(links)} DAQ ports: expected 3 (one single-channel DAQ per finger) or 1 "
                              f"(a 4-channel DAQ)")
-        self.settings = s = settings or SensorSettings()
+        self.settings = s = settings
         self.clock = clock
         for link in links:
             link.device = self.name
@@ -402,17 +365,6 @@ def make_sensors(ports: list[str], settings: SensorSettings, clock: Clock, baudr
                  link_factory: Callable[[str, int], SerialLink] | None = None) -> OptoForceSensors:
     make = link_factory or (lambda port, baud: SerialLink(port, baud))
     return OptoForceSensors([make(p, baudrate) for p in ports], clock, settings)
-
-
-def check_settings(ports: list[str], settings: SensorSettings, source: str) -> None:
-    """Raises ``ValueError`` (worded as the config's errors) for what the schema cannot check: the number of
-    ports, the speed codes, a zero sensitivity."""
-    where = f"{source}: " if source else ""
-    if len(ports) not in (1, 3):
-        raise ValueError(f"{where}sensors.ports = {ports!r} has the wrong length: expected 3 ports "
-                         f"(single-channel DAQs for fingers A, B, C) or 1 port (a 4-channel DAQ)")
-    for key, value, expected in settings.problems():
-        raise ValueError(f"{where}sensors.{key} = {value!r} is not allowed: expected {expected}")
 
 
 def build(options: Any, ctx: Any) -> OptoForceSensors:
