@@ -7,7 +7,7 @@ packet). The caller's thread decodes what was buffered in one batch and stamps i
 (:meth:`DaqPort.decode`, :class:`~gws.hal.optoforce.timing.CounterClock`); it may also read the port itself
 (:meth:`DaqPort.sync`), so it sees every frame even in simulation, where frames appear as the main thread
 steps the world. A failure of the link is kept and raised by :meth:`DaqPort.check`, naming the port and its
-fingers; :meth:`DaqPort.open` after a failure starts afresh (parser, clock, buffers, thread).
+fingers; :meth:`DaqPort.open` after a failure starts afresh (parser, clock, undecoded frames, thread).
 """
 
 from __future__ import annotations
