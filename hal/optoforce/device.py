@@ -1,24 +1,22 @@
 """The three OptoForce fingertip sensors as a HAL :class:`~gws.hal.protocols.TactileSensors`.
 
 Either three single-channel DAQs (one port per finger A, B, C: 16-byte frames) or one 4-channel DAQ (one
-port, 34-byte frames, fingers on three of its channels). Per port a :class:`DaqPort` runs a reader thread
-that waits for bytes with a timeout (``read_timeout_s``; it never blocks forever), checks the frames in
-them (header, checksum, resynchronisation: :class:`~gws.hal.optoforce.frames.StreamParser`), notes their
-arrival time on the HAL clock and buffers them; ``read()`` and ``latest()`` take whatever has arrived at that
-moment (they also read the port themselves, so they see every frame even in simulation, where frames appear
-as the main thread steps the world), decode the buffered frames in one batch and turn them into samples. A
-frame that is due by the HAL clock but still in transit is waited for, for :data:`SETTLE_S` at most.
+port, 34-byte frames, fingers on three of its channels). Per port a :class:`~gws.hal.optoforce.port.DaqPort`
+runs a reader thread that waits for bytes with a timeout (``read_timeout_s``; it never blocks forever),
+checks the frames in them (header, checksum, resynchronisation:
+:class:`~gws.hal.optoforce.frames.StreamParser`), notes their arrival time on the HAL clock and buffers them;
+``read()`` and ``latest()`` take whatever has arrived at that moment (they also read the port themselves, so
+they see every frame even in simulation, where frames appear as the main thread steps the world), decode the
+buffered frames in one batch and turn them into samples. A frame that is due by the HAL clock but still in
+transit is waited for, for :data:`SETTLE_S` at most.
 
-- **Time.** A frame's time comes from the DAQ's 1 kHz sample counter (unwrapped), mapped onto the HAL clock
-  by the lower envelope of the arrival latencies (:class:`CounterClock`): samples are evenly spaced and
-  never stamped after they arrived; a latency that stays :data:`REANCHOR_S` above the envelope for
-  :data:`DRIFT_WINDOW_S` moves it forward (the DAQ's clock runs slow), a frame that arrives sooner moves it
-  back at once (fast).
+- **Time.** A frame's time comes from the DAQ's 1 kHz sample counter, mapped onto the HAL clock
+  (:class:`~gws.hal.optoforce.timing.CounterClock`): samples are evenly spaced and never stamped after they
+  arrived.
 - **Newtons.** F = counts / sensitivity, per sensor and axis (counts/N from each sensor's sensitivity
   report; a negative value flips that axis into the HAL's fingertip frame, z out of the pad).
 - **Alignment.** Three DAQs sample on their own clocks: each sample of finger A is combined with the frames
-  of B and C nearest to it (within half a period); a DAQ that falls behind by more than 3 periods is held
-  at its last value until the dead-sensor timeout fires.
+  of B and C nearest to it (:class:`~gws.hal.optoforce.timing.Aligner`).
 - **Status word.** A DAQ or sensor error in :data:`ERROR_FRAMES` frames in a row raises
   :class:`~gws.hal.errors.DeviceFault` (``code`` = the status word) from ``read()``/``latest()``; such
   frames are dropped. An error about a 4-channel DAQ's unused channel is ignored. A brief overload does
@@ -36,8 +34,6 @@ frame that is due by the HAL clock but still in transit is waited for, for :data
 from __future__ import annotations
 
 import logging
-import math
-import threading
 import time
 from collections import deque
 from collections.abc import Callable
@@ -46,10 +42,9 @@ from typing import Any
 
 import numpy as np
 
-from gws.hal.errors import DeviceConnectionError, DeviceFault, DeviceTimeout, HalError
+from gws.hal.errors import DeviceFault, DeviceTimeout, HalError
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.optoforce.frames import (
-    COUNTER_HZ,
     DAQ_ERROR_MASK,
     OVERLOAD_MASK,
     SENSOR_ERROR_MASK,
@@ -60,12 +55,13 @@ from gws.hal.optoforce.frames import (
     ConfigReply,
     DaqConfig,
     Layout,
-    Reply,
     SerialNumber,
-    StreamParser,
     decode_status,
     serial_number_request,
 )
+from gws.hal.optoforce.options import SensorSettings, check_settings
+from gws.hal.optoforce.port import POLL_S, Chunk, DaqPort
+from gws.hal.optoforce.timing import Aligner
 from gws.hal.optoforce.transport import DAQ_BAUDRATE, SerialLink
 from gws.hal.protocols import Clock
 from gws.hal.types import FINGERS, TactileSample
@@ -78,12 +74,6 @@ BUFFER_S = 60.0
 TARE_SAMPLES = 10
 ERROR_FRAMES = 3
 """Consecutive frames with a DAQ or sensor error that make a fault (a single one is dropped quietly)."""
-REANCHOR_S = 0.01
-"""A latency above the offset by this much, for a whole drift window, moves the offset forward."""
-DRIFT_WINDOW_S = 10.0
-"""The forward correction looks at the smallest latency over windows of this length."""
-POLL_S = 0.002
-"""Period of the polls while waiting for a reply during ``connect()`` (HAL clock)."""
 REZERO_GAP_S = 0.003
 """Between clearing and setting the DAQ's zero (the DAQ needs 2 ms)."""
 ANCHOR_FRAMES = 5
@@ -92,314 +82,6 @@ SETTLE_S = 0.02
 """Longest wall-clock wait of ``read()``/``latest()`` for a frame that is due by the HAL clock but still in
 transit (USB latency; a pty delivers asynchronously too). Normally the frame is there, or comes within a
 millisecond or two."""
-
-
-class CounterClock:
-    """Maps a DAQ's u16 1 kHz sample counter onto the HAL clock (module docstring, "Time").
-
-    time = counter / 1 kHz (unwrapped) + offset, the offset being the lower envelope of the arrival
-    latencies: it follows a frame that arrives sooner than any before at once (the DAQ's clock runs fast, or
-    the first frames were read late), and a latency that stays above it by :data:`REANCHOR_S` for
-    :data:`DRIFT_WINDOW_S` (the DAQ's clock runs slow). Stamps are therefore evenly spaced and never later
-    than the arrival."""
-
-    def __init__(self, reanchor_s: float = REANCHOR_S) -> None:
-        self.reanchor_s = reanchor_s
-        self.reset()
-
-    def reset(self) -> None:
-        self._last: int | None = None
-        self._ticks = 0
-        self.offset: float | None = None
-        self._window_min = math.inf
-        self._window_start = -math.inf
-        self.corrections = 0
-        """Offset changes larger than ``reanchor_s`` (clock drift, or frames lost for a second and more)."""
-
-    def stamp(self, counter: np.ndarray, arrival: np.ndarray | float) -> np.ndarray:
-        """HAL-clock times of frames with these counters; ``arrival`` (per frame, or one for all) is when each
-        had arrived at the latest."""
-        c = counter.astype(np.int64)
-        steps = np.diff(c, prepend=c[0] if self._last is None else self._last) & 0xFFFF
-        if (steps > COUNTER_HZ).any():  # a jump of more than a second: frames lost or the DAQ restarted
-            self.offset = None
-        ticks = self._ticks + np.cumsum(steps)
-        self._ticks = int(ticks[-1])
-        self._last = int(c[-1])
-        device_t = ticks / COUNTER_HZ
-        arrivals = np.broadcast_to(np.asarray(arrival, dtype=np.float64), device_t.shape)
-        latency = float(np.min(arrivals - device_t))  # upper bounds of each frame's latency: take the tightest
-        last_arrival = float(arrivals[-1])
-        if self.offset is None or latency < self.offset:
-            if self.offset is not None and latency < self.offset - self.reanchor_s:
-                self.corrections += 1
-            self.offset = latency
-            self._window_min, self._window_start = math.inf, last_arrival
-        else:
-            self._window_min = min(self._window_min, latency)
-            if last_arrival - self._window_start >= DRIFT_WINDOW_S:
-                if self._window_min > self.offset + self.reanchor_s:
-                    self.offset = self._window_min
-                    self.corrections += 1
-                self._window_min, self._window_start = math.inf, last_arrival
-        return device_t + self.offset
-
-
-@dataclass
-class _Chunk:
-    t: np.ndarray
-    values: np.ndarray
-    status: np.ndarray
-
-
-class DaqPort:
-    """One DAQ: its serial link, parser, reader thread and clock mapping. ``fingers[i]`` is fed by frame
-    channel ``channels[i]`` (0-based)."""
-
-    def __init__(self, link: SerialLink, layout: Layout, fingers: tuple[int, ...], channels: tuple[int, ...],
-                 clock: Clock, read_timeout: float) -> None:
-        self.link = link
-        self.layout = layout
-        self.fingers = fingers
-        self.channels = channels
-        self.clock = clock
-        self.read_timeout = read_timeout
-        self.parser = StreamParser(layout)
-        self.reports_used = np.zeros(SENSOR_MASK + 1, dtype=bool)
-        """Indexed by a status word's sensor field: 0 (no sensor named) or one of ``channels`` (1-based)."""
-        self.reports_used[[0, *(c + 1 for c in channels)]] = True
-        self.counter_clock = CounterClock()
-        self._lock = threading.Lock()
-        self._raw: list[tuple[float, bytes]] = []
-        """(arrival, validated frame bytes) appended by :meth:`pump`, decoded by :meth:`decode`."""
-        self._chunks: list[_Chunk] = []
-        self._replies: deque[Reply] = deque(maxlen=16)
-        self.error: HalError | None = None
-        self.last_arrival: float | None = None
-        self.newest: float | None = None
-        """HAL-clock stamp of the newest frame."""
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-
-    @property
-    def frames(self) -> int:
-        """Valid data frames received since the port was made (the parser's count)."""
-        return self.parser.stats.frames
-
-    @property
-    def label(self) -> str:
-        names = "/".join(FINGERS[f] for f in self.fingers)
-        return f"{self.link.port} (finger {names})"
-
-    def open(self) -> None:
-        self.link.open()
-        self.link.reset_input()
-        self.parser.reset()
-        self.counter_clock.reset()
-        self.error = None
-        self.newest = None
-        self._raw.clear()
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name=f"optoforce {self.link.port}", daemon=True)
-        self._thread.start()
-
-    def close(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(4 * self.read_timeout + 0.5)
-            self._thread = None
-        self.link.close()
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            try:
-                if self.link.wait_readable(self.read_timeout):
-                    self.pump()
-            except HalError as e:
-                self.fail(e)
-                return
-
-    def pump(self) -> None:
-        """Takes what has arrived, checks its frames and notes the arrival time (reader thread or caller).
-
-        Only the cheap part runs here, per USB packet; :meth:`decode` turns the frames into numbers."""
-        with self._lock:
-            if self.error is not None or not self.link.is_open:
-                return
-            data = self.link.read_available()
-            if not data:
-                return
-            now = self.clock.now()
-            runs, replies = self.parser.feed_runs(data)
-            if runs:
-                raw = runs[0] if len(runs) == 1 else b"".join(runs)
-                self._raw.append((now, raw))
-                self.last_arrival = now
-            self._replies.extend(replies)
-
-    def decode(self) -> None:
-        """Decodes and timestamps the frames :meth:`pump` kept, in one batch (caller's thread)."""
-        with self._lock:
-            raw, self._raw = self._raw, []
-            if not raw:
-                return
-            size = self.layout.size
-            frames = self.parser.decode([r for _, r in raw])
-            arrival = np.repeat([a for a, _ in raw], [len(r) // size for _, r in raw])
-            t = self.counter_clock.stamp(frames.counter, arrival)
-            self._chunks.append(_Chunk(t, frames.values, frames.status))
-            self.newest = float(t[-1])
-
-    def sync(self) -> None:
-        """:meth:`pump` then :meth:`decode` from the caller's thread, keeping a failure for :meth:`check`."""
-        try:
-            self.pump()
-        except HalError as e:
-            self.fail(e)
-        self.decode()
-
-    def fail(self, error: HalError) -> None:
-        with self._lock:
-            self.error = self.error or error
-
-    def overdue(self, now: float, period: float) -> bool:
-        """The next frame's stamp has passed on the HAL clock, but the frame is not here (yet)."""
-        return self.error is None and self.newest is not None and self.newest + period <= now + 1e-9
-
-    def take(self) -> list[_Chunk]:
-        with self._lock:
-            out, self._chunks = self._chunks, []
-            return out
-
-    def take_reply(self, kind: type) -> Reply | None:
-        with self._lock:
-            for r in list(self._replies):
-                if isinstance(r, kind):
-                    self._replies.remove(r)
-                    return r
-        return None
-
-    def send(self, data: bytes) -> None:
-        self.link.write(data)
-
-    def wait_reply(self, kind: type, timeout: float, what: str, device: str) -> Reply:
-        """Polls (on the HAL clock) for a reply of ``kind``; raises :class:`DeviceTimeout` after ``timeout``."""
-        got: list[Reply] = []
-
-        def replied() -> bool:
-            self.sync()
-            self.check(device)
-            reply = self.take_reply(kind)
-            if reply is not None:
-                got.append(reply)
-            return bool(got)
-
-        message = _literal(f"{self.label}: no reply to {what} within ") + "{timeout}" + \
-            _literal(f" (is it an OptoForce DAQ, at {self.link.baudrate} bd?)")
-        wait_until(self.clock, replied, timeout, what=f"the reply to {what}", device=device, period=POLL_S,
-                   message=message)
-        return got[0]
-
-    def check(self, device: str) -> None:
-        """Raises the port's failure, if any, naming the port and its finger."""
-        err = self.error
-        if err is not None:
-            text = str(err)
-            for prefix in (f"{err.device}: ", f"{self.link.port}: "):
-                text = text.removeprefix(prefix)
-            raise DeviceConnectionError(f"{self.label}: {text}", device=device) from err
-
-
-@dataclass(frozen=True)
-class SensorSettings:
-    """The ``sensors:`` keys of the optoforce type that the driver uses."""
-
-    speed: int = 10
-    filter: int = 4
-    sensitivity: tuple[tuple[float, float, float], ...] = ((400.0,) * 3,) * 3
-    channels: tuple[int, int, int] = (1, 2, 3)
-    zero_on_connect: bool = True
-    read_timeout_s: float = 0.05
-    dead_timeout_s: float = 0.5
-    config_timeout_s: float = 1.0
-    overload_timeout_s: float = 1.0
-
-    @classmethod
-    def from_options(cls, options: Any) -> SensorSettings:
-        sens = tuple(tuple(float(v) for v in row) for row in options.sensitivity)
-        return cls(speed=int(options.speed), filter=int(options.filter), sensitivity=sens,  # type: ignore[arg-type]
-                   channels=tuple(int(c) for c in options.channels),  # type: ignore[arg-type]
-                   zero_on_connect=bool(options.zero_on_connect), read_timeout_s=float(options.read_timeout_s),
-                   dead_timeout_s=float(options.dead_timeout_s), config_timeout_s=float(options.config_timeout_s),
-                   overload_timeout_s=float(getattr(options, "overload_timeout_s", cls.overload_timeout_s)))
-
-    def problems(self) -> list[tuple[str, Any, str]]:
-        """(key, value, expected) for each setting the schema's ranges cannot express."""
-        out: list[tuple[str, Any, str]] = []
-        if self.speed not in SPEEDS:
-            out.append(("speed", self.speed, f"one of {', '.join(map(str, SPEEDS))} (1000/333/100/30/10 Hz)"))
-        for i, row in enumerate(self.sensitivity):
-            for j, v in enumerate(row):
-                if abs(v) < 1e-6:
-                    out.append((f"sensitivity[{i}][{j}]", v,
-                                "the sensor's counts per newton from its sensitivity report (not 0)"))
-        if len(set(self.channels)) != 3:
-            out.append(("channels", list(self.channels), "three different channels 1-4"))
-        return out
-
-
-def _literal(text: str) -> str:
-    """``text`` as a part of a ``str.format`` string that comes out unchanged (braces doubled)."""
-    return text.replace("{", "{{").replace("}", "}}")
-
-
-class _Aligner:
-    """Combines per-port streams of (t, xyz per finger) into 3-finger samples (module docstring)."""
-
-    def __init__(self, groups: list[tuple[int, ...]], period: float) -> None:
-        self.groups = groups
-        self._rows = [list(g) for g in groups]
-        """Per port: the rows (fingers) of a (3, 3) sample it fills."""
-        self.tol = period / 2
-        self.max_lag = 3 * period
-        self.queues: list[deque[tuple[float, np.ndarray]]] = [deque() for _ in groups]
-        self.newest = [-math.inf] * len(groups)
-        self.held = [np.zeros((len(g), 3)) for g in groups]
-
-    def push(self, i: int, t: np.ndarray, xyz: np.ndarray) -> None:
-        q = self.queues[i]
-        for k in range(len(t)):
-            q.append((float(t[k]), xyz[k]))
-        if len(t):
-            self.newest[i] = max(self.newest[i], float(t[-1]))
-
-    def pop(self) -> list[tuple[float, np.ndarray]]:
-        out: list[tuple[float, np.ndarray]] = []
-        primary = self.queues[0]
-        if len(self.groups) == 1:  # one DAQ for all fingers: nothing to align
-            out = list(primary)
-            primary.clear()
-            return out
-        others = range(1, len(self.groups))
-        while primary:
-            t0, v0 = primary[0]
-            behind = any(self.newest[j] < t0 - self.tol for j in others)
-            if behind and self.newest[0] - t0 < self.max_lag:
-                break
-            primary.popleft()
-            row = np.zeros((3, 3))
-            row[self._rows[0]] = v0
-            for j in others:
-                q = self.queues[j]
-                while q and q[0][0] <= t0 + self.tol:
-                    self.held[j] = q.popleft()[1]
-                row[self._rows[j]] = self.held[j]
-            out.append((t0, row))
-        return out
-
-    def clear(self) -> None:
-        for q in self.queues:
-            q.clear()
 
 
 @dataclass
@@ -414,13 +96,13 @@ class OptoForceSensors(Lifecycle):
 
     name = "sensors"
 
-    def __init__(self, links: list[SerialLink], clock: Clock, settings: SensorSettings | None = None,
+    def __init__(self, links: list[SerialLink], clock: Clock, settings: SensorSettings,
                  name: str | None = None) -> None:
         super().__init__(name)
         if len(links) not in (1, 3):
             raise ValueError(f"{len(links)} DAQ ports: expected 3 (one single-channel DAQ per finger) or 1 "
                              f"(a 4-channel DAQ)")
-        self.settings = s = settings or SensorSettings()
+        self.settings = s = settings
         self.clock = clock
         for link in links:
             link.device = self.name
@@ -434,7 +116,7 @@ class OptoForceSensors(Lifecycle):
         scale = 1.0 / np.asarray(s.sensitivity, dtype=np.float64)  # (3 fingers, 3 axes): N per count
         self._port_scale = [scale[list(p.fingers)][None, :, :] for p in self.ports]
         """Per port: N per count of its fingers, shape (1, fingers, 3)."""
-        self._aligner = _Aligner([p.fingers for p in self.ports], 1.0 / self._rate)
+        self._aligner = Aligner([p.fingers for p in self.ports], 1.0 / self._rate)
         self._buf: deque[TactileSample] = deque(maxlen=int(BUFFER_S * self._rate) + 1)
         self._recent: deque[np.ndarray] = deque(maxlen=TARE_SAMPLES)
         self._offset = np.zeros((3, 3))
@@ -608,7 +290,7 @@ class OptoForceSensors(Lifecycle):
                 if ready:
                     port.sync()
 
-    def _screen(self, i: int, port: DaqPort, chunk: _Chunk) -> np.ndarray:
+    def _screen(self, i: int, port: DaqPort, chunk: Chunk) -> np.ndarray:
         """Mask of the frames without errors; updates the fault and overload state."""
         status = chunk.status.astype(np.int64)
         sensor_err = (status & SENSOR_ERROR_MASK) != 0
@@ -683,17 +365,6 @@ def make_sensors(ports: list[str], settings: SensorSettings, clock: Clock, baudr
                  link_factory: Callable[[str, int], SerialLink] | None = None) -> OptoForceSensors:
     make = link_factory or (lambda port, baud: SerialLink(port, baud))
     return OptoForceSensors([make(p, baudrate) for p in ports], clock, settings)
-
-
-def check_settings(ports: list[str], settings: SensorSettings, source: str) -> None:
-    """Raises ``ValueError`` (worded as the config's errors) for what the schema cannot check: the number of
-    ports, the speed codes, a zero sensitivity."""
-    where = f"{source}: " if source else ""
-    if len(ports) not in (1, 3):
-        raise ValueError(f"{where}sensors.ports = {ports!r} has the wrong length: expected 3 ports "
-                         f"(single-channel DAQs for fingers A, B, C) or 1 port (a 4-channel DAQ)")
-    for key, value, expected in settings.problems():
-        raise ValueError(f"{where}sensors.{key} = {value!r} is not allowed: expected {expected}")
 
 
 def build(options: Any, ctx: Any) -> OptoForceSensors:
