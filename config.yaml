@@ -78,6 +78,9 @@ localization:              # touch-localization particle filter (docs/method.md#
   miss_weight: 0.1          # factor of a disk some sensor should have touched and did not
   stray_weight: 0.0333      # floor factor of a disk that does not explain a touch
   push_weight: 0.1          # odds that a shape met before the stop was pushed there unfelt (it moves with the scan; 0 = never)
+  aspect_min: 0.2           # ellipse model: the smallest minor / major semi-axis (uniform over aspect_min .. 1 at first)
+  aspect_sigma: 0.03        # ellipse model: aspect jitter per scan
+  yaw_sigma: 0.05           # ellipse model: rad of yaw jitter per scan
 
 scan:
   pattern: fixed            # fixed (the paper's parallel sweeps) or info_gain (next line by expected information)
@@ -115,7 +118,13 @@ scan:
   allow_repeats: false      # info_gain: may a localization scan the same line twice
 
 policy:                     # the decision makers, each a type: the learned ones by default (docs/method.md#the-closed-loop)
-  initial: {type: random}   # the initial grasp around the location estimate (vision: from the depth image, no scan)
+  initial:                  # the initial grasp around the location estimate (vision: from the depth image, no scan)
+    type: random
+    align_aspect: 0.0       # estimated footprint a / b from which the palm follows its major axis (0 = never:
+                            # docs/localization.md#the-footprint-for-the-grasp)
+    align_sigma: 0.3        # rad of noise on that yaw
+    dz_low: -0.025          # m: the palm height offset about the nominal, uniform in [dz_low, dz_high] (cut at the
+    dz_high: 0.085          # grasp floor; chosen on the validation objects: docs/protocol.md)
   encoder: {type: autoencoder, checkpoint: default}  # Encode: H = M_ENC(pre-lift window); default = the shipped weights
   stability: {type: learned, checkpoint: default}    # Stability?: M_stability(H) before the lift (models/weights/MODEL_CARD.md)
   regrasp: {type: learned, checkpoint: default}      # Adjust: pi_regrasp(H), the arg-max bin per dimension
@@ -191,6 +200,10 @@ collect:                    # gws-collect: the paper's protocol (docs/method.md#
   vision_theta_sigma: 0.3
   vision_z_sigma: 0.015
   vision_explore: 0.25      # probability of a random gripper mode instead of the footprint's choice
+  initial: vision           # initial grasps from the depth image (the paper's protocol), or random: around the
+                            # object's true position (the closed loop's regime, oracle location)
+  lift_all: true            # lift every grasp (the paper's protocol); false: an episode's grasps before its last
+                            # are let go before the lift, as the tree's loop does (no label)
   frame_scale: 2            # stored frames: camera resolution / 2 (80x60 on the defaults)
   depth: true
   shard_episodes: 10        # one HDF5 shard per 10 episodes: the unit of resume and of determinism
@@ -200,7 +213,13 @@ arm:
   type: sim_wrist           # sim_wrist: a kinematic wrist; the Fetch arm comes with its own types
   speed: 0.25
   transit_height: 0.12
-  max_force: 400.0
+  max_force: 400.0          # N the wrist constraint may exert
+  # the arm's own contact sense, as the real Fetch's (sim_backend/effort.py): guarded moves stop on a force
+  # estimated from noisy samples, never below min_force_limit
+  effort_noise_std: 2.0     # N per axis, white noise of the estimate
+  effort_rate_hz: 100.0     # samples of the estimate per second
+  effort_latency_s: 0.04    # s from a sample to the stop it triggers (joint states, guard, cancel)
+  min_force_limit: 15.0     # N, floor of guarded-move limits (the Fetch's; the effort noise)
 
 gripper:
   type: sim

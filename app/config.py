@@ -77,7 +77,8 @@ DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "config.yaml"
 class SimConfig:
     gui: bool = spec(False, doc="open the pybullet GUI")
     seed: int = spec(0, lo=0, hi=2**31 - 1)
-    objects: str = spec("test.yaml", doc="object set: a path, or the name of a set shipped in sim_backend/object_sets")
+    objects: str = spec("validation.yaml", doc="object set: a path, or the name of a set shipped in "
+                        "sim_backend/object_sets (the validation objects: the test objects are for the tables only)")
 
 
 @dataclass(frozen=True)
@@ -123,8 +124,9 @@ class PolicyConfig:
     """``policy.stability``: Stability?, the probability that the grasp holds."""
     regrasp: Any = None
     """``policy.regrasp``: Adjust, the adjustment of the grasp."""
-    p_threshold: float | None = spec(None, lo=0.0, hi=1.0, doc="Stability? succeeds above this; null: the "
-                                     "learned estimator's (chosen on held-out data), 0.5 for the baselines")
+    p_threshold: float | None = spec(0.3, lo=0.0, hi=1.0, doc="Stability? succeeds above this (chosen on the "
+                                     "validation objects, docs/protocol.md); null: the stability estimator's own "
+                                     "threshold (a learned one's, chosen on held-out data; 0.5 for the lift test)")
     max_trials: int = spec(4, lo=1, hi=20, doc="T_max: grasps in all, the initial one included")
 
 
