@@ -74,12 +74,12 @@ class TreeParts:
     stability: StabilityEstimator
     regrasp: RegraspPolicy
     limits: Callable[[GraspPose], GraspPose]
-    p_threshold: float | None = 0.5
-    """None: the stability estimator's own threshold."""
-    max_trials: int = 4
-    scan_timeout_s: float = 300.0
-    grasp_timeout_s: float = 120.0
-    verify_s: float = 0.5
+    p_threshold: float
+    """Stability?'s threshold, resolved (:func:`~gws.skills.decisions.stability_threshold`)."""
+    max_trials: int
+    scan_timeout_s: float
+    grasp_timeout_s: float
+    verify_s: float
 
 
 @dataclass
@@ -100,8 +100,8 @@ class Leaves:
     lift_test: py_trees.behaviour.Behaviour | None = None
 
 
-def assemble(leaves: Leaves, *, max_trials: int = 4, scan_timeout_s: float = 300.0,
-             grasp_timeout_s: float = 120.0) -> py_trees.behaviour.Behaviour:
+def assemble(leaves: Leaves, *, max_trials: int, scan_timeout_s: float,
+             grasp_timeout_s: float) -> py_trees.behaviour.Behaviour:
     """Composes the leaves with py_trees' composites and decorators into the episode tree."""
     ready = py_trees.composites.Selector("Grasp ready?", memory=True, children=[
         leaves.fresh, StageTimeout(leaves.adjust, grasp_timeout_s)])

@@ -34,7 +34,7 @@ from gws.planners.measurement.ellipse import EllipseModel
 from gws.planners.measurement.occupancy import MeasurementModel
 from gws.planners.particle_filter import ParticleFilter
 from gws.planners.planned_arm import PlannedArm
-from gws.skills.decisions import InitialGraspPolicy, refuse_truth, truth_guarded
+from gws.skills.decisions import InitialGraspPolicy, refuse_truth, stability_threshold, truth_guarded
 from gws.skills.lift_check import LiftCheck
 from gws.skills.probe import ProbeGeometry
 
@@ -112,12 +112,13 @@ def initial_policy(cfg: Config) -> InitialGraspPolicy:
 
 def tree_parts(cfg: Config) -> TreeParts:
     """Everything :func:`gws.app.tree.create_root` needs, from the configuration (no hardware)."""
+    initial, encoder = initial_policy(cfg), build_policy(cfg.policy.encoder, cfg)
+    stability, regrasp = build_policy(cfg.policy.stability, cfg), build_policy(cfg.policy.regrasp, cfg)
     return TreeParts(
         scan=cfg.scan, make_filter=filter_factory(cfg), box_center=tuple(cfg.workspace.center),
         box_size=tuple(cfg.workspace.size), floor_z=cfg.workspace.table_height, probe=probe_geometry(),
-        grasp=cfg.grasp, initial_policy=initial_policy(cfg), encoder=build_policy(cfg.policy.encoder, cfg),
-        stability=build_policy(cfg.policy.stability, cfg), regrasp=build_policy(cfg.policy.regrasp, cfg),
-        limits=pose_limits(cfg), p_threshold=cfg.policy.p_threshold,
+        grasp=cfg.grasp, initial_policy=initial, encoder=encoder, stability=stability, regrasp=regrasp,
+        limits=pose_limits(cfg), p_threshold=stability_threshold(cfg.policy.p_threshold, stability),
         max_trials=cfg.policy.max_trials, scan_timeout_s=cfg.run.scan_timeout_s,
         grasp_timeout_s=cfg.run.grasp_timeout_s, verify_s=cfg.run.verify_s)
 

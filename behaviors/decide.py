@@ -41,16 +41,17 @@ class Encode(_Deciding):
 
 class Stability(_Deciding):
     """Stability?: SUCCESS when p = estimator(H) exceeds ``threshold`` (the current grasp is kept: lift it),
-    FAILURE otherwise (the loop re-grasps). ``threshold`` None: the estimator's own (a learned one's, chosen
-    on held-out data), else 0.5. The estimator sees the record without its label.
+    FAILURE otherwise (the loop re-grasps). ``threshold`` is resolved by the caller
+    (:func:`~gws.skills.decisions.stability_threshold`: ``policy.p_threshold``, or the estimator's own);
+    ``max_trials`` is T_max (``policy.max_trials``). The estimator sees the record without its label.
 
     Blackboard: reads features, record, trial, trace; writes p_stable, evaluated, trace."""
 
-    def __init__(self, estimator: StabilityEstimator, threshold: float | None = 0.5, max_trials: int = 4,
+    def __init__(self, estimator: StabilityEstimator, threshold: float, max_trials: int,
                  name: str = "Stability?") -> None:
         super().__init__(name, read=("features", "record", "trial"), write=("p_stable", "evaluated", "trace"))
         self.estimator = estimator
-        self.threshold = float(getattr(estimator, "threshold", 0.5) if threshold is None else threshold)
+        self.threshold = float(threshold)
         self.max_trials = max_trials
 
     def update(self) -> Status:

@@ -272,11 +272,11 @@ class LiftTest(_Lifting):
 
 class LiftAndVerify(_Lifting):
     """The end of an episode: lift the last grasp if it is not lifted yet, keep holding for ``verify_s``
-    more, take the success label, put the object back down and open.
+    more (``run.verify_s``), take the success label, put the object back down and open.
 
     Blackboard: reads interaction, holding, lifted; writes success, trace."""
 
-    def __init__(self, grasp_cfg: GraspConfig, verify_s: float = 0.5, name: str = "LiftAndVerify") -> None:
+    def __init__(self, grasp_cfg: GraspConfig, verify_s: float, name: str = "LiftAndVerify") -> None:
         super().__init__(name, grasp_cfg)
         self.verify_s = verify_s
         self.keys(write=("success",))

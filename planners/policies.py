@@ -40,6 +40,7 @@ class LiftTest:
     check: LiftCheck = LiftCheck()
     name: str = "lift test (baseline)"
     after_lift = True  # not a field: the lift test always decides after the lift
+    threshold = 0.5  # not a field: p is 0 or 1, so any threshold in (0, 1) decides alike
 
     def probability(self, features: np.ndarray | None, record: GraspRecord) -> float:
         return 1.0 if self.check.held_in_record(record) else 0.0

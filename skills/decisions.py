@@ -58,10 +58,13 @@ class StabilityEstimator(Protocol):
     """The probability that the current grasp holds the object. ``after_lift`` False (the learned
     estimator): it decides on the closed grasp before the lift; True (the observable lift test): the tree
     lifts first and it decides on what the lift showed. Either way it sees the record without its label
-    (:meth:`~gws.skills.interaction.GraspRecord.observed`)."""
+    (:meth:`~gws.skills.interaction.GraspRecord.observed`). ``threshold`` is its own p threshold, which
+    ``policy.p_threshold: null`` asks for (:func:`stability_threshold`): a learned one's is chosen on held-out
+    episodes, the lift test's 0.5 (its p is 0 or 1)."""
 
     name: str
     after_lift: bool
+    threshold: float
 
     def probability(self, features: np.ndarray | None, record: GraspRecord) -> float: ...
 
@@ -76,11 +79,17 @@ class RegraspPolicy(Protocol):
                    rng: np.random.Generator) -> np.ndarray: ...
 
 
+def stability_threshold(p_threshold: float | None, estimator: StabilityEstimator) -> float:
+    """The threshold Stability? compares p with: ``policy.p_threshold``, or with None (``null``) the
+    estimator's own. The one place that resolves ``null``."""
+    return float(estimator.threshold if p_threshold is None else p_threshold)
+
+
 # --- the truth guard ------------------------------------------------------------------------------------------
 # The boundary itself lives in gws.hal.robot (the robot's backend handles refuse there too); these are its
 # names for the decision makers' side.
 __all__ = ["CameraGraspPolicy", "HapticEncoder", "InitialGraspPolicy", "RegraspPolicy", "StabilityEstimator",
-           "TruthLeak", "deciding", "deciding_now", "refuse_truth", "truth_guarded"]
+           "TruthLeak", "deciding", "deciding_now", "refuse_truth", "stability_threshold", "truth_guarded"]
 
 T = TypeVar("T")
 

@@ -16,7 +16,8 @@ from gws.behaviors.safety import SafeStop
 from gws.hal.errors import DeviceConnectionError
 from gws.hal.fake import fake_robot
 from gws.hal.types import GraspPose, GripperMode
-from gws.planners.policies import NoEncoder
+from gws.planners.policies import LiftTest, NoEncoder
+from gws.skills.decisions import StabilityEstimator, stability_threshold
 from gws.skills.interaction import GraspRecord
 
 
@@ -84,9 +85,9 @@ def build(ps: list[float], max_trials: int = 4, grasp_timeout_s: float = 120.0, 
     est = Estimator(ps)
     leaves = Leaves(scan=stubs["scan"], localize=py_trees.behaviours.Success("Localize"),
                     initial=stubs["initial"], fresh=FreshGrasp(), adjust=stubs["adjust"],
-                    encode=Encode(NoEncoder()), stability=Stability(est, 0.5), lift=stubs["lift"],
+                    encode=Encode(NoEncoder()), stability=Stability(est, 0.5, max_trials), lift=stubs["lift"],
                     safe_stop=SafeStop())
-    root = assemble(leaves, max_trials=max_trials, grasp_timeout_s=grasp_timeout_s)
+    root = assemble(leaves, max_trials=max_trials, scan_timeout_s=300.0, grasp_timeout_s=grasp_timeout_s)
     robot = fake_robot()
     robot.connect()
     robot.activate()
@@ -199,6 +200,21 @@ def test_encode_writes_features_for_the_stability_check() -> None:
             return float(features.sum()) / 10.0
 
     py_trees.blackboard.Blackboard.set(f"{NAMESPACE}/record", empty_record())
-    seq = py_trees.composites.Sequence("s", memory=True, children=[Encode(Fixed()), Stability(UsesFeatures())])
+    seq = py_trees.composites.Sequence("s", memory=True, children=[Encode(Fixed()), Stability(UsesFeatures(), 0.5, 4)])
     seq.tick_once()
     assert seq.status is Status.SUCCESS and bb("p_stable") == pytest.approx(0.8)
+
+
+def test_p_threshold_null_is_resolved_once_to_the_estimators_own(tmp_path) -> None:  # noqa: ANN001
+    """``policy.p_threshold: null`` means the estimator's declared threshold (StabilityEstimator.threshold),
+    resolved in the wiring; the tree's parts and the leaf get that float."""
+    from gws.app.config import DEFAULT_CONFIG, load_config
+    from gws.app.wiring import tree_parts
+
+    assert isinstance(LiftTest(), StabilityEstimator)
+    assert stability_threshold(None, LiftTest()) == 0.5 and stability_threshold(0.7, LiftTest()) == 0.7
+    own = tmp_path / "own.yaml"
+    own.write_text("policy: {p_threshold: null}\n")
+    baselines = DEFAULT_CONFIG.parent / "config.baselines.yaml"
+    assert tree_parts(load_config([baselines, own])).p_threshold == 0.5
+    assert tree_parts(load_config([baselines])).p_threshold == load_config().policy.p_threshold == 0.3

@@ -139,7 +139,7 @@ def run_node(kind: str, s: SimSession, cfg: Any, peek: Callable[[], Any]) -> str
         node = Encode(SpyEncoder(peek))
         node.update()
     elif kind == "stability":
-        node = Stability(SpyStability(peek))
+        node = Stability(SpyStability(peek), 0.5, cfg.policy.max_trials)
         node.update()
     elif kind == "initial":
         node = InitialGrasp(SpyInitial(peek), g)
