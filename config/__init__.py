@@ -1,7 +1,16 @@
 """Configuration machinery (the lowest layer): schema fields, validation, YAML, the shared sections."""
 
-from gws.config.schema import ConfigError, SourceOf, build_dataclass, build_typed, builder_of, read_yaml, spec
+from gws.config.schema import (
+    ConfigError,
+    SourceOf,
+    build_dataclass,
+    build_typed,
+    builder_of,
+    check_fields,
+    read_yaml,
+    spec,
+)
 from gws.config.sections import PhysicsConfig, SafetyConfig, WorkspaceConfig
 
 __all__ = ["ConfigError", "PhysicsConfig", "SafetyConfig", "SourceOf", "WorkspaceConfig", "build_dataclass",
-           "build_typed", "builder_of", "read_yaml", "spec"]
+           "build_typed", "builder_of", "check_fields", "read_yaml", "spec"]

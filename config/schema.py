@@ -123,6 +123,19 @@ def build_dataclass(cls: type, raw: dict[str, Any], prefix: str, src: Any) -> An
         raise ConfigError(where(e.key), e.key, e.value, e.expected, e.problem) from None
 
 
+def check_fields(obj: Any, prefix: str) -> None:
+    """Checks a section's dataclass made in code (tests, benchmarks: no YAML) as :func:`build_dataclass` checks
+    a mapping: each :func:`spec` field's value against its type, range, choices and length, raising the same
+    :class:`ConfigError` (with no file: :func:`build_dataclass` names it when it built the instance). A
+    ``__post_init__`` calls it, so that settings made in code meet the schema's ranges and no second check
+    is needed."""
+    hints = typing.get_type_hints(type(obj))
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if f.metadata and not dataclasses.is_dataclass(value):
+            _check(value, hints[f.name], f.metadata, f"{prefix}.{f.name}" if prefix else f.name, "")
+
+
 def _check(value: Any, hint: Any, meta: Any, key: str, file: str) -> Any:
     meta = dict(meta)
     origin = typing.get_origin(hint)

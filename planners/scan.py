@@ -18,7 +18,8 @@ Two patterns (``ScanSettings.pattern``):
 Also pure-geometry helpers that simulate a scan against a known disk or (rotated) rectangle footprint,
 for tests and benchmarks. Depends on numpy and the particle filter's modules only
 (:mod:`gws.planners.particle_filter`, :mod:`~gws.planners.touch_observations`, :mod:`~gws.planners.particles`,
-:mod:`gws.planners.measurement.geometry`).
+:mod:`gws.planners.measurement.geometry`), besides :class:`~gws.skills.probe.ProbeSettings`, the probe's keys
+of the ``scan:`` section that :class:`ScanSettings` extends.
 """
 
 from __future__ import annotations
@@ -31,11 +32,12 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from gws.config import spec
+from gws.config import ConfigError, spec
 from gws.planners.measurement.geometry import lines_frame
 from gws.planners.particle_filter import BeliefSnapshot, ParticleFilter
 from gws.planners.particles import systematic_resample
 from gws.planners.touch_observations import Point, ScanResult
+from gws.skills.probe import ProbeSettings
 
 Pattern = Literal["fixed", "info_gain"]
 Axis = Literal["x", "y"]
@@ -46,40 +48,25 @@ _EPS = 1e-9
 
 # --------------------------------------------------------------------------- configuration
 @dataclass(frozen=True)
-class ScanSettings:
+class ScanSettings(ProbeSettings):
     """The scan stage, the ``scan:`` section of the config: where the lines go (the planner), how the probe
-    moves along them and what counts as a touch (the Scan behaviour and the probe-line skill), and when to
-    stop scanning. One dataclass for the schema, the planner and the behaviour.
+    moves along them and what counts as a touch (the Scan behaviour and the probe-line skill: the keys of
+    :class:`~gws.skills.probe.ProbeSettings`, which it extends), and when to stop scanning. One dataclass for
+    the schema, the planner and the behaviour.
 
     Lengths in metres, speed in m/s, force in newtons, angles in degrees.
     """
 
     pattern: str = spec("fixed", choices=("fixed", "info_gain"), doc="the paper's sweeps, or by information")
     n_scans: int = spec(8, lo=1, hi=200, doc="line scans per localization (the planned ones)")
-    speed: float = spec(0.07, lo=0.005, hi=1.0, doc="m/s along the line")
-    force_threshold: float = spec(1.0, lo=0.05, hi=50.0, doc="N on one sample of a fingertip: contact")
     probe_height: float = spec(0.02, lo=0.0, hi=0.3, doc="m above the box floor: the scan plane")
     margin: float = spec(0.005, lo=0.0, hi=0.2,
                          doc="m from the walls to the scan lines (plus the hand's half width at the sides)")
     fixed_axis: str = spec("x", choices=("x", "y"), doc="fixed pattern: lines run along this axis")
     object_radius: float = spec(0.03, lo=0.0, hi=0.2, doc="info_gain: prior object radius")
-    hover_height: float = spec(0.15, lo=0.0, hi=0.4, doc="m, probe tip above the floor at a descent's start")
-    descent_speed: float = spec(0.05, lo=0.005, hi=1.0, doc="m/s of the guarded descent to the scan plane")
-    rise_speed: float = spec(0.2, lo=0.005, hi=1.0, doc="m/s of the rise after a line")
-    backoff: float = spec(0.01, lo=0.0, hi=0.1, doc="m back along the line after a touch, before the rise")
-    stop_force: float = spec(5.0, lo=0.1, hi=60.0,
-                              doc="N: the guarded moves' force limit (the arm floors it at its effort noise floor)")
-    light_threshold: float = spec(0.35, lo=0.01, hi=50.0, doc="N: a touch, as the mean over light_window samples")
-    light_window: int = spec(15, lo=1, hi=1000, doc="samples of that mean")
-    rest_s: float = spec(0.2, lo=0.0, hi=5.0, doc="s at the hover after the tare: the sensors' rest reading")
     target_spread: float = spec(0.03, lo=0.0, hi=1.0, doc="m: scan on (by information) while the belief is wider")
-    push_drift: float = spec(0.1, lo=0.0, hi=10.0, doc="N: push detector (CUSUM) drift, about half the push")
-    push_alarm: float = spec(2.0, lo=0.0, hi=100.0,
-                             doc="N: push detector alarm with no noise, raised to fit the noise at rest (0 = off)")
-    push_false_touch_s: float = spec(1800.0, lo=1.0, hi=1e7,
-                                     doc="s of sweeping per false push touch per finger that the alarm is set for")
     max_scans: int = spec(14, lo=1, hi=500, doc="lines of one localization at most, extra ones included")
-    # the planner's finer knobs: rarely changed, so config.yaml leaves them at these defaults
+    # the planner's finer knobs (rarely changed)
     probe_finger: str = spec("A", choices=("A", "B", "C"), doc="the finger whose fingertip is the probe point")
     probe_radius: float = spec(0.008, lo=0.0, hi=0.05, doc="m, fingertip radius of the predictive model")
     alternate: bool = spec(True, doc="fixed pattern: reverse every other line, so contacts come from both sides")
@@ -93,27 +80,10 @@ class ScanSettings:
     allow_repeats: bool = spec(False, doc="info_gain: may a localization scan the same candidate line twice")
 
     def __post_init__(self) -> None:
-        def bad(key: str, value: object, allowed: str) -> ValueError:
-            return ValueError(f"scan.{key}: got {value!r}, expected {allowed}")
-
-        if self.pattern not in ("fixed", "info_gain"):
-            raise bad("pattern", self.pattern, "'fixed' or 'info_gain'")
-        if self.fixed_axis not in ("x", "y"):
-            raise bad("fixed_axis", self.fixed_axis, "'x' or 'y'")
-        if self.n_scans < 1:
-            raise bad("n_scans", self.n_scans, "an integer >= 1")
-        for key in ("speed", "force_threshold", "bin_size"):
-            if not getattr(self, key) > 0:
-                raise bad(key, getattr(self, key), "a number > 0")
-        for key in ("probe_radius", "margin", "object_radius", "length_cost", "min_line_length"):
-            if not getattr(self, key) >= 0:
-                raise bad(key, getattr(self, key), "a number >= 0")
-        if self.candidate_offsets < 1:
-            raise bad("candidate_offsets", self.candidate_offsets, "an integer >= 1")
-        if len(self.candidate_angles_deg) < 1:
-            raise bad("candidate_angles_deg", self.candidate_angles_deg, "at least one angle")
-        if self.max_eval_particles < 1:
-            raise bad("max_eval_particles", self.max_eval_particles, "an integer >= 1")
+        super().__post_init__()  # every field against its spec (ranges, choices)
+        if not self.candidate_angles_deg:  # the one rule a spec cannot state
+            raise ConfigError("", "scan.candidate_angles_deg", self.candidate_angles_deg,
+                              "a list of at least one angle", "is empty")
 
 
 # --------------------------------------------------------------------------- lines

@@ -26,6 +26,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from gws.config import check_fields, spec
 from gws.hal.limits import StallWatch
 from gws.hal.robot import Robot
 from gws.hal.types import GraspPose, GripperMode
@@ -82,22 +83,33 @@ class Line(Protocol):
     def direction(self) -> tuple[float, float]: ...
 
 
-class ProbeSettings(Protocol):
-    """The keys of the ``scan:`` section the skill reads (:class:`gws.planners.scan.ScanSettings`)."""
+@dataclass(frozen=True)
+class ProbeSettings:
+    """The keys of the ``scan:`` section that the skill reads: how the probe moves along a line and what
+    counts as a touch. :class:`gws.planners.scan.ScanSettings`, the whole section, extends it.
 
-    speed: float
-    force_threshold: float
-    hover_height: float
-    descent_speed: float
-    rise_speed: float
-    backoff: float
-    stop_force: float
-    light_threshold: float
-    light_window: int
-    rest_s: float
-    push_drift: float
-    push_alarm: float
-    push_false_touch_s: float
+    Settings made in code are checked against these fields' ranges as the loader checks config.yaml
+    (:func:`~gws.config.check_fields`), with the same errors."""
+
+    speed: float = spec(0.07, lo=0.005, hi=1.0, doc="m/s along the line")
+    force_threshold: float = spec(1.0, lo=0.05, hi=50.0, doc="N on one sample of a fingertip: contact")
+    hover_height: float = spec(0.15, lo=0.0, hi=0.4, doc="m, probe tip above the floor at a descent's start")
+    descent_speed: float = spec(0.05, lo=0.005, hi=1.0, doc="m/s of the guarded descent to the scan plane")
+    rise_speed: float = spec(0.2, lo=0.005, hi=1.0, doc="m/s of the rise after a line")
+    backoff: float = spec(0.01, lo=0.0, hi=0.1, doc="m back along the line after a touch, before the rise")
+    stop_force: float = spec(5.0, lo=0.1, hi=60.0,
+                              doc="N: the guarded moves' force limit (the arm floors it at its effort noise floor)")
+    light_threshold: float = spec(0.35, lo=0.01, hi=50.0, doc="N: a touch, as the mean over light_window samples")
+    light_window: int = spec(15, lo=1, hi=1000, doc="samples of that mean")
+    rest_s: float = spec(0.2, lo=0.0, hi=5.0, doc="s at the hover after the tare: the sensors' rest reading")
+    push_drift: float = spec(0.1, lo=0.0, hi=10.0, doc="N: push detector (CUSUM) drift, about half the push")
+    push_alarm: float = spec(2.0, lo=0.0, hi=100.0,
+                             doc="N: push detector alarm with no noise, raised to fit the noise at rest (0 = off)")
+    push_false_touch_s: float = spec(1800.0, lo=1.0, hi=1e7,
+                                     doc="s of sweeping per false push touch per finger that the alarm is set for")
+
+    def __post_init__(self) -> None:
+        check_fields(self, "scan")
 
 
 def _forces(sample: Any) -> np.ndarray:

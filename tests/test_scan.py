@@ -81,6 +81,25 @@ def test_config_errors_name_the_key() -> None:
         ScanSettings(n_scans=0)
 
 
+def test_settings_made_in_code_meet_the_schema_with_its_errors(tmp_path) -> None:  # noqa: ANN001
+    """One check, the schema's: settings made in code (the probe's keys included) fail as config.yaml would,
+    and the one rule a spec cannot state (an angle at least) names the file when it comes from one."""
+    from gws.app.config import ConfigError, load_config
+    from gws.skills.probe import ProbeSettings
+
+    assert isinstance(ScanSettings(), ProbeSettings)
+    with pytest.raises(ConfigError, match=r"scan\.n_scans = 0 is out of range: expected an integer in \[1, 200\]"):
+        ScanSettings(n_scans=0)
+    with pytest.raises(ConfigError, match=r"scan\.speed = 0\.0 is out of range: expected a number in \[0\.005, 1\.0\]"):
+        ProbeSettings(speed=0.0)
+    with pytest.raises(ConfigError, match=r"scan\.candidate_angles_deg = \[\] is empty"):
+        ScanSettings(candidate_angles_deg=[])
+    mine = tmp_path / "mine.yaml"
+    mine.write_text("scan:\n  candidate_angles_deg: []\n")
+    with pytest.raises(ConfigError, match=r"mine\.yaml: scan\.candidate_angles_deg = \[\] is empty"):
+        load_config(mine)
+
+
 # --------------------------------------------------------------------------- candidates
 def test_candidate_lines_lie_in_the_box_in_both_senses() -> None:
     angles = (0.0, 45.0, 90.0, 135.0)
