@@ -4,6 +4,8 @@ drops mid-motion."""
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import os
 import select
 import socket
@@ -17,8 +19,9 @@ from gws.hal.builders import WallClock
 from gws.hal.emulators.robotiq_model import Kinematic3F, KinematicSettings
 from gws.hal.emulators.robotiq_server import RobotiqServer
 from gws.hal.errors import DeviceConnectionError, DeviceFault, DeviceTimeout, NotActivated
-from gws.hal.robotiq.codec import AxisCommand, Command, Status
+from gws.hal.robotiq.codec import RTU_MAP, TCP_MAP, AxisCommand, Command, Status
 from gws.hal.robotiq.device import DriverSettings, Robotiq3F
+from gws.hal.robotiq.options import RobotiqDriverOptions, RobotiqRtuConfig, RobotiqTcpConfig
 from gws.hal.robotiq.transport import rtu_transport, tcp_transport
 from gws.hal.types import GripperMode, InitStatus, MotionStatus
 
@@ -350,3 +353,19 @@ def test_a_wrong_unit_id_and_a_refused_connection_are_named(tcp_emulated) -> Non
     refused = Robotiq3F(tcp_transport("127.0.0.1", port, timeout=0.2), WallClock(), SETTINGS)
     with pytest.raises(DeviceConnectionError, match=rf"127\.0\.0\.1:{port} unit 2: cannot connect: .*refused"):
         refused.connect()
+
+
+def test_the_driver_and_link_defaults_are_the_options() -> None:
+    """Each default exists once (hal/robotiq/options.py): the driver's settings and the link functions take the
+    options', and the ids the 3F answers on are the register maps'."""
+    options = RobotiqDriverOptions()
+    for f in dataclasses.fields(DriverSettings):
+        if f.name != "max_force":  # the safety section's cap, not a gripper key
+            assert f.default == getattr(options, f.name), f.name
+    assert DriverSettings.from_options(options) == DriverSettings()
+    for link, config in ((tcp_transport, RobotiqTcpConfig()), (rtu_transport, RobotiqRtuConfig())):
+        for name, p in inspect.signature(link).parameters.items():
+            if p.default is not inspect.Parameter.empty and name != "device":
+                key = "timeout_s" if name == "timeout" else name
+                assert p.default == getattr(config, key), (link.__name__, name)
+    assert RobotiqTcpConfig().unit == TCP_MAP.default_id and RobotiqRtuConfig().slave == RTU_MAP.default_id

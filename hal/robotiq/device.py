@@ -37,23 +37,28 @@ from gws.hal.lifecycle import Lifecycle
 from gws.hal.limits import grip_command, grip_force_cap
 from gws.hal.protocols import Clock
 from gws.hal.robotiq.codec import AxisCommand, Command, FaultClass, Status
+from gws.hal.robotiq.options import RobotiqDriverOptions
 from gws.hal.robotiq.transport import ModbusTransport, rtu_transport, tcp_transport
 from gws.hal.types import FingerStatus, GripperMode, GripperStatus, InitStatus, MotionStatus, ObjectStatus
+
+_DEFAULTS = RobotiqDriverOptions()
+"""The source of :class:`DriverSettings`' defaults."""
 
 
 @dataclass(frozen=True)
 class DriverSettings:
-    """Timing and limits of :class:`Robotiq3F` (the ``gripper:`` keys of the robotiq types)."""
+    """Timing and limits of :class:`Robotiq3F` (the ``gripper:`` keys of the robotiq types), typed; the defaults
+    are :class:`~gws.hal.robotiq.options.RobotiqDriverOptions`' (written once, there)."""
 
-    activation_timeout_s: float = 20.0
-    mode_change_timeout_s: float = 10.0
-    motion_timeout_s: float = 10.0
+    activation_timeout_s: float = _DEFAULTS.activation_timeout_s
+    mode_change_timeout_s: float = _DEFAULTS.mode_change_timeout_s
+    motion_timeout_s: float = _DEFAULTS.motion_timeout_s
     """Default deadline of :meth:`Robotiq3F.wait_motion`, and of the opening ``deactivate()`` waits for."""
-    ack_timeout_s: float = 1.0
-    poll_s: float = 0.01
+    ack_timeout_s: float = _DEFAULTS.ack_timeout_s
+    poll_s: float = _DEFAULTS.poll_s
     """Period of the blocking waits' status polls (the 3F updates its registers at 100-200 Hz)."""
-    fault_retries: int = 3
-    fault_timeout_s: float = 3.0
+    fault_retries: int = _DEFAULTS.fault_retries
+    fault_timeout_s: float = _DEFAULTS.fault_timeout_s
     max_force: int = 255
     """Cap on the force request (``safety.max_grip_force``)."""
 

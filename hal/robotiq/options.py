@@ -1,5 +1,9 @@
 """The options of the Robotiq 3F types (``gripper: {type: robotiq_tcp | robotiq_rtu}``), beside their builders
-in :mod:`gws.hal.robotiq.device`; :class:`RobotiqDriverOptions` is shared with the emulated ``sim_robotiq``."""
+in :mod:`gws.hal.robotiq.device`; :class:`RobotiqDriverOptions` is shared with the emulated ``sim_robotiq``.
+
+Every default of the driver is written once, here: the driver's :class:`~gws.hal.robotiq.device.DriverSettings`
+and the link functions of :mod:`gws.hal.robotiq.transport` take theirs from these classes, and the ids the 3F
+answers on are the register maps' (:mod:`gws.hal.robotiq.codec`)."""
 
 from __future__ import annotations
 
@@ -7,6 +11,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from gws.config import spec
+from gws.hal.robotiq.codec import RTU_MAP, TCP_MAP
 
 
 @dataclass(frozen=True)
@@ -33,7 +38,7 @@ class RobotiqTcpConfig(RobotiqDriverOptions):
     type: str = "robotiq_tcp"
     host: str = spec("192.168.1.11", doc="the gripper's IP address (factory default 192.168.1.11)")
     port: int = spec(502, lo=1, hi=65535)
-    unit: int = spec(2, lo=0, hi=255, doc="Modbus unit id (the 3F answers on 2)")
+    unit: int = spec(TCP_MAP.default_id, lo=0, hi=255, doc="Modbus unit id (the 3F answers on 2)")
 
 
 @dataclass(frozen=True)
@@ -44,4 +49,4 @@ class RobotiqRtuConfig(RobotiqDriverOptions):
     type: str = "robotiq_rtu"
     port: str = spec("/dev/robotiq", doc="the RS-485 adapter's serial port")
     baudrate: int = spec(115200, lo=1200, hi=1_000_000, doc="the 3F talks at 115200")
-    slave: int = spec(9, lo=1, hi=247, doc="Modbus slave id (the 3F answers on 9)")
+    slave: int = spec(RTU_MAP.default_id, lo=1, hi=247, doc="Modbus slave id (the 3F answers on 9)")

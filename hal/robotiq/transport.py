@@ -23,6 +23,7 @@ from pymodbus.client import ModbusSerialClient, ModbusTcpClient
 
 from gws.hal.errors import DeviceConnectionError
 from gws.hal.robotiq.codec import FRAME_REGISTERS, RTU_MAP, TCP_MAP, RegisterMap, from_registers
+from gws.hal.robotiq.options import RobotiqRtuConfig, RobotiqTcpConfig
 
 _PYMODBUS_LOG = logging.getLogger("pymodbus.logging")
 _PYMODBUS_LOG.addHandler(logging.NullHandler())
@@ -160,8 +161,12 @@ class ModbusTransport:
         return from_registers(regs)
 
 
-def tcp_transport(host: str, port: int = 502, unit: int = TCP_MAP.default_id, *, timeout: float = 0.2,
-                  retries: int = 1, device: str = "gripper") -> ModbusTransport:
+_TCP, _RTU = RobotiqTcpConfig(), RobotiqRtuConfig()
+"""The sources of the link functions' defaults (the config's options: each default written once)."""
+
+
+def tcp_transport(host: str, port: int = _TCP.port, unit: int = _TCP.unit, *, timeout: float = _TCP.timeout_s,
+                  retries: int = _TCP.retries, device: str = "gripper") -> ModbusTransport:
     """Modbus TCP (socket framing) to ``host:port``, unit ``unit`` (the 3F answers on 2)."""
 
     def make() -> ModbusTcpClient:
@@ -170,8 +175,9 @@ def tcp_transport(host: str, port: int = 502, unit: int = TCP_MAP.default_id, *,
     return ModbusTransport(make, TCP_MAP, unit, f"Modbus TCP {host}:{port} unit {unit}", device)
 
 
-def rtu_transport(port: str, baudrate: int = 115200, slave: int = RTU_MAP.default_id, *, timeout: float = 0.2,
-                  retries: int = 1, device: str = "gripper") -> ModbusTransport:
+def rtu_transport(port: str, baudrate: int = _RTU.baudrate, slave: int = _RTU.slave, *,
+                  timeout: float = _RTU.timeout_s, retries: int = _RTU.retries, device: str = "gripper",
+                  ) -> ModbusTransport:
     """Modbus RTU over the serial port ``port`` at ``baudrate``, 8N1 (the 3F: 115200 bd, slave 9)."""
 
     def make() -> ModbusSerialClient:
