@@ -9,8 +9,10 @@ from gws.config.schema import (
     check_fields,
     read_yaml,
     spec,
+    spec_of,
 )
 from gws.config.sections import PhysicsConfig, SafetyConfig, WorkspaceConfig
 
 __all__ = ["ConfigError", "PhysicsConfig", "SafetyConfig", "SourceOf", "WorkspaceConfig", "build_dataclass",
-           "build_typed", "builder_of", "check_fields", "read_yaml", "spec"]
+           "build_typed", "builder_of", "check_fields", "read_yaml", "spec",
+           "spec_of"]

@@ -45,6 +45,16 @@ def spec(default: Any = dataclasses.MISSING, *, lo: float | None = None, hi: flo
     return field(default=default, metadata=meta)
 
 
+def spec_of(cls: type, name: str, **changes: Any) -> Any:
+    """The :func:`spec` field ``name`` of the dataclass ``cls`` again (its default, range, choices, length and
+    doc), with ``changes`` (``doc=``, or ``default=`` where this type's differs): options that share another
+    type's keys without inheriting from it write each default and range once."""
+    f = next(f for f in dataclasses.fields(cls) if f.name == name)
+    default = f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
+    meta = {**f.metadata, "default": default, **changes}
+    return spec(meta.pop("default"), **meta)
+
+
 SourceOf = Callable[[str], str]
 """A function from a dotted key (``arm.speed``) to the file its value came from."""
 

@@ -19,7 +19,17 @@ from typing import Any
 
 import pytest
 
-from gws.app.config import DEFAULT_CONFIG, DEVICE_TYPES, POLICY_TYPES, Config, load_config
+from gws.app.config import (
+    DEFAULT_CONFIG,
+    DEVICE_TYPES,
+    POLICY_TYPES,
+    Config,
+    OptoForceConfig,
+    RobotiqDriverOptions,
+    SimOptoForceConfig,
+    SimRobotiqConfig,
+    load_config,
+)
 from gws.config import build_dataclass, read_yaml
 
 TYPED_TABLES: dict[str, dict[str, dict[str, type]]] = {"": DEVICE_TYPES, "policy": POLICY_TYPES}
@@ -117,3 +127,20 @@ def test_every_schema_default_is_within_its_declared_range(cls: type, raw: dict[
 def test_the_shipped_defaults_load() -> None:
     """config.yaml alone passes the loader (so its values are within the ranges the schema declares)."""
     assert load_config().scan.n_scans >= 1
+
+
+def test_the_emulated_types_take_the_real_drivers_keys() -> None:
+    """``sim_optoforce`` and ``sim_robotiq`` share the real drivers' keys by :func:`~gws.config.spec_of`: the
+    same ranges, and the same defaults but where the emulation needs its own (the emulated sensors' 400
+    counts/N; the in-process links' shorter waits)."""
+    def limits(f: dataclasses.Field) -> dict[str, Any]:
+        return {k: v for k, v in f.metadata.items() if k != "doc"}
+
+    own = {SimOptoForceConfig: {"sensitivity"},
+           SimRobotiqConfig: {"timeout_s", "activation_timeout_s", "mode_change_timeout_s", "ack_timeout_s"}}
+    for sim, real in ((SimOptoForceConfig, OptoForceConfig), (SimRobotiqConfig, RobotiqDriverOptions)):
+        shared = {f.name: f for f in dataclasses.fields(real) if f.metadata}
+        for f in dataclasses.fields(sim):
+            if f.name in shared:
+                assert limits(f) == limits(shared[f.name]), f"{sim.__name__}.{f.name}"
+                assert (_default(f) == _default(shared[f.name])) != (f.name in own[sim]), f"{sim.__name__}.{f.name}"
