@@ -5,7 +5,9 @@ choices, fixed list length, description). :func:`build_dataclass` checks a YAML 
 dataclass; every failure is one :class:`ConfigError` line naming the file, the key, the value and what is
 allowed. Sections that choose an implementation (the devices, the decision makers) carry a ``type:``;
 :func:`build_typed` picks the dataclass of that type from a table, and :func:`builder_of` finds the
-function its ``BACKEND = "module:function"`` names, imported only when used.
+function its ``BACKEND = "module:function"`` names, imported only when used. Settings made in code are
+checked against the same fields by :func:`check_fields`, and :func:`spec_of` repeats another class's field for
+options that share its keys without inheriting them (each default and range written once).
 
 This is the lowest layer: it imports nothing of gws.
 """
