@@ -120,8 +120,8 @@ scan:
 policy:                     # the decision makers, each a type: the learned ones by default (docs/method.md#the-closed-loop)
   initial:                  # the initial grasp around the location estimate (vision: from the depth image, no scan)
     type: random
-    align_aspect: 0.0       # estimated footprint a / b from which the palm follows its major axis (0 = never:
-                            # docs/localization.md#the-footprint-for-the-grasp)
+    align_aspect: 1.5       # estimated footprint a / b from which the palm follows its major axis (0 = never;
+                            # chosen on the validation objects: docs/localization.md#the-footprint-for-the-grasp)
     align_sigma: 0.3        # rad of noise on that yaw
     dz_low: -0.025          # m: the palm height offset about the nominal, uniform in [dz_low, dz_high] (cut at the
     dz_high: 0.085          # grasp floor; chosen on the validation objects: docs/protocol.md)
@@ -130,8 +130,8 @@ policy:                     # the decision makers, each a type: the learned ones
   regrasp: {type: learned, checkpoint: default}      # Adjust: pi_regrasp(H), the arg-max bin per dimension
   # The paper's baselines, one line each: encoder: none, stability: lift_test (lift, then judge by what the
   # fingers feel: docs/lift_check.md), regrasp: random (uniform within the re-grasp ranges, docs/method.md#re-grasping).
-  p_threshold: 0.3           # Stability? succeeds above this; chosen on the validation objects against the estimator's own
-                            # (null: the estimator's own, 0.52 then, 0.55 for the shipped weights) and 0.7 (docs/protocol.md)
+  p_threshold: null         # Stability? succeeds above this; null: the estimator's own (0.55 for the shipped weights,
+                            # 0.5 for the lift test), chosen on the validation objects against 0.3 and 0.7 (docs/protocol.md)
   max_trials: 4             # T_max, the initial grasp included
 
 features:                   # the conditional LSTM auto-encoder (gws-train features; docs/method.md#haptic-features)

@@ -124,7 +124,7 @@ class PolicyConfig:
     """``policy.stability``: Stability?, the probability that the grasp holds."""
     regrasp: Any = None
     """``policy.regrasp``: Adjust, the adjustment of the grasp."""
-    p_threshold: float | None = spec(0.3, lo=0.0, hi=1.0, doc="Stability? succeeds above this (chosen on the "
+    p_threshold: float | None = spec(None, lo=0.0, hi=1.0, doc="Stability? succeeds above this (chosen on the "
                                      "validation objects, docs/protocol.md); null: the stability estimator's own "
                                      "threshold (a learned one's, chosen on held-out data; 0.5 for the lift test)")
     max_trials: int = spec(4, lo=1, hi=20, doc="T_max: grasps in all, the initial one included")

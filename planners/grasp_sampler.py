@@ -205,9 +205,10 @@ class RandomInitialOptions:
 
     BACKEND: ClassVar[str] = "gws.planners.grasp_sampler:build_random_initial"
     type: str = "random"
-    align_aspect: float = spec(0.0, lo=0.0, hi=100.0,
+    align_aspect: float = spec(1.5, lo=0.0, hi=100.0,
                                doc="estimated footprint a / b from which the palm follows its major axis (0 = never, "
-                                   "the default: docs/localization.md#the-footprint-for-the-grasp)")
+                                   "the paper's uniform yaw; 1.5 chosen on the validation objects: docs/protocol.md, "
+                                   "docs/localization.md#the-footprint-for-the-grasp)")
     align_sigma: float = spec(0.3, lo=0.0, hi=3.2, doc="rad of noise on that yaw")
     dz_low: float = spec(DEFAULT_DZ_RANGE[0], lo=-0.1, hi=0.2,
                          doc="m: the lower end of the palm height offset about the nominal (cut at the grasp floor; "

@@ -2,7 +2,7 @@ localization:
   model: ellipse
 policy:
   initial:
-    align_aspect: 0.0
+    align_aspect: 1.5
     dz_high: 0.085
     type: random
   p_threshold: null
