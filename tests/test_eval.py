@@ -12,19 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gws.app.eval import (
-    FEATURES,
-    WINDOW_KEYS,
-    Part,
-    Settings,
-    _windows,
-    episode_split,
-    evaluate,
-    load_part,
-    main,
-    markdown,
-    object_folds,
-)
+from gws.app.eval import main
+from gws.app.perception_data import Part, episode_split, load_part, object_folds, windows_of
+from gws.app.perception_eval import FEATURES, WINDOW_KEYS, Settings, evaluate_perception
+from gws.app.perception_report import markdown
 from gws.models.window import PRE_LIFT, WITH_LIFT
 
 FAST = Settings(deep={"hidden": (64, 64, 32, 32, 16), "epochs": 20, "dropout": 0.0},
@@ -93,7 +84,7 @@ def test_object_folds_hold_each_object_once_and_spread_each_material() -> None:
 @pytest.fixture(scope="module")
 def report() -> dict:
     train, test = synthetic(8, 12, seed=0), synthetic(4, 10, seed=1, prefix="test")
-    return evaluate(train, test, train, test, MeanEncoder(), None, FAST)
+    return evaluate_perception(train, test, train, test, MeanEncoder(), None, FAST)
 
 
 def test_both_tables_hold_every_cell_with_intervals(report: dict) -> None:
@@ -185,13 +176,13 @@ def _tagged(part: Part, offset: int) -> Part:
 
 
 def test_with_objects_held_out_no_object_is_ever_on_both_sides(monkeypatch: pytest.MonkeyPatch) -> None:
-    import gws.app.eval as ev
+    import gws.app.perception_eval as ev
 
     train, test = _tagged(synthetic(8, 6, seed=3), 0), _tagged(synthetic(4, 4, seed=4, prefix="test"), 100)
     monkeypatch.setattr(ev, "_classifier", lambda name, settings, balanced, **fixed: _Spy())
     _Spy.calls = []
     settings = Settings(**{**FAST.__dict__, "object_folds": 4})
-    rep = evaluate(train, test, train, test, MeanEncoder(), None, settings)
+    rep = evaluate_perception(train, test, train, test, MeanEncoder(), None, settings)
     folds = rep["material"]["folds"]
     assert folds == 4 and sorted(o for f in rep["material"]["fold_objects"] for o in f) == sorted(set(train.objects))
     disjoint = [c for c in _Spy.calls if not (c[0] & c[1])]
@@ -217,7 +208,7 @@ def test_the_lift_window_holds_the_samples_after_the_lift_and_the_pre_lift_windo
                           controls=ctl, success=True, events=events)
     write_episodes(tmp_path / "r.h5", [EpisodeEntry(id="e0", seed=0, outcome="collected", success=True,
                                                      interactions=[it], object_name="o", object_material="metal")])
-    pre_w, with_w = _windows(MeanEncoder(PRE_LIFT), None)  # the windows gws-eval perception loads
+    pre_w, with_w = windows_of(MeanEncoder(PRE_LIFT), None)  # the windows gws-eval perception loads
     pre, with_lift = load_part(tmp_path / "r.h5", pre_w), load_part(tmp_path / "r.h5", with_w)
     assert pre.haptics[0, :pre.lengths[0]].max() == 1.0 and pre.lengths[0] == 140  # to the lift (2.8 s of samples)
     valid = with_lift.haptics[0, :with_lift.lengths[0]]
@@ -389,7 +380,7 @@ def test_stability_is_also_reported_without_the_test_objects_that_have_a_near_tw
     names = test.objects.astype("<U16")
     names[names == "test0"] = "soft-ball"  # a test object whose near-twin (rubber-ball) is in training
     test = dataclasses.replace(test, objects=names)
-    twinned = evaluate(train, test, train, test, MeanEncoder(), None, FAST)["stability"]
+    twinned = evaluate_perception(train, test, train, test, MeanEncoder(), None, FAST)["stability"]
     assert twinned["no_twins"] == {"n": 30, "left_out": ["soft-ball"]}
     assert 0 <= twinned["autoencoder"]["deep_no_twins"] <= 100
     text = markdown({**report, "stability": twinned})
