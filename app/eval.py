@@ -1,13 +1,15 @@
 """``gws-eval perception``: the paper's two perception tables, ours beside the paper's numbers.
 
 ``gws-eval perception --data DIR --test-data DIR2 --features CKPT_DIR --report FILE.json --out REPORT.md``
-the command line: it parses the options, loads the datasets and checkpoints, shows the progress (a rich
-bar on a terminal, else a line per step), writes the JSON, REPORT.md and the figures. What the evaluation
-measures, and how: :mod:`gws.app.perception_eval` (on :mod:`gws.app.perception_data`; its report and
-figures :mod:`gws.app.perception_report`), which runs from Python without this module. ``gws-eval grasping``
-is :mod:`gws.app.eval_grasping`.
+and ``gws-eval grasping [--objects SET] [--sections ...] --report FILE.json --out REPORT.md``: the command
+line of both evaluations. It parses the options, loads the datasets and checkpoints, shows the progress
+(a rich bar on a terminal, else a line per step), writes the JSON, REPORT.md and the figures. What the
+evaluations measure, and how: :mod:`gws.app.perception_eval` (on :mod:`gws.app.perception_data`; its
+report and figures :mod:`gws.app.perception_report`) and :mod:`gws.app.grasping_eval` (its report
+:mod:`gws.app.grasping_report`); both run from Python without this module.
 
-Exit codes: 0 done, 2 bad input (a dataset, a checkpoint, an option: one line naming it), 130 interrupted.
+Exit codes: 0 done, 2 bad input (a dataset, a checkpoint, an option: one line naming it), 130 interrupted;
+``grasping`` also 2 when its workers cannot start, 1 when one died.
 """
 
 from __future__ import annotations
@@ -16,18 +18,24 @@ import argparse
 import functools
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from gws.app.config import non_negative_int
+from gws.app.config import ConfigError, non_negative_int
 from gws.app.console import make_console
+from gws.app.grasping_eval import SECTIONS, GraspingSettings, plan_grasping, run_grasping
+from gws.app.grasping_report import markdown as grasping_markdown
+from gws.app.grasping_report import print_tables
 from gws.app.perception_data import EvalInputError, load_part, windows_of
 from gws.app.perception_eval import Settings, evaluate_perception, step_count
 from gws.app.perception_report import markdown as perception_markdown
 from gws.app.perception_report import write_figures
+from gws.app.runner import RunnerError, WorkerLost
+from gws.app.stats import DEFAULT_BOOT
 from gws.config.atomic import replacing, write_json
 from gws.data.records import RecordError
 
@@ -139,6 +147,93 @@ def perception_main(args: argparse.Namespace, console: Console, err: Console) ->
     return 0
 
 
+# --- gws-eval grasping -----------------------------------------------------------------------------------
+def add_grasping_parser(sub: Any) -> None:
+    from gws.app.config import add_config_argument
+
+    g = sub.add_parser("grasping", help="the grasping tables: oracle / touch / vision x the decision makers",
+                       description="Runs the behaviour tree on the simulated robot under each condition of the "
+                                   "paper's grasping tables; rates with 95 % intervals.")
+    add_config_argument(g)
+    g.add_argument("--objects", default="test", help="object set: a shipped name (test, validation, set_a, set_b) "
+                                                     "or a file (default: test); one that shares an object with the "
+                                                     "training set is refused")
+    g.add_argument("--allow-overlap", action="store_true",
+                   help="evaluate on an --objects set that shares objects with the training set anyway")
+    g.add_argument("--bootstrap", type=int, default=DEFAULT_BOOT,
+                   help=f"replicates of the paired bootstrap over objects (default {DEFAULT_BOOT})")
+    g.add_argument("--sections", default="oracle,touch,vision", help="comma-separated: oracle, touch, vision")
+    g.add_argument("--conditions", default="", help="comma-separated condition names to run (default: all)")
+    g.add_argument("--orientations", type=int, default=8, help="oracle: canonical yaws per object (default 8)")
+    g.add_argument("--touch-episodes", type=int, default=3, help="touch: random placements per object (default 3)")
+    g.add_argument("--vision-episodes", type=int, default=5, help="vision: random placements per object (default 5)")
+    g.add_argument("--features", help="auto-encoder checkpoint (default: the config's policy.encoder or the shipped)")
+    g.add_argument("--stability", help="stability checkpoint (default: the config's or the shipped)")
+    g.add_argument("--regrasp", help="re-grasp policy checkpoint (default: the config's or the shipped)")
+    g.add_argument("--seed", type=non_negative_int, default=0, help="episode seeds (default 0)")
+    g.add_argument("--jobs", type=int, default=0, help="worker processes (default 0: one per core)")
+    g.add_argument("--ray", metavar="ADDRESS", help="run the units as tasks on a Ray cluster (HOST:PORT or auto; "
+                                                    "docs/cluster.md)")
+    g.add_argument("--report", type=Path, metavar="FILE.json", help="the tables as JSON")
+    g.add_argument("--out", type=Path, metavar="REPORT.md", help="the Markdown report")
+    g.add_argument("--plain", action="store_true", help="no progress bar")
+
+
+def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv: Sequence[str] = ()) -> int:
+    from gws.sim_backend.object_set import ObjectSetError
+
+    sections = [s.strip() for s in args.sections.split(",") if s.strip()]
+    bad = [s for s in sections if s not in SECTIONS]
+    if bad or not sections:
+        err.print(f"gws-eval grasping: --sections {args.sections!r}: expected a comma-separated list of "
+                  f"{', '.join(SECTIONS)}", markup=False, highlight=False)
+        return 2
+    for name in ("orientations", "touch_episodes", "vision_episodes"):
+        if getattr(args, name) < 0:
+            err.print(f"gws-eval grasping: --{name.replace('_', '-')} must be >= 0", markup=False, highlight=False)
+            return 2
+    if args.bootstrap < 1:
+        err.print(f"gws-eval grasping: --bootstrap {args.bootstrap}: expected a number of replicates >= 1",
+                  markup=False, highlight=False)
+        return 2
+    settings = GraspingSettings(
+        objects=args.objects, allow_overlap=args.allow_overlap, sections=tuple(sections),
+        conditions=tuple(c.strip() for c in args.conditions.split(",") if c.strip()),
+        orientations=args.orientations, touch_episodes=args.touch_episodes, vision_episodes=args.vision_episodes,
+        features=args.features, stability=args.stability, regrasp=args.regrasp, seed=args.seed,
+        bootstrap=args.bootstrap, jobs=args.jobs, ray=args.ray,
+        command="gws-eval " + " ".join(argv) if argv else "gws-eval grasping")
+    try:
+        plan = plan_grasping([str(p) for p in (args.config or [])], settings)
+    except (ConfigError, ObjectSetError, ValueError) as e:
+        err.print(f"gws-eval grasping: {e}", markup=False, highlight=False, soft_wrap=True)
+        return 2
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+               TimeRemainingColumn())
+    with Progress(*columns, console=console, disable=args.plain or not console.is_terminal) as progress:
+        task = progress.add_task("episodes", total=plan.episodes)
+
+        def finished(what: str, done: int, total: int) -> None:
+            progress.update(task, completed=done)
+            if args.plain:
+                console.print(f"{what} done ({done}/{total})", highlight=False)
+
+        try:
+            report = run_grasping(plan, finished)
+        except RunnerError as e:
+            err.print(f"gws-eval grasping: {e}", markup=False, highlight=False, soft_wrap=True)
+            return 2 if not isinstance(e, WorkerLost) else 1
+    print_tables(console, report)
+    run = report["settings"]
+    console.print(f"{run['episodes']} episodes in {run['wall_s'] / 60:.1f} min", highlight=False)
+    if args.report:
+        write_json(args.report, report)
+    if args.out:
+        with replacing(args.out) as tmp:
+            Path(tmp).write_text(grasping_markdown(report, run))
+    return 0
+
+
 # --- the command -----------------------------------------------------------------------------------------
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="gws-eval", description=__doc__.split("\n\n")[0].replace("``", ""))
@@ -165,9 +260,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="torch CPU threads (default 1: on a machine whose other cores are busy, more are slower)")
     p.add_argument("--no-figures", action="store_true", help="no PNGs")
     p.add_argument("--plain", action="store_true", help="no progress bar (also when stdout is not a terminal)")
-    from gws.app.eval_grasping import add_parser, grasping_main
-
-    add_parser(sub)
+    add_grasping_parser(sub)
     args = ap.parse_args(argv)
     console, err = make_console(), make_console(stderr=True)
     if args.command == "grasping":

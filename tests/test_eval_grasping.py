@@ -10,18 +10,18 @@ import pytest
 from scipy.stats import binomtest
 
 from gws.app.config import load_config
-from gws.app.eval_grasping import (
+from gws.app.grasping_eval import (
     CONDITIONS,
     PAIRS,
     EpisodeResult,
     cell,
     condition_config,
     failure_cause,
-    markdown,
     paired,
     plan_units,
     summarize,
 )
+from gws.app.grasping_report import markdown
 
 
 @pytest.mark.parametrize(("k", "n"), [(0, 10), (3, 10), (10, 10), (37, 160), (1, 1)])

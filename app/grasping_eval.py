@@ -1,5 +1,11 @@
-"""``gws-eval grasping``: the paper's grasping tables (docs/method.md#the-closed-loop), run with the whole
-behaviour tree on the simulated robot, every rate with its episode count and a 95 % confidence interval.
+"""The grasping evaluation (``gws-eval grasping``): the paper's grasping tables (docs/method.md#the-closed-loop),
+run with the whole behaviour tree on the simulated robot, every rate with its episode count and a 95 %
+confidence interval.
+
+:func:`evaluate_grasping` (or :func:`plan_grasping`, which checks the input and loads every decision maker
+once, then :func:`run_grasping`) takes the configuration files and the :class:`GraspingSettings` and returns
+the report (the JSON of ``--report``); it prints nothing and writes no file, a callback hears of each unit
+of episodes as it finishes. REPORT.md is :mod:`gws.app.grasping_report`'s.
 
 Three sections, each a set of conditions that differ only in the decision makers, over the same scenes
 (episode i of every condition meets the same object at the same pose, :func:`gws.app.wiring.episode_rng`):
@@ -28,24 +34,19 @@ the training set (:func:`gws.sim_backend.object_identity.overlap_message`) unles
 
 from __future__ import annotations
 
-import argparse
 import math
 import time
 from collections import Counter, defaultdict
-from collections.abc import Collection, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-from rich.table import Table
 
-from gws.app.config import POLICY_TYPES, Config, ConfigError, load_config, non_negative_int
-from gws.app.runner import Runner, RunnerError, WorkerLost, default_jobs, run_units
+from gws.app.config import POLICY_TYPES, Config, ConfigError, load_config
+from gws.app.runner import Runner, default_jobs, run_units
 from gws.app.stats import DEFAULT_BOOT, mcnemar_exact, paired_bootstrap, wilson
-from gws.config.atomic import replacing, write_json
 
 SECTIONS = ("oracle", "touch", "vision")
 
@@ -319,262 +320,153 @@ def summarize(results: Sequence[EpisodeResult], n_boot: int = DEFAULT_BOOT, seed
     return report
 
 
-def _fmt(c: dict[str, Any] | None) -> str:
-    if not c or not c.get("n"):
-        return "-"
-    lo, hi = c["ci95"]
-    return f"{c['rate']:.1f} [{lo:.0f}, {hi:.0f}] (n={c['n']})"
+# --- the evaluation -------------------------------------------------------------------------------------------
+class GraspingInputError(ValueError):
+    """Bad input to the grasping evaluation: the message names the option or the object set."""
 
 
-def _fmt_pair(c: dict[str, Any]) -> str:
-    """learned % | baseline % | difference [lo, hi] | a / b | p: the cells of one paired row."""
-    if not c.get("n"):
-        return "- | - | - | - | -"
-    lo, hi = c["ci95"]
-    return (f"{c['learned_rate']:.1f} | {c['baseline_rate']:.1f} | {c['difference']:+.1f} [{lo:+.1f}, {hi:+.1f}] "
-            f"(n={c['n']}, {c['objects']} objects) | {c['learned_only']} / {c['baseline_only']} | "
-            f"{_fmt_p(c['mcnemar_p'])}")
+@dataclass(frozen=True)
+class GraspingSettings:
+    """What the evaluation runs and how (the command's options)."""
+
+    objects: str = "test"
+    """The object set: a shipped name (test, validation, set_a, set_b) or a file."""
+    allow_overlap: bool = False
+    """Evaluate on a set that shares objects with the training set anyway."""
+    sections: tuple[str, ...] = SECTIONS
+    conditions: tuple[str, ...] = ()
+    """The condition names to run (none: every condition of the sections)."""
+    orientations: int = 8
+    """Oracle: canonical yaws per object."""
+    touch_episodes: int = 3
+    """Touch: random placements per object."""
+    vision_episodes: int = 5
+    """Vision: random placements per object."""
+    features: str | None = None
+    """The auto-encoder checkpoint (None: the configuration's ``policy.encoder``, else the shipped one)."""
+    stability: str | None = None
+    regrasp: str | None = None
+    seed: int = 0
+    """The episodes' seeds, and the paired bootstrap's."""
+    bootstrap: int = DEFAULT_BOOT
+    """Replicates of the paired bootstrap over objects."""
+    jobs: int = 0
+    """Worker processes (0: one per core)."""
+    ray: str | None = None
+    """The address of a Ray cluster to run the units on instead (docs/cluster.md)."""
+    command: str = "gws-eval grasping"
+    """The command line the report names."""
 
 
-def _fmt_p(p: float) -> str:
-    return f"{p:.2g}" if p < 0.001 else f"{p:.3f}"
+@dataclass(frozen=True)
+class GraspingPlan:
+    """A checked evaluation, ready to run: what :func:`plan_grasping` made of the settings."""
+
+    config_files: tuple[str, ...]
+    settings: GraspingSettings
+    config: Config
+    object_names: tuple[str, ...]
+    """The set's objects, in the order of :attr:`Unit.object_index`."""
+    near_twins: list[str]
+    """The set's objects with a near-twin in the training set (:func:`gws.sim_backend.object_identity.twinned`)."""
+    checkpoints: dict[str, str]
+    units: list[Unit]
+
+    @property
+    def episodes(self) -> int:
+        return sum(len(u.episodes) for u in self.units)
 
 
-def _paper(section: str, condition: str, group: str) -> str:
-    v = PAPER.get(section, {}).get(condition, {}).get(group)
-    return "-" if v is None else f"{v:.1f}"
+Progress = Callable[[str, int, int], None]
+"""Told as each unit finishes (in the order they finish): which (``section/condition: object``), the
+episodes done and the episodes in all."""
 
 
-LABELS = {
-    "random_grasp": "random grasp only",
-    "random_regrasp": "+ random re-grasps (<= 4), learned stability stops",
-    "random_regrasp_lift_test": "+ random re-grasps (<= 4), observable lift test stops",
-    "learned_regrasp": "+ learned re-grasp (<= 4)",
-    "vision_grasp": "vision grasp",
-    "vision_learned_regrasp": "vision grasp + learned re-grasp (<= 4)",
-}
-TITLES = {"oracle": "Oracle location, canonical orientations", "touch": "Touch localization",
-          "vision": "Vision initial grasp"}
-
-
-def markdown(report: dict[str, Any], settings: dict[str, Any]) -> str:
-    lines = ["# Grasping (gws-eval grasping)", "",
-             f"Command: `{settings['command']}`; objects {settings['objects']}, seed {settings['seed']}, "
-             f"{settings['episodes']} episodes in {settings['wall_s'] / 60:.1f} min on {settings['jobs']} "
-             "worker(s). Success rate percent, [95 % Wilson interval] (n = episodes); the paper's figure "
-             "beside each. Under each table the paired comparisons (the same scenes in every condition).", ""]
-    for section in SECTIONS:
-        if section not in report:
-            continue
-        lines += [f"## {TITLES[section]}", "", "| condition | A | paper A | B | paper B | A+B | paper A+B | "
-                  "A+B without near-twins | mean grasps |", "|---|---|---|---|---|---|---|---|---|"]
-        for condition, cells in report[section].items():
-            mt = cells["all"].get("mean_trials")
-            label = LABELS.get(condition, condition)
-            lines.append(f"| {label} | {_fmt(cells['A'])} | {_paper(section, condition, 'A')}"
-                         f" | {_fmt(cells['B'])} | {_paper(section, condition, 'B')} | {_fmt(cells['all'])} | "
-                         f"{_paper(section, condition, 'all')} | {_fmt(cells.get(NO_TWINS))} | "
-                         f"{'-' if mt is None else f'{mt:.2f}'} |")
-        pairs = report.get("paired", {}).get(section, {})
-        if pairs:
-            lines += ["", "Paired, episode by episode over the same scenes: learned - baseline in percentage points, "
-                      "[95 % interval of a bootstrap over objects (objects resampled with their episodes)]; "
-                      "discordant episodes (learned only / baseline only) and the exact McNemar p-value.", "",
-                      "| learned | baseline | set | learned % | baseline % | difference [95 % objects] | "
-                      "discordant | McNemar p |", "|---|---|---|---|---|---|---|---|"]
-            for entry in pairs.values():
-                for group in (*GROUPS, NO_TWINS):
-                    if group not in entry:
-                        continue
-                    label = {"all": "A+B", NO_TWINS: "A+B without near-twins"}.get(group, group)
-                    lines.append(f"| {LABELS.get(entry['learned'], entry['learned'])} | "
-                                 f"{LABELS.get(entry['baseline'], entry['baseline'])} | "
-                                 f"{label} | {_fmt_pair(entry[group])} |")
-        lines += ["", "Failure causes:", ""]
-        for condition, counts in report["failure_causes"][section].items():
-            lines.append(f"- {LABELS.get(condition, condition)}: "
-                         + ", ".join(f"{k} {v}" for k, v in counts.items()))
-        lines += ["", "Per object (success / episodes):", "", "| object | set | "
-                  + " | ".join(LABELS.get(c, c) for c in report[section]) + " |",
-                  "|---|---|" + "---|" * len(report[section])]
-        names = sorted({o for conds in report["per_object"][section].values() for o in conds})
-        for name in names:
-            row = []
-            group = ""
-            for condition in report[section]:
-                c = report["per_object"][section][condition].get(name)
-                group = group or (c or {}).get("group", "")
-                row.append("-" if c is None else f"{c['successes']}/{c['n']}")
-            lines.append(f"| {name} | {group or '-'} | " + " | ".join(row) + " |")
-        lines.append("")
-    return "\n".join(lines) + "\n"
-
-
-def print_tables(console: Console, report: dict[str, Any]) -> None:
-    for section in SECTIONS:
-        if section not in report:
-            continue
-        t = Table(title=TITLES[section])
-        for col in ("condition", "A", "B", "A+B", "paper (A / B / A+B)"):
-            t.add_column(col)
-        for condition, cells in report[section].items():
-            paper = " / ".join(_paper(section, condition, g) for g in GROUPS)
-            t.add_row(LABELS.get(condition, condition), _fmt(cells["A"]), _fmt(cells["B"]), _fmt(cells["all"]),
-                      paper)
-        console.print(t)
-        pairs = report.get("paired", {}).get(section, {})
-        if pairs:
-            t = Table(title=f"{TITLES[section]}: paired (learned - baseline, points)")
-            for col in ("learned vs baseline", "A+B: difference [95 % objects]", "discordant", "McNemar p"):
-                t.add_column(col)
-            for name, entry in pairs.items():
-                c = entry["all"]
-                if not c.get("n"):
-                    continue
-                lo, hi = c["ci95"]
-                t.add_row(name, f"{c['difference']:+.1f} [{lo:+.1f}, {hi:+.1f}] (n={c['n']})",
-                          f"{c['learned_only']} / {c['baseline_only']}", _fmt_p(c["mcnemar_p"]))
-            console.print(t)
-
-
-# --- the command ----------------------------------------------------------------------------------------------
-def add_parser(sub: Any) -> None:
-    from gws.app.config import add_config_argument
-
-    g = sub.add_parser("grasping", help="the grasping tables: oracle / touch / vision x the decision makers",
-                       description="Runs the behaviour tree on the simulated robot under each condition of the "
-                                   "paper's grasping tables; rates with 95 % intervals.")
-    add_config_argument(g)
-    g.add_argument("--objects", default="test", help="object set: a shipped name (test, validation, set_a, set_b) "
-                                                     "or a file (default: test); one that shares an object with the "
-                                                     "training set is refused")
-    g.add_argument("--allow-overlap", action="store_true",
-                   help="evaluate on an --objects set that shares objects with the training set anyway")
-    g.add_argument("--bootstrap", type=int, default=DEFAULT_BOOT,
-                   help=f"replicates of the paired bootstrap over objects (default {DEFAULT_BOOT})")
-    g.add_argument("--sections", default="oracle,touch,vision", help="comma-separated: oracle, touch, vision")
-    g.add_argument("--conditions", default="", help="comma-separated condition names to run (default: all)")
-    g.add_argument("--orientations", type=int, default=8, help="oracle: canonical yaws per object (default 8)")
-    g.add_argument("--touch-episodes", type=int, default=3, help="touch: random placements per object (default 3)")
-    g.add_argument("--vision-episodes", type=int, default=5, help="vision: random placements per object (default 5)")
-    g.add_argument("--features", help="auto-encoder checkpoint (default: the config's policy.encoder or the shipped)")
-    g.add_argument("--stability", help="stability checkpoint (default: the config's or the shipped)")
-    g.add_argument("--regrasp", help="re-grasp policy checkpoint (default: the config's or the shipped)")
-    g.add_argument("--seed", type=non_negative_int, default=0, help="episode seeds (default 0)")
-    g.add_argument("--jobs", type=int, default=0, help="worker processes (default 0: one per core)")
-    g.add_argument("--ray", metavar="ADDRESS", help="run the units as tasks on a Ray cluster (HOST:PORT or auto; "
-                                                    "docs/cluster.md)")
-    g.add_argument("--report", type=Path, metavar="FILE.json", help="the tables as JSON")
-    g.add_argument("--out", type=Path, metavar="REPORT.md", help="the Markdown report")
-    g.add_argument("--plain", action="store_true", help="no progress bar")
-
-
-def _checkpoints(cfg: Config, args: argparse.Namespace) -> dict[str, str]:
+def _checkpoints(cfg: Config, settings: GraspingSettings) -> dict[str, str]:
     def configured(kind: str) -> str:
         opt = getattr(cfg.policy, kind)
         return str(getattr(opt, "checkpoint", "") or "default")
 
-    return {"features": args.features or configured("encoder"), "stability": args.stability or configured("stability"),
-            "regrasp": args.regrasp or configured("regrasp")}
+    return {"features": settings.features or configured("encoder"),
+            "stability": settings.stability or configured("stability"),
+            "regrasp": settings.regrasp or configured("regrasp")}
 
 
-def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv: Sequence[str] = ()) -> int:
-
-    from gws.sim_backend.object_set import ObjectSetError, load_object_set
+def plan_grasping(config_files: Sequence[str | Path], settings: GraspingSettings) -> GraspingPlan:
+    """The evaluation's units, its input checked first: the configuration, the object set (refused when it
+    shares an object with the training set, unless ``settings.allow_overlap``), every condition's decision
+    makers (loaded here once, so a bad checkpoint stops before any episode) and the condition names. Raises
+    :class:`GraspingInputError`, :class:`~gws.app.config.ConfigError`,
+    :class:`~gws.sim_backend.object_set.ObjectSetError` or another ``ValueError`` naming what is wrong."""
+    from gws.app.wiring import tree_parts
+    from gws.sim_backend.object_identity import overlap_message, twinned
+    from gws.sim_backend.object_set import load_object_set
     from gws.sim_backend.spawn import check_object_set
 
-    sections = [s.strip() for s in args.sections.split(",") if s.strip()]
-    bad = [s for s in sections if s not in SECTIONS]
-    if bad or not sections:
-        err.print(f"gws-eval grasping: --sections {args.sections!r}: expected a comma-separated list of "
-                  f"{', '.join(SECTIONS)}", markup=False, highlight=False)
-        return 2
-    for name in ("orientations", "touch_episodes", "vision_episodes"):
-        if getattr(args, name) < 0:
-            err.print(f"gws-eval grasping: --{name.replace('_', '-')} must be >= 0", markup=False, highlight=False)
-            return 2
-    if args.bootstrap < 1:
-        err.print(f"gws-eval grasping: --bootstrap {args.bootstrap}: expected a number of replicates >= 1",
-                  markup=False, highlight=False)
-        return 2
-    try:
-        cfg = load_config(args.config)
-        object_set = load_object_set(args.objects)
-        if not args.allow_overlap:
-            from gws.sim_backend.object_identity import overlap_message
-
-            shared = overlap_message(object_set, load_object_set("train"))
-            if shared:
-                err.print(f"gws-eval grasping: {shared}: expected objects the models were not trained on "
-                          "(--allow-overlap evaluates on them anyway)", markup=False, highlight=False, soft_wrap=True)
-                return 2
-        from gws.sim_backend.object_identity import twinned
-
-        twins = sorted(twinned(object_set))
-        object_set = check_object_set(object_set)
-        checkpoints = _checkpoints(cfg, args)
-        # every condition's decision makers load here once, so a bad checkpoint stops before any episode
-        from gws.app.wiring import tree_parts
-
-        for section in sections:
-            for spec in CONDITIONS[section].values():
-                tree_parts(condition_config(cfg, spec, checkpoints))
-    except (ConfigError, ObjectSetError, ValueError) as e:
-        err.print(f"gws-eval grasping: {e}", markup=False, highlight=False, soft_wrap=True)
-        return 2
-    units = plan_units(sections, len(object_set.objects), args.orientations, args.touch_episodes,
-                       args.vision_episodes, tuple(cfg.workspace.center))
-    wanted = {c.strip() for c in args.conditions.split(",") if c.strip()}
-    known = {c for s in sections for c in CONDITIONS[s]}
+    bad = [s for s in settings.sections if s not in SECTIONS]
+    if bad or not settings.sections:
+        raise GraspingInputError(f"sections {', '.join(bad) or '(none)'}: expected some of {', '.join(SECTIONS)}")
+    files = tuple(str(p) for p in config_files)
+    cfg = load_config(list(files))
+    object_set = load_object_set(settings.objects)
+    if not settings.allow_overlap:
+        shared = overlap_message(object_set, load_object_set("train"))
+        if shared:
+            raise GraspingInputError(f"{shared}: expected objects the models were not trained on "
+                                     "(--allow-overlap evaluates on them anyway)")
+    twins = sorted(twinned(object_set))
+    object_set = check_object_set(object_set)
+    checkpoints = _checkpoints(cfg, settings)
+    for section in settings.sections:
+        for spec in CONDITIONS[section].values():
+            tree_parts(condition_config(cfg, spec, checkpoints))
+    units = plan_units(settings.sections, len(object_set.objects), settings.orientations, settings.touch_episodes,
+                       settings.vision_episodes, tuple(cfg.workspace.center))
+    wanted = set(settings.conditions)
+    known = {c for s in settings.sections for c in CONDITIONS[s]}
     if wanted - known:
-        err.print(f"gws-eval grasping: --conditions {', '.join(sorted(wanted - known))}: expected some of "
-                  f"{', '.join(sorted(known))}", markup=False, highlight=False)
-        return 2
+        raise GraspingInputError(f"--conditions {', '.join(sorted(wanted - known))}: expected some of "
+                                 f"{', '.join(sorted(known))}")
     if wanted:
         units = [u for u in units if u.condition in wanted]
-    total = sum(len(u.episodes) for u in units)
-    jobs = args.jobs or default_jobs()
-    runner = Runner(jobs=jobs, ray_address=args.ray)
+    return GraspingPlan(files, settings, cfg, tuple(o.name for o in object_set.objects), twins, checkpoints, units)
+
+
+def run_grasping(plan: GraspingPlan, progress: Progress | None = None) -> dict[str, Any]:
+    """Runs the plan's units on its workers and returns the report: :func:`summarize`'s, with the settings
+    (wall time and workers among them) and every episode. A worker that cannot start or dies raises
+    :class:`~gws.app.runner.RunnerError` (:class:`~gws.app.runner.WorkerLost`)."""
+    s, units, total = plan.settings, plan.units, plan.episodes
+    jobs = s.jobs or default_jobs()
+    runner = Runner(jobs=jobs, ray_address=s.ray)
     t0 = time.monotonic()
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-               TimeRemainingColumn())
-    with Progress(*columns, console=console, disable=args.plain or not console.is_terminal) as progress:
-        task = progress.add_task("episodes", total=total)
-        files = [str(p) for p in (args.config or [])]
+    done = 0
 
-        def finished(i: int, episodes: list[EpisodeResult]) -> None:
-            progress.advance(task, len(units[i].episodes))
-            if args.plain:
-                done = int(progress.tasks[0].completed)
-                console.print(f"{units[i].section}/{units[i].condition}: "
-                              f"{object_set.objects[units[i].object_index].name} done ({done}/{total})",
-                              highlight=False)
+    def finished(i: int, episodes: list[EpisodeResult]) -> None:
+        nonlocal done
+        done += len(units[i].episodes)
+        if progress is not None:
+            progress(f"{units[i].section}/{units[i].condition}: {plan.object_names[units[i].object_index]}", done,
+                     total)
 
-        try:
-            per_unit = run_units(run_unit, [(files, args.objects, args.seed, u, checkpoints) for u in units], runner,
-                                 on_result=finished)
-        except RunnerError as e:
-            err.print(f"gws-eval grasping: {e}", markup=False, highlight=False, soft_wrap=True)
-            return 2 if not isinstance(e, WorkerLost) else 1
-        results = [r for unit_results in per_unit for r in unit_results]  # in the units' order, whatever the workers
+    per_unit = run_units(run_unit, [(plan.config_files, s.objects, s.seed, u, plan.checkpoints) for u in units],
+                         runner, on_result=finished)
+    results = [r for unit_results in per_unit for r in unit_results]  # in the units' order, whatever the workers
     wall = time.monotonic() - t0
     t_stats = time.monotonic()
-    report = summarize(results, args.bootstrap, args.seed, twins)
+    report = summarize(results, s.bootstrap, s.seed, plan.near_twins)
     stats_s = time.monotonic() - t_stats
-    settings = {"command": "gws-eval " + " ".join(argv) if argv else "gws-eval grasping", "objects": args.objects,
-                "allow_overlap": bool(args.allow_overlap), "seed": args.seed, "episodes": total, "wall_s": wall,
-                "bootstrap": args.bootstrap, "statistics_s": stats_s,
-                "jobs": jobs if args.ray is None else f"Ray at {args.ray}",
-                "orientations": args.orientations, "touch_episodes": args.touch_episodes,
-                "vision_episodes": args.vision_episodes, "checkpoints": checkpoints,
-                "p_threshold": cfg.policy.p_threshold, "near_twins": twins}
-    report["settings"] = settings
+    report["settings"] = {
+        "command": s.command, "objects": s.objects, "allow_overlap": bool(s.allow_overlap), "seed": s.seed,
+        "episodes": total, "wall_s": wall, "bootstrap": s.bootstrap, "statistics_s": stats_s,
+        "jobs": jobs if s.ray is None else f"Ray at {s.ray}",
+        "orientations": s.orientations, "touch_episodes": s.touch_episodes, "vision_episodes": s.vision_episodes,
+        "checkpoints": plan.checkpoints, "p_threshold": plan.config.policy.p_threshold, "near_twins": plan.near_twins}
     report["episodes"] = [asdict(r) for r in results]
-    print_tables(console, report)
-    console.print(f"{total} episodes in {wall / 60:.1f} min", highlight=False)
-    if args.report:
-        write_json(args.report, report)
-    if args.out:
-        with replacing(args.out) as tmp:
-            Path(tmp).write_text(markdown(report, settings))
-    return 0
+    return report
+
+
+def evaluate_grasping(config_files: Sequence[str | Path], settings: GraspingSettings,
+                      progress: Progress | None = None) -> dict[str, Any]:
+    """The grasping tables as a dict (the JSON report): :func:`plan_grasping`, then :func:`run_grasping`."""
+    return run_grasping(plan_grasping(config_files, settings), progress)
