@@ -14,7 +14,7 @@ import pytest
 
 from gws.app.eval import main
 from gws.app.perception_data import Part, episode_split, load_part, object_folds, windows_of
-from gws.app.perception_eval import FEATURES, WINDOW_KEYS, Settings, evaluate_perception
+from gws.app.perception_eval import FEATURES, WINDOW_KEYS, Settings, evaluate_perception, step_count
 from gws.app.perception_report import markdown
 from gws.models.window import PRE_LIFT, WITH_LIFT
 
@@ -309,6 +309,49 @@ def test_gws_eval_perception_end_to_end(tiny: dict[str, Path], capsys: pytest.Ca
     text = (out / "REPORT.md").read_text()
     assert "| Auto-encoder (ours) | 85.92 |" in text
     assert "wrote" in capsys.readouterr().out
+
+
+TIMINGS = {"created_utc", "timings_s", "fit_s", "transform_s", "transform_ms_per_interaction"}
+
+
+def _without_timings(x: object) -> object:
+    if isinstance(x, dict):
+        return {k: _without_timings(v) for k, v in x.items() if k not in TIMINGS}
+    if isinstance(x, list):
+        return [_without_timings(v) for v in x]
+    return x
+
+
+def test_the_engine_returns_the_commands_report_and_neither_prints_nor_writes(
+        tiny: dict[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from gws.models.encoder import FeatureEncoder
+
+    assert main(_fast_args(tiny, "engine") + ["--no-figures"]) == 0
+    command = json.loads((tiny["root"] / "engine" / "report.json").read_text())
+    capsys.readouterr()
+    enc = FeatureEncoder.load(tiny["ckpt"])
+    pre_w, with_w = windows_of(enc, None)
+    train_pre, test_pre, train_with, test_with = (load_part(p, w) for w in (pre_w, with_w)
+                                                  for p in (tiny["data"], tiny["test"]))
+    settings = Settings(object_folds=2, bootstrap=50, embedding="pca", figures=False, deep={"epochs": 5},
+                        svm={"solver": "liblinear"})
+    before = sorted(p for p in tiny["root"].rglob("*"))
+    monkeypatch.chdir(tmp_path)
+    steps: list[tuple[str, int, int]] = []
+    report = evaluate_perception(train_pre, test_pre, train_with, test_with, enc, None, settings,
+                                 progress=lambda what, done, total: steps.append((what, done, total)),
+                                 encoder_names={"pre_lift": str(tiny["ckpt"]), "with_lift": str(tiny["ckpt"])})
+    assert capsys.readouterr() == ("", "")  # nothing printed
+    assert list(tmp_path.iterdir()) == [] and sorted(p for p in tiny["root"].rglob("*")) == before  # nothing written
+    # each step told as it starts, the steps done before it and the total (the object folds made: 2)
+    assert [d for _, d, _ in steps] == list(range(len(steps))) and {t for *_, t in steps} == {len(steps)}
+    assert steps[0][0] == "autoencoder features, pre-lift window" and len(steps) == step_count(settings, 2)
+    # the command's JSON, less the checkpoint paths it adds and the timings
+    assert command.pop("features") == str(tiny["ckpt"]) and command.pop("features_with_lift") is None
+    assert list(report) == list(command) and "figures" not in report and "reconstruction" not in report
+    assert _without_timings(json.loads(json.dumps(report))) == _without_timings(command)
+    assert report["material"]["windows"]["pre_lift"]["autoencoder"]["held_out_objects"]["n"] == 60
 
 
 def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -209,3 +209,13 @@ def test_the_cells_without_near_twins_leave_out_the_twinned_objects_rates_and_pa
     text = markdown(rep, {"command": "c", "objects": "x", "seed": 0, "episodes": 24, "wall_s": 6.0, "jobs": 1})
     assert "| A+B without near-twins |" in text and "(n=8, 2 objects)" in text
     assert summarize(_pair_results(), n_boot=500)["oracle"]["learned_regrasp"]["no_twins"]["n"] == 12
+
+
+def test_the_engine_raises_on_bad_input_and_prints_nothing(capsys) -> None:  # noqa: ANN001
+    from gws.app.grasping_eval import GraspingInputError, GraspingSettings, plan_grasping
+
+    with pytest.raises(GraspingInputError, match=r"52 object\(s\) shared with the training set"):
+        plan_grasping([], GraspingSettings(objects="train", sections=("oracle",)))
+    with pytest.raises(GraspingInputError, match="sections nope: expected some of oracle, touch, vision"):
+        plan_grasping([], GraspingSettings(sections=("nope",)))
+    assert capsys.readouterr() == ("", "")
