@@ -12,19 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gws.app.eval import (
-    FEATURES,
-    WINDOW_KEYS,
-    Part,
-    Settings,
-    _windows,
-    episode_split,
-    evaluate,
-    load_part,
-    main,
-    markdown,
-    object_folds,
-)
+from gws.app.eval import main
+from gws.app.perception_data import Part, episode_split, load_part, object_folds, windows_of
+from gws.app.perception_eval import FEATURES, WINDOW_KEYS, Settings, evaluate_perception, step_count
+from gws.app.perception_report import markdown
 from gws.models.window import PRE_LIFT, WITH_LIFT
 
 FAST = Settings(deep={"hidden": (64, 64, 32, 32, 16), "epochs": 20, "dropout": 0.0},
@@ -93,7 +84,7 @@ def test_object_folds_hold_each_object_once_and_spread_each_material() -> None:
 @pytest.fixture(scope="module")
 def report() -> dict:
     train, test = synthetic(8, 12, seed=0), synthetic(4, 10, seed=1, prefix="test")
-    return evaluate(train, test, train, test, MeanEncoder(), None, FAST)
+    return evaluate_perception(train, test, train, test, MeanEncoder(), None, FAST)
 
 
 def test_both_tables_hold_every_cell_with_intervals(report: dict) -> None:
@@ -185,13 +176,13 @@ def _tagged(part: Part, offset: int) -> Part:
 
 
 def test_with_objects_held_out_no_object_is_ever_on_both_sides(monkeypatch: pytest.MonkeyPatch) -> None:
-    import gws.app.eval as ev
+    import gws.app.perception_eval as ev
 
     train, test = _tagged(synthetic(8, 6, seed=3), 0), _tagged(synthetic(4, 4, seed=4, prefix="test"), 100)
     monkeypatch.setattr(ev, "_classifier", lambda name, settings, balanced, **fixed: _Spy())
     _Spy.calls = []
     settings = Settings(**{**FAST.__dict__, "object_folds": 4})
-    rep = evaluate(train, test, train, test, MeanEncoder(), None, settings)
+    rep = evaluate_perception(train, test, train, test, MeanEncoder(), None, settings)
     folds = rep["material"]["folds"]
     assert folds == 4 and sorted(o for f in rep["material"]["fold_objects"] for o in f) == sorted(set(train.objects))
     disjoint = [c for c in _Spy.calls if not (c[0] & c[1])]
@@ -217,7 +208,7 @@ def test_the_lift_window_holds_the_samples_after_the_lift_and_the_pre_lift_windo
                           controls=ctl, success=True, events=events)
     write_episodes(tmp_path / "r.h5", [EpisodeEntry(id="e0", seed=0, outcome="collected", success=True,
                                                      interactions=[it], object_name="o", object_material="metal")])
-    pre_w, with_w = _windows(MeanEncoder(PRE_LIFT), None)  # the windows gws-eval perception loads
+    pre_w, with_w = windows_of(MeanEncoder(PRE_LIFT), None)  # the windows gws-eval perception loads
     pre, with_lift = load_part(tmp_path / "r.h5", pre_w), load_part(tmp_path / "r.h5", with_w)
     assert pre.haptics[0, :pre.lengths[0]].max() == 1.0 and pre.lengths[0] == 140  # to the lift (2.8 s of samples)
     valid = with_lift.haptics[0, :with_lift.lengths[0]]
@@ -320,6 +311,49 @@ def test_gws_eval_perception_end_to_end(tiny: dict[str, Path], capsys: pytest.Ca
     assert "wrote" in capsys.readouterr().out
 
 
+TIMINGS = {"created_utc", "timings_s", "fit_s", "transform_s", "transform_ms_per_interaction"}
+
+
+def _without_timings(x: object) -> object:
+    if isinstance(x, dict):
+        return {k: _without_timings(v) for k, v in x.items() if k not in TIMINGS}
+    if isinstance(x, list):
+        return [_without_timings(v) for v in x]
+    return x
+
+
+def test_the_engine_returns_the_commands_report_and_neither_prints_nor_writes(
+        tiny: dict[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from gws.models.encoder import FeatureEncoder
+
+    assert main(_fast_args(tiny, "engine") + ["--no-figures"]) == 0
+    command = json.loads((tiny["root"] / "engine" / "report.json").read_text())
+    capsys.readouterr()
+    enc = FeatureEncoder.load(tiny["ckpt"])
+    pre_w, with_w = windows_of(enc, None)
+    train_pre, test_pre, train_with, test_with = (load_part(p, w) for w in (pre_w, with_w)
+                                                  for p in (tiny["data"], tiny["test"]))
+    settings = Settings(object_folds=2, bootstrap=50, embedding="pca", figures=False, deep={"epochs": 5},
+                        svm={"solver": "liblinear"})
+    before = sorted(p for p in tiny["root"].rglob("*"))
+    monkeypatch.chdir(tmp_path)
+    steps: list[tuple[str, int, int]] = []
+    report = evaluate_perception(train_pre, test_pre, train_with, test_with, enc, None, settings,
+                                 progress=lambda what, done, total: steps.append((what, done, total)),
+                                 encoder_names={"pre_lift": str(tiny["ckpt"]), "with_lift": str(tiny["ckpt"])})
+    assert capsys.readouterr() == ("", "")  # nothing printed
+    assert list(tmp_path.iterdir()) == [] and sorted(p for p in tiny["root"].rglob("*")) == before  # nothing written
+    # each step told as it starts, the steps done before it and the total (the object folds made: 2)
+    assert [d for _, d, _ in steps] == list(range(len(steps))) and {t for *_, t in steps} == {len(steps)}
+    assert steps[0][0] == "autoencoder features, pre-lift window" and len(steps) == step_count(settings, 2)
+    # the command's JSON, less the checkpoint paths it adds and the timings
+    assert command.pop("features") == str(tiny["ckpt"]) and command.pop("features_with_lift") is None
+    assert list(report) == list(command) and "figures" not in report and "reconstruction" not in report
+    assert _without_timings(json.loads(json.dumps(report))) == _without_timings(command)
+    assert report["material"]["windows"]["pre_lift"]["autoencoder"]["held_out_objects"]["n"] == 60
+
+
 def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     common = ["--report", str(tmp_path / "r.json"), "--out", str(tmp_path / "R.md")]
     assert main(["perception", "--data", str(tmp_path), "--test-data", str(tmp_path), "--features",
@@ -389,7 +423,7 @@ def test_stability_is_also_reported_without_the_test_objects_that_have_a_near_tw
     names = test.objects.astype("<U16")
     names[names == "test0"] = "soft-ball"  # a test object whose near-twin (rubber-ball) is in training
     test = dataclasses.replace(test, objects=names)
-    twinned = evaluate(train, test, train, test, MeanEncoder(), None, FAST)["stability"]
+    twinned = evaluate_perception(train, test, train, test, MeanEncoder(), None, FAST)["stability"]
     assert twinned["no_twins"] == {"n": 30, "left_out": ["soft-ball"]}
     assert 0 <= twinned["autoencoder"]["deep_no_twins"] <= 100
     text = markdown({**report, "stability": twinned})
