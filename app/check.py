@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from gws.app.config import Config, ConfigError, add_config_argument, load_config
+from gws.app.config import Config, ConfigError, add_config_argument, add_set_argument, load_config
 from gws.description.hand import PUSH_AXES
 from gws.hal.builders import BuildContext, WallClock, builder_of, is_simulated
 from gws.hal.errors import HalError
@@ -227,13 +227,14 @@ def run_checks(cfg: Config, *, seconds: float, activate: bool, only: str | None)
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="gws-check", description=__doc__.split("\n\n")[0])
     add_config_argument(ap)
+    add_set_argument(ap)
     ap.add_argument("--seconds", type=float, default=2.0,
                     help="how long to sample the sensors at rest (default 2 s)")
     ap.add_argument("--activate", action="store_true", help="also run the gripper's activation (it moves)")
     ap.add_argument("--only", choices=CHECKED_SECTIONS, help="check one device only")
     args = ap.parse_args(argv)
     try:
-        cfg = load_config(args.config)
+        cfg = load_config(args.config, overrides=args.set)
     except ConfigError as e:
         print(f"gws-check: {e}", file=sys.stderr)
         return 2

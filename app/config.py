@@ -6,24 +6,39 @@ a user writes only what changes. Every key is checked against the schema; an unk
 an out-of-range value raises :class:`~gws.config.ConfigError` with one line naming the file, the key, the
 value and what is allowed.
 
+``--set KEY=VALUE`` (any number of times; ``overrides`` of :func:`load_config`) lays single keys over all
+the files, last: the value is read as YAML and checked like a file's, and its errors name ``--set``.
+
 Sections that pick an implementation carry a ``type:``. The device sections (``arm``, ``gripper``,
 ``sensors``, ``camera``) and the decision makers (``policy.initial``, ``policy.encoder``,
 ``policy.stability``, ``policy.regrasp``) each have one options dataclass per type, defined beside the
 builder that its ``BACKEND = "module:function"`` names (:mod:`gws.hal.builders` for devices,
-:func:`build_policy` for policies); this module only composes the tables :data:`DEVICE_TYPES` and
-:data:`POLICY_TYPES`, which :func:`register_device_type` extends.
+:func:`build_policy` for policies); this module registers the shipped ones in the tables of
+:mod:`gws.app.registry` (:data:`DEVICE_TYPES`, :data:`POLICY_TYPES`), where plugins add theirs.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import functools
-from collections.abc import Sequence
+import json
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import yaml
+
+from gws.app.registry import (
+    DEVICE_TYPES,
+    POLICY_TYPES,
+    SHIPPED,
+    load_plugins,
+    register_device_type,
+    register_policy_type,
+)
 from gws.config import (
     ConfigError,
     PhysicsConfig,
@@ -65,8 +80,8 @@ __all__ = [
     "PhysicsConfig", "PolicyConfig", "RobotiqDriverOptions", "RobotiqRtuConfig", "RobotiqTcpConfig", "RunConfig",
     "SafetyConfig", "ScanSettings", "SimCameraConfig", "SimConfig", "SimFetchArmConfig", "SimGripperConfig",
     "SimOptoForceConfig", "SimRobotiqConfig", "SimSensorsConfig", "SimWristArmConfig", "WorkspaceConfig",
-    "add_config_argument", "build_dataclass", "build_policy", "load_config", "read_yaml", "register_device_type",
-    "spec",
+    "add_config_argument", "add_set_argument", "build_dataclass", "build_policy", "load_config", "read_yaml",
+    "register_device_type", "register_policy_type", "spec",
 ]
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "config.yaml"
@@ -169,27 +184,36 @@ class Config:
         return dataclasses.replace(self, **changes)
 
 
-DEVICE_TYPES: dict[str, dict[str, type]] = {
+SHIPPED_DEVICE_TYPES: dict[str, dict[str, type]] = {
     "arm": {"sim_wrist": SimWristArmConfig, "sim_fetch": SimFetchArmConfig, "fetch_rosbridge": FetchRosbridgeConfig},
     "gripper": {"sim": SimGripperConfig, "robotiq_tcp": RobotiqTcpConfig, "robotiq_rtu": RobotiqRtuConfig,
                 "sim_robotiq": SimRobotiqConfig},
     "sensors": {"sim": SimSensorsConfig, "optoforce": OptoForceConfig, "sim_optoforce": SimOptoForceConfig},
     "camera": {"sim": SimCameraConfig, "none": NoCameraConfig},
 }
-"""Per device section, its types and their options dataclasses."""
+"""Per device section, the shipped types and their options dataclasses."""
 
-POLICY_TYPES: dict[str, dict[str, type]] = {
+SHIPPED_POLICY_TYPES: dict[str, dict[str, type]] = {
     "initial": {"random": RandomInitialOptions, "vision": VisionInitialOptions},
     "encoder": {"none": NoEncoderOptions, "autoencoder": AutoencoderEncoderOptions},
     "stability": {"lift_test": LiftTestOptions, "learned": LearnedStabilityOptions},
     "regrasp": {"random": RandomRegraspOptions, "learned": LearnedRegraspOptions},
 }
-"""Per decision of the ``policy:`` section, its types and their options dataclasses."""
+"""Per decision of the ``policy:`` section, the shipped types and their options dataclasses."""
 
 
-def register_device_type(section: str, type_name: str, cls: type) -> None:
-    """Adds a backend type (e.g. ``gripper: robotiq_tcp``) with its options dataclass to the schema."""
-    DEVICE_TYPES.setdefault(section, {})[type_name] = cls
+
+def _register_shipped() -> None:
+    """The shipped types go into the registry the way a plugin's do."""
+    for section, types in SHIPPED_DEVICE_TYPES.items():
+        for name, cls in types.items():
+            register_device_type(section, name, cls, origin=SHIPPED)
+    for kind, types in SHIPPED_POLICY_TYPES.items():
+        for name, cls in types.items():
+            register_policy_type(kind, name, cls, origin=SHIPPED)
+
+
+_register_shipped()
 
 
 def build_policy(options: Any, config: Config) -> Any:
@@ -224,17 +248,79 @@ def add_config_argument(parser: Any) -> None:
                              "(e.g. a robot file, an emulator overlay, then one experiment's changes)")
 
 
-def load_config(paths: str | Path | Sequence[str | Path] | None = None) -> Config:
+def add_set_argument(parser: Any) -> None:
+    """The ``--set KEY=VALUE`` option every command that reads the configuration shares: single keys laid
+    over the ``--config`` files, last (``load_config(args.config, overrides=args.set)``)."""
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE",
+                        help="one config key laid over every --config file, e.g. --set scan.n_scans=5 or "
+                             "--set policy.regrasp=random: a dotted key, its value read as YAML and checked like a "
+                             "file's; repeatable, applied in order")
+
+
+OVERRIDE_SOURCE = "--set"
+"""Where the errors of a ``KEY=VALUE`` override say the value came from."""
+MAPPING_SOURCE = "overrides"
+"""Where the errors of an override given as a mapping (the Python API's) say the value came from."""
+
+
+def load_config(paths: str | Path | Sequence[str | Path] | None = None,
+                overrides: Mapping[str, Any] | Sequence[str] | None = None) -> Config:
     """The default configuration with the files ``paths`` (one, several, or none) laid over it in order,
-    validated. Each value's errors name the file it came from."""
+    then ``overrides`` (``["KEY=VALUE", ...]``, each value YAML, as ``--set`` gives them; or a mapping of
+    dotted keys to values) over them all, one after the other, validated. Each value's errors name the file
+    it came from (``--set`` or ``overrides`` for an override). The plugins' types are registered first
+    (:func:`gws.app.registry.load_plugins`)."""
+    load_plugins()
     files = [] if paths is None else [paths] if isinstance(paths, str | Path) else list(paths)
     raw = read_yaml(DEFAULT_CONFIG)
     sources: dict[str, str] = {}
     _mark(raw, "", str(DEFAULT_CONFIG), sources)
     for path in files:
         _overlay(raw, read_yaml(path), "", str(path), sources)
+    layers = [str(p) for p in files]
+    for key, value, src, text in parse_overrides(overrides):
+        for part in reversed(key.split(".")):
+            value = {part: value}
+        _overlay(raw, value, "", src, sources)
+        layers.append(f"{src} {text}")
     cfg = _build_config(raw, sources)
-    return dataclasses.replace(cfg, source=" + ".join(str(p) for p in files) if files else str(DEFAULT_CONFIG))
+    return dataclasses.replace(cfg, source=" + ".join(layers) if layers else str(DEFAULT_CONFIG))
+
+
+def parse_overrides(overrides: Mapping[str, Any] | Sequence[str] | None) -> list[tuple[str, Any, str, str]]:
+    """``(dotted key, value, source, KEY=VALUE text)`` per override, in order; a ``KEY=VALUE`` string has its
+    value read as YAML, a mapping's values are taken as they are. A malformed one raises
+    :class:`ConfigError` naming its source."""
+    out: list[tuple[str, Any, str, str]] = []
+    if overrides is None:
+        return out
+    if isinstance(overrides, Mapping):
+        for key, value in overrides.items():
+            text = f"{key}={json.dumps(value, default=str)}"
+            out.append((_dotted(key, MAPPING_SOURCE, text), copy.deepcopy(value), MAPPING_SOURCE, text))
+        return out
+    for item in [overrides] if isinstance(overrides, str) else overrides:
+        text = str(item)
+        key, sep, value_text = text.partition("=")
+        if not sep:
+            raise ConfigError(OVERRIDE_SOURCE, "", text, OVERRIDE_FORM, "is not KEY=VALUE")
+        key = _dotted(key.strip(), OVERRIDE_SOURCE, text)
+        try:
+            value = yaml.safe_load(value_text)
+        except yaml.YAMLError:
+            raise ConfigError(OVERRIDE_SOURCE, key, value_text.strip(),
+                              "a YAML value, e.g. 5, true, [0.7, 0.0] or {type: random}", "is not valid YAML") from None
+        out.append((key, value, OVERRIDE_SOURCE, text))
+    return out
+
+
+OVERRIDE_FORM = "KEY=VALUE with a dotted key, e.g. scan.n_scans=5"
+
+
+def _dotted(key: Any, src: str, text: str) -> str:
+    if not isinstance(key, str) or not all(part and part.strip() == part for part in key.split(".")):
+        raise ConfigError(src, "", text, OVERRIDE_FORM, "does not name a key")
+    return key
 
 
 def _mark(tree: Any, prefix: str, src: str, sources: dict[str, str]) -> None:

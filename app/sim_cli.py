@@ -34,7 +34,14 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from gws.app.config import Config, ConfigError, add_config_argument, load_config, non_negative_int
+from gws.app.config import (
+    Config,
+    ConfigError,
+    add_config_argument,
+    add_set_argument,
+    load_config,
+    non_negative_int,
+)
 from gws.app.console import make_console
 from gws.app.runner import Runner, RunnerError, run_units
 from gws.config.atomic import write_json
@@ -162,7 +169,7 @@ def grasps_main(args: argparse.Namespace, console: Console) -> int:
     from gws.sim_backend.object_set import load_object_set
     from gws.sim_backend.spawn import check_object_set
 
-    cfg = load_config(args.config)
+    cfg = load_config(args.config, overrides=args.set)
     objects = check_object_set(load_object_set(args.objects or cfg.sim.objects))  # all of it, before a grasp
     specs = list(objects.objects)
     if args.only:
@@ -309,7 +316,7 @@ def localize_main(args: argparse.Namespace, console: Console) -> int:
     from gws.sim_backend.object_set import load_object_set
     from gws.sim_backend.spawn import check_object_set
 
-    cfg = load_config(args.config)
+    cfg = load_config(args.config, overrides=args.set)
     check_object_set(load_object_set(args.objects or cfg.sim.objects))  # all of it, before an episode
     seed = cfg.sim.seed if args.seed is None else args.seed
     runner = _runner(args)
@@ -382,6 +389,7 @@ def main(argv: list[str] | None = None) -> int:
     _add_runner_arguments(g, "object")
     g.add_argument("--gui", action="store_true", help="watch in the pybullet GUI (forces --jobs 1, no --ray)")
     add_config_argument(g)
+    add_set_argument(g)
     g.add_argument("--report", type=Path, help="write the figures as JSON to this file")
     loc = sub.add_parser("localize", help="touch localization alone: error of the estimate per episode")
     loc.add_argument("--objects", help="object set: shipped name or a YAML file")
@@ -394,6 +402,7 @@ def main(argv: list[str] | None = None) -> int:
     _add_runner_arguments(loc, "episode")
     loc.add_argument("--gui", action="store_true", help="watch in the pybullet GUI (forces --jobs 1, no --ray)")
     add_config_argument(loc)
+    add_set_argument(loc)
     loc.add_argument("--report", type=Path, help="write the figures as JSON to this file")
     args = ap.parse_args(argv)
     args.command_line = shlex.join(["gws-sim", *(sys.argv[1:] if argv is None else argv)])

@@ -38,7 +38,14 @@ import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from gws.app.config import ConfigError, add_config_argument, build_dataclass, load_config, non_negative_int
+from gws.app.config import (
+    ConfigError,
+    add_config_argument,
+    add_set_argument,
+    build_dataclass,
+    load_config,
+    non_negative_int,
+)
 from gws.app.console import make_console
 from gws.config.atomic import replacing
 from gws.data.dataset import HapticDataset, content_digest
@@ -71,6 +78,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     f.add_argument("--out", required=True, type=Path, help="the checkpoint folder (created; an existing one "
                                                              "of the same run is continued)")
     add_config_argument(f)
+    add_set_argument(f)
     f.add_argument("--epochs", type=int, help="features.epochs")
     f.add_argument("--seed", type=non_negative_int, help="features.seed (initial weights, batch order, held-out split)")
     f.add_argument("--held-out", type=float, help="features.held_out: the fraction of episodes held out")
@@ -91,6 +99,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         d.add_argument("--out", required=True, type=Path, help="the checkpoint folder (created; an existing one "
                                                                  "of the same run is continued)")
         add_config_argument(d)
+        add_set_argument(d)
         d.add_argument("--epochs", type=int, help=f"decisions.{name}.epochs")
         d.add_argument("--seed", type=non_negative_int,
                        help=f"decisions.{name}.seed (initial weights, batch order, held-out split)")
@@ -116,7 +125,7 @@ WINDOW_CHOICES = {"pre-lift": "PRE_LIFT", "lift": "WITH_LIFT"}
 def _features(args: argparse.Namespace) -> Any:
     """The features: section with the command line's overrides (``--window``: the named window, at the
     config's downsampling)."""
-    features = _overridden(load_config(args.config).features, "features", args)
+    features = _overridden(load_config(args.config, overrides=args.set).features, "features", args)
     if getattr(args, "window", None):
         from gws.models import window as windows
 
@@ -323,7 +332,7 @@ def train_decision_net(args: argparse.Namespace, console: Console, argv: list[st
         return code
 
     try:
-        cfg = load_config(args.config)
+        cfg = load_config(args.config, overrides=args.set)
         paths = list(args.data)
         label = ", ".join(str(p) for p in paths)
         net_cfg = _overridden(getattr(cfg.decisions, name), f"decisions.{name}", args)
