@@ -2,219 +2,48 @@
 simulation.
 
 Per episode: the tree is built (:func:`gws.app.tree.create_root`), set up with the robot, and ticked at
-``run.tick_hz`` of robot time, drawn live on a terminal (a plain log otherwise). At the end: a summary per
-episode, the success rate, the run record (HDF5) and log under ``run.record_dir``; ``--report`` writes the
-same summary as JSON. Exit status: 0 when every episode ran to its end, 1 after a safe stop, 2 for bad
-input, 130 after Ctrl-C, 143 after SIGTERM.
+``run.tick_hz`` of robot time (:mod:`gws.app.episodes`), drawn live on a terminal (a plain log otherwise).
+At the end: a summary per episode, the success rate, the run record (HDF5) and log under
+``run.record_dir``; ``--report`` writes the same summary as JSON. Exit status: 0 when every episode ran to
+its end, 1 after a safe stop, 2 for bad input, 130 after Ctrl-C, 143 after SIGTERM.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import json
 import logging
-import math
 import shlex
-import signal
 import sys
 import time
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
-import numpy as np
-import py_trees
 import yaml
-from py_trees.common import Status
 from rich.console import Console
 from rich.table import Table
 
-from gws.app.collection import truth_fields, watch_truth
-from gws.app.config import Config, ConfigError, add_config_argument, load_config, non_negative_int
+from gws.app.config import (
+    Config,
+    ConfigError,
+    add_config_argument,
+    add_set_argument,
+    load_config,
+    non_negative_int,
+)
 from gws.app.console import make_console
-from gws.app.display import NullView, TreeView, rich_tree
-from gws.app.sim_cli import class_figures, shape_classes
-from gws.app.tree import TreeParts, create_root
-from gws.app.wiring import Session, SimSession, episode_rng, open_session, tree_parts
-from gws.behaviors.base import NAMESPACE
-from gws.behaviors.trace import trace_line
+from gws.app.display import rich_tree
+from gws.app.episodes import EpisodeSummary, Interrupt, RunResult, run_episode, run_session, totals
+from gws.app.tree import create_root
+from gws.app.wiring import open_session, tree_parts
 from gws.config.atomic import write_json
-from gws.data.records import EpisodeEntry, InteractionEntry, write_episodes
+from gws.data.records import EpisodeEntry, write_episodes
 from gws.hal.errors import HalError
-from gws.hal.types import mode_index
+
+__all__ = ["Interrupt", "main", "print_summary", "run_episode", "totals_line"]
+"""With :func:`~gws.app.episodes.run_episode`, which gws-eval grasping's workers import from here."""
 
 log = logging.getLogger("gws.run")
-
-SHOWN_KEYS = ("trial", "estimate", "spread", "grasp", "mode", "p_stable", "trace", "success", "fault")
-
-
-@dataclass
-class EpisodeSummary:
-    episode: int
-    object: str
-    group: str
-    outcome: str
-    success: bool
-    trials: int
-    localization_error_m: float | None
-    """Estimate vs where the object is when localization ends (the scans may have pushed it)."""
-    spread_m: float | None
-    pushed_m: float | None
-    """How far the scans moved the object (simulation only)."""
-    sim_time_s: float
-    wall_time_s: float
-    reason: str = ""
-    shape_class: str = ""
-    """round, elongated or light (simulation only: :func:`gws.app.sim_cli.shape_class`)."""
-
-
-class Interrupt:
-    """SIGINT (Ctrl-C) and SIGTERM (``kill``, a process manager stopping the run) -> a flag the tick loop
-    turns into ``/gws/fault`` (so the tree's safe stop runs and the record is written). A second signal
-    raises KeyboardInterrupt at once. ``reason`` and ``exit_code`` (130 for SIGINT, 143 for SIGTERM) say
-    which came first."""
-
-    SIGNALS = {signal.SIGINT: ("interrupted (Ctrl-C)", 130), signal.SIGTERM: ("terminated (SIGTERM)", 143)}
-
-    def __init__(self) -> None:
-        self.count = 0
-        self.reason, self.exit_code = "", 0
-        self._old: dict[int, Any] = {}
-
-    def __enter__(self) -> Interrupt:
-        for sig in self.SIGNALS:
-            self._old[sig] = signal.signal(sig, self._handler)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-
-    def _handler(self, signum: int, frame: FrameType | None) -> None:
-        self.count += 1
-        if self.count == 1:
-            self.reason, self.exit_code = self.SIGNALS.get(signal.Signals(signum), ("interrupted", 130))
-        if self.count > 1:
-            raise KeyboardInterrupt
-
-
-def blackboard_values() -> dict[str, Any]:
-    bb = py_trees.blackboard.Blackboard
-    out: dict[str, Any] = {}
-    for k in SHOWN_KEYS:
-        key = f"{NAMESPACE}/{k}"
-        if bb.exists(key):
-            v = bb.get(key)
-            if k == "grasp" and v is not None:
-                v = f"({v.x:.3f}, {v.y:.3f}, {v.z:.3f}, {math.degrees(v.theta):.0f}°)"
-            elif k == "mode" and v is not None:
-                v = v.label
-            elif k == "spread" and v is not None:
-                v = f"{100 * v:.2f} cm"
-            elif k == "trace":
-                v = " | ".join(trace_line(e) for e in (v or []))
-            out[k] = v
-    return out
-
-
-def _bb(key: str, default: Any = None) -> Any:
-    full = f"{NAMESPACE}/{key}"
-    return py_trees.blackboard.Blackboard.get(full) if py_trees.blackboard.Blackboard.exists(full) else default
-
-
-def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Generator, view_live: bool | None,
-                interrupt: Interrupt, stream: Any = None, *, parts: TreeParts | None = None,
-                location: str = "touch", placement: tuple[float, float, float] | None = None,
-                instrument: Callable[[Any, int, Any], None] | None = None, viewer: Any = None,
-                quiet: bool = False) -> tuple[EpisodeSummary, EpisodeEntry]:
-    """Builds, sets up and ticks the tree for one episode; returns its summary and record. ``parts`` (the
-    decision makers, loaded once) default to the config's; ``location="oracle"`` and ``placement`` (x, y,
-    yaw of the object) are evaluation conditions (simulation only). ``instrument(root, index, robot)`` is
-    called once the tree is set up (a fault drill arms itself there: :mod:`gws.app.faults`). ``viewer`` (a
-    :class:`gws.app.view.LiveView`) is shown the episode after every tick. ``quiet``: no tree view nor
-    status log at all (an evaluation's workers, whose log nobody reads: about 4 % of an episode's time)."""
-    py_trees.blackboard.Blackboard.clear()
-    truth = session.begin_episode(index, rng, placement=placement)
-    monitor = watch_truth(session)  # the labeller's view of the grasps (simulation only); no node sees it
-    # the oracle (the object's true position) goes to the oracle condition's leaf alone; every node gets the
-    # judge, which refuses inside a decision (gws.hal.robot: the truth boundary)
-    oracle = session.object_xy if location == "oracle" else None
-    root = create_root(parts or tree_parts(cfg), location=location, oracle=oracle)
-    tree = py_trees.trees.BehaviourTree(root)
-    robot = session.robot
-    tree.setup(timeout=30.0, robot=robot, judge=session.judge, rng=rng, on_event=session.on_event)
-    if instrument is not None:
-        instrument(root, index, robot)
-    clock, period = robot.clock, 1.0 / cfg.run.tick_hz
-    t0_sim, t0_wall = clock.now(), time.monotonic()
-    deadline = t0_wall + cfg.run.episode_timeout_s
-    localize = next((n for n in root.iterate() if n.name == "Localize"), None)
-    located: tuple[float, float] | None = None  # where the object is when localization ends
-    if viewer is not None:
-        from gws.app.view import sim_truth
-
-        viewer.begin_episode(index, root, robot, clock.now(), truth=sim_truth(session))
-    tree_view = NullView() if quiet else TreeView(root, blackboard_values, live=view_live, stream=stream,
-                                                  clock=clock.now)
-    with tree_view as view:
-        while True:
-            if interrupt.count and _bb("fault") is None:
-                py_trees.blackboard.Blackboard.set(f"{NAMESPACE}/fault", interrupt.reason or "interrupted")
-            if time.monotonic() > deadline and _bb("fault") is None:
-                py_trees.blackboard.Blackboard.set(
-                    f"{NAMESPACE}/fault", f"episode timed out after {cfg.run.episode_timeout_s:g} s")
-            tree.tick()
-            if located is None and localize is not None and localize.status is Status.SUCCESS:
-                located = session.object_xy()
-            view.update(force=root.status is not Status.RUNNING)
-            if viewer is not None:
-                viewer.tick(clock.now())
-            if root.status is not Status.RUNNING:
-                break
-            clock.sleep(period)
-    if viewer is not None:
-        viewer.end_episode(clock.now())
-    tree.shutdown()
-    fault = _bb("fault")
-    success = bool(_bb("success", False)) and root.status is Status.SUCCESS
-    outcome = "safe_stop" if root.status is not Status.SUCCESS else ("success" if success else "failure")
-    estimate = _bb("estimate")
-    err = pushed = None
-    if located is not None and estimate is not None:
-        err = float(np.hypot(estimate[0] - located[0], estimate[1] - located[1]))
-        if truth.xy is not None:
-            pushed = float(np.hypot(located[0] - truth.xy[0], located[1] - truth.xy[1]))
-    records = _bb("records", []) or []
-    trace = _bb("trace", []) or []
-    summary = EpisodeSummary(index, truth.name, truth.group, outcome, success, len(records), err,
-                             _bb("spread"), pushed, clock.now() - t0_sim, time.monotonic() - t0_wall, fault or "")
-    entry = EpisodeEntry(
-        id=f"{index:04d}", seed=int(session.seed), outcome=outcome, success=success,
-        interactions=[dataclasses.replace(_interaction(r, j, float(robot.sensors.rate_hz),
-                                                       trace[j] if j < len(trace) else {}),
-                                          **truth_fields(monitor, r))
-                      for j, r in enumerate(records)],
-        probes=_bb("probes", []) or [], beliefs=_bb("beliefs", []) or [], object_name=truth.name,
-        object_material=truth.material, object_set=truth.set_name, object_group=truth.group,
-        true_pose=truth.pose, estimate=estimate, localization_error=err, fault=fault or "",
-        sim_time_s=summary.sim_time_s, wall_time_s=summary.wall_time_s)
-    if monitor is not None:
-        monitor.close()
-    return summary, entry
-
-
-def _interaction(record: Any, j: int, rate_hz: float, trial: dict[str, Any]) -> InteractionEntry:
-    """One trial as the run record keeps it: the record, and from the trace its adjustment and p. A grasp
-    that was never lifted has no label (``lifted`` False, success False)."""
-    return InteractionEntry(
-        kind="initial" if j == 0 else "regrasp", pose=tuple(record.pose.as_array()), mode=record.mode.label,
-        mode_index=mode_index(record.mode), t=record.t, haptics=record.haptics, controls=record.controls,
-        success=bool(record.success), events=dict(record.events), adjustment=trial.get("adjustment"),
-        p_stable=trial.get("p"), frames=getattr(record, "frames", {}) or {}, rate_hz=rate_hz,
-        lifted=bool(getattr(record, "lifted", True)))
 
 
 def print_summary(console: Console, summaries: list[EpisodeSummary]) -> None:
@@ -233,26 +62,6 @@ def print_summary(console: Console, summaries: list[EpisodeSummary]) -> None:
                       f"90th percentile {100 * v['p90_m']:.2f} cm over {v['episodes']} episodes")
 
 
-def totals(summaries: list[EpisodeSummary]) -> dict[str, Any]:
-    n = len(summaries)
-    errs = [s.localization_error_m for s in summaries if s.localization_error_m is not None]
-    out: dict[str, Any] = {
-        "episodes": n,
-        "successes": sum(s.success for s in summaries),
-        "success_rate": (sum(s.success for s in summaries) / n) if n else None,
-        "safe_stops": sum(s.outcome == "safe_stop" for s in summaries),
-        "mean_localization_error_m": float(np.mean(errs)) if errs else None,
-        "mean_trials": float(np.mean([s.trials for s in summaries])) if n else None,
-    }
-    located = [s for s in summaries if s.localization_error_m is not None]
-    out["localization_by_class"] = class_figures(
-        [{"shape_class": s.shape_class, "error_m": s.localization_error_m} for s in located])
-    groups = sorted({s.group for s in summaries if s.group})
-    out["success_rate_by_group"] = {g: float(np.mean([s.success for s in summaries if s.group == g]))
-                                    for g in groups}
-    return out
-
-
 def totals_line(summaries: list[EpisodeSummary]) -> str:
     t = totals(summaries)
     if not t["episodes"]:
@@ -268,6 +77,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="gws-run", description=__doc__.split("\n\n")[0])
     ap.add_argument("--sim", action="store_true", help="run on the simulated robot (pybullet)")
     add_config_argument(ap)
+    add_set_argument(ap)
     ap.add_argument("--episodes", type=int, default=1, help="episodes to run (default 1)")
     ap.add_argument("--objects", help="object set for --sim: a shipped name (test, set_a, ...) or a file")
     ap.add_argument("--seed", type=non_negative_int, help="seed of object placement and policies (default: sim.seed)")
@@ -299,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     args.command_line = shlex.join(["gws-run", *(sys.argv[1:] if argv is None else argv)])
     console, err = make_console(), make_console(stderr=True)
     try:
-        cfg = load_config(args.config)
+        cfg = load_config(args.config, overrides=args.set)
     except ConfigError as e:
         err.print(f"gws-run: {e}", markup=False, highlight=False, soft_wrap=True)
         return 2
@@ -381,10 +191,18 @@ def _run(args: argparse.Namespace, cfg: Config, seed: int, run_dir: Path | None,
     ``drill`` (a :class:`gws.app.faults.Drill`) is armed in each episode; ``viewer`` is shown each one."""
     log.info("gws-run %s in %s, seed %d, config %s", "--sim" if args.sim else "(robot)",
              run_dir or "(no record)", seed, cfg.source)
-    summaries: list[EpisodeSummary] = []
-    entries: list[EpisodeEntry] = []
-    code, reason = 0, ""
     live = False if args.plain else None
+    result = RunResult()
+
+    def plot(summary: EpisodeSummary, entry: EpisodeEntry) -> None:
+        if args.plots and entry.beliefs:
+            from gws.app.plots import plot_beliefs
+
+            plot_beliefs(args.plots / f"episode_{summary.episode:04d}_belief.png", entry.probes, entry.beliefs,
+                         cfg.workspace.center, cfg.workspace.size,
+                         None if entry.true_pose is None else entry.true_pose[:2],
+                         title=f"episode {summary.episode}: {summary.object}")
+
     with Interrupt() as interrupt:  # from here on, Ctrl-C is turned into the tree's safe stop
         try:
             session = open_session(cfg, sim=args.sim, gui=args.gui, seed=seed, objects=args.objects)
@@ -403,43 +221,19 @@ def _run(args: argparse.Namespace, cfg: Config, seed: int, run_dir: Path | None,
                 session.close()
                 err.print(f"gws-run: {e}", markup=False, highlight=False, soft_wrap=True)
                 return 2
-        classes = shape_classes(cfg, session.object_set, args.episodes) if isinstance(session, SimSession) else {}
         try:
-            session.start()
-            for i in range(args.episodes):
-                if interrupt.count:
-                    code, reason = interrupt.exit_code, interrupt.reason
-                    break
-                summary, entry = run_episode(session, cfg, i, episode_rng(seed, i), live, interrupt,
-                                             instrument=None if drill is None else drill.attach, viewer=viewer)
-                if classes:
-                    summary = dataclasses.replace(summary, shape_class=classes.get(summary.object, ""))
-                summaries.append(summary)
-                entries.append(entry)
-                log.info("episode %d: %s", i, json.dumps(asdict(summary)))
-                if args.plots and entry.beliefs:
-                    from gws.app.plots import plot_beliefs
-
-                    plot_beliefs(args.plots / f"episode_{i:04d}_belief.png", entry.probes, entry.beliefs,
-                                 cfg.workspace.center, cfg.workspace.size,
-                                 None if entry.true_pose is None else entry.true_pose[:2],
-                                 title=f"episode {i}: {summary.object}")
-                if summary.outcome == "safe_stop":
-                    code = interrupt.exit_code if interrupt.count else 1
-                    reason = summary.reason
-                    break
-        except KeyboardInterrupt:
-            code, reason = interrupt.exit_code or 130, "interrupted twice: stopped at once"
-        except HalError as e:
-            code, reason = 1, f"device error: {e}"
+            run_session(session, cfg, args.episodes, seed, result=result, interrupt=interrupt, live=live,
+                        instrument=None if drill is None else drill.attach, viewer=viewer, on_episode=plot)
         finally:
             if drill is not None:
                 drill.close()
             problems = session.close()
             if problems:
                 log.error("safe stop problems: %s", "; ".join(problems))
-            if entries and run_dir is not None:
-                write_episodes(run_dir / "episodes.h5", entries, config_yaml=yaml.safe_dump(asdict_config(cfg)))
+            if result.records and run_dir is not None:
+                write_episodes(run_dir / "episodes.h5", result.records,
+                               config_yaml=yaml.safe_dump(asdict_config(cfg)))
+    summaries, code, reason = result.summaries, result.exit_code, result.reason
     if summaries:
         print_summary(console, summaries)
     if drill is not None and drill.fired_at is None and not code:

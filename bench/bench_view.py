@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     from gws.app.config import load_config
-    from gws.app.run import Interrupt, run_episode
+    from gws.app.episodes import Interrupt, run_episode
     from gws.app.view import LiveView, open_recording
     from gws.app.wiring import episode_rng, open_session
 

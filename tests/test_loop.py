@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from gws.app.config import load_config
-from gws.app.run import Interrupt, run_episode
+from gws.app.episodes import Interrupt, run_episode
 from gws.app.wiring import SimSession, episode_rng, tree_parts
 from gws.planners.grasp_sampler import REGRASP_LIMITS, adjustment_bins
 from gws.skills.decisions import TruthLeak

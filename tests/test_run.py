@@ -77,10 +77,10 @@ def test_episodes_run_end_to_end_find_and_lift_an_easy_object_and_are_recorded(t
 def test_a_signal_mid_episode_ends_in_the_safe_stop_and_keeps_the_log(tmp_path: Path, short, capsys, monkeypatch,
                                                                        sig: int, code_expected: int,
                                                                        reason: str) -> None:
-    import gws.app.run as run_module
+    import gws.app.episodes as episodes_module
 
     objects, cfg = short
-    real_episode = run_module.run_episode
+    real_episode = episodes_module.run_episode
     timers: list[threading.Timer] = []
 
     def episode_then_signal(*args, **kwargs):  # noqa: ANN002, ANN003
@@ -89,7 +89,7 @@ def test_a_signal_mid_episode_ends_in_the_safe_stop_and_keeps_the_log(tmp_path: 
             timers[0].start()
         return real_episode(*args, **kwargs)
 
-    monkeypatch.setattr(run_module, "run_episode", episode_then_signal)
+    monkeypatch.setattr(episodes_module, "run_episode", episode_then_signal)
     before = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
     try:
         code, report = run(tmp_path, objects, cfg, "--episodes", "20")
@@ -191,7 +191,7 @@ def test_a_quiet_episode_is_the_same_episode_and_prints_nothing(box_set, short_r
     import io
 
     from gws.app.config import load_config
-    from gws.app.run import Interrupt, run_episode
+    from gws.app.episodes import Interrupt, run_episode
     from gws.app.wiring import SimSession, episode_rng
 
     cfg = load_config([str(short_run)])

@@ -16,7 +16,7 @@ import py_trees
 import pytest
 
 from gws.app.config import load_config
-from gws.app.run import Interrupt, run_episode
+from gws.app.episodes import Interrupt, run_episode
 from gws.app.tree import create_root
 from gws.app.wiring import SimSession, episode_rng, tree_parts
 from gws.behaviors.base import NAMESPACE
