@@ -8,7 +8,9 @@ skipped bytes, status errors, overloads), and per finger whether the scan's push
 at rest (its std and lag-1 correlation along the finger's push axis): the alarm the detector would set, the
 expected sweeping per false touch against the target (10 minutes) and the delay to a steady 0.2 N push
 against 0.5 s; a misfit is a problem. Simulated types are skipped; real types of other sections are
-skipped until they have a check.
+skipped until they have a check. A plugin's type (:mod:`gws.app.registry`) is connected and its
+``self_check()`` run, if it has one. ``--list-types`` lists every type a section can name and where each
+comes from.
 
 Each finding is one line on stdout. The first problem ends the check with one line on stderr naming the
 device, its link and the reason, and exit status 1 (2 for a bad configuration or nothing to check).
@@ -26,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from gws.app.config import Config, ConfigError, add_config_argument, add_set_argument, load_config
+from gws.app.registry import ORIGINS, SHIPPED, load_plugins, type_listing
 from gws.description.hand import PUSH_AXES
 from gws.hal.builders import BuildContext, WallClock, builder_of, is_simulated
 from gws.hal.errors import HalError
@@ -193,6 +196,25 @@ def check_sensors(sensors: Any, *, seconds: float, fail: Callable[[str], CheckFa
         _disconnect_quietly(sensors)
 
 
+def check_plugin(device: Any, *, fail: Callable[[str], CheckFailed]) -> None:
+    """A plugin's device: connects, runs its ``self_check()`` if it has one (``(what, ok, detail)`` per
+    finding, as the Fetch's), and disconnects; nothing moves."""
+    try:
+        device.connect()
+        _say("ok", "connected")
+        if not hasattr(device, "self_check"):
+            _say("--", "the type has no self_check(): connecting is all that is checked")
+        for what, ok, detail in getattr(device, "self_check", list)():
+            _say("ok" if ok else "FAIL", f"{what}: {detail}")
+            if not ok:
+                raise fail(f"{what}: {detail}")
+    except HalError as e:
+        raise fail(_reason(e, getattr(device, "where", ""))) from e
+    finally:
+        _disconnect_quietly(device)
+        getattr(device, "close", lambda: None)()
+
+
 def run_checks(cfg: Config, *, seconds: float, activate: bool, only: str | None) -> int:
     """Checks every configured real device; returns how many were checked. Raises :class:`CheckFailed`."""
     ctx = BuildContext(config=cfg, clock=WallClock(), rng=np.random.default_rng(0), plan_arm=PlannedArm)
@@ -214,7 +236,9 @@ def run_checks(cfg: Config, *, seconds: float, activate: bool, only: str | None)
         def fail(reason: str, label: str = label) -> CheckFailed:
             return CheckFailed(f"{label}: {reason}")
 
-        if section == "arm":
+        if ORIGINS.get((section, options.type)) != SHIPPED:
+            check_plugin(device, fail=fail)
+        elif section == "arm":
             check_arm(device, fail=fail)
         elif section == "gripper":
             check_gripper(device, activate=activate, fail=fail)
@@ -222,6 +246,17 @@ def run_checks(cfg: Config, *, seconds: float, activate: bool, only: str | None)
             check_sensors(device, seconds=seconds, fail=fail, scan=cfg.scan)
         checked += 1
     return checked
+
+
+def list_types() -> int:
+    """``--list-types``: one line per type (section, type, origin), the plugins loaded first (a broken one
+    is one warning line on stderr)."""
+    load_plugins()
+    rows = type_listing()
+    width = max(len(section) for section, _, _ in rows)
+    for section, name, origin in rows:
+        print(f"{section:<{width}}  {name:<16}  {origin}", flush=True)
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -232,7 +267,12 @@ def main(argv: list[str] | None = None) -> int:
                     help="how long to sample the sensors at rest (default 2 s)")
     ap.add_argument("--activate", action="store_true", help="also run the gripper's activation (it moves)")
     ap.add_argument("--only", choices=CHECKED_SECTIONS, help="check one device only")
+    ap.add_argument("--list-types", action="store_true",
+                    help="list every type each device section and policy decision can name, and where it comes "
+                         "from (shipped, or a plugin's package), then exit")
     args = ap.parse_args(argv)
+    if args.list_types:
+        return list_types()
     try:
         cfg = load_config(args.config, overrides=args.set)
     except ConfigError as e:
