@@ -44,6 +44,24 @@ SHOWN_KEYS = ("trial", "estimate", "spread", "grasp", "mode", "p_stable", "trace
 
 @dataclass
 class EpisodeSummary:
+    """One episode in figures: what gws-run's table and report show per episode.
+
+    Attributes:
+        episode: the episode's index.
+        object: the object's name ("" on the robot).
+        group: the object's set (A or B) where it has one.
+        outcome: ``success``, ``failure`` (the episode ran to its end, the object not held) or ``safe_stop``.
+        success: whether the object was held at the end.
+        trials: grasps made, the initial one included.
+        localization_error_m: the estimate's distance from the object when localization ended (m).
+        spread_m: the belief's spread at the estimate (m).
+        pushed_m: how far the scans moved the object (m; simulation only).
+        sim_time_s: robot time the episode took (s).
+        wall_time_s: wall-clock time it took (s).
+        reason: why a safe stop happened ("" otherwise).
+        shape_class: round, elongated or light (simulation only).
+    """
+
     episode: int
     object: str
     group: str
