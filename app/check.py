@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from gws.app.config import Config, ConfigError, add_config_argument, add_set_argument, load_config
+from gws.app.config import Config, ConfigError, add_config_options, load_config
 from gws.app.registry import ORIGINS, SHIPPED, load_plugins, type_listing
 from gws.description.hand import PUSH_AXES
 from gws.hal.builders import BuildContext, WallClock, builder_of, is_simulated
@@ -261,8 +261,7 @@ def list_types() -> int:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="gws-check", description=__doc__.split("\n\n")[0])
-    add_config_argument(ap)
-    add_set_argument(ap)
+    add_config_options(ap)
     ap.add_argument("--seconds", type=float, default=2.0,
                     help="how long to sample the sensors at rest (default 2 s)")
     ap.add_argument("--activate", action="store_true", help="also run the gripper's activation (it moves)")

@@ -36,7 +36,7 @@ from rich.progress import (
 
 import gws.data
 from gws.app.collection import collect
-from gws.app.config import ConfigError, add_config_argument, add_set_argument, load_config, non_negative_int
+from gws.app.config import ConfigError, add_config_options, load_config, non_negative_int
 from gws.app.console import make_console
 from gws.app.runner import RunnerError
 from gws.data.plan import CollectError, OutFolderError
@@ -74,8 +74,7 @@ class _State:
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="gws-collect", description=__doc__.split("\n\n")[0].replace("``", ""))
     ap.add_argument("--out", required=True, help="dataset folder (created; an existing one is resumed)")
-    add_config_argument(ap)
-    add_set_argument(ap)
+    add_config_options(ap)
     ap.add_argument("--protocol", metavar="NAME",
                     help=f"a shipped protocol laid under the --config files: {', '.join(protocols())} "
                          "(test: about 29 grasps of each of the 20 test objects)")

@@ -80,7 +80,7 @@ __all__ = [
     "PhysicsConfig", "PolicyConfig", "RobotiqDriverOptions", "RobotiqRtuConfig", "RobotiqTcpConfig", "RunConfig",
     "SafetyConfig", "ScanSettings", "SimCameraConfig", "SimConfig", "SimFetchArmConfig", "SimGripperConfig",
     "SimOptoForceConfig", "SimRobotiqConfig", "SimSensorsConfig", "SimWristArmConfig", "WorkspaceConfig",
-    "add_config_argument", "add_set_argument", "build_dataclass", "build_policy", "load_config", "read_yaml",
+    "add_config_argument", "add_config_options", "build_dataclass", "build_policy", "load_config", "read_yaml",
     "register_device_type", "register_policy_type", "spec",
 ]
 
@@ -248,9 +248,11 @@ def add_config_argument(parser: Any) -> None:
                              "(e.g. a robot file, an emulator overlay, then one experiment's changes)")
 
 
-def add_set_argument(parser: Any) -> None:
-    """The ``--set KEY=VALUE`` option every command that reads the configuration shares: single keys laid
-    over the ``--config`` files, last (``load_config(args.config, overrides=args.set)``)."""
+def add_config_options(parser: Any) -> None:
+    """The configuration options every command that reads it shares: ``--config FILE`` (files laid over the
+    defaults, in order) and ``--set KEY=VALUE`` (single keys laid over the files, last), for
+    ``load_config(args.config, overrides=args.set)``."""
+    add_config_argument(parser)
     parser.add_argument("--set", action="append", metavar="KEY=VALUE",
                         help="one config key laid over every --config file, e.g. --set scan.n_scans=5 or "
                              "--set policy.regrasp=random: a dotted key, its value read as YAML and checked like a "

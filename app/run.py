@@ -23,14 +23,7 @@ import yaml
 from rich.console import Console
 from rich.table import Table
 
-from gws.app.config import (
-    Config,
-    ConfigError,
-    add_config_argument,
-    add_set_argument,
-    load_config,
-    non_negative_int,
-)
+from gws.app.config import Config, ConfigError, add_config_options, load_config, non_negative_int
 from gws.app.console import make_console
 from gws.app.display import rich_tree
 from gws.app.episodes import EpisodeSummary, Interrupt, RunResult, run_episode, run_session, totals
@@ -76,8 +69,7 @@ def totals_line(summaries: list[EpisodeSummary]) -> str:
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="gws-run", description=__doc__.split("\n\n")[0])
     ap.add_argument("--sim", action="store_true", help="run on the simulated robot (pybullet)")
-    add_config_argument(ap)
-    add_set_argument(ap)
+    add_config_options(ap)
     ap.add_argument("--episodes", type=int, default=1, help="episodes to run (default 1)")
     ap.add_argument("--objects", help="object set for --sim: a shipped name (test, set_a, ...) or a file")
     ap.add_argument("--seed", type=non_negative_int, help="seed of object placement and policies (default: sim.seed)")

@@ -34,14 +34,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from gws.app.config import (
-    Config,
-    ConfigError,
-    add_config_argument,
-    add_set_argument,
-    load_config,
-    non_negative_int,
-)
+from gws.app.config import Config, ConfigError, add_config_options, load_config, non_negative_int
 from gws.app.console import make_console
 from gws.app.runner import Runner, RunnerError, run_units
 from gws.config.atomic import write_json
@@ -388,8 +381,7 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--seed", type=non_negative_int, help="seed (default: sim.seed of the config)")
     _add_runner_arguments(g, "object")
     g.add_argument("--gui", action="store_true", help="watch in the pybullet GUI (forces --jobs 1, no --ray)")
-    add_config_argument(g)
-    add_set_argument(g)
+    add_config_options(g)
     g.add_argument("--report", type=Path, help="write the figures as JSON to this file")
     loc = sub.add_parser("localize", help="touch localization alone: error of the estimate per episode")
     loc.add_argument("--objects", help="object set: shipped name or a YAML file")
@@ -401,8 +393,7 @@ def main(argv: list[str] | None = None) -> int:
     loc.add_argument("--seed", type=non_negative_int, help="seed (default: sim.seed of the config)")
     _add_runner_arguments(loc, "episode")
     loc.add_argument("--gui", action="store_true", help="watch in the pybullet GUI (forces --jobs 1, no --ray)")
-    add_config_argument(loc)
-    add_set_argument(loc)
+    add_config_options(loc)
     loc.add_argument("--report", type=Path, help="write the figures as JSON to this file")
     args = ap.parse_args(argv)
     args.command_line = shlex.join(["gws-sim", *(sys.argv[1:] if argv is None else argv)])

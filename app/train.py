@@ -38,14 +38,7 @@ import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from gws.app.config import (
-    ConfigError,
-    add_config_argument,
-    add_set_argument,
-    build_dataclass,
-    load_config,
-    non_negative_int,
-)
+from gws.app.config import ConfigError, add_config_options, build_dataclass, load_config, non_negative_int
 from gws.app.console import make_console
 from gws.config.atomic import replacing
 from gws.data.dataset import HapticDataset, content_digest
@@ -77,8 +70,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     f.add_argument("--data", required=True, type=Path, help="a dataset folder (gws-collect --out) or record file")
     f.add_argument("--out", required=True, type=Path, help="the checkpoint folder (created; an existing one "
                                                              "of the same run is continued)")
-    add_config_argument(f)
-    add_set_argument(f)
+    add_config_options(f)
     f.add_argument("--epochs", type=int, help="features.epochs")
     f.add_argument("--seed", type=non_negative_int, help="features.seed (initial weights, batch order, held-out split)")
     f.add_argument("--held-out", type=float, help="features.held_out: the fraction of episodes held out")
@@ -98,8 +90,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                        help="the gws-train features checkpoint whose encoder gives H (default: the shipped one)")
         d.add_argument("--out", required=True, type=Path, help="the checkpoint folder (created; an existing one "
                                                                  "of the same run is continued)")
-        add_config_argument(d)
-        add_set_argument(d)
+        add_config_options(d)
         d.add_argument("--epochs", type=int, help=f"decisions.{name}.epochs")
         d.add_argument("--seed", type=non_negative_int,
                        help=f"decisions.{name}.seed (initial weights, batch order, held-out split)")

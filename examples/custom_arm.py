@@ -54,7 +54,7 @@ class LoggingArm:
         self._log("move_linear", (x, y, z))
         self.inner.move_linear(x, y, z, speed, force_limit=force_limit)
 
-    # the rest of the Protocol: progress, state and the device life cycle, the simulated wrist's
+    # the rest of the Protocol, the simulated wrist's: progress, pose, and the device life cycle
     def stop(self) -> None:
         self.inner.stop()
 
@@ -64,31 +64,7 @@ class LoggingArm:
     def pose(self) -> GraspPose:
         return self.inner.pose()
 
-    @property
-    def state(self) -> Any:
-        return self.inner.state
-
-    @property
-    def is_connected(self) -> bool:
-        return self.inner.is_connected
-
-    @property
-    def is_active(self) -> bool:
-        return self.inner.is_active
-
-    def connect(self) -> None:
-        self.inner.connect()
-
-    def activate(self) -> None:
-        self.inner.activate()
-
-    def deactivate(self) -> None:
-        self.inner.deactivate()
-
-    def disconnect(self) -> None:
-        self.inner.disconnect()
-
-    def __getattr__(self, name: str) -> Any:  # what the simulator adds (teleport, reseed, ...)
+    def __getattr__(self, name: str) -> Any:  # connect, activate, state, ... and what the simulator adds
         return getattr(self.inner, name)
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from gws.app.config import ConfigError, RandomRegraspOptions, SimFetchArmConfig, add_set_argument, load_config
+from gws.app.config import ConfigError, RandomRegraspOptions, SimFetchArmConfig, add_config_options, load_config
 
 
 def write(tmp_path: Path, text: str, name: str = "mine.yaml") -> Path:
@@ -78,8 +78,9 @@ def test_a_bad_override_is_one_line_naming_set_the_key_and_what_is_expected(over
 
 def test_the_option_is_repeatable_and_kept_in_order() -> None:
     ap = argparse.ArgumentParser()
-    add_set_argument(ap)
-    assert ap.parse_args(["--set", "a.b=1", "--set", "c.d=[1, 2]"]).set == ["a.b=1", "c.d=[1, 2]"]
+    add_config_options(ap)
+    args = ap.parse_args(["--set", "a.b=1", "--config", "x.yaml", "--set", "c.d=[1, 2]"])
+    assert args.set == ["a.b=1", "c.d=[1, 2]"] and args.config == [Path("x.yaml")]
     assert ap.parse_args([]).set is None
 
 
