@@ -202,7 +202,6 @@ SHIPPED_POLICY_TYPES: dict[str, dict[str, type]] = {
 """Per decision of the ``policy:`` section, the shipped types and their options dataclasses."""
 
 
-
 def _register_shipped() -> None:
     """The shipped types go into the registry the way a plugin's do."""
     for section, types in SHIPPED_DEVICE_TYPES.items():
@@ -263,6 +262,8 @@ OVERRIDE_SOURCE = "--set"
 """Where the errors of a ``KEY=VALUE`` override say the value came from."""
 MAPPING_SOURCE = "overrides"
 """Where the errors of an override given as a mapping (the Python API's) say the value came from."""
+OVERRIDE_FORM = "KEY=VALUE with a dotted key, e.g. scan.n_scans=5"
+"""What a malformed override is told to be."""
 
 
 def load_config(paths: str | Path | Sequence[str | Path] | None = None,
@@ -314,9 +315,6 @@ def parse_overrides(overrides: Mapping[str, Any] | Sequence[str] | None) -> list
                               "a YAML value, e.g. 5, true, [0.7, 0.0] or {type: random}", "is not valid YAML") from None
         out.append((key, value, OVERRIDE_SOURCE, text))
     return out
-
-
-OVERRIDE_FORM = "KEY=VALUE with a dotted key, e.g. scan.n_scans=5"
 
 
 def _dotted(key: Any, src: str, text: str) -> str:
