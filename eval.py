@@ -14,7 +14,7 @@ import io
 import json
 import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,12 +31,15 @@ class EvalError(RuntimeError):
         self.exit_code = exit_code
 
 
-def grasping(config: str | Path | Sequence[str | Path] | None = None, *, report: str | Path | None = None,
+def grasping(config: str | Path | Sequence[str | Path] | None = None, *,
+             overrides: Mapping[str, Any] | Sequence[str] | None = None, report: str | Path | None = None,
              verbose: bool = False, **options: Any) -> dict[str, Any]:
     """Runs the grasping tables (``gws-eval grasping``): the tree in simulation under each condition.
 
     Args:
         config: a YAML file laid over the defaults, or several in order (``--config``).
+        overrides: single keys laid over the files (``--set``): ``["policy.max_trials=2"]`` or a mapping of
+            dotted keys to values (``{"policy.max_trials": 2}``).
         report: also keep the report in this JSON file (``--report``).
         verbose: print what the command prints (its tables); otherwise nothing is printed.
         **options: the command's other options by their Python names (docs/commands.md), e.g.
@@ -52,7 +55,7 @@ def grasping(config: str | Path | Sequence[str | Path] | None = None, *, report:
         EvalError: the command refused its input (an object set, a condition, a checkpoint) or failed.
         KeyboardInterrupt: interrupted.
     """
-    return _run("grasping", {"config": config, **options}, report, verbose)
+    return _run("grasping", {"config": config, "set": overrides, **options}, report, verbose)
 
 
 def perception(data: str | Path, test_data: str | Path, features: str | Path, out: str | Path, *,
@@ -95,6 +98,9 @@ def _argv(command: str, options: dict[str, Any]) -> list[str]:
         elif key == "config":
             files = [value] if isinstance(value, str | Path) else list(value)
             argv += [a for f in files for a in (flag, str(f))]
+        elif key == "set":
+            pairs = [f"{k}={json.dumps(v)}" for k, v in value.items()] if isinstance(value, Mapping) else list(value)
+            argv += [a for pair in pairs for a in (flag, pair)]
         elif isinstance(value, list | tuple):
             argv += [flag, ",".join(str(v) for v in value)]
         else:

@@ -149,12 +149,12 @@ def perception_main(args: argparse.Namespace, console: Console, err: Console) ->
 
 # --- gws-eval grasping -----------------------------------------------------------------------------------
 def add_grasping_parser(sub: Any) -> None:
-    from gws.app.config import add_config_argument
+    from gws.app.config import add_config_options
 
     g = sub.add_parser("grasping", help="the grasping tables: oracle / touch / vision x the decision makers",
                        description="Runs the behaviour tree on the simulated robot under each condition of the "
                                    "paper's grasping tables; rates with 95 % intervals.")
-    add_config_argument(g)
+    add_config_options(g)
     g.add_argument("--objects", default="test", help="object set: a shipped name (test, validation, set_a, set_b) "
                                                      "or a file (default: test); one that shares an object with the "
                                                      "training set is refused")
@@ -204,7 +204,7 @@ def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv
         bootstrap=args.bootstrap, jobs=args.jobs, ray=args.ray,
         command="gws-eval " + " ".join(argv) if argv else "gws-eval grasping")
     try:
-        plan = plan_grasping([str(p) for p in (args.config or [])], settings)
+        plan = plan_grasping([str(p) for p in (args.config or [])], settings, args.set)
     except (ConfigError, ObjectSetError, ValueError) as e:
         err.print(f"gws-eval grasping: {e}", markup=False, highlight=False, soft_wrap=True)
         return 2

@@ -37,7 +37,7 @@ from __future__ import annotations
 import math
 import time
 from collections import Counter, defaultdict
-from collections.abc import Callable, Collection, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -171,21 +171,21 @@ def failure_cause(outcome: str, reason: str, trace: list[dict[str, Any]], succes
     return "nothing held"
 
 
-def run_unit(config_files: Sequence[str], objects: str, seed: int, unit: Unit,
+def run_unit(base: Config, objects: str, seed: int, unit: Unit,
              checkpoints: dict[str, str]) -> list[EpisodeResult]:
-    """Runs the episodes of one unit in a fresh simulated robot (in a worker process)."""
+    """Runs the episodes of one unit in a fresh simulated robot (in a worker process), on the configuration
+    the driver loaded (its files and overrides)."""
     import logging
 
     import py_trees
     import torch
 
-    from gws.app.run import Interrupt, run_episode
+    from gws.app.episodes import run_episode
     from gws.app.wiring import SimSession, episode_rng, tree_parts
     from gws.behaviors.base import NAMESPACE
 
     torch.set_num_threads(1)
     logging.getLogger("gws").setLevel(logging.WARNING)
-    base = load_config(list(config_files))
     cfg = condition_config(base, CONDITIONS[unit.section][unit.condition], checkpoints)
     parts = tree_parts(cfg)
     session = SimSession(cfg, gui=False, seed=seed, objects=objects)
@@ -194,8 +194,8 @@ def run_unit(config_files: Sequence[str], objects: str, seed: int, unit: Unit,
     try:
         session.start()
         for index, placement in zip(unit.episodes, unit.placements, strict=True):
-            summary, entry = run_episode(session, cfg, index, episode_rng(seed, index), False, Interrupt(),
-                                         quiet=True, parts=parts, location=location, placement=placement)
+            summary, entry = run_episode(session, cfg, index, episode_rng(seed, index), quiet=True, parts=parts,
+                                          location=location, placement=placement)
             key = f"{NAMESPACE}/trace"
             trace = py_trees.blackboard.Blackboard.get(key) if py_trees.blackboard.Blackboard.exists(key) else []
             trace = [dict(t) for t in trace or []]
@@ -392,10 +392,12 @@ def _checkpoints(cfg: Config, settings: GraspingSettings) -> dict[str, str]:
             "regrasp": settings.regrasp or configured("regrasp")}
 
 
-def plan_grasping(config_files: Sequence[str | Path], settings: GraspingSettings) -> GraspingPlan:
+def plan_grasping(config_files: Sequence[str | Path], settings: GraspingSettings,
+                  overrides: Mapping[str, Any] | Sequence[str] | None = None) -> GraspingPlan:
     """The evaluation's units, its input checked first: the configuration, the object set (refused when it
     shares an object with the training set, unless ``settings.allow_overlap``), every condition's decision
-    makers (loaded here once, so a bad checkpoint stops before any episode) and the condition names. Raises
+    makers (loaded here once, so a bad checkpoint stops before any episode) and the condition names.
+    ``overrides``: single keys laid over the files (``--set``, :func:`~gws.app.config.load_config`). Raises
     :class:`GraspingInputError`, :class:`~gws.app.config.ConfigError`,
     :class:`~gws.sim_backend.object_set.ObjectSetError` or another ``ValueError`` naming what is wrong."""
     from gws.app.wiring import tree_parts
@@ -407,7 +409,7 @@ def plan_grasping(config_files: Sequence[str | Path], settings: GraspingSettings
     if bad or not settings.sections:
         raise GraspingInputError(f"sections {', '.join(bad) or '(none)'}: expected some of {', '.join(SECTIONS)}")
     files = tuple(str(p) for p in config_files)
-    cfg = load_config(list(files))
+    cfg = load_config(list(files), overrides=overrides)
     object_set = load_object_set(settings.objects)
     if not settings.allow_overlap:
         shared = overlap_message(object_set, load_object_set("train"))
@@ -449,7 +451,7 @@ def run_grasping(plan: GraspingPlan, progress: Progress | None = None) -> dict[s
             progress(f"{units[i].section}/{units[i].condition}: {plan.object_names[units[i].object_index]}", done,
                      total)
 
-    per_unit = run_units(run_unit, [(plan.config_files, s.objects, s.seed, u, plan.checkpoints) for u in units],
+    per_unit = run_units(run_unit, [(plan.config, s.objects, s.seed, u, plan.checkpoints) for u in units],
                          runner, on_result=finished)
     results = [r for unit_results in per_unit for r in unit_results]  # in the units' order, whatever the workers
     wall = time.monotonic() - t0
@@ -467,6 +469,7 @@ def run_grasping(plan: GraspingPlan, progress: Progress | None = None) -> dict[s
 
 
 def evaluate_grasping(config_files: Sequence[str | Path], settings: GraspingSettings,
-                      progress: Progress | None = None) -> dict[str, Any]:
+                      progress: Progress | None = None,
+                      overrides: Mapping[str, Any] | Sequence[str] | None = None) -> dict[str, Any]:
     """The grasping tables as a dict (the JSON report): :func:`plan_grasping`, then :func:`run_grasping`."""
-    return run_grasping(plan_grasping(config_files, settings), progress)
+    return run_grasping(plan_grasping(config_files, settings, overrides), progress)

@@ -26,15 +26,14 @@ from rich.table import Table
 from gws.app.config import Config, ConfigError, add_config_options, load_config, non_negative_int
 from gws.app.console import make_console
 from gws.app.display import rich_tree
-from gws.app.episodes import EpisodeSummary, Interrupt, RunResult, run_episode, run_session, totals
+from gws.app.episodes import EpisodeSummary, Interrupt, RunResult, run_session, totals
 from gws.app.tree import create_root
 from gws.app.wiring import open_session, tree_parts
 from gws.config.atomic import write_json
 from gws.data.records import EpisodeEntry, write_episodes
 from gws.hal.errors import HalError
 
-__all__ = ["Interrupt", "main", "print_summary", "run_episode", "totals_line"]
-"""With :func:`~gws.app.episodes.run_episode`, which gws-eval grasping's workers import from here."""
+__all__ = ["Interrupt", "main", "print_summary", "totals_line"]
 
 log = logging.getLogger("gws.run")
 

@@ -107,3 +107,24 @@ def test_gws_eval_grasping_returns_the_commands_report(tmp_path: Path, box_set: 
     assert report == json.loads((tmp_path / "g.json").read_text())
     assert report["oracle"]["random_grasp"]["all"]["n"] == 1 and len(report["episodes"]) == 1
     assert report["settings"]["command"].startswith(f"gws-eval grasping --objects {box_set} --sections oracle")
+
+
+def test_gws_eval_grasping_takes_overrides_and_names_them_in_errors() -> None:
+    with pytest.raises(gws.eval.EvalError, match=r"--set.*policy\.max_trials"):
+        gws.eval.grasping(overrides={"policy.max_trials": 0})
+    with pytest.raises(gws.eval.EvalError, match=r"--set.*policy\.no_such_key"):
+        gws.eval.grasping(overrides=["policy.no_such_key=1"])
+
+
+@pytest.mark.slow
+def test_an_override_reaches_the_evaluations_workers(tmp_path: Path, box_set: Path) -> None:
+    """``--set`` travels with the loaded configuration to the workers: a threshold of 0 judges the first grasp
+    stable, so the learned loop lifts it (one trial); at 1 nothing is stable and every episode takes T_max."""
+    trials = {}
+    for p in (0.0, 1.0):
+        report = gws.eval.grasping(objects=str(box_set), sections=["oracle"], conditions="learned_regrasp",
+                                   orientations=2, jobs=2, plain=True, overrides={"policy.p_threshold": p})
+        trials[p] = [e["trials"] for e in report["episodes"]]
+        assert report["settings"]["p_threshold"] == p
+        assert f"--set policy.p_threshold={p} " in report["settings"]["command"]
+    assert trials == {0.0: [1, 1], 1.0: [4, 4]}
