@@ -20,6 +20,9 @@ none unless the application enables them (gws does not), ``FORCE_RERUN_ANALYTICS
 process' environment before the import, and a spawned viewer reads rerun's own switch (the
 ``analytics.json`` that ``rerun analytics disable`` writes) set off, from a config folder of this process
 unless the user's own already says off (docs/view.md, "No network").
+
+It is one module of about 600 lines on purpose: the live view and the replay draw the same entities with the
+same ``log_*`` functions, and rerun stays imported in this one place only.
 """
 
 from __future__ import annotations

@@ -28,6 +28,10 @@ force.
 Poses are :class:`~gws.hal.types.GraspPose`: the palm underside's centre and the yaw, fingers down. Every
 target is checked against the box (the palm centre stays inside the inner extent) and the height limits
 of :class:`~gws.config.SafetyConfig`; violations raise :class:`~gws.hal.errors.MotionError`.
+
+A little over 500 lines, kept whole: the move types, the teleport test and the guard share one per-step
+callback and its segment state; the effort model (``effort.py``) and the drive (:class:`GuardedDrive`) are
+already apart.
 """
 
 from __future__ import annotations

@@ -8,7 +8,8 @@ import pytest
 
 from gws.planners.measurement.disk import DiskModel, Sensor, disk_likelihood, disks_touching
 from gws.planners.particle_filter import ParticleFilter
-from gws.planners.scan import Disk, Rectangle, ScanLine, ScanPlanner, ScanSettings, localize, simulate_scan
+from gws.planners.scan import ScanLine, ScanPlanner, ScanSettings, localize
+from gws.planners.synthetic_scan import Disk, Rectangle, simulate_scan
 from gws.planners.touch_observations import ScanResult
 
 CENTER = (0.70, 0.0)

@@ -11,7 +11,8 @@ import pytest
 from gws.planners.measurement.disk import DiskModel, Sensor, disk_likelihood
 from gws.planners.measurement.ellipse import EllipseModel, ellipse_likelihood, ellipses_touching
 from gws.planners.particle_filter import ParticleFilter
-from gws.planners.scan import Rectangle, ScanLine, simulate_scan
+from gws.planners.scan import ScanLine
+from gws.planners.synthetic_scan import Rectangle, simulate_scan
 from gws.planners.touch_observations import ScanResult
 
 CENTER = (0.70, 0.0)

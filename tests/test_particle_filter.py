@@ -11,7 +11,8 @@ import pytest
 from gws.planners.measurement.occupancy import MeasurementModel, measurement_likelihood
 from gws.planners.particle_filter import ParticleFilter
 from gws.planners.particles import reflect_into_box, systematic_resample
-from gws.planners.scan import Disk, Rectangle, ScanPlanner, ScanSettings, localize, simulate_scan
+from gws.planners.scan import ScanPlanner, ScanSettings, localize
+from gws.planners.synthetic_scan import Disk, Rectangle, simulate_scan
 from gws.planners.touch_observations import ScanResult
 
 CENTER = (0.70, 0.0)

@@ -10,18 +10,15 @@ import pytest
 
 from gws.planners.particle_filter import ParticleFilter
 from gws.planners.scan import (
-    Disk,
-    Rectangle,
     ScanLine,
     ScanPlanner,
     ScanSettings,
     candidate_lines,
     expected_information_gain,
-    first_contact,
     fixed_pattern,
     predicted_first_contact,
-    simulate_scan,
 )
+from gws.planners.synthetic_scan import Disk, Rectangle, first_contact, simulate_scan
 
 CENTER = (0.70, 0.0)
 SIZE = (0.40, 0.30)
