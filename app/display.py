@@ -16,6 +16,8 @@ from rich.table import Table
 from rich.text import Text
 from rich.tree import Tree
 
+from gws.behaviors.safety import timeout_fired
+
 _STYLE = {
     Status.SUCCESS: ("✔", "green"),
     Status.FAILURE: ("✘", "red"),
@@ -40,7 +42,7 @@ def feedback(node: py_trees.behaviour.Behaviour) -> str:
     """What a node's line says: its feedback message, except for a py_trees ``Timeout`` that has not fired,
     whose own messages ("time still ticking ...", "child finished before timeout triggered") say nothing
     of the stage: there the stage's own feedback (its child's) is shown."""
-    if isinstance(node, py_trees.decorators.Timeout) and node.feedback_message != "timed out":
+    if isinstance(node, py_trees.decorators.Timeout) and not timeout_fired(node):
         return node.decorated.feedback_message
     return node.feedback_message
 

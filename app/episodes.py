@@ -31,7 +31,7 @@ from gws.app.display import NullView, TreeView
 from gws.app.sim_cli import class_figures, shape_classes
 from gws.app.tree import TreeParts, create_root
 from gws.app.wiring import Session, SimSession, episode_rng, tree_parts
-from gws.behaviors.base import NAMESPACE
+from gws.behaviors.base import NAMESPACE, register
 from gws.behaviors.trace import trace_line
 from gws.data.records import EpisodeEntry, InteractionEntry
 from gws.hal.errors import HalError
@@ -149,28 +149,43 @@ class Trial:
     record: Any = None
 
 
-def blackboard_values() -> dict[str, Any]:
-    bb = py_trees.blackboard.Blackboard
-    out: dict[str, Any] = {}
-    for k in SHOWN_KEYS:
-        key = f"{NAMESPACE}/{k}"
-        if bb.exists(key):
-            v = bb.get(key)
-            if k == "grasp" and v is not None:
-                v = f"({v.x:.3f}, {v.y:.3f}, {v.z:.3f}, {math.degrees(v.theta):.0f}°)"
-            elif k == "mode" and v is not None:
-                v = v.label
-            elif k == "spread" and v is not None:
-                v = f"{100 * v:.2f} cm"
-            elif k == "trace":
-                v = " | ".join(trace_line(e) for e in (v or []))
-            out[k] = v
-    return out
+READ_KEYS = (*SHOWN_KEYS, "records", "probes", "beliefs")
+"""What an episode's driver reads from ``/gws`` once the tree has run (or to show it): through its own
+registered client, as the leaves do."""
 
 
-def _bb(key: str, default: Any = None) -> Any:
-    full = f"{NAMESPACE}/{key}"
-    return py_trees.blackboard.Blackboard.get(full) if py_trees.blackboard.Blackboard.exists(full) else default
+class EpisodeBoard:
+    """The episode driver's blackboard client: reads :data:`READ_KEYS`, writes only ``fault`` (an interrupt
+    or the episode's time limit becomes the tree's safe stop). Made after the blackboard is cleared."""
+
+    def __init__(self) -> None:
+        self.client = py_trees.blackboard.Client(name="episode", namespace=NAMESPACE)
+        register(self.client, read=tuple(k for k in READ_KEYS if k != "fault"), write=("fault",))
+
+    def get(self, key: str, default: Any = None) -> Any:
+        return self.client.get(key) if self.client.exists(key) else default
+
+    def raise_fault(self, reason: str) -> None:
+        """Writes ``fault`` unless one is there already."""
+        if self.get("fault") is None:
+            self.client.set("fault", reason)
+
+    def values(self) -> dict[str, Any]:
+        """What the tree view shows of the blackboard (:data:`SHOWN_KEYS`), formatted."""
+        out: dict[str, Any] = {}
+        for k in SHOWN_KEYS:
+            if self.client.exists(k):
+                v = self.client.get(k)
+                if k == "grasp" and v is not None:
+                    v = f"({v.x:.3f}, {v.y:.3f}, {v.z:.3f}, {math.degrees(v.theta):.0f}°)"
+                elif k == "mode" and v is not None:
+                    v = v.label
+                elif k == "spread" and v is not None:
+                    v = f"{100 * v:.2f} cm"
+                elif k == "trace":
+                    v = " | ".join(trace_line(e) for e in (v or []))
+                out[k] = v
+        return out
 
 
 def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Generator, view_live: bool | None = False,
@@ -188,6 +203,7 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
     ``interrupt`` (a command's :class:`Interrupt`): a signal becomes the tree's safe stop. ``on_tick`` is
     called after every tick, ``on_trial`` once per trial when it is over."""
     py_trees.blackboard.Blackboard.clear()
+    board = EpisodeBoard()
     truth = session.begin_episode(index, rng, placement=placement)
     monitor = watch_truth(session)  # the labeller's view of the grasps (simulation only); no node sees it
     # the oracle (the object's true position) goes to the oracle condition's leaf alone; every node gets the
@@ -208,16 +224,15 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
         from gws.app.view import sim_truth
 
         viewer.begin_episode(index, root, robot, clock.now(), truth=sim_truth(session))
-    tree_view = NullView() if quiet else TreeView(root, blackboard_values, live=view_live, stream=stream,
+    tree_view = NullView() if quiet else TreeView(root, board.values, live=view_live, stream=stream,
                                                   clock=clock.now)
     ticks = trials = 0
     with tree_view as view:
         while True:
-            if interrupt is not None and interrupt.count and _bb("fault") is None:
-                py_trees.blackboard.Blackboard.set(f"{NAMESPACE}/fault", interrupt.reason or "interrupted")
-            if time.monotonic() > deadline and _bb("fault") is None:
-                py_trees.blackboard.Blackboard.set(
-                    f"{NAMESPACE}/fault", f"episode timed out after {cfg.run.episode_timeout_s:g} s")
+            if interrupt is not None and interrupt.count:
+                board.raise_fault(interrupt.reason or "interrupted")
+            if time.monotonic() > deadline:
+                board.raise_fault(f"episode timed out after {cfg.run.episode_timeout_s:g} s")
             tree.tick()
             if located is None and localize is not None and localize.status is Status.SUCCESS:
                 located = session.object_xy()
@@ -228,35 +243,35 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
             if on_tick is not None:
                 on_tick(Tick(index, ticks, clock.now() - t0_sim, root, robot))
             if on_trial is not None:
-                trials = _trials_over(on_trial, index, trials, ended=False)
+                trials = _trials_over(board, on_trial, index, trials, ended=False)
             if root.status is not Status.RUNNING:
                 break
             clock.sleep(period)
     if viewer is not None:
         viewer.end_episode(clock.now())
     tree.shutdown()
-    fault = _bb("fault")
-    success = bool(_bb("success", False)) and root.status is Status.SUCCESS
+    fault = board.get("fault")
+    success = bool(board.get("success", False)) and root.status is Status.SUCCESS
     outcome = "safe_stop" if root.status is not Status.SUCCESS else ("success" if success else "failure")
-    estimate = _bb("estimate")
+    estimate = board.get("estimate")
     err = pushed = None
     if located is not None and estimate is not None:
         err = float(np.hypot(estimate[0] - located[0], estimate[1] - located[1]))
         if truth.xy is not None:
             pushed = float(np.hypot(located[0] - truth.xy[0], located[1] - truth.xy[1]))
-    records = _bb("records", []) or []
-    trace = _bb("trace", []) or []
+    records = board.get("records", []) or []
+    trace = board.get("trace", []) or []
     if on_trial is not None:
-        _trials_over(on_trial, index, trials, ended=True)
+        _trials_over(board, on_trial, index, trials, ended=True)
     summary = EpisodeSummary(index, truth.name, truth.group, outcome, success, len(records), err,
-                             _bb("spread"), pushed, clock.now() - t0_sim, time.monotonic() - t0_wall, fault or "")
+                             board.get("spread"), pushed, clock.now() - t0_sim, time.monotonic() - t0_wall, fault or "")
     entry = EpisodeEntry(
         id=f"{index:04d}", seed=int(session.seed), outcome=outcome, success=success,
         interactions=[dataclasses.replace(_interaction(r, j, float(robot.sensors.rate_hz),
                                                        trace[j] if j < len(trace) else {}),
                                           **truth_fields(monitor, r))
                       for j, r in enumerate(records)],
-        probes=_bb("probes", []) or [], beliefs=_bb("beliefs", []) or [], object_name=truth.name,
+        probes=board.get("probes", []) or [], beliefs=board.get("beliefs", []) or [], object_name=truth.name,
         object_material=truth.material, object_set=truth.set_name, object_group=truth.group,
         true_pose=truth.pose, estimate=estimate, localization_error=err, fault=fault or "",
         sim_time_s=summary.sim_time_s, wall_time_s=summary.wall_time_s)
@@ -265,11 +280,12 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
     return summary, entry
 
 
-def _trials_over(on_trial: Callable[[Trial], None], episode: int, done: int, *, ended: bool) -> int:
+def _trials_over(board: EpisodeBoard, on_trial: Callable[[Trial], None], episode: int, done: int, *,
+                 ended: bool) -> int:
     """Hands ``on_trial`` each trial of the trace past the first ``done`` that is over: a trial is over once
     the next one has begun, the last one when the episode has ended. Returns how many are handed over now."""
-    trace = _bb("trace", []) or []
-    records = _bb("records", []) or []
+    trace = board.get("trace", []) or []
+    records = board.get("records", []) or []
     over = len(trace) if ended else len(trace) - 1
     for k in range(done, over):
         on_trial(Trial(episode, k, dict(trace[k]), records[k] if k < len(records) else None))

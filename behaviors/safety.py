@@ -9,6 +9,13 @@ from gws.behaviors.base import NAMESPACE, HardwareBehaviour, blackboard
 from gws.hal.errors import HalError
 
 
+def timeout_fired(node: py_trees.decorators.Timeout) -> bool:
+    """Whether a py_trees ``Timeout`` failed because its time ran out (not because its child failed): it
+    then stops the running child, whose status becomes INVALID, and fails itself; a child's own failure
+    leaves the child FAILURE. Read from the statuses, not from py_trees' feedback text."""
+    return node.status is Status.FAILURE and node.decorated.status is Status.INVALID
+
+
 class StageTimeout(py_trees.decorators.Timeout):
     """py_trees' Timeout that also writes ``/gws/fault`` (naming the stage), so the safe stop runs."""
 
@@ -18,8 +25,9 @@ class StageTimeout(py_trees.decorators.Timeout):
         self.bb = blackboard(self, write=("fault",))
 
     def update(self) -> Status:
+        was_running = self.decorated.status is Status.RUNNING
         status = super().update()
-        if status is Status.FAILURE and self.feedback_message == "timed out":
+        if was_running and status is Status.FAILURE and self.decorated.status is Status.INVALID:
             if not self.bb.exists("fault") or self.bb.fault is None:
                 self.bb.fault = f"stage {self.stage} timed out after {self.duration:g} s"
         return status

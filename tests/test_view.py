@@ -22,7 +22,7 @@ from py_trees.common import Status
 from gws.app import data_cli
 from gws.app.display import TreeView, feedback, node_label
 from gws.app.run import main
-from gws.behaviors.safety import StageTimeout
+from gws.behaviors.safety import StageTimeout, timeout_fired
 from gws.config.quiet import quiet_c_output
 from gws.data.records import read_episodes
 
@@ -337,8 +337,29 @@ def test_a_timed_node_shows_its_stages_feedback_not_py_trees_timeout_message(cap
         view.update()
     out = capsys.readouterr().out
     assert "Scan ≤ 300 s: INVALID -> SUCCESS (3 scans, 2 contacts, spread 0.8 cm)" in out, out
-    node.feedback_message = "timed out"  # a timeout that fired says so
-    assert feedback(node) == "timed out"
+
+
+class Hang(py_trees.behaviour.Behaviour):
+    def update(self) -> Status:
+        self.feedback_message = "still scanning"
+        return Status.RUNNING
+
+
+class Fails(py_trees.behaviour.Behaviour):
+    def update(self) -> Status:
+        self.feedback_message = "timed out"  # the child's own words, not py_trees' Timeout firing
+        return Status.FAILURE
+
+
+def test_a_timeout_that_fired_is_told_by_the_statuses_not_by_py_trees_message_text() -> None:
+    fired = StageTimeout(Hang("Scan"), 0.0)
+    fired.tick_once()
+    assert fired.status is Status.FAILURE and timeout_fired(fired)
+    assert feedback(fired) == fired.feedback_message  # the timeout's own line, not the stopped child's
+    failed = StageTimeout(Fails("Scan"), 300.0)
+    failed.tick_once()
+    assert failed.status is Status.FAILURE and not timeout_fired(failed)
+    assert feedback(failed) == "timed out"  # the child's feedback, shown as any stage's
 
 
 @needs_rerun
