@@ -61,11 +61,6 @@ SourceOf = Callable[[str], str]
 """A function from a dotted key (``arm.speed``) to the file its value came from."""
 
 
-_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-"""libyaml's safe loader where PyYAML was built with it: the same documents, parsed about 10x faster (the pure
-Python one took 0.3 s of every config load, once per evaluation unit)."""
-
-
 def read_yaml(path: str | Path) -> dict[str, Any]:
     """Reads a YAML mapping, turning every failure into a :class:`ConfigError` naming the file."""
     path = Path(path)
@@ -76,7 +71,7 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     except OSError as e:
         raise ConfigError(path, "", str(path), "a readable YAML file", f"cannot be read ({e.strerror})") from e
     try:
-        data = yaml.load(text, Loader=_LOADER)
+        data = yaml.safe_load(text)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

@@ -114,3 +114,20 @@ def test_mean_class_accuracy_confusion_and_the_bootstrap() -> None:
     assert bootstrap_interval(t, q, resamples=500, seed=1) == (lo, hi)  # seeded
     lo_s, hi_s = bootstrap_interval(t[:100], q[:100], resamples=500, seed=1)
     assert hi_s - lo_s > hi - lo  # fewer samples, wider interval
+
+
+def test_mean_class_accuracy_is_scikit_learns_balanced_accuracy() -> None:
+    """The same figure as ``sklearn.metrics.balanced_accuracy_score``; kept as a numpy one-liner because the
+    bootstraps call it 1,000 times per cell, where scikit-learn's is slower and warns on every resample that
+    predicts a class the resample lacks."""
+    import warnings
+
+    from sklearn.metrics import balanced_accuracy_score
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        t = rng.integers(0, 7, size=int(rng.integers(5, 60)))
+        p = np.where(rng.random(t.size) < 0.4, t, rng.integers(0, 7, size=t.size))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            assert mean_class_accuracy(t, p) == pytest.approx(balanced_accuracy_score(t, p), abs=1e-12)
