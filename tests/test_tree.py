@@ -213,8 +213,11 @@ def test_p_threshold_null_is_resolved_once_to_the_estimators_own(tmp_path) -> No
 
     assert isinstance(LiftTest(), StabilityEstimator)
     assert stability_threshold(None, LiftTest()) == 0.5 and stability_threshold(0.7, LiftTest()) == 0.7
-    own = tmp_path / "own.yaml"
-    own.write_text("policy: {p_threshold: null}\n")
+    fixed = tmp_path / "fixed.yaml"
+    fixed.write_text("policy: {p_threshold: 0.7}\n")
     baselines = DEFAULT_CONFIG.parent / "config.baselines.yaml"
-    assert tree_parts(load_config([baselines, own])).p_threshold == 0.5
-    assert tree_parts(load_config([baselines])).p_threshold == load_config().policy.p_threshold == 0.3
+    assert load_config().policy.p_threshold is None  # the default, chosen on the validation objects
+    assert tree_parts(load_config([baselines])).p_threshold == 0.5  # the lift test's own
+    learned = tree_parts(load_config())
+    assert learned.p_threshold == learned.stability.threshold != 0.5  # the shipped estimator's own (0.55)
+    assert tree_parts(load_config([baselines, fixed])).p_threshold == 0.7
