@@ -332,16 +332,19 @@ def run_session(session: Session, cfg: Config, episodes: int, seed: int, *, resu
                 interrupt: Interrupt | None = None, live: bool | None = False, quiet: bool = False,
                 instrument: Callable[[Any, int, Any], None] | None = None, viewer: Any = None,
                 on_tick: Callable[[Tick], None] | None = None, on_trial: Callable[[Trial], None] | None = None,
-                on_episode: Callable[[EpisodeSummary, EpisodeEntry], None] | None = None) -> RunResult:
+                on_episode: Callable[[EpisodeSummary, EpisodeEntry], None] | None = None,
+                parts: TreeParts | None = None) -> RunResult:
     """Starts ``session`` and runs its episodes 0 to ``episodes - 1`` (episode i on :func:`episode_rng`
     (seed, i)), stopping after the first that ends in a safe stop; the session is left open.
 
     ``result`` is filled in as the episodes end (so what ran is kept when an error goes on); ``interrupt``
     (the command's :class:`Interrupt`) turns a signal into the tree's safe stop and ends the run; ``live``,
     ``quiet``, ``instrument`` and ``viewer`` go to :func:`run_episode`; ``on_tick`` and ``on_trial`` see
-    every tick and trial, ``on_episode(summary, record)`` every episode. A device error ends the run
-    (exit code 1); without ``interrupt`` a KeyboardInterrupt goes on."""
+    every tick and trial, ``on_episode(summary, record)`` every episode. ``parts`` (the decision makers,
+    default: the config's) are built once for every episode. A device error ends the run (exit code 1);
+    without ``interrupt`` a KeyboardInterrupt goes on."""
     result = RunResult() if result is None else result
+    parts = tree_parts(cfg) if parts is None else parts
     classes = shape_classes(cfg, session.object_set, episodes) if isinstance(session, SimSession) else {}
     try:
         session.start()
@@ -350,7 +353,7 @@ def run_session(session: Session, cfg: Config, episodes: int, seed: int, *, resu
                 result.exit_code, result.reason = interrupt.exit_code, interrupt.reason
                 break
             summary, entry = run_episode(session, cfg, i, episode_rng(seed, i), live, interrupt, instrument=instrument,
-                                         viewer=viewer, quiet=quiet, on_tick=on_tick, on_trial=on_trial)
+                                         viewer=viewer, quiet=quiet, on_tick=on_tick, on_trial=on_trial, parts=parts)
             if classes:
                 summary = dataclasses.replace(summary, shape_class=classes.get(summary.object, ""))
             result.summaries.append(summary)

@@ -362,9 +362,9 @@ class GraspingSettings:
 class GraspingPlan:
     """A checked evaluation, ready to run: what :func:`plan_grasping` made of the settings."""
 
-    config_files: tuple[str, ...]
     settings: GraspingSettings
     config: Config
+    """The loaded configuration (the files, then the overrides): the workers run on it as it is."""
     object_names: tuple[str, ...]
     """The set's objects, in the order of :attr:`Unit.object_index`."""
     near_twins: list[str]
@@ -408,8 +408,7 @@ def plan_grasping(config_files: Sequence[str | Path], settings: GraspingSettings
     bad = [s for s in settings.sections if s not in SECTIONS]
     if bad or not settings.sections:
         raise GraspingInputError(f"sections {', '.join(bad) or '(none)'}: expected some of {', '.join(SECTIONS)}")
-    files = tuple(str(p) for p in config_files)
-    cfg = load_config(list(files), overrides=overrides)
+    cfg = load_config([str(p) for p in config_files], overrides=overrides)
     object_set = load_object_set(settings.objects)
     if not settings.allow_overlap:
         shared = overlap_message(object_set, load_object_set("train"))
@@ -431,7 +430,7 @@ def plan_grasping(config_files: Sequence[str | Path], settings: GraspingSettings
                                  f"{', '.join(sorted(known))}")
     if wanted:
         units = [u for u in units if u.condition in wanted]
-    return GraspingPlan(files, settings, cfg, tuple(o.name for o in object_set.objects), twins, checkpoints, units)
+    return GraspingPlan(settings, cfg, tuple(o.name for o in object_set.objects), twins, checkpoints, units)
 
 
 def run_grasping(plan: GraspingPlan, progress: Progress | None = None) -> dict[str, Any]:

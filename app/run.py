@@ -27,7 +27,7 @@ from gws.app.config import Config, ConfigError, add_config_options, load_config,
 from gws.app.console import make_console
 from gws.app.display import rich_tree
 from gws.app.episodes import EpisodeSummary, Interrupt, RunResult, run_session, totals
-from gws.app.tree import create_root
+from gws.app.tree import TreeParts, create_root
 from gws.app.wiring import open_session, tree_parts
 from gws.config.atomic import write_json
 from gws.data.records import EpisodeEntry, write_episodes
@@ -167,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
         logging.getLogger("gws").addHandler(handler)
     logging.getLogger("gws").setLevel(logging.INFO)
     try:
-        return _run(args, cfg, seed, run_dir, console, err, drill, viewer)
+        return _run(args, cfg, parts, seed, run_dir, console, err, drill, viewer)
     finally:
         if viewer is not None:
             viewer.close()
@@ -176,8 +176,8 @@ def main(argv: list[str] | None = None) -> int:
             handler.close()
 
 
-def _run(args: argparse.Namespace, cfg: Config, seed: int, run_dir: Path | None, console: Console,
-         err: Console, drill: Any = None, viewer: Any = None) -> int:
+def _run(args: argparse.Namespace, cfg: Config, parts: TreeParts, seed: int, run_dir: Path | None,
+         console: Console, err: Console, drill: Any = None, viewer: Any = None) -> int:
     """The episodes, the summary and the report; the run record and log go to ``run_dir`` (None: none);
     ``drill`` (a :class:`gws.app.faults.Drill`) is armed in each episode; ``viewer`` is shown each one."""
     log.info("gws-run %s in %s, seed %d, config %s", "--sim" if args.sim else "(robot)",
@@ -214,7 +214,8 @@ def _run(args: argparse.Namespace, cfg: Config, seed: int, run_dir: Path | None,
                 return 2
         try:
             run_session(session, cfg, args.episodes, seed, result=result, interrupt=interrupt, live=live,
-                        instrument=None if drill is None else drill.attach, viewer=viewer, on_episode=plot)
+                        instrument=None if drill is None else drill.attach, viewer=viewer, on_episode=plot,
+                        parts=parts)
         finally:
             if drill is not None:
                 drill.close()

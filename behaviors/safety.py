@@ -9,11 +9,14 @@ from gws.behaviors.base import NAMESPACE, HardwareBehaviour, blackboard
 from gws.hal.errors import HalError
 
 
-def timeout_fired(node: py_trees.decorators.Timeout) -> bool:
+def timeout_fired(node: py_trees.decorators.Timeout, status: Status | None = None) -> bool:
     """Whether a py_trees ``Timeout`` failed because its time ran out (not because its child failed): it
     then stops the running child, whose status becomes INVALID, and fails itself; a child's own failure
-    leaves the child FAILURE. Read from the statuses, not from py_trees' feedback text."""
-    return node.status is Status.FAILURE and node.decorated.status is Status.INVALID
+    leaves the child FAILURE (the decorator ticks its child before it decides, so a child it did not stop
+    is never INVALID). Read from the statuses, not from py_trees' feedback text. ``status``: the node's
+    status as its ``update`` is about to return it (default: the status it has)."""
+    status = node.status if status is None else status
+    return status is Status.FAILURE and node.decorated.status is Status.INVALID
 
 
 class StageTimeout(py_trees.decorators.Timeout):
@@ -25,9 +28,8 @@ class StageTimeout(py_trees.decorators.Timeout):
         self.bb = blackboard(self, write=("fault",))
 
     def update(self) -> Status:
-        was_running = self.decorated.status is Status.RUNNING
         status = super().update()
-        if was_running and status is Status.FAILURE and self.decorated.status is Status.INVALID:
+        if timeout_fired(self, status):
             if not self.bb.exists("fault") or self.bb.fault is None:
                 self.bb.fault = f"stage {self.stage} timed out after {self.duration:g} s"
         return status

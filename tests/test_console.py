@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
+import pty
 import subprocess
 import sys
 from pathlib import Path
@@ -25,3 +28,17 @@ def test_a_long_error_stays_on_one_line_through_a_pipe(tmp_path: Path) -> None:
 def test_the_console_wraps_only_on_a_terminal() -> None:
     assert make_console().soft_wrap  # pytest's stdout is no terminal
     assert make_console(stderr=True).soft_wrap
+    primary, secondary = pty.openpty()  # a real terminal on stdout and stderr: stdout wraps, stderr not
+    try:
+        code = ("from gws.app.console import make_console; "
+                "print(make_console().soft_wrap, make_console(stderr=True).soft_wrap)")
+        proc = subprocess.run([sys.executable, "-c", code], stdout=secondary, stderr=secondary, timeout=120)
+        os.close(secondary)
+        assert proc.returncode == 0
+        out = b""
+        with contextlib.suppress(OSError):  # the terminal's end reads EIO once the child is gone
+            while chunk := os.read(primary, 1024):
+                out += chunk
+    finally:
+        os.close(primary)
+    assert out.decode().split() == ["False", "True"]
