@@ -2,19 +2,16 @@
 ``gws-eval grasping`` and ``gws-eval perception`` run and return the same report (the dict their
 ``--report FILE.json`` holds).
 
-Thin on purpose: each builds the command line from its keyword arguments and calls the command
-(:func:`gws.app.eval.main`), nothing printed unless ``verbose``; the evaluations themselves are the
-commands' (:mod:`gws.app.eval`, :mod:`gws.app.eval_grasping`).
+Both call the evaluations' engines directly (:func:`gws.app.grasping_eval.plan_grasping` and
+:func:`~gws.app.grasping_eval.run_grasping`; :func:`gws.app.perception_run.run_perception`), the same
+functions the commands are a thin layer over; nothing is printed unless ``verbose``.
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
+import dataclasses
 import json
-import sys
-import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +30,7 @@ class EvalError(RuntimeError):
 
 def grasping(config: str | Path | Sequence[str | Path] | None = None, *,
              overrides: Mapping[str, Any] | Sequence[str] | None = None, report: str | Path | None = None,
+             out: str | Path | None = None, progress: Callable[[str, int, int], None] | None = None,
              verbose: bool = False, **options: Any) -> dict[str, Any]:
     """Runs the grasping tables (``gws-eval grasping``): the tree in simulation under each condition.
 
@@ -41,54 +39,128 @@ def grasping(config: str | Path | Sequence[str | Path] | None = None, *,
         overrides: single keys laid over the files (``--set``): ``["policy.max_trials=2"]`` or a mapping of
             dotted keys to values (``{"policy.max_trials": 2}``).
         report: also keep the report in this JSON file (``--report``).
-        verbose: print what the command prints (its tables); otherwise nothing is printed.
-        **options: the command's other options by their Python names (docs/commands.md), e.g.
-            ``objects="test"``, ``sections="touch"`` (a list is joined with commas), ``touch_episodes=1``,
-            ``jobs=1``, ``seed=0``, ``out="REPORT.md"``; True for a flag (``allow_overlap=True``).
+        out: also write the Markdown report (``--out``).
+        progress: told as each unit of episodes finishes: which (``section/condition: object``), the episodes
+            done and the episodes in all.
+        verbose: print the command's tables; otherwise nothing is printed.
+        **options: the command's other options by their Python names (docs/commands.md), the fields of
+            :class:`gws.app.grasping_eval.GraspingSettings`: ``objects="test"``, ``sections="touch"`` (or a
+            list), ``conditions``, ``orientations``, ``touch_episodes=1``, ``vision_episodes``, ``features``,
+            ``stability``, ``regrasp``, ``seed=0``, ``bootstrap``, ``jobs=1``, ``ray``, ``allow_overlap=True``.
 
     Returns:
         The report: per section and condition the success rates with 95 % intervals, the paired
         comparisons, the settings and every episode, as ``gws-eval grasping --report`` writes it.
 
     Raises:
-        ValueError: an option the command does not take, or a value it cannot parse.
-        EvalError: the command refused its input (an object set, a condition, a checkpoint) or failed.
+        ValueError: an option the command does not take.
+        EvalError: the evaluation refused its input (an object set, a condition, a checkpoint, an override),
+            with the command's one-line message, or a worker failed.
         KeyboardInterrupt: interrupted.
     """
-    return _run("grasping", {"config": config, "set": overrides, **options}, report, verbose)
+    from gws.app.config import ConfigError
+    from gws.app.grasping_eval import GraspingSettings, plan_grasping, run_grasping
+    from gws.app.grasping_report import print_tables, write_report
+    from gws.app.runner import RunnerError, WorkerLost
+    from gws.sim_backend.object_set import ObjectSetError
+
+    fields = {f.name for f in dataclasses.fields(GraspingSettings)} - {"command"}
+    unknown = sorted(set(options) - fields)
+    if unknown:
+        raise ValueError(f"gws.eval.grasping: no option {', '.join(unknown)}; expected some of "
+                         f"{', '.join(sorted(fields))}")
+    values = {k: _names(v) if k in ("sections", "conditions") else v for k, v in options.items()}
+    command = _command("grasping", {"config": config, "set": overrides, **options})
+    settings = GraspingSettings(**values, command=command)
+    files = [] if config is None else [config] if isinstance(config, str | Path) else list(config)
+    try:
+        plan = plan_grasping([str(f) for f in files], settings, overrides)
+    except (ConfigError, ObjectSetError, ValueError) as e:
+        raise EvalError(f"gws-eval grasping: {e}", 2) from e
+    try:
+        result = run_grasping(plan, progress)
+    except RunnerError as e:
+        raise EvalError(f"gws-eval grasping: {e}", 1 if isinstance(e, WorkerLost) else 2) from e
+    if verbose:
+        from gws.app.console import make_console
+
+        print_tables(make_console(), result)
+    write_report(result, out, report)
+    return result
 
 
-def perception(data: str | Path, test_data: str | Path, features: str | Path, out: str | Path, *,
-               report: str | Path | None = None, verbose: bool = False, **options: Any) -> dict[str, Any]:
+def perception(data: str | Path, test_data: str | Path, features: str | Path, out: str | Path | None = None, *,
+               features_with_lift: str | Path | None = None, report: str | Path | None = None,
+               seed: int = 0, object_folds: int = 5, bootstrap: int = 1000, epochs: int | None = None,
+               svm_solver: str = "liblinear", embedding: str = "tsne", threads: int = 1, figures: bool = True,
+               progress: Callable[[str, int, int], None] | None = None, verbose: bool = False) -> dict[str, Any]:
     """Runs the perception tables (``gws-eval perception``): material and stability from haptic features.
 
     Args:
         data: the training dataset (``gws-collect --out DIR``).
         test_data: the test objects' dataset (``gws-collect --protocol test``).
         features: the auto-encoder checkpoint (``gws-train features``).
-        out: the Markdown report; the figures go beside it.
+        out: also write the Markdown report (``--out``), its figures beside it; None: no report, no figures.
+        features_with_lift: an auto-encoder trained on the with-lift window (without it ``features`` runs
+            over that window too, as the report says).
         report: also keep the report in this JSON file (``--report``).
-        verbose: print what the command prints; otherwise nothing is printed.
-        **options: the command's other options by their Python names (docs/commands.md), e.g.
-            ``features_with_lift=...``, ``seed=0``, ``epochs=5``, ``bootstrap=50``, ``no_figures=True``.
+        seed: splits, classifiers and bootstrap.
+        object_folds: folds of the objects-held-out column (>= 2).
+        bootstrap: bootstrap resamples (>= 10).
+        epochs: at most this many epochs of the deep network (None: its default).
+        svm_solver: ``liblinear`` (LinearSVC) or ``sgd`` (the same hinge objective, faster).
+        embedding: the plot of H, ``tsne`` or ``pca``.
+        threads: torch CPU threads (>= 1).
+        figures: draw the figures (with ``out``).
+        progress: told as each step starts: what it does, the steps done and the steps in all.
+        verbose: print the command's lines as it goes; otherwise nothing is printed.
 
     Returns:
         The report: the material and stability tables with 95 % intervals and paired comparisons, as
         ``gws-eval perception --report`` writes it.
 
     Raises:
-        ValueError: an option the command does not take, or a value it cannot parse.
-        EvalError: the command refused its input (a dataset, a checkpoint, an option).
+        ValueError: ``svm_solver`` or ``embedding`` not one of its choices.
+        EvalError: the evaluation refused its input (a dataset, a checkpoint, an option out of range), with
+            the command's one-line message.
         KeyboardInterrupt: interrupted.
     """
-    return _run("perception", {"data": data, "test_data": test_data, "features": features, "out": out, **options},
-                report, verbose)
+    from gws.app.perception_data import EvalInputError
+    from gws.app.perception_eval import Settings
+    from gws.app.perception_report import write_report
+    from gws.app.perception_run import run_perception
+    from gws.data.records import RecordError
+    from gws.models.checkpoint import CheckpointError
+
+    for name, value, choices in (("svm_solver", svm_solver, ("liblinear", "sgd")),
+                                 ("embedding", embedding, ("tsne", "pca"))):
+        if value not in choices:
+            raise ValueError(f"gws.eval.perception: {name}={value!r}: expected one of {', '.join(choices)}")
+    settings = Settings(seed=seed, object_folds=object_folds, bootstrap=bootstrap, embedding=embedding,
+                        figures=figures and out is not None, threads=threads)
+    if epochs is not None:
+        settings.deep["epochs"] = epochs
+    settings.svm["solver"] = svm_solver
+    log = print if verbose else None
+    try:
+        result = run_perception(data, test_data, features, features_with_lift, settings,
+                                figures_dir=Path(out).parent if out is not None else None, progress=progress, log=log)
+    except (EvalInputError, RecordError, CheckpointError) as e:
+        raise EvalError(f"gws-eval: {e}", 2) from e
+    write_report(result, out, report)
+    return result
 
 
-def _argv(command: str, options: dict[str, Any]) -> list[str]:
-    """The command line of ``options``: None and False left out, True a flag, ``config`` repeated per file,
-    another list joined with commas."""
-    argv = [command]
+def _names(value: str | Sequence[str]) -> tuple[str, ...]:
+    """A comma-separated string or a list of names, as a tuple."""
+    items = value.split(",") if isinstance(value, str) else value
+    return tuple(str(v).strip() for v in items if str(v).strip())
+
+
+def _command(command: str, options: dict[str, Any]) -> str:
+    """The ``gws-eval`` command line that would run ``options`` (the report names it): None and False left
+    out, True a flag, ``config`` repeated per file, another list joined with commas."""
+    argv = ["gws-eval", command]
     for key, value in options.items():
         flag = "--" + key.replace("_", "-")
         if value is None or value is False:
@@ -105,26 +177,4 @@ def _argv(command: str, options: dict[str, Any]) -> list[str]:
             argv += [flag, ",".join(str(v) for v in value)]
         else:
             argv += [flag, str(value)]
-    return argv
-
-
-def _run(command: str, options: dict[str, Any], report: str | Path | None, verbose: bool) -> dict[str, Any]:
-    from gws.app.eval import main
-
-    argv = _argv(command, options)
-    with tempfile.TemporaryDirectory(prefix="gws-eval-") as tmp:
-        path = Path(report) if report is not None else Path(tmp) / "report.json"
-        err = io.StringIO()
-        out = sys.stdout if verbose else io.StringIO()
-        try:
-            with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-                code = main([*argv, "--report", str(path)])
-        except SystemExit:  # argparse refused an option
-            lines = err.getvalue().strip().splitlines()
-            raise ValueError(lines[-1] if lines else f"gws-eval {command}: bad options") from None
-        if code == 130:
-            raise KeyboardInterrupt
-        if code:
-            lines = err.getvalue().strip().splitlines()
-            raise EvalError(lines[-1] if lines else f"gws-eval {command}: exit status {code}", code)
-        return json.loads(path.read_text())
+    return " ".join(argv)

@@ -15,7 +15,6 @@ Exit codes: 0 done, 2 bad input (a dataset, a checkpoint, an option: one line na
 from __future__ import annotations
 
 import argparse
-import functools
 import sys
 import time
 from collections.abc import Sequence
@@ -27,16 +26,15 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from gws.app.config import ConfigError, non_negative_int
 from gws.app.console import make_console
-from gws.app.grasping_eval import SECTIONS, GraspingSettings, plan_grasping, run_grasping
-from gws.app.grasping_report import markdown as grasping_markdown
+from gws.app.grasping_eval import GraspingSettings, plan_grasping, run_grasping
 from gws.app.grasping_report import print_tables
-from gws.app.perception_data import EvalInputError, load_part, windows_of
-from gws.app.perception_eval import Settings, evaluate_perception, step_count
-from gws.app.perception_report import markdown as perception_markdown
-from gws.app.perception_report import write_figures
+from gws.app.grasping_report import write_report as write_grasping
+from gws.app.perception_data import EvalInputError
+from gws.app.perception_eval import Settings, step_count
+from gws.app.perception_report import write_report as write_perception
+from gws.app.perception_run import run_perception
 from gws.app.runner import RunnerError, WorkerLost
 from gws.app.stats import DEFAULT_BOOT
-from gws.config.atomic import replacing, write_json
 from gws.data.records import RecordError
 
 
@@ -72,14 +70,6 @@ class Steps:
 
 
 # --- gws-eval perception ---------------------------------------------------------------------------------
-def _load_encoder(path: Path) -> Any:
-    if not path.is_dir():
-        raise EvalInputError(f"{path}: no such checkpoint folder")
-    from gws.models.encoder import FeatureEncoder
-
-    return FeatureEncoder.load(path)
-
-
 def perception_main(args: argparse.Namespace, console: Console, err: Console) -> int:
     from gws.models.checkpoint import CheckpointError
 
@@ -88,53 +78,20 @@ def perception_main(args: argparse.Namespace, console: Console, err: Console) ->
     if args.epochs is not None:
         settings.deep["epochs"] = args.epochs
     settings.svm["solver"] = args.svm_solver
+    live = console.is_terminal and not args.plain
+    out = Path(args.out)
     try:
-        if args.object_folds < 2 or args.bootstrap < 10 or args.threads < 1:
-            raise EvalInputError(f"--object-folds {args.object_folds} (expected >= 2), --bootstrap {args.bootstrap} "
-                                 f"(>= 10), --threads {args.threads} (>= 1)")
-        import torch
-
-        torch.set_num_threads(settings.threads)
-        enc_pre = _load_encoder(args.features)
-        enc_with = _load_encoder(args.features_with_lift) if args.features_with_lift else None
-        pre_w, with_w = windows_of(enc_pre, enc_with)
-        console.print(f"gws-eval perception: features {args.features} ({pre_w.describe()})"
-                      + (f", with lift {args.features_with_lift} ({with_w.describe()})" if enc_with else
-                         f"; with lift ({with_w.describe()}) encoded by the same auto-encoder (no "
-                         "--features-with-lift)"), highlight=False, markup=False)
-        t0 = time.perf_counter()
-        train_pre, test_pre = load_part(args.data, pre_w), load_part(args.test_data, pre_w)
-        train_with, test_with = load_part(args.data, with_w), load_part(args.test_data, with_w)
-        data_rate = train_pre.rate_hz * int(pre_w.downsample)
-        for enc, path in ((enc_pre, args.features), (enc_with, args.features_with_lift)):
-            if enc is not None and abs(float(enc.rate_hz) - data_rate) > 0.01 * data_rate:
-                raise EvalInputError(f"{path}: trained on data sampled at {float(enc.rate_hz):g} Hz, {args.data} is "
-                                     f"sampled at {data_rate:g} Hz")
-        console.print(f"  loaded in {time.perf_counter() - t0:.0f} s: {train_pre.describe()}; {test_pre.describe()}",
-                      highlight=False, markup=False)
-        overlap = sorted(set(train_pre.objects) & set(test_pre.objects))
-        if overlap:
-            console.print(f"  [yellow]warning[/yellow]: the test set holds training objects ({', '.join(overlap)})",
-                          highlight=False)
-        live = console.is_terminal and not args.plain
-        out = Path(args.out)
         with Steps(console, step_count(settings), live) as steps:
-            report = evaluate_perception(train_pre, test_pre, train_with, test_with, enc_pre, enc_with, settings,
-                                         progress=steps, figures=functools.partial(write_figures, out.parent),
-                                         encoder_names={"pre_lift": str(args.features),
-                                                        "with_lift": str(args.features_with_lift or args.features)})
+            report = run_perception(args.data, args.test_data, args.features, args.features_with_lift, settings,
+                                    figures_dir=out.parent, progress=steps,
+                                    log=lambda line: console.print(line, highlight=False, markup=False))
     except KeyboardInterrupt:
         err.print("gws-eval: interrupted", highlight=False)
         return 130
     except (EvalInputError, RecordError, CheckpointError) as e:
         err.print(f"gws-eval: {e}", markup=False, highlight=False)
         return 2
-    report["features"] = str(args.features)
-    report["features_with_lift"] = str(args.features_with_lift) if args.features_with_lift else None
-    if args.report:
-        write_json(args.report, report)
-    with replacing(out) as tmp:
-        tmp.write_text(perception_markdown(report))
+    write_perception(report, out, args.report)
     m, s = report["material"], report["stability"]
     ae = m["windows"]["with_lift"]["autoencoder"]
     console.print(f"gws-eval perception: material (mean class accuracy, with-lift window) AE deep objects held out "
@@ -183,19 +140,6 @@ def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv
     from gws.sim_backend.object_set import ObjectSetError
 
     sections = [s.strip() for s in args.sections.split(",") if s.strip()]
-    bad = [s for s in sections if s not in SECTIONS]
-    if bad or not sections:
-        err.print(f"gws-eval grasping: --sections {args.sections!r}: expected a comma-separated list of "
-                  f"{', '.join(SECTIONS)}", markup=False, highlight=False)
-        return 2
-    for name in ("orientations", "touch_episodes", "vision_episodes"):
-        if getattr(args, name) < 0:
-            err.print(f"gws-eval grasping: --{name.replace('_', '-')} must be >= 0", markup=False, highlight=False)
-            return 2
-    if args.bootstrap < 1:
-        err.print(f"gws-eval grasping: --bootstrap {args.bootstrap}: expected a number of replicates >= 1",
-                  markup=False, highlight=False)
-        return 2
     settings = GraspingSettings(
         objects=args.objects, allow_overlap=args.allow_overlap, sections=tuple(sections),
         conditions=tuple(c.strip() for c in args.conditions.split(",") if c.strip()),
@@ -205,7 +149,7 @@ def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv
         command="gws-eval " + " ".join(argv) if argv else "gws-eval grasping")
     try:
         plan = plan_grasping([str(p) for p in (args.config or [])], settings, args.set)
-    except (ConfigError, ObjectSetError, ValueError) as e:
+    except (ConfigError, ObjectSetError, ValueError) as e:  # GraspingInputError among them
         err.print(f"gws-eval grasping: {e}", markup=False, highlight=False, soft_wrap=True)
         return 2
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
@@ -226,11 +170,7 @@ def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv
     print_tables(console, report)
     run = report["settings"]
     console.print(f"{run['episodes']} episodes in {run['wall_s'] / 60:.1f} min", highlight=False)
-    if args.report:
-        write_json(args.report, report)
-    if args.out:
-        with replacing(args.out) as tmp:
-            Path(tmp).write_text(grasping_markdown(report, run))
+    write_grasping(report, args.out, args.report)
     return 0
 
 

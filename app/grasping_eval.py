@@ -407,7 +407,13 @@ def plan_grasping(config_files: Sequence[str | Path], settings: GraspingSettings
 
     bad = [s for s in settings.sections if s not in SECTIONS]
     if bad or not settings.sections:
-        raise GraspingInputError(f"sections {', '.join(bad) or '(none)'}: expected some of {', '.join(SECTIONS)}")
+        raise GraspingInputError(f"--sections {','.join(settings.sections)!r}: expected a comma-separated list of "
+                                 f"{', '.join(SECTIONS)}")
+    for name in ("orientations", "touch_episodes", "vision_episodes"):
+        if getattr(settings, name) < 0:
+            raise GraspingInputError(f"--{name.replace('_', '-')} {getattr(settings, name)}: expected >= 0")
+    if settings.bootstrap < 1:
+        raise GraspingInputError(f"--bootstrap {settings.bootstrap}: expected a number of replicates >= 1")
     cfg = load_config([str(p) for p in config_files], overrides=overrides)
     object_set = load_object_set(settings.objects)
     if not settings.allow_overlap:

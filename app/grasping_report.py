@@ -4,12 +4,14 @@ the shorter tables ``gws-eval grasping`` prints."""
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from rich.console import Console
 from rich.table import Table
 
 from gws.app.grasping_eval import GROUPS, NO_TWINS, PAPER, SECTIONS
+from gws.config.atomic import write_json, write_text
 
 
 def _fmt(c: dict[str, Any] | None) -> str:
@@ -128,3 +130,11 @@ def print_tables(console: Console, report: dict[str, Any]) -> None:
                 t.add_row(name, f"{c['difference']:+.1f} [{lo:+.1f}, {hi:+.1f}] (n={c['n']})",
                           f"{c['learned_only']} / {c['baseline_only']}", _fmt_p(c["mcnemar_p"]))
             console.print(t)
+
+
+def write_report(report: dict[str, Any], out: str | Path | None, json_path: str | Path | None = None) -> None:
+    """Writes REPORT.md (``out``) and the JSON (``json_path``), each atomically; None: not that one."""
+    if json_path is not None:
+        write_json(json_path, report)
+    if out is not None:
+        write_text(out, markdown(report, report["settings"]))

@@ -12,11 +12,20 @@ import numpy as np
 
 from gws.app.perception_data import Part
 from gws.app.perception_eval import FEATURES, WINDOW_KEYS, WINDOW_LABELS, FigureInputs, Settings
+from gws.config.atomic import write_json, write_text
 from gws.hal.types import MATERIAL_CLASSES
 
 FEATURE_LABELS = {"autoencoder": "Auto-encoder (ours)", "sparse_coding": "Sparse coding (Roberge et al. 2016)",
                   "hand_crafted": "Hand crafted (Spiers et al. 2016)"}
 CLASSIFIER_LABELS = {"deep": "Deep network", "svm": "SVM"}
+
+
+def write_report(report: dict[str, Any], out: str | Path | None, json_path: str | Path | None = None) -> None:
+    """Writes REPORT.md (``out``) and the JSON (``json_path``), each atomically; None: not that one."""
+    if json_path is not None:
+        write_json(json_path, report)
+    if out is not None:
+        write_text(out, markdown(report))
 
 
 # --- REPORT.md -------------------------------------------------------------------------------------------

@@ -41,3 +41,10 @@ def write_json(path: str | Path, data: Any) -> Path:
     with replacing(path) as tmp:
         tmp.write_text(json.dumps(data, indent=2))
     return Path(path)
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """``text`` in ``path``, atomically."""
+    with replacing(path) as tmp:
+        tmp.write_text(text)
+    return Path(path)

@@ -90,29 +90,38 @@ def test_run_episodes_gives_what_gws_run_gives_and_calls_back(tmp_path: Path, bo
 
 
 def test_gws_eval_refuses_bad_input_with_the_commands_line(tmp_path: Path) -> None:
-    with pytest.raises(ValueError, match="unrecognized arguments: --bogus 1"):
+    with pytest.raises(ValueError, match="^gws.eval.grasping: no option bogus; expected some of allow_overlap, "):
         gws.eval.grasping(bogus=1)
+    with pytest.raises(ValueError, match="^gws.eval.perception: embedding='umap': expected one of tsne, pca$"):
+        gws.eval.perception(tmp_path, tmp_path, tmp_path, embedding="umap")
     with pytest.raises(gws.eval.EvalError) as info:
         gws.eval.perception(tmp_path, tmp_path, tmp_path / "nothing", tmp_path / "R.md")
     assert str(info.value) == f"gws-eval: {tmp_path / 'nothing'}: no such checkpoint folder"
     assert info.value.exit_code == 2
     with pytest.raises(gws.eval.EvalError, match="^gws-eval grasping: --sections 'nope'"):
         gws.eval.grasping(sections=["nope"])
+    with pytest.raises(gws.eval.EvalError, match="^gws-eval grasping: --orientations -1: expected >= 0$"):
+        gws.eval.grasping(orientations=-1)
+    with pytest.raises(gws.eval.EvalError, match=r"^gws-eval: --object-folds 1 \(expected >= 2\)"):
+        gws.eval.perception(tmp_path, tmp_path, tmp_path, object_folds=1)
 
 
 @pytest.mark.slow
 def test_gws_eval_grasping_returns_the_commands_report(tmp_path: Path, box_set: Path) -> None:
     report = gws.eval.grasping(objects=str(box_set), sections=["oracle"], conditions="random_grasp", orientations=1,
-                               jobs=1, plain=True, report=tmp_path / "g.json")
+                               jobs=1, report=tmp_path / "g.json", out=tmp_path / "G.md")
     assert report == json.loads((tmp_path / "g.json").read_text())
+    assert "| random grasp only |" in (tmp_path / "G.md").read_text()
     assert report["oracle"]["random_grasp"]["all"]["n"] == 1 and len(report["episodes"]) == 1
     assert report["settings"]["command"].startswith(f"gws-eval grasping --objects {box_set} --sections oracle")
 
 
 def test_gws_eval_grasping_takes_overrides_and_names_them_in_errors() -> None:
-    with pytest.raises(gws.eval.EvalError, match=r"--set.*policy\.max_trials"):
+    """A mapping is named ``overrides`` in the message, ``KEY=VALUE`` strings ``--set`` (load_config's rule)."""
+    with pytest.raises(gws.eval.EvalError,
+                       match=r"^gws-eval grasping: overrides: policy\.max_trials = 0 is out of range"):
         gws.eval.grasping(overrides={"policy.max_trials": 0})
-    with pytest.raises(gws.eval.EvalError, match=r"--set.*policy\.no_such_key"):
+    with pytest.raises(gws.eval.EvalError, match=r"^gws-eval grasping: --set: policy\.no_such_key = 1 is an unknown"):
         gws.eval.grasping(overrides=["policy.no_such_key=1"])
 
 
@@ -123,7 +132,7 @@ def test_an_override_reaches_the_evaluations_workers(tmp_path: Path, box_set: Pa
     trials = {}
     for p in (0.0, 1.0):
         report = gws.eval.grasping(objects=str(box_set), sections=["oracle"], conditions="learned_regrasp",
-                                   orientations=2, jobs=2, plain=True, overrides={"policy.p_threshold": p})
+                                   orientations=2, jobs=2, overrides={"policy.p_threshold": p})
         trials[p] = [e["trials"] for e in report["episodes"]]
         assert report["settings"]["p_threshold"] == p
         assert f"--set policy.p_threshold={p} " in report["settings"]["command"]

@@ -216,6 +216,11 @@ def test_the_engine_raises_on_bad_input_and_prints_nothing(capsys) -> None:  # n
 
     with pytest.raises(GraspingInputError, match=r"52 object\(s\) shared with the training set"):
         plan_grasping([], GraspingSettings(objects="train", sections=("oracle",)))
-    with pytest.raises(GraspingInputError, match="sections nope: expected some of oracle, touch, vision"):
+    with pytest.raises(GraspingInputError, match="--sections 'nope': expected a comma-separated list of oracle, "
+                                                 "touch, vision"):
         plan_grasping([], GraspingSettings(sections=("nope",)))
+    with pytest.raises(GraspingInputError, match="^--touch-episodes -1: expected >= 0$"):
+        plan_grasping([], GraspingSettings(touch_episodes=-1))
+    with pytest.raises(GraspingInputError, match="^--bootstrap 0: expected a number of replicates >= 1$"):
+        plan_grasping([], GraspingSettings(bootstrap=0))
     assert capsys.readouterr() == ("", "")
