@@ -43,7 +43,8 @@ Pattern = Literal["fixed", "info_gain"]
 Axis = Literal["x", "y"]
 FloatArray = npt.NDArray[np.float32]
 
-_EPS = 1e-9
+EPS = 1e-9
+"""m: lengths and direction components below this count as zero (here and in :mod:`gws.planners.synthetic_scan`)."""
 
 
 # --------------------------------------------------------------------------- configuration
@@ -104,7 +105,7 @@ class ScanLine:
     def direction(self) -> Point:
         """Unit vector from start to end."""
         n = self.length
-        if n < _EPS:
+        if n < EPS:
             return (1.0, 0.0)
         return ((self.end[0] - self.start[0]) / n, (self.end[1] - self.start[1]) / n)
 
@@ -186,13 +187,13 @@ def candidate_lines(
             o = c + s * nrm
             t_lo, t_hi = -np.inf, np.inf
             for k in range(2):  # slab clipping of the infinite line to the box
-                if abs(u[k]) < _EPS:
+                if abs(u[k]) < EPS:
                     if not lo[k] <= o[k] <= hi[k]:
                         t_lo, t_hi = 1.0, 0.0
                     continue
                 t1, t2 = (lo[k] - o[k]) / u[k], (hi[k] - o[k]) / u[k]
                 t_lo, t_hi = max(t_lo, min(t1, t2)), min(t_hi, max(t1, t2))
-            if t_hi - t_lo >= max(min_length, _EPS):
+            if t_hi - t_lo >= max(min_length, EPS):
                 starts.append(o + t_lo * u)
                 ends.append(o + t_hi * u)
     if not starts:
@@ -322,7 +323,7 @@ class ScanPlanner:
         kept = []
         for i in range(self.starts.shape[0]):
             line = reach(self.candidate(i))
-            if line is not None and line.length >= max(self.config.min_line_length, _EPS):
+            if line is not None and line.length >= max(self.config.min_line_length, EPS):
                 kept.append((line.start, line.end))
         if not kept:
             raise ValueError("no candidate line is within the hand's reach: check the box and scan.margin")

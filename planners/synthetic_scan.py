@@ -11,10 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from gws.planners.scan import ScanLine
+from gws.planners.scan import EPS, ScanLine
 from gws.planners.touch_observations import Point, ScanResult
-
-_EPS = 1e-9
 
 
 @dataclass(frozen=True)
@@ -58,7 +56,7 @@ def _segment_aabb(o: npt.NDArray[np.float64], u: npt.NDArray[np.float64], length
     """First t in [0, length] where o + t u lies in the box |x| <= half (centred at 0), or None."""
     t_lo, t_hi = 0.0, length
     for k in range(2):
-        if abs(u[k]) < _EPS:
+        if abs(u[k]) < EPS:
             if abs(o[k]) > half[k]:
                 return None
             continue
@@ -78,7 +76,7 @@ def first_contact(
     a = np.asarray(start, dtype=np.float64)
     b = np.asarray(end, dtype=np.float64)
     length = float(np.hypot(*(b - a)))
-    u = (b - a) / length if length > _EPS else np.array([1.0, 0.0])
+    u = (b - a) / length if length > EPS else np.array([1.0, 0.0])
     t: float | None
     if isinstance(footprint, Disk):
         t = _segment_disk(a, u, length, np.asarray(footprint.center, float), footprint.radius + probe_radius)
