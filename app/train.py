@@ -81,6 +81,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         "auto-encoder that gws-eval perception --features-with-lift takes); the downsampling stays the "
                         "config's")
     f.add_argument("--plain", action="store_true", help="plain lines, no progress bar (also off a terminal)")
+    _add_fine_tuning(f, "features")
     for name, what in (("stability", "M_stability: the probability that a grasp holds, from its H"),
                        ("regrasp", "pi_regrasp: the re-grasp adjustment's bins, from the H of the grasp before")):
         d = sub.add_parser(name, help=what, description=f"Trains {what} (decisions.{name}); resumable.")
@@ -97,7 +98,36 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         d.add_argument("--held-out", type=float, help=f"decisions.{name}.held_out: the fraction of episodes held out")
         d.add_argument("--threads", type=int, help=f"decisions.{name}.threads: torch CPU threads")
         d.add_argument("--plain", action="store_true", help="plain lines, no progress bar (also off a terminal)")
+        _add_fine_tuning(d, name)
     return ap.parse_args(argv)
+
+
+def _add_fine_tuning(p: argparse.ArgumentParser, kind: str) -> None:
+    p.add_argument("--init", nargs="?", const="default", metavar="CKPT",
+                   help=f"fine-tune: start from this {kind} checkpoint's weights (alone: the shipped ones) instead of "
+                        "random ones; the same architecture is required")
+    p.add_argument("--mix", type=Path, metavar="DIR",
+                   help="also train on this dataset (e.g. simulated grasps beside a robot's own): about --mix-ratio "
+                        "of its interactions per training interaction of --data, whole episodes; the held-out "
+                        "episodes are --data's alone")
+    p.add_argument("--mix-ratio", type=float, default=1.0, metavar="R",
+                   help="--mix interactions per training interaction of --data (default 1.0)")
+
+
+def _mixed(paths: list[Path], args: argparse.Namespace, held_out: float, seed: int,
+           window: Any) -> tuple[HapticDataset, Any, str, str]:
+    """(dataset, split, content digest, label) of ``paths`` alone, or mixed with ``--mix`` by ``--mix-ratio``
+    (:func:`gws.data.dataset.mixed_split`; the digest then names the mix and the ratio too)."""
+    from gws.data.dataset import mixed_split
+
+    if args.mix is None:
+        data = HapticDataset(paths if len(paths) > 1 else paths[0], window=window)
+        return data, data.split_by_episode(held_out, seed=seed), joined_digest(paths), ", ".join(map(str, paths))
+    data = HapticDataset([*paths, args.mix], window=window)
+    split = mixed_split(data, data.part < len(paths), held_out, seed, args.mix_ratio)
+    digest = hashlib.md5(f"{joined_digest([*paths, args.mix])}|mix {args.mix_ratio!r}".encode()).hexdigest()
+    label = f"{', '.join(map(str, paths))} + {args.mix} (mix ratio {args.mix_ratio:g})"
+    return data, split, digest, label
 
 
 def _overridden(section: Any, name: str, args: argparse.Namespace) -> Any:
@@ -207,8 +237,8 @@ class EpochReporter:
 
 
 def train_features(args: argparse.Namespace, console: Console) -> int:
-    from gws.models.checkpoint import CheckpointError
-    from gws.models.training import TrainingData, resume_state, train_autoencoder
+    from gws.models.checkpoint import CheckpointError, resolve_checkpoint
+    from gws.models.training import KIND, TrainingData, initial_weights, resume_state, train_autoencoder
 
     def fail(message: str, code: int = 2) -> int:
         print(f"gws-train: {message}", file=sys.stderr, flush=True)
@@ -218,22 +248,23 @@ def train_features(args: argparse.Namespace, console: Console) -> int:
         features = _features(args)
         _check_out(args.out)
         t0 = time.perf_counter()
-        data = HapticDataset(args.data, window=features.window)
-        split = data.split_by_episode(features.held_out, seed=features.seed)
+        data, split, digest, label = _mixed([args.data], args, features.held_out, features.seed, features.window)
         if len(split.train) == 0:
             raise ValueError(f"--data {args.data}: {len(data)} interactions, none left for training after holding "
                              f"out {features.held_out:g} of the episodes")
-        digest = content_digest(args.data)
         assert data.rate_hz is not None
         tdata = TrainingData(data.haptics, data.controls, data.lengths, split.train, split.test, digest,
-                             data.rate_hz, str(args.data))
-        resumed = resume_state(args.out, features, tdata)
+                             data.rate_hz, label)
+        init = (initial_weights(resolve_checkpoint(args.init, "features"), KIND, features.architecture())
+                if args.init else None)
+        resumed = resume_state(args.out, features, tdata, init)
     except (ConfigError, RecordError, CheckpointError, ValueError) as e:
         return fail(str(e))
     done = 0 if resumed is None else int(resumed[1].get("epoch", 0))
-    console.print(f"gws-train features: {args.data}: {len(data)} windows of {data.steps} steps "
+    console.print(f"gws-train features: {label}: {len(data)} windows of {data.steps} steps "
                   f"({features.window.describe()}, {data.rate_hz:g} Hz), {len(split.train)} train / "
                   f"{len(split.test)} held out by episode; loaded in {time.perf_counter() - t0:.1f} s; "
+                  + (f"from {init.path} ({init.digest[:12]}); " if init else "")
                   + (f"continuing {args.out} after epoch {done}" if done else f"into {args.out}"), highlight=False)
     def plot(meta: dict[str, Any]) -> None:
         plot_curve(args.out / CURVE, meta["history"],
@@ -244,7 +275,8 @@ def train_features(args: argparse.Namespace, console: Console) -> int:
                            -(-len(split.train) // int(features.batch)), plot, _line)
     try:
         with report.progress:
-            meta = train_autoencoder(features, tdata, args.out, on_batch=report.on_batch, on_epoch=report.on_epoch)
+            meta = train_autoencoder(features, tdata, args.out, init=init, on_batch=report.on_batch,
+                                     on_epoch=report.on_epoch)
     except KeyboardInterrupt:
         return fail(f"interrupted: {args.out} keeps the last finished epoch; the same command continues", 130)
     except CheckpointError as e:
@@ -305,6 +337,7 @@ def train_decision_net(args: argparse.Namespace, console: Console, argv: list[st
     from gws.models.checkpoint import CheckpointError, resolve_checkpoint
     from gws.models.decision_training import (
         KINDS,
+        make_net,
         regrasp_data,
         resume_decision,
         stability_data,
@@ -312,7 +345,7 @@ def train_decision_net(args: argparse.Namespace, console: Console, argv: list[st
         train_decision,
     )
     from gws.models.encoder import FeatureEncoder
-    from gws.models.training import configure_torch
+    from gws.models.training import configure_torch, initial_weights
     from gws.models.window import same_rate
 
     name = args.command
@@ -325,7 +358,6 @@ def train_decision_net(args: argparse.Namespace, console: Console, argv: list[st
     try:
         cfg = load_config(args.config, overrides=args.set)
         paths = list(args.data)
-        label = ", ".join(str(p) for p in paths)
         net_cfg = _overridden(getattr(cfg.decisions, name), f"decisions.{name}", args)
         _check_out(args.out)
         features_dir = resolve_checkpoint(args.features, "features")
@@ -334,13 +366,13 @@ def train_decision_net(args: argparse.Namespace, console: Console, argv: list[st
         except CheckpointError as e:
             raise CheckpointError(f"--features {args.features}: {e}") from None
         t0 = time.perf_counter()
-        data = HapticDataset(paths, window=encoder.window)
+        data, split, digest, label = _mixed(paths, args, net_cfg.held_out, net_cfg.seed, encoder.window)
         assert data.rate_hz is not None
         if not same_rate(data.rate_hz, encoder.rate_hz):
             raise ValueError(f"--data {label}: sampled at {data.rate_hz:g} Hz, the features checkpoint "
                              f"{features_dir} was trained at {encoder.rate_hz:g} Hz: expected one rate")
-        split = data.split_by_episode(net_cfg.held_out, seed=net_cfg.seed)
-        digest = joined_digest(paths)
+        init = (initial_weights(resolve_checkpoint(args.init, name), kind,
+                                make_net(kind, net_cfg, encoder.latent).architecture()) if args.init else None)
         load_s = time.perf_counter() - t0
         configure_torch(net_cfg.threads)
         t1 = time.perf_counter()
@@ -367,7 +399,7 @@ def train_decision_net(args: argparse.Namespace, console: Console, argv: list[st
                              f"out {net_cfg.held_out:g} of the episodes")
         tdata.info.update({"episodes": int(len(data.episode_ids)),
                            "held_out_episodes": int(len(np.unique(data.episode[split.test])))})
-        resumed = resume_decision(kind, args.out, net_cfg, tdata)
+        resumed = resume_decision(kind, args.out, net_cfg, tdata, init)
     except (ConfigError, RecordError, CheckpointError, ValueError) as e:
         return fail(str(e))
     done = 0 if resumed is None else int(resumed[1].get("epoch", 0))
@@ -377,6 +409,7 @@ def train_decision_net(args: argparse.Namespace, console: Console, argv: list[st
                   f"{len(tdata.held_out)} held out by episode{own}; "
                   f"success rate {float(np.mean(tdata.labels)):.3f}; loaded in {load_s:.1f} s, H "
                   f"({encoder.latent}-D, {features_dir}) in {encode_s:.1f} s; "
+                  + (f"from {init.path} ({init.digest[:12]}); " if init else "")
                   + (f"continuing {args.out} after epoch {done}" if done else f"into {args.out}"), highlight=False)
     title = (f"gws-train {name}: {label}, {len(tdata.train)} train / {len(tdata.held_out)} "
              "held out")
@@ -389,8 +422,8 @@ def train_decision_net(args: argparse.Namespace, console: Console, argv: list[st
              "timing": {"load_s": load_s, "encode_s": encode_s}}
     try:
         with report.progress:
-            meta = train_decision(kind, net_cfg, tdata, args.out, extra_meta=extra, on_batch=report.on_batch,
-                                  on_epoch=report.on_epoch)
+            meta = train_decision(kind, net_cfg, tdata, args.out, extra_meta=extra, init=init,
+                                  on_batch=report.on_batch, on_epoch=report.on_epoch)
     except KeyboardInterrupt:
         return fail(f"interrupted: {args.out} keeps the last finished epoch; the same command continues", 130)
     except CheckpointError as e:

@@ -247,15 +247,15 @@ class HapticDataset:
 
     def __init__(self, path: str | Path | Sequence[str | Path], *, window: WindowSpec = PRE_LIFT) -> None:
         paths = [path] if isinstance(path, str | Path) else list(path)
-        files = [f for p in paths for f in dataset_files(p)]
+        files = [(k, f) for k, p in enumerate(paths) for f in dataset_files(p)]
         self.window = window
         self.rate_hz: float | None = None
         self._rate_file: Path | None = None
         rows: dict[str, list[Any]] = defaultdict(list)
         self.episode_ids: list[str] = []
         self.objects: list[str] = []
-        for f in files:
-            self._load(f, rows)
+        for k, f in files:
+            self._load(f, rows, k)
         n = len(rows["success"])
         if n == 0 or self.rate_hz is None:
             raise RecordError(f"{', '.join(str(p) for p in paths)}: no grasp interactions with haptics")
@@ -274,6 +274,8 @@ class HapticDataset:
         self.labelled: np.ndarray = np.asarray(rows["labelled"], bool).reshape(-1)
         """False for a grasp gws-run let go before lifting: its ``success`` is no label (train on the rest)."""
         self.episode: np.ndarray = np.asarray(rows["episode"], np.int64)
+        self.part: np.ndarray = np.asarray(rows["part"], np.int64)
+        """(N,) which of the paths given (0, 1, ...) the interaction came from."""
 
     def _rate(self, f: Path, where: str, ig: h5py.Group, t: np.ndarray) -> float:
         rate = interaction_rate(ig, t)
@@ -286,7 +288,7 @@ class HapticDataset:
                               "one dataset needs one sample rate")
         return self.rate_hz
 
-    def _load(self, f: Path, rows: dict[str, list[Any]]) -> None:
+    def _load(self, f: Path, rows: dict[str, list[Any]], part: int = 0) -> None:
         with open_record(f) as h:
             for eid in h["episodes"]:
                 g = episode_group(h, eid, f)
@@ -316,6 +318,7 @@ class HapticDataset:
                     here = len(rows["success"]) - 1
                     rows["previous"].append(prev if str(ig.attrs["kind"]) == "regrasp" else -1)
                     rows["episode"].append(ep_no)
+                    rows["part"].append(part)
                     prev = here
                     self.objects.append(str(g.attrs["object_name"]))
 
@@ -365,6 +368,34 @@ class HapticDataset:
                 raise ValueError(f"held-out objects {sorted(unknown)} are not in the dataset ({len(names)} objects)")
         mask = np.array([o in test for o in self.objects])
         return Split(np.flatnonzero(~mask), np.flatnonzero(mask))
+
+
+def mixed_split(data: HapticDataset, own: np.ndarray, held_out: float, seed: int, ratio: float) -> Split:
+    """Training on a dataset of one's own mixed with another (fine-tuning on a robot's grasps with simulated
+    ones beside them): ``held_out`` of the own episodes (``own``: a mask per interaction) for test, the rest
+    of them for training, and about ``ratio`` times as many interactions of the other dataset's episodes
+    (whole episodes, drawn with ``seed``; all of them when it has fewer) for training too. The held-out
+    interactions are the own dataset's alone: the model is measured where it will run."""
+    _check_fraction(held_out)
+    if ratio < 0:
+        raise ValueError(f"--mix-ratio {ratio:g}: expected a number >= 0 (simulated interactions per own one)")
+    own = np.asarray(own, bool)
+    own_eps = np.unique(data.episode[own])
+    if len(own_eps) == 0:
+        raise ValueError("no interactions of the dataset's own to train on (only the --mix dataset's)")
+    base = hold_out_episodes(data.episode[own], int(round(held_out * len(own_eps))), seed)
+    own_idx = np.flatnonzero(own)
+    train, test = own_idx[base.train], own_idx[base.test]
+    other = np.flatnonzero(~own)
+    want = int(round(ratio * len(train)))
+    chosen: list[int] = []
+    if want and len(other):
+        rng = np.random.default_rng(seed + 1)
+        for ep in rng.permutation(np.unique(data.episode[other])):
+            chosen += np.flatnonzero(data.episode == ep).tolist()
+            if len(chosen) >= want:
+                break
+    return Split(np.sort(np.concatenate([train, np.asarray(chosen, np.int64)])), test)
 
 
 def hold_out_episodes(episode: np.ndarray, n_test: int, seed: int) -> Split:

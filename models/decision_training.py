@@ -50,7 +50,14 @@ from gws.models.decisions import (
     best_bins,
 )
 from gws.models.settings import DecisionNetConfig
-from gws.models.training import configure_torch, resume_progress, training_state
+from gws.models.training import (
+    InitialWeights,
+    configure_torch,
+    init_problem,
+    resume_progress,
+    start_weights,
+    training_state,
+)
 from gws.planners.grasp_sampler import REGRASP_BINS, adjustment_bins
 
 KINDS = {"stability": STABILITY_KIND, "regrasp": REGRASP_KIND}
@@ -165,17 +172,17 @@ def _identity_problem(kind: str, meta: dict[str, Any], cfg: DecisionNetConfig, d
     return None
 
 
-def resume_decision(kind: str, out_dir: Path, cfg: DecisionNetConfig,
-                    data: DecisionData) -> tuple[dict[str, torch.Tensor], dict[str, Any]] | None:
+def resume_decision(kind: str, out_dir: Path, cfg: DecisionNetConfig, data: DecisionData,
+                    init: InitialWeights | None = None) -> tuple[dict[str, torch.Tensor], dict[str, Any]] | None:
     """The checkpoint in ``out_dir`` to continue from (None: start afresh); CheckpointError when it is of another
-    kind, configuration, dataset or features, or the folder holds something else."""
+    kind, configuration, dataset, features or initial weights, or the folder holds something else."""
     out_dir = Path(out_dir)
     if not (out_dir / WEIGHTS).exists():
         if out_dir.exists() and not out_dir.is_dir():
             raise CheckpointError(f"{out_dir}: is a file: expected a checkpoint folder (new, empty, or gws-train's)")
         return None
     state, meta = load_checkpoint(out_dir, repair=True)
-    problem = _identity_problem(kind, meta, cfg, data)
+    problem = _identity_problem(kind, meta, cfg, data) or init_problem(meta, init)
     if problem:
         raise CheckpointError(f"{out_dir / META}: this checkpoint folder {problem}: expected the same configuration, "
                               "dataset and features to continue (or use another --out)")
@@ -221,20 +228,21 @@ def _held_out_scores(kind: str, net: torch.nn.Module, data: DecisionData) -> dic
 
 
 def train_decision(kind: str, cfg: DecisionNetConfig, data: DecisionData, out_dir: str | Path, *,
-                   extra_meta: dict[str, Any] | None = None,
+                   extra_meta: dict[str, Any] | None = None, init: InitialWeights | None = None,
                    on_batch: Callable[[int, int, int, float], None] | None = None,
                    on_epoch: Callable[[EpochResult, dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Trains (or continues) M_stability (``kind`` :data:`~gws.models.decisions.STABILITY_KIND`) or pi_regrasp
     (:data:`~gws.models.decisions.REGRASP_KIND`) into ``out_dir``; returns the final metadata. ``extra_meta``
-    (the command, say) is added to the metadata; ``on_batch(epoch, batch, n_batches, loss)`` after every step,
-    ``on_epoch(result, meta)`` after every epoch's checkpoint is written."""
+    (the command, say) is added to the metadata; ``init``: start from these weights (and their standardisation
+    of H) instead of random ones, a fresh optimiser; ``on_batch(epoch, batch, n_batches, loss)`` after every
+    step, ``on_epoch(result, meta)`` after every epoch's checkpoint is written."""
     out_dir = Path(out_dir)
     if len(data.train) == 0:
         raise ValueError("no training samples: the split left every episode out")
     if kind == REGRASP_KIND and data.bins is None:
         raise ValueError("re-grasp samples need the bins of their adjustments")
     configure_torch(cfg.threads)
-    resumed = resume_decision(kind, out_dir, cfg, data)
+    resumed = resume_decision(kind, out_dir, cfg, data, init)
     torch.manual_seed(int(cfg.seed))
     net = make_net(kind, cfg, int(data.features.shape[1]))
     optim = torch.optim.Adam(net.parameters(), lr=float(cfg.lr), weight_decay=float(cfg.weight_decay))
@@ -242,10 +250,10 @@ def train_decision(kind: str, cfg: DecisionNetConfig, data: DecisionData, out_di
     y_all = torch.from_numpy(np.ascontiguousarray(data.labels, np.float32))
     b_all = None if data.bins is None else torch.from_numpy(np.asarray(data.bins, np.int64))
     train_idx = torch.from_numpy(np.asarray(data.train, np.int64))
-    if resumed is None:
+    if resumed is None and not start_weights(net, init):
         net.set_standardisation(data.features[data.train])
     history, start_epoch, spent = resume_progress(net, optim, resumed, out_dir)
-    meta = _meta(kind, cfg, data, net, history, start_epoch, spent, extra_meta)
+    meta = _meta(kind, cfg, data, net, history, start_epoch, spent, extra_meta, init)
     batch = int(cfg.batch)
     n_batches = -(-len(train_idx) // batch)
     for epoch in range(start_epoch, int(cfg.epochs)):
@@ -270,7 +278,7 @@ def train_decision(kind: str, cfg: DecisionNetConfig, data: DecisionData, out_di
         result = EpochResult(epoch + 1, loss_sum / len(train_idx), held, seconds)
         history.append(result.as_dict())
         spent += seconds
-        meta = _meta(kind, cfg, data, net, history, epoch + 1, spent, extra_meta)
+        meta = _meta(kind, cfg, data, net, history, epoch + 1, spent, extra_meta, init)
         if epoch + 1 == int(cfg.epochs):
             meta.update(final_metrics(kind, net, data))
         save_checkpoint(out_dir, training_state(net, optim), meta)
@@ -282,7 +290,8 @@ def train_decision(kind: str, cfg: DecisionNetConfig, data: DecisionData, out_di
 
 
 def _meta(kind: str, cfg: DecisionNetConfig, data: DecisionData, net: StabilityNet | RegraspNet,
-          history: list[dict[str, Any]], epoch: int, spent: float, extra: dict[str, Any] | None) -> dict[str, Any]:
+          history: list[dict[str, Any]], epoch: int, spent: float, extra: dict[str, Any] | None,
+          init: InitialWeights | None = None) -> dict[str, Any]:
     return {
         **(extra or {}),
         "kind": kind,
@@ -290,7 +299,8 @@ def _meta(kind: str, cfg: DecisionNetConfig, data: DecisionData, net: StabilityN
         "architecture": net.architecture(),
         "training": {"identity": cfg.identity(), "complete": epoch >= int(cfg.epochs),
                      "seeds": {"weights": int(cfg.seed), "batch_order": f"{int(cfg.seed)} * 1000003 + epoch",
-                               "held_out_episodes": int(cfg.seed)}},
+                               "held_out_episodes": int(cfg.seed)},
+                     "init": None if init is None else init.as_meta()},
         "dataset": {"digest": data.digest, "source": data.source, **data.info, "samples": int(len(data.labels)),
                     "train": int(len(data.train)), "held_out": int(len(data.held_out))},
         "features": dict(data.features_info),

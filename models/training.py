@@ -43,6 +43,7 @@ from gws.models.checkpoint import (
     jsonable,
     load_checkpoint,
     save_checkpoint,
+    weights_digest,
 )
 
 KIND = "conditional_autoencoder"
@@ -78,6 +79,67 @@ class TrainingData:
     source: str = ""
 
 
+@dataclass(frozen=True)
+class InitialWeights:
+    """Weights a training starts from instead of random ones (``gws-train ... --init DIR``: fine-tuning a
+    trained model, the shipped one by default, on another dataset). The optimiser starts afresh; the
+    normalisation of the inputs stays the one the weights were trained with."""
+
+    path: str
+    state: dict[str, torch.Tensor]
+    """The model's tensors (no optimiser state), as ``model.state_dict()`` holds them."""
+    digest: str
+    """:func:`~gws.models.checkpoint.weights_digest` of the weights: part of the run's identity."""
+    trained_on: str | None
+    """The content digest of the dataset the weights were trained on."""
+
+    def as_meta(self) -> dict[str, Any]:
+        return {"path": self.path, "digest": self.digest, "trained_on": self.trained_on}
+
+
+def initial_weights(path: str | Path, kind: str, architecture: dict[str, Any]) -> InitialWeights:
+    """The checkpoint in ``path`` as :class:`InitialWeights` for a model of ``kind`` and ``architecture``
+    (the new run's): CheckpointError naming ``--init`` when it is of another kind or shape."""
+    path = Path(path)
+    try:
+        state, meta = load_checkpoint(path)
+    except CheckpointError as e:
+        raise CheckpointError(f"--init {path}: {e}") from None
+    if meta.get("kind") != kind:
+        raise CheckpointError(f"--init {path}: holds a {meta.get('kind')!r} checkpoint: expected a {kind}")
+    theirs, ours = meta.get("architecture"), jsonable(architecture)
+    if theirs != ours:
+        keys = sorted(k for k in set(theirs or {}) | set(ours) if (theirs or {}).get(k) != ours.get(k))
+        diff = ", ".join(f"{k} {(theirs or {}).get(k)!r} (this run {ours.get(k)!r})" for k in keys)
+        raise CheckpointError(f"--init {path}: weights of another architecture: {diff}: expected the same sizes "
+                              "and window to fine-tune")
+    return InitialWeights(str(path), model_state(state), weights_digest(state),
+                          meta.get("dataset", {}).get("digest"))
+
+
+def start_weights(model: torch.nn.Module, init: InitialWeights | None) -> bool:
+    """Loads ``init`` into ``model`` (True), or does nothing without one (False)."""
+    if init is None:
+        return False
+    try:
+        model.load_state_dict(init.state, strict=True)
+    except RuntimeError as e:
+        first = str(e).strip().splitlines()
+        raise CheckpointError(f"--init {init.path}: does not fit the model: {' '.join(first[:2])}") from None
+    return True
+
+
+def init_problem(meta: dict[str, Any], init: InitialWeights | None) -> str | None:
+    """Why a checkpoint's run cannot be continued with ``init`` (None: it can): a run started from other
+    initial weights, or from none, is another run."""
+    theirs = (meta.get("training", {}).get("init") or {}).get("digest")
+    ours = None if init is None else init.digest
+    if theirs == ours:
+        return None
+    what = "random initial weights" if theirs is None else f"the initial weights {theirs}"
+    return f"was started from {what}, this run from {'random ones' if ours is None else ours} (--init)"
+
+
 def configure_torch(threads: int) -> None:
     """Deterministic CPU torch on ``threads`` threads (process-wide)."""
     torch.set_num_threads(int(threads))
@@ -97,15 +159,16 @@ def _identity_problem(meta: dict[str, Any], cfg: AutoencoderConfig, data: Traini
     return None
 
 
-def resume_state(out_dir: Path, cfg: AutoencoderConfig, data: TrainingData) -> tuple[State, dict[str, Any]] | None:
+def resume_state(out_dir: Path, cfg: AutoencoderConfig, data: TrainingData,
+                 init: InitialWeights | None = None) -> tuple[State, dict[str, Any]] | None:
     """The checkpoint in ``out_dir`` to continue from (None: start afresh); raises CheckpointError when it
-    belongs to another configuration or dataset, or the folder holds something else."""
+    belongs to another configuration, dataset or initial weights, or the folder holds something else."""
     if not (out_dir / WEIGHTS).exists():
         if out_dir.exists() and not out_dir.is_dir():
             raise CheckpointError(f"{out_dir}: is a file: expected a checkpoint folder (new, empty, or gws-train's)")
         return None
     state, meta = load_checkpoint(out_dir, repair=True)  # a kill between its two files: the weights' copy
-    problem = _identity_problem(meta, cfg, data)
+    problem = _identity_problem(meta, cfg, data) or init_problem(meta, init)
     if problem:
         raise CheckpointError(f"{out_dir / META}: this checkpoint folder {problem}: expected the same "
                               "configuration and dataset to continue (or use another --out)")
@@ -113,17 +176,19 @@ def resume_state(out_dir: Path, cfg: AutoencoderConfig, data: TrainingData) -> t
 
 
 def train_autoencoder(cfg: AutoencoderConfig, data: TrainingData, out_dir: str | Path, *,
+                      init: InitialWeights | None = None,
                       on_batch: Callable[[int, int, int, float], None] | None = None,
                       on_epoch: Callable[[EpochResult, dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Trains (or continues training) the auto-encoder into ``out_dir``; returns the final metadata.
 
+    ``init``: start from these weights (and their normalisation) instead of random ones, a fresh optimiser.
     ``on_batch(epoch, batch, n_batches, loss)`` after every step, ``on_epoch(result, meta)`` after every epoch's
     checkpoint is written."""
     out_dir = Path(out_dir)
     if len(data.train) == 0:
         raise ValueError("no training windows: the split left every episode out")
     configure_torch(cfg.threads)
-    resumed = resume_state(out_dir, cfg, data)
+    resumed = resume_state(out_dir, cfg, data, init)
     torch.manual_seed(int(cfg.seed))
     model = ConditionalAutoencoder.from_config(cfg)
     optim = torch.optim.Adam(model.parameters(), lr=float(cfg.lr))
@@ -131,11 +196,11 @@ def train_autoencoder(cfg: AutoencoderConfig, data: TrainingData, out_dir: str |
     controls = torch.from_numpy(np.ascontiguousarray(data.controls, np.float32))
     lengths = torch.from_numpy(np.asarray(data.lengths, np.int64))
     train_idx = torch.from_numpy(np.asarray(data.train, np.int64))
-    if resumed is None:
+    if resumed is None and not start_weights(model, init):
         mean, std = normalisation(data.haptics[data.train], data.lengths[data.train])
         model.set_normalisation(mean, std)
     history, start_epoch, spent = resume_progress(model, optim, resumed, out_dir)
-    meta = _meta(cfg, data, history, start_epoch, spent)
+    meta = _meta(cfg, data, history, start_epoch, spent, init)
     n_batches = -(-len(train_idx) // int(cfg.batch))
     for epoch in range(start_epoch, int(cfg.epochs)):
         t0 = time.perf_counter()
@@ -165,7 +230,7 @@ def train_autoencoder(cfg: AutoencoderConfig, data: TrainingData, out_dir: str |
         result = EpochResult(epoch + 1, loss_sum / max(entries, 1.0), acc.result(), held, seconds)
         history.append(result.as_dict())
         spent += seconds
-        meta = _meta(cfg, data, history, epoch + 1, spent)
+        meta = _meta(cfg, data, history, epoch + 1, spent, init)
         if epoch + 1 == int(cfg.epochs):
             meta["metrics"] = _final_metrics(model, data)
         save_checkpoint(out_dir, training_state(model, optim), meta)
@@ -186,14 +251,15 @@ def _final_metrics(model: ConditionalAutoencoder, data: TrainingData) -> dict[st
 
 
 def _meta(cfg: AutoencoderConfig, data: TrainingData, history: list[dict[str, Any]], epoch: int,
-          spent: float) -> dict[str, Any]:
+          spent: float, init: InitialWeights | None = None) -> dict[str, Any]:
     return {
         "kind": KIND,
         "config": asdict(cfg),
         "architecture": cfg.architecture(),
         "rate_hz": float(data.rate_hz),
         "steps": int(data.haptics.shape[1]),
-        "training": {"identity": cfg.identity(), "complete": epoch >= int(cfg.epochs)},
+        "training": {"identity": cfg.identity(), "complete": epoch >= int(cfg.epochs),
+                     "init": None if init is None else init.as_meta()},
         "dataset": {"digest": data.digest, "source": data.source, "windows": int(len(data.lengths)),
                     "train": int(len(data.train)), "held_out": int(len(data.held_out))},
         "epoch": int(epoch),
