@@ -193,7 +193,9 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
                 location: str = "touch", placement: tuple[float, float, float] | None = None,
                 instrument: Callable[[Any, int, Any], None] | None = None, viewer: Any = None,
                 quiet: bool = False, on_tick: Callable[[Tick], None] | None = None,
-                on_trial: Callable[[Trial], None] | None = None) -> tuple[EpisodeSummary, EpisodeEntry]:
+                on_trial: Callable[[Trial], None] | None = None,
+                branch: Callable[[EpisodeStart], None] | None = None,
+                resume: EpisodeStart | None = None) -> tuple[EpisodeSummary, EpisodeEntry]:
     """Builds, sets up and ticks the tree for one episode; returns its summary and record. ``parts`` (the
     decision makers, loaded once) default to the config's; ``location="oracle"`` and ``placement`` (x, y,
     yaw of the object) are evaluation conditions (simulation only). ``instrument(root, index, robot)`` is
@@ -201,11 +203,21 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
     :class:`gws.app.view.LiveView`) is shown the episode after every tick. ``quiet``: no tree view nor
     status log at all (an evaluation's workers, whose log nobody reads: about 4 % of an episode's time).
     ``interrupt`` (a command's :class:`Interrupt`): a signal becomes the tree's safe stop. ``on_tick`` is
-    called after every tick, ``on_trial`` once per trial when it is over."""
-    py_trees.blackboard.Blackboard.clear()
-    board = EpisodeBoard()
-    truth = session.begin_episode(index, rng, placement=placement)
-    monitor = watch_truth(session)  # the labeller's view of the grasps (simulation only); no node sees it
+    called after every tick, ``on_trial`` once per trial when it is over.
+
+    ``branch(start)`` is called once, when the initial grasp is about to begin (its leaf's first
+    ``initialise``, inside that tick), with the episode's :class:`EpisodeStart`: the evaluation forks there
+    to go on under other decision makers (:mod:`gws.app.branching`). ``resume`` (such a start) goes on
+    with the episode from that moment, in a tree of ``parts`` whose localization stage is the estimate
+    already on the blackboard (``location="localized"``): no new scene, no new scan."""
+    if resume is None:
+        py_trees.blackboard.Blackboard.clear()
+        board = EpisodeBoard()
+        truth = session.begin_episode(index, rng, placement=placement)
+        monitor = watch_truth(session)  # the labeller's view of the grasps (simulation only); no node sees it
+    else:
+        board, truth, monitor = resume.board, resume.truth, resume.monitor
+        location = "localized"
     # the oracle (the object's true position) goes to the oracle condition's leaf alone; every node gets the
     # judge, which refuses inside a decision (gws.hal.robot: the truth boundary)
     oracle = session.object_xy if location == "oracle" else None
@@ -216,9 +228,17 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
     if instrument is not None:
         instrument(root, index, robot)
     clock, period = robot.clock, 1.0 / cfg.run.tick_hz
-    t0_sim, t0_wall = clock.now(), time.monotonic()
-    deadline = t0_wall + cfg.run.episode_timeout_s
-    localize = next((n for n in root.iterate() if n.name == "Localize"), None)
+    if resume is None:
+        t0_sim, t0_wall = clock.now(), time.monotonic()
+        deadline = t0_wall + cfg.run.episode_timeout_s
+    else:
+        t0_sim, t0_wall, deadline = resume.t0_sim, resume.t0_wall, resume.deadline
+    localize = next((n for n in root.iterate() if n.name == "Localize"), None)  # localization error measured
+    if resume is not None:  # measured as the episode it goes on from measured it
+        localize = next((n for n in root.iterate() if n.name == "Localized"), None) if resume.localized else None
+    if branch is not None:
+        start = EpisodeStart(board, truth, monitor, t0_sim, t0_wall, deadline, localize is not None)
+        _call_before_initial_grasp(root, lambda: branch(start))
     located: tuple[float, float] | None = None  # where the object is when localization ends
     if viewer is not None:
         from gws.app.view import sim_truth
@@ -278,6 +298,37 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
     if monitor is not None:
         monitor.close()
     return summary, entry
+
+
+@dataclass(frozen=True)
+class EpisodeStart:
+    """An episode as it began, for a branch of it to go on in another tree (:func:`run_episode`'s ``branch``
+    and ``resume``): its blackboard client, the scene's truth (the labeller's), the truth monitor and its
+    clocks."""
+
+    board: EpisodeBoard
+    truth: Any
+    monitor: Any
+    t0_sim: float
+    t0_wall: float
+    deadline: float
+    localized: bool
+    """Whether the episode measures its localization error (a touch episode: its Localize leaf)."""
+
+
+def _call_before_initial_grasp(root: py_trees.behaviour.Behaviour, hook: Callable[[], None]) -> None:
+    """Calls ``hook()`` once, just before the initial-grasp leaf's first ``initialise``."""
+    from gws.behaviors.grasp import InitialGrasp
+
+    node = next(n for n in root.iterate() if isinstance(n, InitialGrasp))
+    initialise = node.initialise
+
+    def first() -> None:
+        node.initialise = initialise  # type: ignore[method-assign]
+        hook()
+        initialise()
+
+    node.initialise = first  # type: ignore[method-assign]
 
 
 def _trials_over(board: EpisodeBoard, on_trial: Callable[[Trial], None], episode: int, done: int, *,

@@ -131,6 +131,9 @@ def add_grasping_parser(sub: Any) -> None:
     g.add_argument("--jobs", type=int, default=0, help="worker processes (default 0: one per core)")
     g.add_argument("--ray", metavar="ADDRESS", help="run the units as tasks on a Ray cluster (HOST:PORT or auto; "
                                                     "docs/cluster.md)")
+    g.add_argument("--no-shared-scans", action="store_true",
+                   help="every touch condition scans its scene itself (default: they scan it once and branch where "
+                        "they part, the same episodes in about half the time)")
     g.add_argument("--report", type=Path, metavar="FILE.json", help="the tables as JSON")
     g.add_argument("--out", type=Path, metavar="REPORT.md", help="the Markdown report")
     g.add_argument("--plain", action="store_true", help="no progress bar")
@@ -145,7 +148,7 @@ def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv
         conditions=tuple(c.strip() for c in args.conditions.split(",") if c.strip()),
         orientations=args.orientations, touch_episodes=args.touch_episodes, vision_episodes=args.vision_episodes,
         features=args.features, stability=args.stability, regrasp=args.regrasp, seed=args.seed,
-        bootstrap=args.bootstrap, jobs=args.jobs, ray=args.ray,
+        bootstrap=args.bootstrap, jobs=args.jobs, ray=args.ray, share_scans=not args.no_shared_scans,
         command="gws-eval " + " ".join(argv) if argv else "gws-eval grasping")
     try:
         plan = plan_grasping([str(p) for p in (args.config or [])], settings, args.set)

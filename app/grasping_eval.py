@@ -38,13 +38,21 @@ import math
 import time
 from collections import Counter, defaultdict
 from collections.abc import Callable, Collection, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from gws.app.config import POLICY_TYPES, Config, ConfigError, load_config
+from gws.app.config import Config, load_config
+from gws.app.grasping_units import (  # noqa: F401 - the units are part of this module's interface
+    EpisodeResult,
+    Unit,
+    condition_config,
+    failure_cause,
+    run_unit,
+    shared_units,
+)
 from gws.app.runner import Runner, default_jobs, run_units
 from gws.app.stats import DEFAULT_BOOT, mcnemar_exact, paired_bootstrap, wilson
 
@@ -98,117 +106,7 @@ section are paired: the oracle's scenes (canonical yaws at the box centre) are n
 sections' (random placements)."""
 
 
-# --- one unit of work: one condition, one object, its episodes ------------------------------------------------
-@dataclass(frozen=True)
-class Unit:
-    section: str
-    condition: str
-    object_index: int
-    episodes: tuple[int, ...]
-    """Episode indices (object_index + k * n_objects, so that the session places that object)."""
-    placements: tuple[tuple[float, float, float] | None, ...]
-
-
-@dataclass
-class EpisodeResult:
-    section: str
-    condition: str
-    episode: int
-    object: str
-    group: str
-    success: bool
-    outcome: str
-    trials: int
-    cause: str
-    localization_error_m: float | None = None
-    trace: list[dict[str, Any]] = field(default_factory=list)
-
-
-def condition_config(cfg: Config, spec: dict[str, Any], checkpoints: dict[str, str]) -> Config:
-    """The configuration of one condition: ``cfg`` with the policy section's types replaced."""
-    def options(kind: str, type_name: str, **values: Any) -> Any:
-        try:
-            cls = POLICY_TYPES[kind][type_name]
-        except KeyError:
-            raise ConfigError(cfg.source, f"policy.{kind}.type", type_name,
-                              f"one of {', '.join(POLICY_TYPES[kind])}") from None
-        return cls(**values)
-
-    learned = spec["stability"] == "learned" or spec["regrasp"] == "learned"
-    encoder = (options("encoder", "autoencoder", checkpoint=checkpoints["features"]) if learned
-               else options("encoder", "none"))
-    if spec["stability"] == "learned":
-        stability = options("stability", "learned", checkpoint=checkpoints["stability"])
-    elif spec["stability"] == "lift_test":
-        stability = cfg.policy.stability if cfg.policy.stability.type == "lift_test" else options("stability",
-                                                                                                  "lift_test")
-    else:  # T_max = 1: never asked; the lift test stands in
-        stability = options("stability", "lift_test")
-    if spec["regrasp"] == "learned":
-        regrasp = options("regrasp", "learned", checkpoint=checkpoints["regrasp"])
-    else:
-        regrasp = options("regrasp", "random")
-    initial = cfg.policy.initial if cfg.policy.initial.type == spec["initial"] else options("initial", spec["initial"])
-    return cfg.with_overrides(policy={"initial": initial, "encoder": encoder, "stability": stability,
-                                      "regrasp": regrasp, "max_trials": spec["max_trials"]})
-
-
-def failure_cause(outcome: str, reason: str, trace: list[dict[str, Any]], success: bool,
-                  max_trials: int = 4) -> str:
-    """Why an episode failed, from its outcome and its last trial's trace."""
-    if outcome == "safe_stop":
-        return f"safe stop: {reason.split(':')[0] if reason else 'unknown'}"
-    if success:
-        return "success"
-    if max_trials == 1:
-        return "the one grasp dropped"
-    last = trace[-1] if trace else {}
-    decision = str(last.get("decision") or "")
-    if decision.startswith("lift (T_max"):
-        return "last grasp (T_max) dropped"
-    if decision == "lift":
-        return "judged stable, dropped"
-    return "nothing held"
-
-
-def run_unit(base: Config, objects: str, seed: int, unit: Unit,
-             checkpoints: dict[str, str]) -> list[EpisodeResult]:
-    """Runs the episodes of one unit in a fresh simulated robot (in a worker process), on the configuration
-    the driver loaded (its files and overrides)."""
-    import logging
-
-    import py_trees
-    import torch
-
-    from gws.app.episodes import run_episode
-    from gws.app.wiring import SimSession, episode_rng, tree_parts
-    from gws.behaviors.base import NAMESPACE
-
-    torch.set_num_threads(1)
-    logging.getLogger("gws").setLevel(logging.WARNING)
-    cfg = condition_config(base, CONDITIONS[unit.section][unit.condition], checkpoints)
-    parts = tree_parts(cfg)
-    session = SimSession(cfg, gui=False, seed=seed, objects=objects)
-    out: list[EpisodeResult] = []
-    location = "oracle" if unit.section == "oracle" else "touch"
-    try:
-        session.start()
-        for index, placement in zip(unit.episodes, unit.placements, strict=True):
-            summary, entry = run_episode(session, cfg, index, episode_rng(seed, index), quiet=True, parts=parts,
-                                          location=location, placement=placement)
-            key = f"{NAMESPACE}/trace"
-            trace = py_trees.blackboard.Blackboard.get(key) if py_trees.blackboard.Blackboard.exists(key) else []
-            trace = [dict(t) for t in trace or []]
-            out.append(EpisodeResult(unit.section, unit.condition, index, summary.object, summary.group,
-                                     bool(summary.success), summary.outcome, summary.trials,
-                                     failure_cause(summary.outcome, summary.reason, trace, bool(summary.success),
-                                                   cfg.policy.max_trials),
-                                     summary.localization_error_m, trace))
-    finally:
-        session.close()
-    return out
-
-
+# --- the plan's units --------------------------------------------------------------------------------------------
 def plan_units(sections: Sequence[str], n_objects: int, orientations: int, touch_episodes: int,
                vision_episodes: int, center: tuple[float, float]) -> list[Unit]:
     units = []
@@ -354,6 +252,9 @@ class GraspingSettings:
     """Worker processes (0: one per core)."""
     ray: str | None = None
     """The address of a Ray cluster to run the units on instead (docs/cluster.md)."""
+    share_scans: bool = True
+    """The touch conditions of one scene scan it once and branch where they part (:mod:`gws.app.branching`):
+    the same episodes, in about half the touch section's time. Not on Ray, nor where the platform cannot fork."""
     command: str = "gws-eval grasping"
     """The command line the report names."""
 
@@ -439,6 +340,15 @@ def plan_grasping(config_files: Sequence[str | Path], settings: GraspingSettings
     return GraspingPlan(settings, cfg, tuple(o.name for o in object_set.objects), twins, checkpoints, units)
 
 
+def pieces(grouped: Sequence[tuple[Unit, tuple[str, ...]]]) -> list[tuple[Unit, tuple[str, ...]]]:
+    """The units as the workers take them: one episode each (every episode starts on a fresh robot, so
+    the grouping changes no result), the longest first: the touch scans, those shared by the most
+    conditions first, so that no worker is left with a long one at the end."""
+    out = [(Unit(u.section, u.condition, u.object_index, (e,), (p,)), shares)
+           for u, shares in grouped for e, p in zip(u.episodes, u.placements, strict=True)]
+    return sorted(out, key=lambda item: (item[0].section != "touch", -len(item[1])))
+
+
 def run_grasping(plan: GraspingPlan, progress: Progress | None = None) -> dict[str, Any]:
     """Runs the plan's units on its workers and returns the report: :func:`summarize`'s, with the settings
     (wall time and workers among them) and every episode. A worker that cannot start or dies raises
@@ -449,16 +359,25 @@ def run_grasping(plan: GraspingPlan, progress: Progress | None = None) -> dict[s
     t0 = time.monotonic()
     done = 0
 
-    def finished(i: int, episodes: list[EpisodeResult]) -> None:
-        nonlocal done
-        done += len(units[i].episodes)
-        if progress is not None:
-            progress(f"{units[i].section}/{units[i].condition}: {plan.object_names[units[i].object_index]}", done,
-                     total)
+    grouped = shared_units(units, CONDITIONS, plan.config, plan.checkpoints) if s.share_scans and s.ray is None \
+        else [(u, ()) for u in units]
+    schedule = pieces(grouped)
+    by_episode: dict[tuple[str, str, int], EpisodeResult] = {}
 
-    per_unit = run_units(run_unit, [(plan.config, s.objects, s.seed, u, plan.checkpoints) for u in units],
-                         runner, on_result=finished)
-    results = [r for unit_results in per_unit for r in unit_results]  # in the units' order, whatever the workers
+    def finished(k: int, episodes: list[EpisodeResult]) -> None:
+        nonlocal done
+        unit = schedule[k][0]
+        for r in episodes:
+            by_episode[(r.section, r.condition, r.episode)] = r
+            done += 1
+            if progress is not None:
+                progress(f"{r.section}/{r.condition}: {plan.object_names[unit.object_index]}", done, total)
+
+    calls = [(plan.config, s.objects, s.seed, u, plan.checkpoints,
+              {c: CONDITIONS[u.section][c] for c in (u.condition, *shares)}) for u, shares in schedule]
+    run_units(run_unit, calls, runner, on_result=finished)
+    # in the plan's order (units, then their episodes), whatever the workers' order
+    results = [by_episode[(u.section, u.condition, e)] for u in units for e in u.episodes]
     wall = time.monotonic() - t0
     t_stats = time.monotonic()
     report = summarize(results, s.bootstrap, s.seed, plan.near_twins)
@@ -467,6 +386,7 @@ def run_grasping(plan: GraspingPlan, progress: Progress | None = None) -> dict[s
         "command": s.command, "objects": s.objects, "allow_overlap": bool(s.allow_overlap), "seed": s.seed,
         "episodes": total, "wall_s": wall, "bootstrap": s.bootstrap, "statistics_s": stats_s,
         "jobs": jobs if s.ray is None else f"Ray at {s.ray}",
+        "shared_scans": sum(len(shares) * len(u.episodes) for u, shares in grouped),
         "orientations": s.orientations, "touch_episodes": s.touch_episodes, "vision_episodes": s.vision_episodes,
         "checkpoints": plan.checkpoints, "p_threshold": plan.config.policy.p_threshold, "near_twins": plan.near_twins}
     report["episodes"] = [asdict(r) for r in results]

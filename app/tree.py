@@ -43,7 +43,7 @@ from gws.behaviors.base import close_blackboard_to_decisions
 from gws.behaviors.decide import Encode, FreshGrasp, Stability
 from gws.behaviors.grasp import Adjust, InitialGrasp, LiftAndVerify, LiftTest
 from gws.behaviors.safety import SafeStop, StageTimeout, fault_guard
-from gws.behaviors.scan import Localize, OracleLocation, ScanWorkspace
+from gws.behaviors.scan import Localize, Localized, OracleLocation, ScanWorkspace
 from gws.hal.types import GraspPose
 from gws.planners.particle_filter import ParticleFilter
 from gws.planners.scan import ScanSettings
@@ -123,7 +123,9 @@ def assemble(leaves: Leaves, *, max_trials: int, scan_timeout_s: float,
         fault_guard(pipeline), leaves.safe_stop])
 
 
-LOCATIONS = ("touch", "oracle")
+LOCATIONS = ("touch", "oracle", "localized")
+"""Where the tree's estimate comes from: touch (Scan, Localize), the oracle (evaluation), or the blackboard
+already (``localized``: an episode resumed after its localization, :func:`gws.app.episodes.run_episode`)."""
 
 
 def create_root(parts: TreeParts, *, location: str = "touch",
@@ -144,6 +146,8 @@ def create_root(parts: TreeParts, *, location: str = "touch",
         scan = ScanWorkspace(parts.scan, parts.make_filter, parts.box_center, parts.box_size, parts.floor_z,
                              parts.probe)
         localize = Localize()
+    elif not camera and location == "localized":
+        localize = Localized()
     elif not camera:
         localize = OracleLocation(oracle)
     leaves = Leaves(

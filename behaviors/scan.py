@@ -238,6 +238,26 @@ class Localize(py_trees.behaviour.Behaviour):
         return Status.SUCCESS
 
 
+class Localized(py_trees.behaviour.Behaviour):
+    """An episode resumed after its localization (:func:`gws.app.episodes.run_episode` with ``resume``):
+    the estimate, its spread and the footprint are on the blackboard already, written by the Scan and
+    Localize of the episode it goes on from; succeeds at once (fails when there is no estimate).
+
+    Blackboard: reads estimate, spread."""
+
+    def __init__(self, name: str = "Localized") -> None:
+        super().__init__(name)
+        self.bb = blackboard(self, read=("estimate", "spread"))
+
+    def update(self) -> Status:
+        if not self.bb.exists("estimate") or self.bb.estimate is None:
+            self.feedback_message = "no estimate on the blackboard"
+            return Status.FAILURE
+        x, y = self.bb.estimate
+        self.feedback_message = f"({x:.3f}, {y:.3f}) (localized before)"
+        return Status.SUCCESS
+
+
 class OracleLocation(py_trees.behaviour.Behaviour):
     """Evaluation only: the estimate is where the object truly is (the paper's "oracle object location"
     condition), from ``oracle``, a zero-argument function of the simulator handed to this leaf alone (by
