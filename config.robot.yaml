@@ -6,6 +6,15 @@
 
 camera:
   type: none
+# An Intel RealSense for policy.initial: vision (pip install 'gws[realsense]'; docs/devices.md#the-camera):
+#   type: realsense
+#   serial: ""                  # "" = the first RealSense found; rs-enumerate-devices lists the serials
+#   width: 640                  # of the depth and colour streams; height 480, fps 30
+#   align_depth: true           # depth aligned to the colour camera: the pose below is the colour camera's
+#   xyz: [0.15, 0.0, 1.45]      # the optical frame (x right, y down, z forward) in the base frame, m ...
+#   rpy: [-2.4959, 0.0, -1.5708]  # ... roll, pitch, yaw about the fixed x, y, z axes (rad): here looking
+#                               # from the Fetch head at the box centre; or camera_to_base: a 4x4, rows
+#   timeout_s: 5.0              # a frame with depth must come within this
 
 gripper:
   type: robotiq_tcp           # robotiq_rtu: the same keys, with port/baudrate/slave instead of host/port/unit

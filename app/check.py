@@ -8,9 +8,10 @@ skipped bytes, status errors, overloads), and per finger whether the scan's push
 at rest (its std and lag-1 correlation along the finger's push axis): the alarm the detector would set, the
 expected sweeping per false touch against the target (10 minutes) and the delay to a steady 0.2 N push
 against 0.5 s; a misfit is a problem. Simulated types are skipped; real types of other sections are
-skipped until they have a check. A plugin's type (:mod:`gws.app.registry`) is connected and its
-``self_check()`` run, if it has one. ``--list-types`` lists every type a section can name and where each
-comes from.
+skipped until they have a check. For the camera (``realsense``): the device, its streams, one frame with
+depth within the timeout, and the box floor's height through the configured camera-to-base transform. A
+plugin's type (:mod:`gws.app.registry`) is connected and its ``self_check()`` run, if it has one.
+``--list-types`` lists every type a section can name and where each comes from.
 
 Each finding is one line on stdout. The first problem ends the check with one line on stderr naming the
 device, its link and the reason, and exit status 1 (2 for a bad configuration or nothing to check).
@@ -43,7 +44,7 @@ RATE_TOLERANCE = 0.1
 """The measured sample rate may differ from the configured one by this fraction."""
 MAX_BAD_FRAMES = 0.05
 """Bad checksums per good frame above which the link counts as unreliable."""
-CHECKED_SECTIONS = ("arm", "gripper", "sensors")
+CHECKED_SECTIONS = ("arm", "gripper", "sensors", "camera")
 REST_SAMPLES = 280
 """Samples of the scan's rest reading (0.2 s at the hover and the 2.6 s descent at 100 Hz), for the fit."""
 
@@ -215,6 +216,12 @@ def check_plugin(device: Any, *, fail: Callable[[str], CheckFailed]) -> None:
         getattr(device, "close", lambda: None)()
 
 
+def check_camera(camera: Any, *, fail: Callable[[str], CheckFailed]) -> None:
+    """The RealSense: finds the camera, starts its streams and runs its ``self_check()`` (one frame with depth
+    within ``timeout_s``, the box floor through the configured transform); nothing moves."""
+    check_plugin(camera, fail=fail)
+
+
 def run_checks(cfg: Config, *, seconds: float, activate: bool, only: str | None) -> int:
     """Checks every configured real device; returns how many were checked. Raises :class:`CheckFailed`."""
     ctx = BuildContext(config=cfg, clock=WallClock(), rng=np.random.default_rng(0), plan_arm=PlannedArm)
@@ -230,6 +237,9 @@ def run_checks(cfg: Config, *, seconds: float, activate: bool, only: str | None)
             device = builder_of(options)(options, ctx)
         except (HalError, ValueError) as e:
             raise CheckFailed(f"{section} ({options.type}): {e}") from e
+        if device is None:  # camera: {type: none}
+            print(f"{section}: {options.type}: skipped", flush=True)
+            continue
         label = _where(section, options, device)
         print(label, flush=True)
 
@@ -242,6 +252,8 @@ def run_checks(cfg: Config, *, seconds: float, activate: bool, only: str | None)
             check_arm(device, fail=fail)
         elif section == "gripper":
             check_gripper(device, activate=activate, fail=fail)
+        elif section == "camera":
+            check_camera(device, fail=fail)
         else:
             check_sensors(device, seconds=seconds, fail=fail, scan=cfg.scan)
         checked += 1
@@ -284,7 +296,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"gws-check: {e}", file=sys.stderr)
         return 1
     if not checked:
-        print("gws-check: nothing to check: no real gripper or sensors type in the configuration", file=sys.stderr)
+        print("gws-check: nothing to check: no real arm, gripper, sensors or camera type in the configuration",
+              file=sys.stderr)
         return 2
     print(f"gws-check: all checks passed ({checked} device{'s' if checked > 1 else ''})", flush=True)
     return 0

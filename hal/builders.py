@@ -3,7 +3,8 @@
 Each device options dataclass (beside its backend) names its builder in the class attribute
 ``BACKEND = "module:function"``; the function is called as ``build(options, ctx)`` with a
 :class:`BuildContext` and returns the device (created, not connected). Builders are imported only when
-used, so a backend's optional dependencies (pymodbus, pyserial, roslibpy) load only when configured.
+used, so a backend's optional dependencies (pymodbus, pyserial, websockets, pyrealsense2) load only when
+configured.
 
 The robot is built in the order arm, gripper, sensors, camera; each builder sees the devices built
 before it in ``ctx.parts``. Anything a builder starts that must be stopped at the end (an emulator
