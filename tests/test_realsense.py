@@ -124,6 +124,8 @@ class Frameset:
 
     def get_color_frame(self) -> Frame | None:
         dev = self.device
+        if not dev.streams_color:
+            return None
         rgb = np.zeros((dev.color_intr.height, dev.color_intr.width, 3), np.uint8)
         rgb[..., 1] = 200
         return Frame(rgb, dev.color_intr, dev.timestamp_ms(), dev.domain, dev.frames)
@@ -135,6 +137,7 @@ class StandInDevice:
     serial: str = "123622270001"
     depth_scale: float = SCALE
     streams_depth: bool = True
+    streams_color: bool = True
     streams_anything: bool = True
     domain: str = "global_time"
     age_s: float = 0.04
@@ -431,6 +434,13 @@ def test_no_frames_and_frames_without_depth_are_timeouts(sdk) -> None:
     with pytest.raises(DeviceTimeout, match="frames but no depth frame within 0.1 s"):
         cam.capture()
     assert 0.09 < time.monotonic() - t0 < 1.0
+    dev.streams_depth, dev.streams_color = True, False
+    with pytest.raises(DeviceTimeout, match="depth but no colour frame within 0.1 s"):
+        cam.capture()
+    cam.disconnect()
+    with camera(options(timeout_s=0.1, color=False, align_depth=False)) as cam:  # no colour asked for: black
+        frame = cam.capture()
+    assert not frame.rgb.any() and frame.rgb.shape == (H, W, 3) and np.isfinite(frame.depth).any()
 
 
 # --- options --------------------------------------------------------------------------------------------------
