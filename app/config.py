@@ -62,6 +62,7 @@ from gws.models.settings import (
     LearnedRegraspOptions,
     LearnedStabilityOptions,
 )
+from gws.planners.belief_regrasp import BeliefRegraspOptions
 from gws.planners.grasp_sampler import RandomInitialOptions
 from gws.planners.policies import LiftTestOptions, NoEncoderOptions, RandomRegraspOptions
 from gws.planners.scan import ScanSettings
@@ -199,7 +200,7 @@ SHIPPED_POLICY_TYPES: dict[str, dict[str, type]] = {
     "initial": {"random": RandomInitialOptions, "vision": VisionInitialOptions},
     "encoder": {"none": NoEncoderOptions, "autoencoder": AutoencoderEncoderOptions},
     "stability": {"lift_test": LiftTestOptions, "learned": LearnedStabilityOptions},
-    "regrasp": {"random": RandomRegraspOptions, "learned": LearnedRegraspOptions},
+    "regrasp": {"random": RandomRegraspOptions, "learned": LearnedRegraspOptions, "belief": BeliefRegraspOptions},
 }
 """Per decision of the ``policy:`` section, the shipped types and their options dataclasses."""
 

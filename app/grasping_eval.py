@@ -34,6 +34,7 @@ the training set (:func:`gws.sim_backend.object_identity.overlap_message`) unles
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections import Counter, defaultdict
@@ -61,6 +62,7 @@ CONDITIONS: dict[str, dict[str, dict[str, Any]]] = {
     "touch": {
         "random_grasp": {"initial": "random", "stability": None, "regrasp": "random", "max_trials": 1},
         "learned_regrasp": {"initial": "random", "stability": "learned", "regrasp": "learned", "max_trials": 4},
+        "belief_regrasp": {"initial": "random", "stability": "learned", "regrasp": "belief", "max_trials": 4},
     },
     "vision": {
         "vision_grasp": {"initial": "vision", "stability": None, "regrasp": "random", "max_trials": 1},
@@ -88,7 +90,7 @@ NO_TWINS = "no_twins"
 PAIRS: dict[str, tuple[tuple[str, str], ...]] = {
     "oracle": (("learned_regrasp", "random_regrasp"), ("learned_regrasp", "random_regrasp_lift_test"),
                ("learned_regrasp", "random_grasp")),
-    "touch": (("learned_regrasp", "random_grasp"),),
+    "touch": (("learned_regrasp", "random_grasp"), ("belief_regrasp", "learned_regrasp")),
     "vision": (("vision_learned_regrasp", "vision_grasp"),),
 }
 """Per section, the (learned, baseline) condition pairs compared episode by episode: the paper's (learned
@@ -122,6 +124,9 @@ class EpisodeResult:
     cause: str
     localization_error_m: float | None = None
     trace: list[dict[str, Any]] = field(default_factory=list)
+    belief_errors_m: list[float] = field(default_factory=list)
+    """Beyond the paper (``belief_regrasp``): per trial, the belief's estimate after the grasp was folded in vs
+    where the object was then (the simulator's truth, for the report only); empty without such updates."""
 
 
 def condition_config(cfg: Config, spec: dict[str, Any], checkpoints: dict[str, str]) -> Config:
@@ -134,7 +139,7 @@ def condition_config(cfg: Config, spec: dict[str, Any], checkpoints: dict[str, s
                               f"one of {', '.join(POLICY_TYPES[kind])}") from None
         return cls(**values)
 
-    learned = spec["stability"] == "learned" or spec["regrasp"] == "learned"
+    learned = spec["stability"] == "learned" or spec["regrasp"] in ("learned", "belief")
     encoder = (options("encoder", "autoencoder", checkpoint=checkpoints["features"]) if learned
                else options("encoder", "none"))
     if spec["stability"] == "learned":
@@ -146,6 +151,9 @@ def condition_config(cfg: Config, spec: dict[str, Any], checkpoints: dict[str, s
         stability = options("stability", "lift_test")
     if spec["regrasp"] == "learned":
         regrasp = options("regrasp", "learned", checkpoint=checkpoints["regrasp"])
+    elif spec["regrasp"] == "belief":  # the configuration's options where it names the type, its checkpoint ours
+        base = cfg.policy.regrasp if cfg.policy.regrasp.type == "belief" else options("regrasp", "belief")
+        regrasp = dataclasses.replace(base, checkpoint=checkpoints["regrasp"])
     else:
         regrasp = options("regrasp", "random")
     initial = cfg.policy.initial if cfg.policy.initial.type == spec["initial"] else options("initial", spec["initial"])
@@ -191,19 +199,32 @@ def run_unit(base: Config, objects: str, seed: int, unit: Unit,
     session = SimSession(cfg, gui=False, seed=seed, objects=objects)
     out: list[EpisodeResult] = []
     location = "oracle" if unit.section == "oracle" else "touch"
+    key = f"{NAMESPACE}/trace"
+    errors: list[float] = []
+
+    def belief_error(tick: Any) -> None:
+        """After a tick that folded a grasp into the belief: its estimate vs the object now (the report's)."""
+        trace = py_trees.blackboard.Blackboard.get(key) if py_trees.blackboard.Blackboard.exists(key) else []
+        if trace and len(trace) > len(errors) and "belief_after" in trace[-1]:
+            xy, truth = trace[-1]["belief_after"]["xy"], session.object_xy()
+            if truth is not None:
+                errors.append(float(math.hypot(xy[0] - truth[0], xy[1] - truth[1])))
+
+    measured = callable(getattr(parts.regrasp, "measure", None))
     try:
         session.start()
         for index, placement in zip(unit.episodes, unit.placements, strict=True):
+            errors = []
             summary, entry = run_episode(session, cfg, index, episode_rng(seed, index), quiet=True, parts=parts,
-                                          location=location, placement=placement)
-            key = f"{NAMESPACE}/trace"
+                                          location=location, placement=placement,
+                                          on_tick=belief_error if measured else None)
             trace = py_trees.blackboard.Blackboard.get(key) if py_trees.blackboard.Blackboard.exists(key) else []
             trace = [dict(t) for t in trace or []]
             out.append(EpisodeResult(unit.section, unit.condition, index, summary.object, summary.group,
                                      bool(summary.success), summary.outcome, summary.trials,
                                      failure_cause(summary.outcome, summary.reason, trace, bool(summary.success),
                                                    cfg.policy.max_trials),
-                                     summary.localization_error_m, trace))
+                                     summary.localization_error_m, trace, list(errors)))
     finally:
         session.close()
     return out
@@ -234,8 +255,15 @@ def cell(results: Sequence[EpisodeResult]) -> dict[str, Any]:
     n = len(results)
     k = sum(r.success for r in results)
     lo, hi = (100 * v for v in wilson(k, n))
-    return {"rate": 100 * k / n if n else None, "n": n, "successes": k, "ci95": [lo, hi],
-            "mean_trials": (sum(r.trials for r in results) / n) if n else None}
+    out = {"rate": 100 * k / n if n else None, "n": n, "successes": k, "ci95": [lo, hi],
+           "mean_trials": (sum(r.trials for r in results) / n) if n else None}
+    last = [r.belief_errors_m[-1] for r in results if r.belief_errors_m]
+    if last:  # beyond the paper: the belief after the last trial (belief_regrasp), vs the truth then
+        out["localization_error_last_m"] = float(np.mean(last))
+        out["localization_error_scan_m"] = float(np.mean([r.localization_error_m for r in results
+                                                          if r.belief_errors_m and r.localization_error_m is not None]
+                                                         or [math.nan]))
+    return out
 
 
 def _group_of(r: EpisodeResult, group: str, twins: Collection[str] = ()) -> bool:

@@ -45,6 +45,7 @@ LABELS = {
     "learned_regrasp": "+ learned re-grasp (<= 4)",
     "vision_grasp": "vision grasp",
     "vision_learned_regrasp": "vision grasp + learned re-grasp (<= 4)",
+    "belief_regrasp": "+ belief re-grasp (<= 4), every grasp updates the belief",
 }
 TITLES = {"oracle": "Oracle location, canonical orientations", "touch": "Touch localization",
           "vision": "Vision initial grasp"}
@@ -68,6 +69,14 @@ def markdown(report: dict[str, Any], settings: dict[str, Any]) -> str:
                          f" | {_fmt(cells['B'])} | {_paper(section, condition, 'B')} | {_fmt(cells['all'])} | "
                          f"{_paper(section, condition, 'all')} | {_fmt(cells.get(NO_TWINS))} | "
                          f"{'-' if mt is None else f'{mt:.2f}'} |")
+        located = [(c, cells["all"]) for c, cells in report[section].items()
+                   if cells["all"].get("localization_error_last_m") is not None]
+        if located:
+            lines += ["", "Localization error (estimate vs the object, the simulator's truth), mean over the "
+                      "episodes: when the scan ended, and after the last trial's grasp was folded into the belief:", ""]
+            for condition, c in located:
+                lines.append(f"- {LABELS.get(condition, condition)}: {100 * c['localization_error_scan_m']:.2f} cm "
+                             f"after the scan, {100 * c['localization_error_last_m']:.2f} cm after the last trial")
         pairs = report.get("paired", {}).get(section, {})
         if pairs:
             lines += ["", "Paired, episode by episode over the same scenes: learned - baseline in percentage points, "

@@ -40,7 +40,7 @@ import numpy as np
 import py_trees
 
 from gws.behaviors.base import close_blackboard_to_decisions
-from gws.behaviors.decide import Encode, FreshGrasp, Stability
+from gws.behaviors.decide import Encode, FreshGrasp, GraspMeasurement, Stability
 from gws.behaviors.grasp import Adjust, InitialGrasp, LiftAndVerify, LiftTest
 from gws.behaviors.safety import SafeStop, StageTimeout, fault_guard
 from gws.behaviors.scan import Localize, OracleLocation, ScanWorkspace
@@ -98,6 +98,8 @@ class Leaves:
     lift: py_trees.behaviour.Behaviour
     safe_stop: py_trees.behaviour.Behaviour
     lift_test: py_trees.behaviour.Behaviour | None = None
+    measure: py_trees.behaviour.Behaviour | None = None
+    """Beyond the paper: the closed grasp folded into the belief (``policy.regrasp: belief``), else None."""
 
 
 def assemble(leaves: Leaves, *, max_trials: int, scan_timeout_s: float,
@@ -106,8 +108,9 @@ def assemble(leaves: Leaves, *, max_trials: int, scan_timeout_s: float,
     ready = py_trees.composites.Selector("Grasp ready?", memory=True, children=[
         leaves.fresh, StageTimeout(leaves.adjust, grasp_timeout_s)])
     lift_test = [] if leaves.lift_test is None else [StageTimeout(leaves.lift_test, grasp_timeout_s)]
+    measure = [] if leaves.measure is None else [leaves.measure]
     trial = py_trees.composites.Sequence("Trial", memory=True, children=[
-        ready, *lift_test, leaves.encode, leaves.stability])
+        ready, *measure, *lift_test, leaves.encode, leaves.stability])
     loop = py_trees.decorators.Retry("Re-grasp loop", trial, num_failures=max_trials)
     trials = py_trees.decorators.FailureIsSuccess(f"Up to {max_trials} trials", loop)
     locate = [] if leaves.scan is None else [StageTimeout(leaves.scan, scan_timeout_s)]
@@ -157,6 +160,8 @@ def create_root(parts: TreeParts, *, location: str = "touch",
         lift=LiftAndVerify(g, parts.verify_s),
         safe_stop=SafeStop(),
         lift_test=LiftTest(g) if getattr(parts.stability, "after_lift", False) else None,
+        measure=GraspMeasurement(parts.regrasp) if scan is not None and callable(getattr(parts.regrasp, "measure",
+                                                                                           None)) else None,
     )
     return assemble(leaves, max_trials=parts.max_trials, scan_timeout_s=parts.scan_timeout_s,
                     grasp_timeout_s=parts.grasp_timeout_s)

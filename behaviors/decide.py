@@ -83,3 +83,40 @@ class FreshGrasp(_Deciding):
 
     def update(self) -> Status:
         return Status.FAILURE if self.bb.evaluated else Status.SUCCESS
+
+
+class GraspMeasurement(_Deciding):
+    """Beyond the paper: the closed grasp as a measurement. After each grasp closes, the re-grasp policy folds
+    its observed outcome into the touch belief (``policy.measure(belief, record)``,
+    :class:`~gws.planners.belief_regrasp.BeliefRegrasp`), and the trial's trace gets the belief before and
+    after (``belief_before``, ``belief_after``: mean xy, yaw, spread), the ``outcome`` it read (per finger the
+    position, stalled, pad contact) and, from the second trial on, why the policy chose this grasp
+    (``choice``). Without a belief on the blackboard (no touch localization) it does nothing.
+
+    Blackboard: reads belief, record, trace; writes trace."""
+
+    def __init__(self, policy: object, name: str = "Grasp measurement") -> None:
+        super().__init__(name, read=("belief", "record"), write=("trace",))
+        self.policy = policy
+
+    def update(self) -> Status:
+        trace = [dict(e) for e in (self.bb.trace if self.bb.exists("trace") else []) or []]
+        belief = self.bb.belief if self.bb.exists("belief") else None
+        if trace and len(trace) > 1:
+            trace[-1]["choice"] = str(getattr(self.policy, "last_reason", "") or "")
+        elif len(trace) == 1:
+            self.policy.forget()  # type: ignore[attr-defined]
+        if belief is None or not trace:
+            if trace:
+                self.bb.trace = trace
+            self.feedback_message = "no belief to update"
+            return Status.SUCCESS
+        record = self.bb.record.observed()
+        with deciding(self.name):
+            fields = self.policy.measure(belief, record)  # type: ignore[attr-defined]
+        trace[-1].update(fields)
+        self.bb.trace = trace
+        (bx, by), (ax, ay) = fields["belief_before"]["xy"], fields["belief_after"]["xy"]
+        self.feedback_message = (f"belief ({bx:.3f}, {by:.3f}) -> ({ax:.3f}, {ay:.3f}) "
+                                 f"± {100 * fields['belief_after']['spread']:.1f} cm")
+        return Status.SUCCESS

@@ -26,7 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from gws.planners.measurement import default_model
-from gws.planners.measurement.model import Injection, ShapeState, TouchModel
+from gws.planners.measurement.model import Injection, OutcomeModel, ShapeState, TouchModel
 from gws.planners.particles import reflect_into_box, systematic_resample
 from gws.planners.touch_observations import Point, ScanResult, as_point
 
@@ -113,6 +113,8 @@ class ParticleFilter:
         self.injected = 0
         """Scans after which particles were drawn anew from the contact (the model's sensor resetting)."""
         self.history: list[ScanResult] = []
+        self.n_outcomes = 0
+        """Observations other than scans folded in (:meth:`update_outcome`: closed grasps)."""
         self.reset()
 
     # ----------------------------------------------------------------- state
@@ -243,6 +245,7 @@ class ParticleFilter:
         self.n_scans = 0
         self.injected = 0
         self.history = []
+        self.n_outcomes = 0
 
     def set_belief(self, particles: npt.ArrayLike, weights: npt.ArrayLike | None = None,
                    state: ShapeState | None = None) -> None:
@@ -351,6 +354,30 @@ class ParticleFilter:
         self.resample()
         self.n_scans += 1
         self.history.append(scan)
+
+    def update_outcome(self, outcome: object, model: OutcomeModel, sigma: float | None = None) -> FloatArray:
+        """Beyond the paper: folds in an observation that is no scan, e.g. a closed grasp's outcome, weighed by
+        ``model`` (:class:`~gws.planners.measurement.model.OutcomeModel`, reading the particles' footprints from
+        this filter's shape model): the motion model (``sigma``, default ``motion_sigma``: the object may
+        have moved since the last observation), the weights, the model's sensor resetting, resampling.
+        Returns the factors. Scans (:meth:`update`) and their history are untouched by it."""
+        self.predict(sigma)
+        prior = self._weights
+        factor, moved = model.measure(self._xy, self._state, outcome, self.model, self._lo, self._hi)
+        if moved is not None:
+            self._xy = np.ascontiguousarray(moved)
+        w = self._weights * factor
+        total = float(w.sum(dtype=np.float64))
+        if np.isfinite(total) and total > 0.0:
+            self._weights = w * np.float32(1.0 / total)
+        injection = model.sensor_reset(outcome, prior, factor, self._xy, self._state, self.model, self._lo,
+                                       self._hi, self.rng)
+        if injection is not None:
+            self._inject(injection)
+            self.injected += 1
+        self.resample()
+        self.n_outcomes += 1
+        return factor
 
     def _inject(self, injection: Injection) -> None:
         """Sensor resetting: a share ``injection.share`` of the mass goes to the particles drawn from the

@@ -74,3 +74,24 @@ class TouchModel(Protocol):
     def ellipses(self, state: ShapeState) -> tuple[FloatArray, FloatArray, FloatArray] | None:
         """Per particle the object ellipse's (a, b, yaw) where the model has elongated shapes, else None."""
         ...
+
+
+class OutcomeModel(Protocol):
+    """What the particle filter asks of a model of another observation than a scan, e.g. a closed grasp's
+    outcome (:mod:`gws.planners.measurement.grasp_outcome`): its weight factors, and particles drawn anew
+    when the belief explains it poorly. The particles' footprints come from the filter's own
+    :class:`TouchModel` ``shapes`` (its :meth:`~TouchModel.ellipses` and :meth:`~TouchModel.radii`), so it
+    works over any of them."""
+
+    def measure(self, xy: FloatArray, state: ShapeState, outcome: object, shapes: TouchModel, lo: FloatArray,
+                hi: FloatArray) -> tuple[FloatArray, FloatArray | None]:
+        """The weight factors (n,) float32 of ``outcome`` for the particles (2, n), and the particles as the
+        outcome moved them, or None where nothing moves."""
+        ...
+
+    def sensor_reset(self, outcome: object, prior: FloatArray, factor: FloatArray, xy: FloatArray,
+                     state: ShapeState, shapes: TouchModel, lo: FloatArray, hi: FloatArray,
+                     rng: np.random.Generator) -> Injection | None:
+        """After :meth:`measure`: particles to draw anew when the belief (weights ``prior``) explains the
+        outcome poorly by ``factor``; None for none."""
+        ...
