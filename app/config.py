@@ -55,6 +55,7 @@ from gws.hal.builders import NoCameraConfig
 from gws.hal.fetch.options import FetchRosbridgeConfig
 from gws.hal.optoforce.options import OptoForceConfig
 from gws.hal.robotiq.options import RobotiqDriverOptions, RobotiqRtuConfig, RobotiqTcpConfig
+from gws.models.belief_options import BeliefRegraspOptions
 from gws.models.settings import (
     AutoencoderConfig,
     AutoencoderEncoderOptions,
@@ -62,7 +63,6 @@ from gws.models.settings import (
     LearnedRegraspOptions,
     LearnedStabilityOptions,
 )
-from gws.planners.belief_regrasp import BeliefRegraspOptions
 from gws.planners.grasp_sampler import RandomInitialOptions
 from gws.planners.policies import LiftTestOptions, NoEncoderOptions, RandomRegraspOptions
 from gws.planners.scan import ScanSettings

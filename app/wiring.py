@@ -29,7 +29,6 @@ from gws.hal.builders import SECTIONS, BuildContext, WallClock, assemble_robot, 
 from gws.hal.limits import off_walls
 from gws.hal.robot import Robot, guard_attributes
 from gws.hal.types import GraspPose, GripperMode
-from gws.planners.belief_regrasp import BeliefRegrasp, BeliefRegraspOptions
 from gws.planners.measurement.disk import DiskModel, Sensor
 from gws.planners.measurement.ellipse import EllipseModel
 from gws.planners.measurement.occupancy import MeasurementModel
@@ -104,15 +103,6 @@ def filter_factory(cfg: Config):  # noqa: ANN201
                               model=model, rng=rng)
 
     return make
-
-
-def build_belief_regrasp(options: BeliefRegraspOptions, config: Config) -> BeliefRegrasp:
-    """``policy.regrasp: {type: belief}``: the checkpoint's pi_regrasp (as ``{type: learned}``) over the touch
-    belief, which every closed grasp updates (:class:`~gws.planners.belief_regrasp.BeliefRegrasp`)."""
-    from gws.models.settings import LearnedRegraspOptions
-
-    inner = build_policy(LearnedRegraspOptions(checkpoint=options.checkpoint), config)
-    return BeliefRegrasp(inner, options.outcome_model(), options.recentre_distance, options.grasp_sigma)
 
 
 def initial_policy(cfg: Config) -> InitialGraspPolicy:

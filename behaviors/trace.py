@@ -1,7 +1,8 @@
 """The per-trial trace of the closed loop: what was grasped, adjusted, estimated and decided, and how it
 ended. The grasp behaviours append one dict per trial to the blackboard's ``trace`` (keys ``trial``,
-``grasp``, ``mode``, ``adjustment``, ``bins``, ``p``, ``decision``, ``lifted``, ``held``, ``refused``, ``final``; with ``policy.regrasp: belief`` also ``belief_before``, ``belief_after``,
-``outcome`` and ``choice``, which the Grasp measurement leaf writes);
+``grasp``, ``mode``, ``adjustment``, ``bins``, ``p``, ``decision``, ``lifted``, ``held``, ``refused``, ``final``;
+with ``policy.regrasp: belief`` also ``belief_before``, ``belief_after``, ``outcome`` and ``choice``, which
+the Grasp measurement leaf writes);
 the live view, the log and the run record show it."""
 
 from __future__ import annotations

@@ -7,7 +7,8 @@ updates the particle filter through :class:`~gws.planners.measurement.grasp_outc
 next adjustment (:meth:`BeliefRegrasp.adjustment`) is the learned step taken from the grasp, or, when the
 updated belief's estimate lies more than ``recentre_distance`` from the grasp's centre (the grasp missed the
 object by more than a learned step can mend), the learned step taken from the belief's estimate instead
-(docs/localization.md#the-grasp-as-a-measurement). ``last_reason`` says which, for the trace.
+(docs/localization.md#the-grasp-as-a-measurement). ``last_reason`` says which, for the trace. Its options
+and builder: :mod:`gws.models.belief_options` (``policy.regrasp: {type: belief}``).
 
 Depends on numpy and the planners' filter and measurement models.
 """
@@ -15,12 +16,10 @@ Depends on numpy and the planners' filter and measurement models.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
-from gws.config import spec
 from gws.planners.measurement.grasp_outcome import GraspOutcome, GraspOutcomeModel
 from gws.planners.particle_filter import ParticleFilter
 from gws.skills.decisions import RegraspPolicy
@@ -92,44 +91,3 @@ class BeliefRegrasp:
             self.last_reason = (f"learned step: the belief is {100 * off:.1f} cm from the grasp "
                                 f"(<= {100 * self.recentre_distance:.1f} cm)")
         return delta
-
-
-@dataclass(frozen=True)
-class BeliefRegraspOptions:
-    """``policy.regrasp: {type: belief}``: pi_regrasp's step (``checkpoint``, as ``{type: learned}``) combined
-    with the touch belief, which every closed grasp updates (:class:`BeliefRegrasp`); the likelihood's
-    parameters are :class:`~gws.planners.measurement.grasp_outcome.GraspOutcomeModel`'s. Without a touch
-    belief (the oracle location, a camera grasp) it is the learned re-grasp."""
-
-    BACKEND: ClassVar[str] = "gws.app.wiring:build_belief_regrasp"
-    type: str = "belief"
-    checkpoint: str = spec("default", doc="pi_regrasp's checkpoint folder (gws-train regrasp --out), or default")
-    recentre_distance: float = spec(0.025, lo=0.0, hi=0.5,
-                                    doc="m: re-centre on the belief when it is further than this from the grasp")
-    grasp_sigma: float = spec(0.005, lo=0.0, hi=0.05, doc="m: the motion model's std before a grasp is weighed")
-    stall_sigma: float = spec(GraspOutcomeModel.stall_sigma, lo=1e-4, hi=0.1,
-                              doc="m: std of a stalled finger's pad travel, its pad touched")
-    link_sigma: float = spec(GraspOutcomeModel.link_sigma, lo=1e-4, hi=0.2,
-                             doc="m: std of a stalled finger's pad travel, its pad not touched")
-    miss_weight: float = spec(GraspOutcomeModel.miss_weight, lo=0.0, hi=1.0,
-                              doc="probability the free fingers passed over the object (too high, pushed aside)")
-    stray_weight: float = spec(GraspOutcomeModel.stray_weight, lo=1e-6, hi=1.0,
-                               doc="floor of a stalled finger's factor (the object slid while squeezed)")
-    closed_position: float = spec(GraspOutcomeModel.closed_position, lo=1.0, hi=255.0,
-                                  doc="a finger at or beyond this position (0-255) closed on nothing")
-    contact_force: float = spec(GraspOutcomeModel.contact_force, lo=0.0, hi=100.0,
-                                doc="N on a pad that counts as its touch")
-    point_radius: float = spec(GraspOutcomeModel.point_radius, lo=1e-3, hi=0.2,
-                               doc="m: the object's radius for a shape model without shapes (occupancy)")
-    reset_level: float = spec(GraspOutcomeModel.reset_level, lo=0.0, hi=1.0,
-                              doc="draw particles from the touch when the belief's mean factor is below this")
-    reset_share: float = spec(GraspOutcomeModel.reset_share, lo=0.0, hi=0.99,
-                              doc="the most mass the particles drawn from the touch get")
-
-    def outcome_model(self) -> GraspOutcomeModel:
-        """The likelihood these options describe."""
-        return GraspOutcomeModel(stall_sigma=self.stall_sigma, link_sigma=self.link_sigma,
-                                 miss_weight=self.miss_weight, stray_weight=self.stray_weight,
-                                 closed_position=self.closed_position, contact_force=self.contact_force,
-                                 point_radius=self.point_radius, reset_level=self.reset_level,
-                                 reset_share=self.reset_share)

@@ -17,7 +17,8 @@ from gws.behaviors.base import NAMESPACE
 from gws.behaviors.decide import GraspMeasurement
 from gws.behaviors.trace import trace_line
 from gws.hal.types import GraspPose, GripperMode
-from gws.planners.belief_regrasp import BeliefRegrasp, BeliefRegraspOptions
+from gws.models.belief_options import BeliefRegraspOptions
+from gws.planners.belief_regrasp import BeliefRegrasp
 from gws.planners.measurement.disk import DiskModel
 from gws.planners.measurement.ellipse import EllipseModel
 from gws.planners.measurement.grasp_outcome import (
@@ -327,7 +328,8 @@ def test_the_report_gives_the_localization_error_after_the_last_trial() -> None:
                              [], errors)
 
     c = cell([r([0.03, 0.01], 0.02), r([0.02], 0.04)])
-    assert c["localization_error_last_m"] == pytest.approx(0.015) and c["localization_error_scan_m"] == pytest.approx(0.03)
+    assert c["localization_error_last_m"] == pytest.approx(0.015)
+    assert c["localization_error_scan_m"] == pytest.approx(0.03)
     assert "localization_error_last_m" not in cell([r([], 0.02)])  # the paper's conditions: no new key
     report = {"touch": {"belief_regrasp": {"A": c, "B": cell([]), "all": c, "no_twins": c}},
               "paired": {}, "failure_causes": {"touch": {"belief_regrasp": {"success": 2}}},

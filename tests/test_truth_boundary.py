@@ -20,7 +20,7 @@ from gws.app.episodes import Interrupt, run_episode
 from gws.app.tree import create_root
 from gws.app.wiring import SimSession, episode_rng, tree_parts
 from gws.behaviors.base import NAMESPACE
-from gws.behaviors.decide import Encode, Stability
+from gws.behaviors.decide import Encode, GraspMeasurement, Stability
 from gws.behaviors.grasp import Adjust, InitialGrasp
 from gws.behaviors.scan import OracleLocation, ScanWorkspace
 from gws.hal.types import GraspPose, GripperMode
@@ -122,6 +122,23 @@ class SpyRegrasp:
         return np.zeros(4)
 
 
+class SpyMeasurement:
+    """The belief re-grasp's side the Grasp measurement leaf calls after each closed grasp."""
+
+    name, last_reason = "spy belief re-grasp", ""
+
+    def __init__(self, peek: Callable[[], Any]) -> None:
+        self.peek = peek
+
+    def forget(self) -> None:
+        pass
+
+    def measure(self, belief: Any, record: GraspRecord) -> dict[str, Any]:
+        self.peek()
+        xy = {"xy": [0.7, 0.0], "yaw": None, "spread": 0.01}
+        return {"belief_before": xy, "belief_after": xy, "outcome": {}}
+
+
 class SpyPlanner:
     n_planned = 10**6  # no extra lines after it
 
@@ -145,6 +162,12 @@ def run_node(kind: str, s: SimSession, cfg: Any, peek: Callable[[], Any]) -> str
         node = InitialGrasp(SpyInitial(peek), g)
         node.setup(robot=s.robot, judge=s.judge, rng=rng)
         node.next_candidate()
+    elif kind == "measure":
+        parts = tree_parts(cfg)
+        py_trees.blackboard.Blackboard.set(f"{NAMESPACE}/belief", parts.make_filter(rng))
+        py_trees.blackboard.Blackboard.set(f"{NAMESPACE}/trace", [{"trial": 1}])
+        node = GraspMeasurement(SpyMeasurement(peek))
+        node.update()
     elif kind == "regrasp":
         node = Adjust(SpyRegrasp(peek), g, lambda p: p)
         node.setup(robot=s.robot, judge=s.judge, rng=rng)
@@ -172,7 +195,7 @@ def test_a_spy_decision_that_reads_a_truth_channel_fails_loudly_naming_it(sessio
     assert named in str(e.value) and "while deciding" in str(e.value)
 
 
-@pytest.mark.parametrize("kind", ["encoder", "stability", "initial", "regrasp", "scan"])
+@pytest.mark.parametrize("kind", ["encoder", "stability", "initial", "regrasp", "measure", "scan"])
 @pytest.mark.parametrize("channel", ["object_pose", "client_via_world", "extras_world", "blackboard_success"])
 def test_every_decision_maker_runs_behind_the_boundary(session, board, kind: str, channel: str) -> None:  # noqa: ANN001
     s, cfg = session
@@ -182,7 +205,7 @@ def test_every_decision_maker_runs_behind_the_boundary(session, board, kind: str
     assert named in str(e.value)
 
 
-@pytest.mark.parametrize("kind", ["encoder", "stability", "initial", "regrasp", "scan"])
+@pytest.mark.parametrize("kind", ["encoder", "stability", "initial", "regrasp", "measure", "scan"])
 def test_a_decision_may_read_the_hal(session, board, kind: str) -> None:  # noqa: ANN001
     """The arm's pose and the gripper's status are what the robot observes: the simulated devices behind the
     HAL still reach the world inside a decision."""

@@ -237,7 +237,8 @@ class GraspOutcomeModel:
         entry = line_entry(starts, dirs, xy, np.float32([a + g]), np.float32([b + g]), np.float32([yaw]))[:, 0]
         travel = entry.astype(np.float64) + (FINGER_HALF_WIDTH - PAD_HALF)
         reach = float(pad_travel(self.closed_position))
-        return np.where(np.isfinite(travel) & (travel < reach), travel_position(np.nan_to_num(travel, posinf=1.0)), 255.0)
+        met = np.isfinite(travel) & (travel < reach)
+        return np.where(met, travel_position(np.where(met, travel, 0.0)), 255.0)
 
     # ------------------------------------------------------------------ the filter's interface (OutcomeModel)
     def measure(self, xy: FloatArray, state: ShapeState, outcome: GraspOutcome, shapes: TouchModel,
