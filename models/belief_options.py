@@ -29,6 +29,8 @@ class BeliefRegraspOptions:
                               doc="m: std of a stalled finger's pad travel, its pad touched")
     link_sigma: float = spec(GraspOutcomeModel.link_sigma, lo=1e-4, hi=0.2,
                              doc="m: std of a stalled finger's pad travel, its pad not touched")
+    curl_sigma: float = spec(GraspOutcomeModel.curl_sigma, lo=1e-4, hi=0.2,
+                             doc="m: std of a stalled finger's travel beyond the predicted (the fingers curl on)")
     miss_weight: float = spec(GraspOutcomeModel.miss_weight, lo=0.0, hi=1.0,
                               doc="probability the free fingers passed over the object (too high, pushed aside)")
     stray_weight: float = spec(GraspOutcomeModel.stray_weight, lo=1e-6, hi=1.0,
@@ -47,6 +49,7 @@ class BeliefRegraspOptions:
     def outcome_model(self) -> GraspOutcomeModel:
         """The likelihood these options describe."""
         return GraspOutcomeModel(stall_sigma=self.stall_sigma, link_sigma=self.link_sigma,
+                                 curl_sigma=self.curl_sigma,
                                  miss_weight=self.miss_weight, stray_weight=self.stray_weight,
                                  closed_position=self.closed_position, contact_force=self.contact_force,
                                  point_radius=self.point_radius, reset_level=self.reset_level,

@@ -119,6 +119,15 @@ def test_a_finger_that_met_nothing_rules_out_particles_in_its_path() -> None:
     assert f.tolist() == [0.0]
 
 
+def test_the_fingers_curl_on_so_a_travel_beyond_the_prediction_is_tolerated() -> None:
+    """Under-actuation: the position counts the medial and distal curling on after the proximal met the object,
+    so an object met earlier than the position says stays likely; one the pads could not have reached does not."""
+    o = outcome_of((0.70, 0.0), radius=0.03)
+    f = factors(o, [(0.70, 0.0)], radius=0.03), factors(o, [(0.70, 0.0)], radius=0.045), \
+        factors(o, [(0.70, 0.0)], radius=0.015)
+    assert f[0][0] > 0.9 and f[1][0] > 0.3 and f[2][0] < 0.1
+
+
 def test_a_stall_without_a_pad_touch_is_weaker_evidence() -> None:
     with_pad, without = outcome_of((0.70, 0.0)), outcome_of((0.70, 0.0), pad=False)
     near = [(0.70, 0.0), (0.70, 0.02)]
@@ -133,14 +142,13 @@ def test_the_likelihood_reads_the_footprint_of_any_shape_model() -> None:
     small = MODEL.measure(pts, (np.float32([0.02]),), o, DiskModel(), lo, hi)[0]
     big = MODEL.measure(pts, (np.float32([0.05]),), o, DiskModel(), lo, hi)[0]
     assert small[0] > 10 * big[0]  # the disk of the right radius explains the stall positions
-    bar = outcome_of((0.70, 0.0))  # replaced by the bar's own outcome
-    pos = MODEL.predicted_positions(POSE, "basic", (0.70, 0.0), 0.05, 0.02, 0.0)  # a 10 x 4 cm bar along x
+    pos = MODEL.predicted_positions(POSE, "basic", (0.70, 0.0), 0.05, 0.02, np.pi / 2)  # a 10 x 4 cm bar along y
     bar = GraspOutcome(POSE, "basic", tuple(float(p) for p in pos), (5.0, 5.0, 5.0))
-    along = MODEL.measure(pts, (np.float32([0.05]), np.float32([0.4]), np.float32([0.0])), bar, EllipseModel(), lo,
-                          hi)[0]
-    across = MODEL.measure(pts, (np.float32([0.05]), np.float32([0.4]), np.float32([np.pi / 2])), bar,
-                           EllipseModel(), lo, hi)[0]
-    assert along[0] > 0.9 and along[0] > 10 * across[0]  # the bar's yaw is told by where the pads stalled
+    along_y = MODEL.measure(pts, (np.float32([0.05]), np.float32([0.4]), np.float32([np.pi / 2])), bar,
+                            EllipseModel(), lo, hi)[0]
+    along_x = MODEL.measure(pts, (np.float32([0.05]), np.float32([0.4]), np.float32([0.0])), bar, EllipseModel(),
+                            lo, hi)[0]
+    assert along_y[0] > 0.9 and along_y[0] > 10 * along_x[0]  # the pads stalled early: the bar lies along y
     points = MODEL.measure(pts, (), outcome_of((0.70, 0.0), radius=MODEL.point_radius), MeasurementModel(), lo, hi)[0]
     assert points[0] > 0.9  # the occupancy model's points get point_radius
 

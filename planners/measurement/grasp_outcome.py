@@ -16,7 +16,11 @@ grown by the finger's half width (:func:`line_entry`), or that it meets nothing.
 
 * a stalled finger: a normal of the observed travel minus the predicted one, of std ``stall_sigma`` when the
   pad felt the touch and ``link_sigma`` when it did not (a phalanx met the object, further out on the finger),
-  over a floor ``stray_weight`` (the object slid while the hand squeezed it);
+  over a floor ``stray_weight`` (the object slid while the hand squeezed it). The 3F is under-actuated: once
+  the proximal phalanx meets the object the medial and distal curl on, and the position counts that curl too
+  (the simulated gripper as the real one), so the observed travel is only an upper bound of where the pad met
+  the object: an observed travel *beyond* the predicted one has the wider std ``curl_sigma`` (at least the
+  stall's), one short of it the stall's;
 * the fingers that closed freely rule out the particles whose footprint lay in their paths, but a grasp may
   have passed over the object (the grasp too high, the object pushed aside): ``miss_weight`` is the
   probability of that, the factor of the free fingers ``miss + (1 - miss) * [no free path crosses the
@@ -185,6 +189,7 @@ class GraspOutcomeModel:
 
     stall_sigma: float = 0.01
     link_sigma: float = 0.02
+    curl_sigma: float = 0.03
     miss_weight: float = 0.3
     stray_weight: float = 0.02
     closed_position: float = 250.0
@@ -194,14 +199,14 @@ class GraspOutcomeModel:
     reset_share: float = 0.3
 
     def __post_init__(self) -> None:
-        for name, ok, allowed in (("stall_sigma", self.stall_sigma > 0, "> 0"), ("link_sigma", self.link_sigma > 0,
-                                  "> 0"), ("miss_weight", 0 <= self.miss_weight <= 1, "in [0, 1]"),
-                                  ("stray_weight", 0 < self.stray_weight <= 1, "in (0, 1]"),
-                                  ("closed_position", 0 < self.closed_position <= 255, "in (0, 255]"),
-                                  ("contact_force", self.contact_force >= 0, ">= 0"),
-                                  ("point_radius", self.point_radius > 0, "> 0"),
-                                  ("reset_level", 0 <= self.reset_level <= 1, "in [0, 1]"),
-                                  ("reset_share", 0 <= self.reset_share < 1, "in [0, 1)")):
+        checks = (("stall_sigma", self.stall_sigma > 0, "> 0"), ("link_sigma", self.link_sigma > 0, "> 0"),
+                  ("curl_sigma", self.curl_sigma > 0, "> 0"), ("miss_weight", 0 <= self.miss_weight <= 1, "in [0, 1]"),
+                  ("stray_weight", 0 < self.stray_weight <= 1, "in (0, 1]"),
+                  ("closed_position", 0 < self.closed_position <= 255, "in (0, 255]"),
+                  ("contact_force", self.contact_force >= 0, ">= 0"), ("point_radius", self.point_radius > 0, "> 0"),
+                  ("reset_level", 0 <= self.reset_level <= 1, "in [0, 1]"),
+                  ("reset_share", 0 <= self.reset_share < 1, "in [0, 1)"))
+        for name, ok, allowed in checks:
             if not ok:
                 raise ValueError(f"{name} = {getattr(self, name)!r}: allowed {allowed}")
 
@@ -256,7 +261,8 @@ class GraspOutcomeModel:
             if obs["stalled"][f]:
                 sigma = self.stall_sigma if obs["pad"][f] else self.link_sigma
                 met = np.isfinite(entry[f])
-                d = (np.float64(obs["travel"][f]) - np.where(met, entry[f], 0.0).astype(np.float64)) / sigma
+                slack = np.float64(obs["travel"][f]) - np.where(met, entry[f], 0.0).astype(np.float64)
+                d = slack / np.where(slack > 0, max(sigma, self.curl_sigma), sigma)
                 g = np.where(met, np.exp(-0.5 * np.square(d)), 0.0)
                 factor *= self.stray_weight + (1.0 - self.stray_weight) * g
             else:
