@@ -95,19 +95,21 @@ def pad_travel(position: npt.ArrayLike) -> np.ndarray:
     """m the pad has moved inwards from its open place at ``position`` (0-255): the furthest it has been
     on the way there (past the proximal stage the curling pad moves back out and up, but the finger's
     links still sweep the ground it covered)."""
-    grid = np.arange(256, dtype=np.float64)
-    reach = np.maximum.accumulate(pad_offset(grid) - pad_offset(0.0))
-    return np.interp(np.asarray(position, np.float64), grid, reach)
+    return np.interp(np.asarray(position, np.float64), _GRID, _REACH)
+
+
+_GRID = np.arange(256, dtype=np.float64)
+_REACH = np.maximum.accumulate(pad_offset(_GRID) - pad_offset(0.0))
+"""The pad's inward travel at every position 0-255 (:func:`pad_travel`'s table)."""
+_OPEN_OFFSET = float(pad_offset(0.0))
 
 
 def travel_position(travel: npt.ArrayLike) -> np.ndarray:
     """The finger position (0-255, float) at which the pad has travelled ``travel`` m inwards (the inverse of
     :func:`pad_travel` over the proximal stage, where it rises; 255 beyond its reach)."""
-    grid = np.arange(256, dtype=np.float64)
-    reach = np.maximum.accumulate(pad_offset(grid) - pad_offset(0.0))
-    top = int(np.argmax(reach >= reach[-1] - 1e-12))
+    top = int(np.argmax(_REACH >= _REACH[-1] - 1e-12))
     t = np.asarray(travel, np.float64)
-    return np.where(t >= reach[top], 255.0, np.interp(t, reach[:top + 1], grid[:top + 1]))
+    return np.where(t >= _REACH[top], 255.0, np.interp(t, _REACH[:top + 1], _GRID[:top + 1]))
 
 
 def finger_lines(pose: tuple[float, float, float, float], mode: str,
@@ -121,7 +123,7 @@ def finger_lines(pose: tuple[float, float, float, float], mode: str,
     palm_dirs = {"A": (0.0, -1.0), "B": (-math.sin(s), math.cos(s)), "C": (math.sin(s), math.cos(s))}
     c, sn = math.cos(theta), math.sin(theta)
     rot = np.array([[c, -sn], [sn, c]])
-    o0 = float(pad_offset(0.0))
+    o0 = _OPEN_OFFSET
     starts, dirs = [], []
     for f in FINGERS:
         d = np.asarray(palm_dirs[f])
