@@ -189,9 +189,9 @@ class GraspOutcomeModel:
     own shape model (:meth:`~gws.planners.measurement.model.TouchModel.ellipses` /
     :meth:`~gws.planners.measurement.model.TouchModel.radii`)."""
 
-    stall_sigma: float = 0.01
+    stall_sigma: float = 0.02
     link_sigma: float = 0.02
-    curl_sigma: float = 0.03
+    curl_sigma: float = 0.04
     miss_weight: float = 0.3
     stray_weight: float = 0.02
     closed_position: float = 250.0
