@@ -62,7 +62,8 @@ class BeliefRegrasp:
         obs = self.model.fingers(outcome)
         return {"belief_before": before, "belief_after": after,
                 "outcome": {"positions": [float(p) for p in outcome.positions],
-                            "stalled": [bool(s) for s in obs["stalled"]], "pad": [bool(p) for p in obs["pad"]]}}
+                            "stalled": [bool(s) for s in obs["stalled"]], "pad": [bool(p) for p in obs["pad"]],
+                            "pushed": [bool(p) for p in obs["pushed"]]}}
 
     def forget(self) -> None:
         """No belief for the next adjustment (a new episode)."""

@@ -91,7 +91,7 @@ def test_an_outcome_reads_positions_and_pad_forces_from_the_record() -> None:
     rec = GraspRecord(GraspPose(*POSE), GripperMode.PINCH, t, haptics, controls, {}, success=None)
     o = GraspOutcome.from_record(rec)
     assert o.positions == (20.0, 255.0, 30.0) and o.mode == "pinch" and o.pose == pytest.approx(POSE)
-    assert o.forces[0] > 1.0 and o.forces[1] == 0.0
+    assert o.forces[0] > 1.0 and o.forces[1] == 0.0 and o.peaks == (4.0, 0.0, 0.0)
     obs = MODEL.fingers(o)
     assert obs["stalled"].tolist() == [True, False, True] and obs["pad"].tolist() == [True, False, False]
     with pytest.raises(ValueError, match="no samples"):
@@ -119,6 +119,10 @@ def test_a_finger_that_met_nothing_rules_out_particles_in_its_path() -> None:
     a_free = GraspOutcome(POSE, "basic", (255.0, 40.0, 40.0), (0.0, 5.0, 5.0))
     f = factors(a_free, [(0.70, 0.0)], model=model)
     assert f.tolist() == [0.0]
+    # a free finger whose pad felt a touch on its way pushed the object aside: flagged, and still free
+    pushed = GraspOutcome(POSE, "basic", (255.0, 255.0, 255.0), (0.0, 0.0, 0.0), peaks=(3.0, 0.0, 0.0))
+    assert model.fingers(pushed)["pushed"].tolist() == [True, False, False]
+    assert factors(pushed, [(0.70, 0.0)], radius=0.01, model=model).tolist() == [0.0]
 
 
 def test_the_fingers_curl_on_so_a_travel_beyond_the_prediction_is_tolerated() -> None:
@@ -152,7 +156,8 @@ def test_the_likelihood_reads_the_footprint_of_any_shape_model() -> None:
     along_x = SHARP.measure(pts, (np.float32([0.05]), np.float32([0.4]), np.float32([0.0])), bar, EllipseModel(),
                             lo, hi)[0]
     assert along_y[0] > 0.9 and along_y[0] > 10 * along_x[0]  # the pads stalled early: the bar lies along y
-    points = SHARP.measure(pts, (), outcome_of((0.70, 0.0), radius=SHARP.point_radius, model=SHARP), MeasurementModel(), lo, hi)[0]
+    point = outcome_of((0.70, 0.0), radius=SHARP.point_radius, model=SHARP)
+    points = SHARP.measure(pts, (), point, MeasurementModel(), lo, hi)[0]
     assert points[0] > 0.9  # the occupancy model's points get point_radius
 
 

@@ -24,7 +24,9 @@ grown by the finger's half width (:func:`line_entry`), or that it meets nothing.
 * the fingers that closed freely rule out the particles whose footprint lay in their paths, but a grasp may
   have passed over the object (the grasp too high, the object pushed aside): ``miss_weight`` is the
   probability of that, the factor of the free fingers ``miss + (1 - miss) * [no free path crosses the
-  footprint]``.
+  footprint]``. A free finger whose pad felt a touch on its way (its peak force over the record above
+  ``contact_force``: ``pushed``, in the trace) pushed the object aside; it rules out its path all the same
+  (letting it rule out nothing did worse on the validation objects, docs/protocol.md).
 
 When the belief explains a grasp that touched poorly (its weighted mean factor below ``reset_level``), a share
 ``reset_share`` of the mass goes to particles drawn where the touch says the object is (sensor resetting, as
@@ -141,6 +143,9 @@ class GraspOutcome:
     mode: str
     positions: tuple[float, float, float]
     forces: tuple[float, float, float]
+    peaks: tuple[float, float, float] | None = None
+    """The largest pad force magnitude (N) per finger over the whole record (None: not known, the final
+    ``forces`` stand in): a finger that closed freely after a touch pushed the object aside on its way."""
 
     @classmethod
     def from_record(cls, record: object, window_s: float = 0.1) -> GraspOutcome:
@@ -155,8 +160,9 @@ class GraspOutcome:
         forces = haptics[recent][:, [4 * i for i in range(len(FINGERS))]].mean(axis=0)
         pose = tuple(float(v) for v in record.pose.as_array())  # type: ignore[attr-defined]
         mode = record.mode.name.lower()  # type: ignore[attr-defined]
+        peaks = haptics[:, [4 * i for i in range(len(FINGERS))]].max(axis=0)
         return cls(pose, mode, tuple(float(v) for v in controls[-1, 1:4]),  # type: ignore[arg-type]
-                   tuple(float(v) for v in forces))  # type: ignore[arg-type]
+                   tuple(float(v) for v in forces), tuple(float(v) for v in peaks))  # type: ignore[arg-type]
 
 
 def line_entry(starts: np.ndarray, dirs: np.ndarray, xy: FloatArray, a: FloatArray, b: FloatArray,
@@ -215,12 +221,15 @@ class GraspOutcomeModel:
     # ------------------------------------------------------------------ the observation
     def fingers(self, outcome: GraspOutcome) -> dict[str, np.ndarray]:
         """Per finger: ``starts`` (3, 2) and ``dirs`` (3, 2) of its line, ``travel`` (3,) the observed pad
-        travel, ``stalled`` and ``pad`` (3,) bool (stopped short of ``closed_position``; its pad felt it)."""
+        travel, ``stalled``, ``pad`` and ``pushed`` (3,) bool (stopped short of ``closed_position``; its pad
+        felt it; closed freely after its pad felt a touch on the way)."""
         starts, dirs = finger_lines(outcome.pose, outcome.mode)
         pos = np.asarray(outcome.positions, np.float64)
         stalled = pos < self.closed_position
+        peaks = np.asarray(outcome.forces if outcome.peaks is None else outcome.peaks, np.float64)
         return {"starts": starts, "dirs": dirs, "travel": pad_travel(pos), "stalled": stalled,
                 "pad": stalled & (np.asarray(outcome.forces, np.float64) > self.contact_force),
+                "pushed": ~stalled & (peaks > self.contact_force),
                 "reach": np.full(3, float(pad_travel(self.closed_position)))}
 
     def _footprints(self, state: ShapeState, shapes: TouchModel, n: int,
@@ -267,7 +276,7 @@ class GraspOutcomeModel:
                 d = slack / np.where(slack > 0, max(sigma, self.curl_sigma), sigma)
                 g = np.where(met, np.exp(-0.5 * np.square(d)), 0.0)
                 factor *= self.stray_weight + (1.0 - self.stray_weight) * g
-            else:
+            else:  # a free finger that touched on its way ("pushed") counts as free: the validation's choice
                 free_clear &= ~(entry[f] < obs["reach"][f])
         factor *= self.miss_weight + (1.0 - self.miss_weight) * free_clear
         return factor.astype(np.float32), None
