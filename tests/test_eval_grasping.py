@@ -114,7 +114,8 @@ def test_summarize_and_markdown_hold_the_paired_comparisons() -> None:
     text = markdown(rep, settings)
     row = next(line for line in text.splitlines() if line.startswith("| + learned re-grasp") and "| A+B |" in line)
     assert "| 66.7 | 33.3 | +33.3 [" in row and "(n=12, 3 objects) | 5 / 1 | 0.219 |" in row
-    assert all(pair[0].startswith(("learned", "vision_learned", "belief")) for pairs in PAIRS.values() for pair in pairs)
+    assert all(pair[0].startswith(("learned", "vision_learned", "belief")) for pairs in PAIRS.values()
+               for pair in pairs)
 
 
 def test_summarize_counts_per_set_and_object() -> None:
