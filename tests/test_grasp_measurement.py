@@ -354,3 +354,19 @@ def test_the_report_gives_the_localization_error_after_the_last_trial() -> None:
     text = markdown(report, {"command": "x", "objects": "validation", "seed": 0, "episodes": 2, "wall_s": 60,
                              "jobs": 1})
     assert "3.00 cm after the scan, 1.50 cm after the last trial" in text
+
+
+@pytest.mark.slow
+def test_a_touch_episode_with_the_belief_regrasp_traces_and_scores_every_trial(box_set: Path) -> None:
+    """One simulated touch episode of the evaluation's belief_regrasp: every trial's trace holds the belief
+    before and after its grasp and, from the second on, the choice; the episode's errors are one per trial."""
+    from gws.app.grasping_eval import Unit, run_unit
+
+    ck = {"features": "default", "stability": "default", "regrasp": "default"}
+    (result,) = run_unit(load_config([]), str(box_set), 4, Unit("touch", "belief_regrasp", 0, (0,), (None,)), ck)
+    assert result.trials == len(result.trace) == len(result.belief_errors_m) >= 1
+    for k, entry in enumerate(result.trace):
+        assert {"belief_before", "belief_after", "outcome"} <= set(entry)
+        assert len(entry["outcome"]["positions"]) == 3
+        assert ("choice" in entry) == (k > 0)
+    assert all(0.0 <= e < 0.5 for e in result.belief_errors_m)
