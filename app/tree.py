@@ -160,8 +160,8 @@ def create_root(parts: TreeParts, *, location: str = "touch",
         lift=LiftAndVerify(g, parts.verify_s),
         safe_stop=SafeStop(),
         lift_test=LiftTest(g) if getattr(parts.stability, "after_lift", False) else None,
-        measure=GraspMeasurement(parts.regrasp) if scan is not None and callable(getattr(parts.regrasp, "measure",
-                                                                                           None)) else None,
+        measure=(GraspMeasurement(parts.regrasp) if not camera and location != "oracle"
+                 and callable(getattr(parts.regrasp, "measure", None)) else None),  # where a touch belief exists
     )
     return assemble(leaves, max_trials=parts.max_trials, scan_timeout_s=parts.scan_timeout_s,
                     grasp_timeout_s=parts.grasp_timeout_s)
