@@ -33,8 +33,12 @@ from gws.app.wiring import Session
 from gws.behaviors.base import NAMESPACE
 from gws.data.records import EpisodeEntry
 
-Outcome = tuple[EpisodeSummary, EpisodeEntry, list[dict[str, Any]]]
-"""What one run of an episode gave: its summary, its record and its trace (the trials)."""
+Outcome = tuple[EpisodeSummary, EpisodeEntry, list[dict[str, Any]], Any]
+"""What one run of an episode gave: its summary, its record, its trace (the trials) and what its observer
+gathered (None without one)."""
+Observer = Callable[[Session, TreeParts], tuple[Callable[[Any], None], Callable[[], Any]] | None]
+"""Given a run's robot and decision makers: ``(on_tick, result)`` to watch its episode (``on_tick`` after
+every tick, ``result()`` once it is over, picklable), or None: nothing to watch."""
 
 
 class BranchError(RuntimeError):
@@ -55,7 +59,8 @@ def episode_trace() -> list[dict[str, Any]]:
 
 def run_branches(open_session: Callable[[], Session], runs: Sequence[tuple[Config, TreeParts]], index: int,
                  rng_of: Callable[[], np.random.Generator], *, location: str = "touch",
-                 placement: tuple[float, float, float] | None = None) -> list[Outcome]:
+                 placement: tuple[float, float, float] | None = None,
+                 observe: Observer | None = None) -> list[Outcome]:
     """Episode ``index`` under each of ``runs`` (configurations and decision makers that differ only from
     the initial grasp on), the scan made once; per run, in their order, what it gave. Each episode runs on
     a robot of its own from ``open_session()`` (a fresh simulated robot: the branches share the first
@@ -64,7 +69,7 @@ def run_branches(open_session: Callable[[], Session], runs: Sequence[tuple[Confi
 
     def branch(start: EpisodeStart) -> None:
         for k in range(1, len(runs)):
-            outcomes[k] = _in_child(session, runs[k], index, rng, start)
+            outcomes[k] = _in_child(session, runs[k], index, rng, start, observe)
 
     for k, (cfg, parts) in enumerate(runs):
         if outcomes[k] is not None:
@@ -73,16 +78,17 @@ def run_branches(open_session: Callable[[], Session], runs: Sequence[tuple[Confi
         try:
             session.start()
             fork = branch if k == 0 and len(runs) > 1 and can_branch() else None
+            watch = observe(session, parts) if observe is not None else None
             summary, entry = run_episode(session, cfg, index, rng, quiet=True, parts=parts, location=location,
-                                         placement=placement, branch=fork)
-            outcomes[k] = (summary, entry, episode_trace())
+                                         placement=placement, branch=fork, on_tick=watch[0] if watch else None)
+            outcomes[k] = (summary, entry, episode_trace(), watch[1]() if watch else None)
         finally:
             session.close()
     return [o for o in outcomes if o is not None]
 
 
 def _in_child(session: Session, run: tuple[Config, TreeParts], index: int, rng: np.random.Generator,
-              start: EpisodeStart) -> Outcome:
+              start: EpisodeStart, observe: Observer | None) -> Outcome:
     """Forks; the child goes on with the episode under ``run`` from ``start`` and sends back what it gave;
     the parent waits for it and returns that (or raises :class:`BranchError`)."""
     reader, writer = multiprocessing.Pipe(duplex=False)  # the objects travel as the process pool's do
@@ -92,8 +98,10 @@ def _in_child(session: Session, run: tuple[Config, TreeParts], index: int, rng: 
         code = 0
         try:
             cfg, parts = run
-            summary, entry = run_episode(session, cfg, index, rng, quiet=True, parts=parts, resume=start)
-            message: tuple[str, Any] = ("ok", (summary, entry, episode_trace()))
+            watch = observe(session, parts) if observe is not None else None
+            summary, entry = run_episode(session, cfg, index, rng, quiet=True, parts=parts, resume=start,
+                                         on_tick=watch[0] if watch else None)
+            message: tuple[str, Any] = ("ok", (summary, entry, episode_trace(), watch[1]() if watch else None))
         except BaseException:  # noqa: BLE001 - everything goes back to the parent
             message, code = ("error", traceback.format_exc()), 1
         try:

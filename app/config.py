@@ -56,6 +56,7 @@ from gws.hal.fetch.options import FetchRosbridgeConfig
 from gws.hal.optoforce.options import OptoForceConfig
 from gws.hal.realsense.options import RealSenseConfig
 from gws.hal.robotiq.options import RobotiqDriverOptions, RobotiqRtuConfig, RobotiqTcpConfig
+from gws.models.belief_options import BeliefRegraspOptions
 from gws.models.settings import (
     AutoencoderConfig,
     AutoencoderEncoderOptions,
@@ -200,7 +201,7 @@ SHIPPED_POLICY_TYPES: dict[str, dict[str, type]] = {
     "initial": {"random": RandomInitialOptions, "vision": VisionInitialOptions},
     "encoder": {"none": NoEncoderOptions, "autoencoder": AutoencoderEncoderOptions},
     "stability": {"lift_test": LiftTestOptions, "learned": LearnedStabilityOptions},
-    "regrasp": {"random": RandomRegraspOptions, "learned": LearnedRegraspOptions},
+    "regrasp": {"random": RandomRegraspOptions, "learned": LearnedRegraspOptions, "belief": BeliefRegraspOptions},
 }
 """Per decision of the ``policy:`` section, the shipped types and their options dataclasses."""
 

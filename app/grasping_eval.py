@@ -69,6 +69,7 @@ CONDITIONS: dict[str, dict[str, dict[str, Any]]] = {
     "touch": {
         "random_grasp": {"initial": "random", "stability": None, "regrasp": "random", "max_trials": 1},
         "learned_regrasp": {"initial": "random", "stability": "learned", "regrasp": "learned", "max_trials": 4},
+        "belief_regrasp": {"initial": "random", "stability": "learned", "regrasp": "belief", "max_trials": 4},
     },
     "vision": {
         "vision_grasp": {"initial": "vision", "stability": None, "regrasp": "random", "max_trials": 1},
@@ -96,7 +97,7 @@ NO_TWINS = "no_twins"
 PAIRS: dict[str, tuple[tuple[str, str], ...]] = {
     "oracle": (("learned_regrasp", "random_regrasp"), ("learned_regrasp", "random_regrasp_lift_test"),
                ("learned_regrasp", "random_grasp")),
-    "touch": (("learned_regrasp", "random_grasp"),),
+    "touch": (("learned_regrasp", "random_grasp"), ("belief_regrasp", "learned_regrasp")),
     "vision": (("vision_learned_regrasp", "vision_grasp"),),
 }
 """Per section, the (learned, baseline) condition pairs compared episode by episode: the paper's (learned
@@ -132,8 +133,15 @@ def cell(results: Sequence[EpisodeResult]) -> dict[str, Any]:
     n = len(results)
     k = sum(r.success for r in results)
     lo, hi = (100 * v for v in wilson(k, n))
-    return {"rate": 100 * k / n if n else None, "n": n, "successes": k, "ci95": [lo, hi],
-            "mean_trials": (sum(r.trials for r in results) / n) if n else None}
+    out = {"rate": 100 * k / n if n else None, "n": n, "successes": k, "ci95": [lo, hi],
+           "mean_trials": (sum(r.trials for r in results) / n) if n else None}
+    last = [r.belief_errors_m[-1] for r in results if r.belief_errors_m]
+    if last:  # beyond the paper: the belief after the last trial (belief_regrasp), vs the truth then
+        out["localization_error_last_m"] = float(np.mean(last))
+        out["localization_error_scan_m"] = float(np.mean([r.localization_error_m for r in results
+                                                          if r.belief_errors_m and r.localization_error_m is not None]
+                                                         or [math.nan]))
+    return out
 
 
 def _group_of(r: EpisodeResult, group: str, twins: Collection[str] = ()) -> bool:

@@ -5,7 +5,8 @@ episodes, run in a fresh simulated robot on a worker; which units share their sc
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping, Sequence
+import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -36,6 +37,9 @@ class EpisodeResult:
     cause: str
     localization_error_m: float | None = None
     trace: list[dict[str, Any]] = field(default_factory=list)
+    belief_errors_m: list[float] = field(default_factory=list)
+    """Beyond the paper (``belief_regrasp``): per trial, the belief's estimate after the grasp was folded in vs
+    where the object was then (the simulator's truth, for the report only); empty without such updates."""
 
 
 def condition_config(cfg: Config, spec: dict[str, Any], checkpoints: dict[str, str]) -> Config:
@@ -48,7 +52,7 @@ def condition_config(cfg: Config, spec: dict[str, Any], checkpoints: dict[str, s
                               f"one of {', '.join(POLICY_TYPES[kind])}") from None
         return cls(**values)
 
-    learned = spec["stability"] == "learned" or spec["regrasp"] == "learned"
+    learned = spec["stability"] == "learned" or spec["regrasp"] in ("learned", "belief")
     encoder = (options("encoder", "autoencoder", checkpoint=checkpoints["features"]) if learned
                else options("encoder", "none"))
     if spec["stability"] == "learned":
@@ -60,6 +64,9 @@ def condition_config(cfg: Config, spec: dict[str, Any], checkpoints: dict[str, s
         stability = options("stability", "lift_test")
     if spec["regrasp"] == "learned":
         regrasp = options("regrasp", "learned", checkpoint=checkpoints["regrasp"])
+    elif spec["regrasp"] == "belief":  # the configuration's options where it names the type, its checkpoint ours
+        base = cfg.policy.regrasp if cfg.policy.regrasp.type == "belief" else options("regrasp", "belief")
+        regrasp = dataclasses.replace(base, checkpoint=checkpoints["regrasp"])
     else:
         regrasp = options("regrasp", "random")
     initial = cfg.policy.initial if cfg.policy.initial.type == spec["initial"] else options("initial", spec["initial"])
@@ -116,14 +123,37 @@ def run_unit(base: Config, objects: str, seed: int, unit: Unit, checkpoints: dic
     location = "oracle" if unit.section == "oracle" else "touch"
     for index, placement in zip(unit.episodes, unit.placements, strict=True):
         outcomes = run_branches(fresh_robot, runs, index, lambda i=index: episode_rng(seed, i), location=location,
-                                placement=placement)
-        for condition, cfg, (summary, _, trace) in zip(conditions, cfgs, outcomes, strict=True):
+                                placement=placement, observe=belief_errors)
+        for condition, cfg, (summary, _, trace, errors) in zip(conditions, cfgs, outcomes, strict=True):
             out[condition].append(EpisodeResult(
                 unit.section, condition, index, summary.object, summary.group, bool(summary.success),
                 summary.outcome, summary.trials,
                 failure_cause(summary.outcome, summary.reason, trace, bool(summary.success), cfg.policy.max_trials),
-                summary.localization_error_m, trace))
+                summary.localization_error_m, trace, list(errors or [])))
     return [r for c in conditions for r in out[c]]
+
+
+def belief_errors(session: Any, parts: Any) -> tuple[Callable[[Any], None], Callable[[], list[float]]] | None:
+    """Where the re-grasp policy folds each grasp into the belief (``policy.regrasp: belief``): an ``on_tick``
+    that, after a tick whose trial has its ``belief_after``, measures that estimate against where the object
+    is then (the simulator's truth: the report's, never a decision's), and the errors so far; else None."""
+    import py_trees
+
+    from gws.behaviors.base import NAMESPACE
+
+    if not callable(getattr(parts.regrasp, "measure", None)):
+        return None
+    key = f"{NAMESPACE}/trace"
+    errors: list[float] = []
+
+    def on_tick(tick: Any) -> None:
+        trace = py_trees.blackboard.Blackboard.get(key) if py_trees.blackboard.Blackboard.exists(key) else []
+        if trace and len(trace) > len(errors) and "belief_after" in trace[-1]:
+            xy, truth = trace[-1]["belief_after"]["xy"], session.object_xy()
+            if truth is not None:
+                errors.append(float(math.hypot(xy[0] - truth[0], xy[1] - truth[1])))
+
+    return on_tick, lambda: list(errors)
 
 
 def shared_units(units: Sequence[Unit], specs: Mapping[str, Mapping[str, dict[str, Any]]], base: Config,

@@ -30,8 +30,8 @@ def _runs(*conditions: str, section: str = "oracle") -> list[tuple[Any, Any]]:
     return [(c, tree_parts(c)) for c in cfgs]
 
 
-def _without_wall(outcome: tuple[Any, Any, Any]) -> dict[str, Any]:
-    summary, entry, trace = outcome
+def _without_wall(outcome: tuple[Any, Any, Any, Any]) -> dict[str, Any]:
+    summary, entry, trace, _ = outcome
     return {"summary": {k: v for k, v in vars(summary).items() if k != "wall_time_s"},
             "interactions": [{k: v for k, v in vars(i).items()} for i in entry.interactions],
             "trace": trace}
@@ -86,9 +86,9 @@ def test_shared_scans_give_the_report_of_separate_ones(box_set: Path) -> None:
                                     share_scans=share, bootstrap=50)
         reports.append(run_grasping(plan_grasping([], settings, ["scan.n_scans=3", "scan.target_spread=1.0"])))
     shared, separate = reports
-    assert shared["settings"]["shared_scans"] == 2 and separate["settings"]["shared_scans"] == 0
-    assert [(e["condition"], e["episode"]) for e in shared["episodes"]] == [
-        ("random_grasp", 0), ("random_grasp", 1), ("learned_regrasp", 0), ("learned_regrasp", 1)]
+    touch = list(CONDITIONS["touch"])  # every touch condition branches from the first's scan
+    assert shared["settings"]["shared_scans"] == 2 * (len(touch) - 1) and separate["settings"]["shared_scans"] == 0
+    assert [(e["condition"], e["episode"]) for e in shared["episodes"]] == [(c, k) for c in touch for k in (0, 1)]
     assert _same(shared["episodes"], separate["episodes"])
     assert _same({k: v for k, v in shared.items() if k != "settings"},
                  {k: v for k, v in separate.items() if k != "settings"})
