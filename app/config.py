@@ -65,6 +65,7 @@ from gws.models.settings import (
 from gws.planners.grasp_sampler import RandomInitialOptions
 from gws.planners.policies import LiftTestOptions, NoEncoderOptions, RandomRegraspOptions
 from gws.planners.scan import ScanSettings
+from gws.planners.touch_height import TouchInitialOptions
 from gws.planners.vision import VisionInitialOptions
 from gws.sim_backend.camera import SimCameraConfig
 from gws.sim_backend.emulated_devices import SimOptoForceConfig, SimRobotiqConfig
@@ -196,7 +197,7 @@ SHIPPED_DEVICE_TYPES: dict[str, dict[str, type]] = {
 """Per device section, the shipped types and their options dataclasses."""
 
 SHIPPED_POLICY_TYPES: dict[str, dict[str, type]] = {
-    "initial": {"random": RandomInitialOptions, "vision": VisionInitialOptions},
+    "initial": {"random": RandomInitialOptions, "vision": VisionInitialOptions, "touch": TouchInitialOptions},
     "encoder": {"none": NoEncoderOptions, "autoencoder": AutoencoderEncoderOptions},
     "stability": {"lift_test": LiftTestOptions, "learned": LearnedStabilityOptions},
     "regrasp": {"random": RandomRegraspOptions, "learned": LearnedRegraspOptions},

@@ -57,10 +57,16 @@ CONDITIONS: dict[str, dict[str, dict[str, Any]]] = {
         "random_regrasp_lift_test": {"initial": "random", "stability": "lift_test", "regrasp": "random",
                                      "max_trials": 4},
         "learned_regrasp": {"initial": "random", "stability": "learned", "regrasp": "learned", "max_trials": 4},
+        "touch_height_grasp": {"initial": "touch", "stability": None, "regrasp": "random", "max_trials": 1},
+        "touch_height_learned_regrasp": {"initial": "touch", "stability": "learned", "regrasp": "learned",
+                                         "max_trials": 4},
     },
     "touch": {
         "random_grasp": {"initial": "random", "stability": None, "regrasp": "random", "max_trials": 1},
         "learned_regrasp": {"initial": "random", "stability": "learned", "regrasp": "learned", "max_trials": 4},
+        "touch_height_grasp": {"initial": "touch", "stability": None, "regrasp": "random", "max_trials": 1},
+        "touch_height_learned_regrasp": {"initial": "touch", "stability": "learned", "regrasp": "learned",
+                                         "max_trials": 4},
     },
     "vision": {
         "vision_grasp": {"initial": "vision", "stability": None, "regrasp": "random", "max_trials": 1},
@@ -69,7 +75,9 @@ CONDITIONS: dict[str, dict[str, dict[str, Any]]] = {
     },
 }
 """Per section, per condition: the decision makers (types of ``policy:``) and T_max. ``stability: None``
-with T_max 1: no decision at all, the one grasp is lifted."""
+with T_max 1: no decision at all, the one grasp is lifted. The ``touch_height_*`` conditions (beyond the
+paper) are the random grasp and the learned loop with the initial height measured by touch
+(``policy.initial: touch``, docs/method.md#height-by-touch)."""
 
 PAPER: dict[str, dict[str, dict[str, float]]] = {
     "oracle": {"random_grasp": {"A": 16.3, "B": 32.5, "all": 24.4},
@@ -87,13 +95,17 @@ NO_TWINS = "no_twins"
 
 PAIRS: dict[str, tuple[tuple[str, str], ...]] = {
     "oracle": (("learned_regrasp", "random_regrasp"), ("learned_regrasp", "random_regrasp_lift_test"),
-               ("learned_regrasp", "random_grasp")),
-    "touch": (("learned_regrasp", "random_grasp"),),
+               ("learned_regrasp", "random_grasp"), ("touch_height_learned_regrasp", "learned_regrasp"),
+               ("touch_height_grasp", "random_grasp")),
+    "touch": (("learned_regrasp", "random_grasp"), ("touch_height_learned_regrasp", "learned_regrasp"),
+              ("touch_height_grasp", "random_grasp")),
     "vision": (("vision_learned_regrasp", "vision_grasp"),),
 }
 """Per section, the (learned, baseline) condition pairs compared episode by episode: the paper's (learned
 vs random re-grasps with the oracle location), the learned re-grasp against the lift-test stop and against
-the one random grasp, and each section's learned row against its grasp-only row. Only conditions of one
+the one random grasp, and each section's learned row against its grasp-only row; with the oracle and touch
+localization, the height by touch against the random height (its loop against the learned loop, its one
+grasp against the random grasp). Only conditions of one
 section are paired: the oracle's scenes (canonical yaws at the box centre) are not the touch or vision
 sections' (random placements)."""
 

@@ -45,6 +45,8 @@ LABELS = {
     "learned_regrasp": "+ learned re-grasp (<= 4)",
     "vision_grasp": "vision grasp",
     "vision_learned_regrasp": "vision grasp + learned re-grasp (<= 4)",
+    "touch_height_grasp": "height by touch, grasp only",
+    "touch_height_learned_regrasp": "height by touch + learned re-grasp (<= 4)",
 }
 TITLES = {"oracle": "Oracle location, canonical orientations", "touch": "Touch localization",
           "vision": "Vision initial grasp"}

@@ -7,6 +7,7 @@
     │   └── Pipeline [→]
     │       ├── Scan ≤ t                      line scans, particle filter
     │       ├── Localize                      estimate = mean of the resampled particles
+    │       ├── (Height by touch ≤ t)         only for policy.initial: touch: descend onto the object's top
     │       ├── InitialGrasp ≤ t              g1 from the initial policy: approach, close (no lift)
     │       ├── Up to T_max trials (FailureIsSuccess)
     │       │   └── Re-grasp loop (Retry T_max)
@@ -42,6 +43,7 @@ import py_trees
 from gws.behaviors.base import close_blackboard_to_decisions
 from gws.behaviors.decide import Encode, FreshGrasp, Stability
 from gws.behaviors.grasp import Adjust, InitialGrasp, LiftAndVerify, LiftTest
+from gws.behaviors.height import MeasureHeight
 from gws.behaviors.safety import SafeStop, StageTimeout, fault_guard
 from gws.behaviors.scan import Localize, OracleLocation, ScanWorkspace
 from gws.hal.types import GraspPose
@@ -98,6 +100,8 @@ class Leaves:
     lift: py_trees.behaviour.Behaviour
     safe_stop: py_trees.behaviour.Behaviour
     lift_test: py_trees.behaviour.Behaviour | None = None
+    height: py_trees.behaviour.Behaviour | None = None
+    """Height by touch before the initial grasp (an initial policy that ``measures_height``), or None."""
 
 
 def assemble(leaves: Leaves, *, max_trials: int, scan_timeout_s: float,
@@ -113,6 +117,8 @@ def assemble(leaves: Leaves, *, max_trials: int, scan_timeout_s: float,
     locate = [] if leaves.scan is None else [StageTimeout(leaves.scan, scan_timeout_s)]
     if leaves.localize is not None:
         locate.append(leaves.localize)
+    if leaves.height is not None:
+        locate.append(StageTimeout(leaves.height, grasp_timeout_s))
     pipeline = py_trees.composites.Sequence("Pipeline", memory=True, children=[
         *locate,
         StageTimeout(leaves.initial, grasp_timeout_s),
@@ -157,6 +163,8 @@ def create_root(parts: TreeParts, *, location: str = "touch",
         lift=LiftAndVerify(g, parts.verify_s),
         safe_stop=SafeStop(),
         lift_test=LiftTest(g) if getattr(parts.stability, "after_lift", False) else None,
+        height=(MeasureHeight(parts.initial_policy, parts.probe, parts.scan, parts.floor_z)
+                if not camera and getattr(parts.initial_policy, "measures_height", False) else None),
     )
     return assemble(leaves, max_trials=parts.max_trials, scan_timeout_s=parts.scan_timeout_s,
                     grasp_timeout_s=parts.grasp_timeout_s)

@@ -136,7 +136,12 @@ class InitialGrasp(GraspBehaviour):
     """g1 from the initial-grasp policy: around the location estimate (the paper's random policy), or from
     one camera frame (a :class:`~gws.skills.decisions.CameraGraspPolicy`: ``policy.initial: vision``).
 
-    Blackboard: reads estimate and footprint (location policies); writes the trial keys (trial = 1)."""
+    With a policy that ``measures_height`` (``policy.initial: touch``) it hands the policy the top the
+    ``Height by touch`` leaf measured (``top=``; None when it felt nothing) and books that leaf's outcome in the
+    first trial's trace (``height``).
+
+    Blackboard: reads estimate and footprint (location policies), height (a policy that measures it);
+    writes the trial keys (trial = 1)."""
 
     def __init__(self, policy: InitialGraspPolicy | CameraGraspPolicy, grasp_cfg: GraspConfig,
                  limits: Callable[[GraspPose], GraspPose] | None = None, name: str = "InitialGrasp") -> None:
@@ -144,7 +149,8 @@ class InitialGrasp(GraspBehaviour):
         self.policy = policy
         self.limits = limits
         self.uses_camera = isinstance(policy, CameraGraspPolicy)
-        self.keys(read=("footprint",))
+        self.measures_height = bool(getattr(policy, "measures_height", False))
+        self.keys(read=("footprint", "height") if self.measures_height else ("footprint",))
 
     def next_candidate(self) -> tuple[GraspPose, GripperMode, np.ndarray | None, np.ndarray | None]:
         assert self.robot is not None
@@ -162,9 +168,11 @@ class InitialGrasp(GraspBehaviour):
         else:
             x, y = self.bb.estimate
             footprint = self.get("footprint")
+            # height by touch: the measured top (None when the descent felt nothing: the policy's random height)
+            top = {"top": (self.get("height") or {}).get("top")} if self.measures_height else {}
             with deciding(self.name):
                 pose, mode = self.policy(float(x), float(y), rng=self.rng,  # type: ignore[operator]
-                                         footprint=footprint)
+                                         footprint=footprint, **top)
         if self.limits is not None:  # the box and height limits, the open fingers off the walls
             pose = self.limits(pose)
         return pose, mode, None, None
@@ -174,7 +182,12 @@ class InitialGrasp(GraspBehaviour):
             self.bb.records = []
             self.bb.trace = []
             self.start(*self.next_candidate())
-        return self.run_interaction()
+        status = self.run_interaction()
+        if status is Status.SUCCESS and self.measures_height:  # the descent's outcome, in the first trial's trace
+            trace = [dict(e) for e in self.bb.trace]
+            trace[-1]["height"] = dict(self.get("height") or {"felt": False, "why": "no descent ran"})
+            self.bb.trace = trace
+        return status
 
 
 class Adjust(GraspBehaviour):
