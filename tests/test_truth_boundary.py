@@ -2,7 +2,8 @@
 channel and the decision; outside one (the labeller, the evaluation, the oracle condition) each answers.
 
 Each spy is a decision maker of the kind the tree delegates to (encoder, stability estimator, initial-grasp
-policy, re-grasp policy, scan planner), run by the tree's own node, that reads one truth channel."""
+policy, the height-by-touch policy's descent and grasp, re-grasp policy, scan planner), run by the tree's own
+node, that reads one truth channel."""
 
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ from gws.app.wiring import SimSession, episode_rng, tree_parts
 from gws.behaviors.base import NAMESPACE
 from gws.behaviors.decide import Encode, Stability
 from gws.behaviors.grasp import Adjust, InitialGrasp
+from gws.behaviors.height import MeasureHeight
 from gws.behaviors.scan import OracleLocation, ScanWorkspace
 from gws.hal.types import GraspPose, GripperMode
 from gws.skills.decisions import TruthLeak, deciding
@@ -111,6 +113,24 @@ class SpyInitial:
         return GraspPose(x, y, 0.86, 0.0), GripperMode.BASIC
 
 
+class SpyTouchInitial(SpyInitial):
+    """A height-by-touch policy (``policy.initial: touch``): the descent's place and the grasp are decisions."""
+
+    measures_height = True
+    bottom = 0.74
+
+    def descent(self, x: float, y: float, lead: float) -> Any:
+        self.peek()
+        from gws.planners.touch_height import Descent
+
+        return Descent(x, y, -lead, 0.89, 0.74, 0.05)
+
+    def __call__(self, x: float, y: float, *, rng: np.random.Generator, footprint: Any = None,
+                 top: float | None = None) -> tuple[GraspPose, GripperMode]:
+        self.peek()
+        return GraspPose(x, y, 0.86, 0.0), GripperMode.BASIC
+
+
 class SpyRegrasp:
     name = "spy regrasp"
 
@@ -145,6 +165,22 @@ def run_node(kind: str, s: SimSession, cfg: Any, peek: Callable[[], Any]) -> str
         node = InitialGrasp(SpyInitial(peek), g)
         node.setup(robot=s.robot, judge=s.judge, rng=rng)
         node.next_candidate()
+    elif kind == "touch_initial":
+        node = InitialGrasp(SpyTouchInitial(peek), g)
+        node.setup(robot=s.robot, judge=s.judge, rng=rng)
+        node.next_candidate()
+    elif kind == "height":
+        parts = tree_parts(cfg)
+        node = MeasureHeight(SpyTouchInitial(peek), parts.probe, parts.scan, parts.floor_z)
+        node.setup(robot=s.robot)
+        node.initialise()
+        node.stage = "posture-wait"
+        for _ in range(300):  # until the gripper is still and the descent is planned
+            node.step()
+            if node.stage != "posture-wait":
+                break
+            s.robot.clock.sleep(0.01)
+        s.robot.arm.stop()
     elif kind == "regrasp":
         node = Adjust(SpyRegrasp(peek), g, lambda p: p)
         node.setup(robot=s.robot, judge=s.judge, rng=rng)
@@ -172,7 +208,7 @@ def test_a_spy_decision_that_reads_a_truth_channel_fails_loudly_naming_it(sessio
     assert named in str(e.value) and "while deciding" in str(e.value)
 
 
-@pytest.mark.parametrize("kind", ["encoder", "stability", "initial", "regrasp", "scan"])
+@pytest.mark.parametrize("kind", ["encoder", "stability", "initial", "touch_initial", "height", "regrasp", "scan"])
 @pytest.mark.parametrize("channel", ["object_pose", "client_via_world", "extras_world", "blackboard_success"])
 def test_every_decision_maker_runs_behind_the_boundary(session, board, kind: str, channel: str) -> None:  # noqa: ANN001
     s, cfg = session
@@ -182,7 +218,7 @@ def test_every_decision_maker_runs_behind_the_boundary(session, board, kind: str
     assert named in str(e.value)
 
 
-@pytest.mark.parametrize("kind", ["encoder", "stability", "initial", "regrasp", "scan"])
+@pytest.mark.parametrize("kind", ["encoder", "stability", "initial", "touch_initial", "height", "regrasp", "scan"])
 def test_a_decision_may_read_the_hal(session, board, kind: str) -> None:  # noqa: ANN001
     """The arm's pose and the gripper's status are what the robot observes: the simulated devices behind the
     HAL still reach the world inside a decision."""
