@@ -114,7 +114,8 @@ def test_summarize_and_markdown_hold_the_paired_comparisons() -> None:
     text = markdown(rep, settings)
     row = next(line for line in text.splitlines() if line.startswith("| + learned re-grasp") and "| A+B |" in line)
     assert "| 66.7 | 33.3 | +33.3 [" in row and "(n=12, 3 objects) | 5 / 1 | 0.219 |" in row
-    assert all(pair[0].startswith(("learned", "vision_learned")) for pairs in PAIRS.values() for pair in pairs)
+    assert all(pair[0].startswith(("learned", "vision_learned", "touch_height")) for pairs in PAIRS.values()
+               for pair in pairs)
 
 
 def test_summarize_counts_per_set_and_object() -> None:
@@ -161,7 +162,7 @@ def test_gws_eval_grasping_end_to_end_writes_the_tables(tmp_path: Path, box_set:
     by = {}
     for e in episodes:
         by.setdefault(e["episode"], set()).add(e["condition"])
-    assert all(len(v) == 4 for v in by.values())  # every condition ran the same scenes
+    assert all(len(v) == len(CONDITIONS["oracle"]) for v in by.values())  # every condition ran the same scenes
     text = md.read_text()
     assert "## Oracle location" in text and "| random grasp only |" in text and "37.5" in text
     assert main(["grasping", "--objects", str(objects), "--sections", "nope"]) == 2
