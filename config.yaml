@@ -125,6 +125,9 @@ policy:                     # the decision makers, each a type: the learned ones
     align_sigma: 0.3        # rad of noise on that yaw
     dz_low: -0.025          # m: the palm height offset about the nominal, uniform in [dz_low, dz_high] (cut at the
     dz_high: 0.085          # grasp floor; chosen on the validation objects: docs/protocol.md)
+    # Beyond the paper, type: touch measures the object's top first (a guarded descent of the probe finger over
+    # the estimate) and grasps grip_depth below it, with the options above for x, y, yaw and the fallback height
+    # (docs/method.md#height-by-touch): initial: {type: touch, grip_depth: 0.045, descent_speed: 0.05}
   encoder: {type: autoencoder, checkpoint: default}  # Encode: H = M_ENC(pre-lift window); default = the shipped weights
   stability: {type: learned, checkpoint: default}    # Stability?: M_stability(H) before the lift (models/weights/MODEL_CARD.md)
   regrasp: {type: learned, checkpoint: default}      # Adjust: pi_regrasp(H), the arg-max bin per dimension
