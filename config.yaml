@@ -127,7 +127,7 @@ policy:                     # the decision makers, each a type: the learned ones
     dz_high: 0.085          # grasp floor; chosen on the validation objects: docs/protocol.md)
     # Beyond the paper, type: touch measures the object's top first (a guarded descent of the probe finger over
     # the estimate) and grasps grip_depth below it, with the options above for x, y, yaw and the fallback height
-    # (docs/method.md#height-by-touch): initial: {type: touch, grip_depth: 0.045, descent_speed: 0.05}
+    # (docs/method.md#height-by-touch): initial: {type: touch, grip_depth: 0.08, descent_speed: 0.05}
   encoder: {type: autoencoder, checkpoint: default}  # Encode: H = M_ENC(pre-lift window); default = the shipped weights
   stability: {type: learned, checkpoint: default}    # Stability?: M_stability(H) before the lift (models/weights/MODEL_CARD.md)
   regrasp: {type: learned, checkpoint: default}      # Adjust: pi_regrasp(H), the arg-max bin per dimension

@@ -34,7 +34,7 @@ from gws.planners.grasp_sampler import (
 HOVER_MARGIN = 0.02
 """m above the workspace's ``max_object_height`` where the probe tip starts the descent."""
 
-DEFAULT_GRIP_DEPTH = 0.045
+DEFAULT_GRIP_DEPTH = 0.08
 """m: the open fingertips below the measured top (chosen on the validation objects: docs/protocol.md)."""
 
 MAX_GRIP_DEPTH = FINGER_REACH - OBJECT_TOP_CLEARANCE
