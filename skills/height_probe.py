@@ -9,15 +9,14 @@ to ``bottom``. It stops at the first touch and rises back to the hover height.
 
 A touch is the scan's (:class:`gws.skills.probe.ProbeLine`'s test with the same ``scan:`` thresholds): a
 fingertip force above ``force_threshold`` in one sample, or a mean force over ``light_window`` samples, less
-the rest reading, above ``light_threshold``; or the arm stopped short of
-``bottom`` (its effort guard felt something the fingertips did not). Each stop is confirmed: the descent
-goes on down, and a real top stops it again within ``CONFIRM_DISTANCE`` (the fingertip still on it, or the
-arm's guard after its back-off); one that is not felt again was noise (both senses have false stops: a
-single fingertip sample over the threshold, an unlucky baseline of the effort estimate) and the descent
-goes on. The :class:`HeightOutcome` says
-where the probe tip was when it stopped (its z is the measured top), which sensor (``A``, ``B``, ``C`` or
-``arm``) and the largest fingertip force it read; ``felt`` False when the descent reached ``bottom``
-untouched.
+the rest reading, above ``light_threshold``; or the arm stopped short of ``bottom`` (its effort guard felt
+something the fingertips did not). Each stop is confirmed: the descent goes on down, and a real top stops it
+again within ``CONFIRM_DISTANCE`` (the fingertip still on it, or the arm's guard after its back-off); one
+that is not felt again was noise (both senses have false stops: a single fingertip sample over the
+threshold, an unlucky baseline of the effort estimate) and the descent goes on. The :class:`HeightOutcome`
+says where the probe tip was at the confirmed stop (its z is the measured top), which sensor (``A``, ``B``,
+``C`` or ``arm``) and the largest fingertip force it read; ``felt`` False when the descent reached
+``bottom`` untouched.
 
 HAL calls: arm.move_to / move_linear / stop / is_moving / pose, sensors.tare / read, clock.now.
 """
@@ -74,8 +73,9 @@ class HeightOutcome:
 class HeightProbe:
     """One guarded descent (see the module docstring), ticked with :meth:`update` like the probe line. The
     first command (``move_to`` above the point) is sent when it is made. ``x, y`` the point under the probe
-    tip; ``hover`` and ``bottom`` the probe tip's z at the start and the lowest end of the descent; ``speed`` m/s of the
-    descent; ``settings`` the scan's (thresholds, rest, rise speed, ``stop_force``)."""
+    tip; ``hover`` and ``bottom`` the probe tip's z at the start and the lowest end of the descent; ``speed``
+    m/s of the descent; ``yaw`` the palm's; ``settings`` the scan's (thresholds, rest, rise speed,
+    ``stop_force``)."""
 
     def __init__(self, robot: Robot, x: float, y: float, *, hover: float, bottom: float, speed: float,
                  probe: ProbeGeometry, settings: ProbeSettings, yaw: float = 0.0) -> None:
