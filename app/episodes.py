@@ -205,9 +205,10 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
     ``interrupt`` (a command's :class:`Interrupt`): a signal becomes the tree's safe stop. ``on_tick`` is
     called after every tick, ``on_trial`` once per trial when it is over.
 
-    ``branch(start)`` is called once, when the initial grasp is about to begin (its leaf's first
-    ``initialise``, inside that tick), with the episode's :class:`EpisodeStart`: the evaluation forks there
-    to go on under other decision makers (:mod:`gws.app.branching`). ``resume`` (such a start) goes on
+    ``branch(start)`` is called once, when the first stage after localization is about to begin (the height
+    by touch or the initial grasp: its leaf's first ``initialise``, inside that tick), with the episode's
+    :class:`EpisodeStart`: the evaluation forks there to go on under other decision makers
+    (:mod:`gws.app.branching`). ``resume`` (such a start) goes on
     with the episode from that moment, in a tree of ``parts`` whose localization stage is the estimate
     already on the blackboard (``location="localized"``): no new scene, no new scan."""
     if resume is None:
@@ -317,10 +318,14 @@ class EpisodeStart:
 
 
 def _call_before_initial_grasp(root: py_trees.behaviour.Behaviour, hook: Callable[[], None]) -> None:
-    """Calls ``hook()`` once, just before the initial-grasp leaf's first ``initialise``."""
+    """Calls ``hook()`` once, just before the first leaf after localization begins (its first
+    ``initialise``): the height by touch where the initial policy measures it, else the initial grasp."""
     from gws.behaviors.grasp import InitialGrasp
+    from gws.behaviors.height import MeasureHeight
 
-    node = next(n for n in root.iterate() if isinstance(n, InitialGrasp))
+    nodes = list(root.iterate())
+    node = next((n for n in nodes if isinstance(n, MeasureHeight)), None) or next(
+        n for n in nodes if isinstance(n, InitialGrasp))
     initialise = node.initialise
 
     def first() -> None:

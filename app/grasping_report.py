@@ -48,6 +48,8 @@ LABELS = {
     "vision_grasp": "vision grasp",
     "vision_learned_regrasp": "vision grasp + learned re-grasp (<= 4)",
     "belief_regrasp": "+ belief re-grasp (<= 4), every grasp updates the belief",
+    "touch_height_grasp": "height by touch, grasp only",
+    "touch_height_learned_regrasp": "height by touch + learned re-grasp (<= 4)",
 }
 TITLES = {"oracle": "Oracle location, canonical orientations", "touch": "Touch localization",
           "vision": "Vision initial grasp"}

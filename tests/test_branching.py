@@ -37,8 +37,12 @@ def _without_wall(outcome: tuple[Any, Any, Any, Any]) -> dict[str, Any]:
             "trace": trace}
 
 
-def test_a_branch_gives_the_episode_it_would_have_given_alone(box_set: Path) -> None:
-    runs = _runs("random_grasp", "learned_regrasp")
+@pytest.mark.parametrize("first, second", [("random_grasp", "learned_regrasp"),
+                                           ("touch_height_grasp", "learned_regrasp")])
+def test_a_branch_gives_the_episode_it_would_have_given_alone(box_set: Path, first: str, second: str) -> None:
+    """The fork is before the first stage after localization: before the height by touch where the first run
+    measures it (the branch must not inherit the descent), else before the initial grasp."""
+    runs = _runs(first, second)
     index = 3
 
     def robot() -> SimSession:
@@ -51,8 +55,10 @@ def test_a_branch_gives_the_episode_it_would_have_given_alone(box_set: Path) -> 
     assert [o[0].trials for o in both] == [1, both[1][0].trials] and both[1][0].trials >= 1
     for shared, single in zip(both, alone, strict=True):
         assert _same(_without_wall(shared), _without_wall(single))
-    # the branch went on from the first run's initial grasp: the same first grasp, the same haptics
-    assert _same(both[0][2][0]["grasp"], both[1][2][0]["grasp"])
+    if first == "random_grasp":  # the branch went on from the first run's initial grasp: the same first grasp
+        assert _same(both[0][2][0]["grasp"], both[1][2][0]["grasp"])
+    else:  # the first measured the height and grasped lower; the branch grasped at the random height
+        assert "height" in both[0][2][0] and "height" not in both[1][2][0]
 
 
 def test_a_failing_branch_raises_with_its_traceback(box_set: Path) -> None:
