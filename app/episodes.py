@@ -349,14 +349,15 @@ def _trials_over(board: EpisodeBoard, on_trial: Callable[[Trial], None], episode
 
 
 def _interaction(record: Any, j: int, rate_hz: float, trial: dict[str, Any]) -> InteractionEntry:
-    """One trial as the run record keeps it: the record, and from the trace its adjustment and p. A grasp
-    that was never lifted has no label (``lifted`` False, success False)."""
+    """One trial as the run record keeps it: the record, from the trace its adjustment and p, and the trace
+    entry itself (``decision``: what was decided and why). A grasp that was never lifted has no label
+    (``lifted`` False, success False)."""
     return InteractionEntry(
         kind="initial" if j == 0 else "regrasp", pose=tuple(record.pose.as_array()), mode=record.mode.label,
         mode_index=mode_index(record.mode), t=record.t, haptics=record.haptics, controls=record.controls,
         success=bool(record.success), events=dict(record.events), adjustment=trial.get("adjustment"),
         p_stable=trial.get("p"), frames=getattr(record, "frames", {}) or {}, rate_hz=rate_hz,
-        lifted=bool(getattr(record, "lifted", True)))
+        lifted=bool(getattr(record, "lifted", True)), decision=dict(trial))
 
 
 @dataclass

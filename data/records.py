@@ -24,7 +24,11 @@ place, so a crash never leaves a half-written record. Layout (schema version 1):
                                        name -> time in s), object_pose [x, y, z, yaw] when it began
                                        (NaN when unknown); truth_touched_before_lift (1.0 / 0.0,
                                        NaN when unknown) and truth_peak_static_force (N, NaN when
-                                       unknown): the simulator's truth, see below
+                                       unknown): the simulator's truth, see below; decision (JSON,
+                                       gws-run only): the closed loop's trace of the trial, what was
+                                       decided and why (p, the adjustment, the height by touch, the
+                                       belief before and after the grasp and the choice of the belief
+                                       re-grasp)
                                 t (T,) s, haptics (T, 12) float32 N (A_F, A_Fx, A_Fy, A_Fz, B_..., C_...),
                                 controls (T, 4) float32 (mode index, finger A, B, C positions 0-255)
             frames/<event>/     rgb (H, W, 3) uint8, depth (H, W) float32 m, intrinsics (3, 3) and
@@ -96,6 +100,9 @@ class InteractionEntry:
     truth_peak_static_force: float | None = None
     """Simulator truth (labeller only): N, the largest force a guarded move put on the table or walls during
     the interaction; None or NaN: unknown."""
+    decision: Mapping[str, Any] = field(default_factory=dict)
+    """The closed loop's trace entry of this trial (``gws-run``): what was decided and why. Written as the
+    JSON attribute ``decision`` only when not empty (collected data has none)."""
 
 
 @dataclass
@@ -171,6 +178,21 @@ def interaction_rate(group: h5py.Group, t: np.ndarray | None = None) -> float | 
     return rate_from_times(group["t"][()] if t is None else t)
 
 
+def _plain(value: Any) -> Any:
+    """``value`` with numpy scalars and arrays, tuples and other sequences as JSON's own types."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, str | int | float | bool) or value is None:
+        return value
+    return str(value)
+
+
 def _write_interaction(group: h5py.Group, it: InteractionEntry) -> None:
     group.attrs.update({
         "kind": it.kind, "pose": _nan_or(it.pose, 4), "mode": it.mode, "mode_index": int(it.mode_index),
@@ -184,6 +206,8 @@ def _write_interaction(group: h5py.Group, it: InteractionEntry) -> None:
     })
     if not it.lifted:
         group.attrs["lifted"] = False
+    if it.decision:
+        group.attrs["decision"] = json.dumps(_plain(it.decision))
     _array(group, "t", np.asarray(it.t, np.float64))
     _array(group, "haptics", np.asarray(it.haptics, np.float32).reshape(-1, 12))
     _array(group, "controls", np.asarray(it.controls, np.float32).reshape(-1, 4))
@@ -315,6 +339,8 @@ def read_episodes(path: str | Path) -> Iterator[dict[str, Any]]:
                 ig = interaction_group(g, j, path)
                 it = _attrs(ig)
                 it["events"] = json.loads(it["events"])
+                if "decision" in it:
+                    it["decision"] = json.loads(it["decision"])
                 it.update(truth_values(it))
                 for k in ("t", "haptics", "controls"):
                     it[k] = ig[k][()]

@@ -16,6 +16,7 @@ from gws.data.records import (
     read_episodes,
     write_episodes,
 )
+from gws.hal.types import GraspPose
 from gws.planners.particle_filter import ParticleFilter
 from gws.planners.touch_observations import ScanResult
 
@@ -74,6 +75,22 @@ def test_what_is_written_reads_back_equal(tmp_path: Path) -> None:
     with h5py.File(path) as f:
         assert f["episodes/0001/interactions/00/haptics"].compression == "gzip"
         assert f.attrs["config"] == "sim: {}\n"
+
+
+def test_a_trials_decision_round_trips_as_json_and_is_absent_without_one(tmp_path: Path) -> None:
+    import dataclasses
+
+    ep = episode(np.random.default_rng(0))
+    decision = {"trial": 2, "p": np.float32(0.25), "grasp": (0.7, np.float64(0.01), 0.9, 0.3),
+                "belief_after": {"xy": np.array([0.71, 0.02]), "spread": 0.012}, "choice": "re-centred on the belief",
+                "pose": GraspPose(0.7, 0.0, 0.9, 0.0)}
+    ep.interactions[1] = dataclasses.replace(ep.interactions[1], decision=decision)
+    back = list(read_episodes(write_episodes(tmp_path / "r.h5", [ep])))[0]["interactions"]
+    assert "decision" not in back[0]  # nothing decided: no attribute (collected data has none)
+    got = back[1]["decision"]
+    assert got["trial"] == 2 and got["p"] == pytest.approx(0.25) and got["grasp"] == [0.7, 0.01, 0.9, 0.3]
+    assert got["belief_after"] == {"xy": [0.71, 0.02], "spread": 0.012} and got["choice"] == "re-centred on the belief"
+    assert got["pose"] == str(GraspPose(0.7, 0.0, 0.9, 0.0))  # anything else as its text
 
 
 def test_a_failed_write_leaves_no_file(tmp_path: Path) -> None:

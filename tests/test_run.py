@@ -62,6 +62,9 @@ def test_episodes_run_end_to_end_find_and_lift_an_easy_object_and_are_recorded(t
     assert all(f == b"" for f in fingers[~touched])
     first, last = record["interactions"][0], record["interactions"][-1]
     assert first["kind"] == "initial" and first["haptics"].shape[1] == 12
+    # each trial's decision, from the loop's trace: the grasp it took and what the stability estimate said
+    assert first["decision"]["trial"] == 1 and first["decision"]["grasp"] == pytest.approx(list(first["pose"]))
+    assert first["decision"]["p"] == pytest.approx(first["p_stable"])
     assert last["haptics"].shape[0] > 300 and "end" in last["events"]  # the last grasp is lifted
     for it in record["interactions"][:-1]:  # earlier ones were let go before the lift, with no label
         assert it["lifted"] is False or it["lifted"] == 0
