@@ -131,6 +131,9 @@ def add_grasping_parser(sub: Any) -> None:
     g.add_argument("--jobs", type=int, default=0, help="worker processes (default 0: one per core)")
     g.add_argument("--ray", metavar="ADDRESS", help="run the units as tasks on a Ray cluster (HOST:PORT or auto; "
                                                     "docs/cluster.md)")
+    g.add_argument("--beyond", action="store_true",
+                   help="also the conditions beyond the paper: height by touch (oracle, touch) and the belief "
+                        "re-grasp (touch), each paired against the paper's condition it changes")
     g.add_argument("--no-shared-scans", action="store_true",
                    help="every touch condition scans its scene itself (default: they scan it once and branch where "
                         "they part, the same episodes in about half the time)")
@@ -149,6 +152,7 @@ def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv
         orientations=args.orientations, touch_episodes=args.touch_episodes, vision_episodes=args.vision_episodes,
         features=args.features, stability=args.stability, regrasp=args.regrasp, seed=args.seed,
         bootstrap=args.bootstrap, jobs=args.jobs, ray=args.ray, share_scans=not args.no_shared_scans,
+        beyond=args.beyond,
         command="gws-eval " + " ".join(argv) if argv else "gws-eval grasping")
     try:
         plan = plan_grasping([str(p) for p in (args.config or [])], settings, args.set)

@@ -97,6 +97,10 @@ PAPER: dict[str, dict[str, dict[str, float]]] = {
 }
 """The paper's grasping results, percent (docs/method.md#the-closed-loop; SPEC section 7)."""
 
+BEYOND = frozenset({"touch_height_grasp", "touch_height_learned_regrasp", "belief_regrasp"})
+"""The conditions beyond the paper (height by touch, the belief re-grasp): run with ``--beyond`` (or named in
+``--conditions``); the default runs the paper's tables alone."""
+
 GROUPS = ("A", "B", "all")
 NO_TWINS = "no_twins"
 """The cell of A+B without the objects that have a near-twin in the training set
@@ -272,6 +276,8 @@ class GraspingSettings:
     """Worker processes (0: one per core)."""
     ray: str | None = None
     """The address of a Ray cluster to run the units on instead (docs/cluster.md)."""
+    beyond: bool = False
+    """Also the conditions beyond the paper (:data:`BEYOND`); they take about as long again."""
     share_scans: bool = True
     """The touch conditions of one scene scan it once and branch where they part (:mod:`gws.app.branching`):
     the same episodes, in about half the touch section's time. Not on Ray, nor where the platform cannot fork."""
@@ -357,6 +363,8 @@ def plan_grasping(config_files: Sequence[str | Path], settings: GraspingSettings
                                  f"{', '.join(sorted(known))}")
     if wanted:
         units = [u for u in units if u.condition in wanted]
+    elif not settings.beyond:
+        units = [u for u in units if u.condition not in BEYOND]
     return GraspingPlan(settings, cfg, tuple(o.name for o in object_set.objects), twins, checkpoints, units)
 
 
@@ -406,7 +414,7 @@ def run_grasping(plan: GraspingPlan, progress: Progress | None = None) -> dict[s
         "command": s.command, "objects": s.objects, "allow_overlap": bool(s.allow_overlap), "seed": s.seed,
         "episodes": total, "wall_s": wall, "bootstrap": s.bootstrap, "statistics_s": stats_s,
         "jobs": jobs if s.ray is None else f"Ray at {s.ray}",
-        "shared_scans": sum(len(shares) * len(u.episodes) for u, shares in grouped),
+        "shared_scans": sum(len(shares) * len(u.episodes) for u, shares in grouped), "beyond": bool(s.beyond),
         "orientations": s.orientations, "touch_episodes": s.touch_episodes, "vision_episodes": s.vision_episodes,
         "checkpoints": plan.checkpoints, "p_threshold": plan.config.policy.p_threshold, "near_twins": plan.near_twins}
     report["episodes"] = [asdict(r) for r in results]

@@ -89,7 +89,7 @@ def test_shared_scans_give_the_report_of_separate_ones(box_set: Path) -> None:
     reports = []
     for share in (True, False):
         settings = GraspingSettings(objects=str(box_set), sections=("touch",), touch_episodes=2, jobs=1,
-                                    share_scans=share, bootstrap=50)
+                                    share_scans=share, bootstrap=50, beyond=True)
         reports.append(run_grasping(plan_grasping([], settings, ["scan.n_scans=3", "scan.target_spread=1.0"])))
     shared, separate = reports
     touch = list(CONDITIONS["touch"])  # every touch condition branches from the first's scan
