@@ -1,7 +1,7 @@
 """The README's results tables, made from the JSON reports committed under docs/.
 
     python docs/readme_tables.py            # prints every table
-    python docs/readme_tables.py grasping   # one of: dataset, localization, grasping, paired, beyond, pipeline
+    python docs/readme_tables.py grasping   # one of: dataset, localization, grasping, paired, pipeline
     python docs/readme_tables.py --write    # rewrites each table in README.md between its markers,
                                             # <!-- table: NAME --> and <!-- /table -->
 
@@ -113,38 +113,12 @@ def paired() -> list[str]:
             "baseline only) | McNemar p | the same without near-twins |", "|---|---|---|---|---|"]
     for section in ("oracle", "touch", "vision"):
         for name, entry in d["paired"].get(section, {}).items():
-            if name not in PAIR_LABELS:  # beyond the paper: the table of its own (beyond())
+            if name not in PAIR_LABELS:  # beyond the paper (gws-eval grasping --beyond): not in the README
                 continue
             c, t = entry["all"], entry["no_twins"]
             rows.append(f"| {section}: {PAIR_LABELS[name]} | {c['difference']:+.1f} [{c['ci95'][0]:+.1f}, "
                         f"{c['ci95'][1]:+.1f}] | {c['learned_only']} / {c['baseline_only']} | "
                         f"{_p(c['mcnemar_p'])} | {t['difference']:+.1f} [{t['ci95'][0]:+.1f}, {t['ci95'][1]:+.1f}] |")
-    return rows
-
-
-BEYOND = (("oracle", "touch_height_grasp", "oracle, height by touch, grasp only", "random_grasp"),
-          ("oracle", "touch_height_learned_regrasp", "oracle, height by touch + learned re-grasp (≤ 4)",
-           "learned_regrasp"),
-          ("touch", "touch_height_grasp", "touch localization, height by touch, grasp only", "random_grasp"),
-          ("touch", "touch_height_learned_regrasp", "touch localization, height by touch + learned re-grasp (≤ 4)",
-           "learned_regrasp"),
-          ("touch", "belief_regrasp", "touch localization + belief re-grasp (≤ 4, every grasp updates the belief)",
-           "learned_regrasp"))
-"""The conditions beyond the paper, each against the paper's condition it changes (section, condition, label,
-baseline)."""
-
-
-def beyond() -> list[str]:
-    d = _load("grasping", "grasping.json")
-    rows = ["| condition | ours, A+B | ours, Set B | against | difference, points [95 % object bootstrap] | "
-            "discordant | McNemar p |", "|---|---|---|---|---|---|---|"]
-    labels = {(s, c): label for s, c, label in ROWS}
-    for section, condition, label, baseline in BEYOND:
-        cells = d[section][condition]
-        c = d["paired"][section][f"{condition} vs {baseline}"]["all"]
-        rows.append(f"| {label} | {_ci(cells['all'])} | {_ci(cells['B'])} | {labels[(section, baseline)]} | "
-                    f"{c['difference']:+.1f} [{c['ci95'][0]:+.1f}, {c['ci95'][1]:+.1f}] | "
-                    f"{c['learned_only']} / {c['baseline_only']} | {_p(c['mcnemar_p'])} |")
     return rows
 
 
@@ -166,7 +140,7 @@ def pipeline() -> list[str]:
 
 
 TABLES = {"dataset": dataset, "localization": localization, "grasping": grasping, "paired": paired,
-          "beyond": beyond, "pipeline": pipeline}
+          "pipeline": pipeline}
 
 
 def write_readme(path: Path) -> list[str]:

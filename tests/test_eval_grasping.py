@@ -11,6 +11,7 @@ from scipy.stats import binomtest
 
 from gws.app.config import load_config
 from gws.app.grasping_eval import (
+    BEYOND,
     CONDITIONS,
     PAIRS,
     EpisodeResult,
@@ -149,7 +150,8 @@ def test_gws_eval_grasping_end_to_end_writes_the_tables(tmp_path: Path, box_set:
                  "--vision-episodes", "1", "--jobs", "1", "--plain", "--report", str(report), "--out", str(md)])
     assert code == 0
     r = json.loads(report.read_text())
-    assert set(r["oracle"]) == set(CONDITIONS["oracle"]) and set(r["vision"]) == set(CONDITIONS["vision"])
+    paper = {s: {c for c in CONDITIONS[s] if c not in BEYOND} for s in CONDITIONS}  # the default: the paper's
+    assert set(r["oracle"]) == paper["oracle"] and set(r["vision"]) == paper["vision"]
     for section, n in (("oracle", 2), ("vision", 1)):
         for cells in r[section].values():
             assert set(cells) == {"A", "B", "all", "no_twins"}
@@ -162,13 +164,13 @@ def test_gws_eval_grasping_end_to_end_writes_the_tables(tmp_path: Path, box_set:
     by = {}
     for e in episodes:
         by.setdefault(e["episode"], set()).add(e["condition"])
-    assert all(len(v) == len(CONDITIONS["oracle"]) for v in by.values())  # every condition ran the same scenes
+    assert all(len(v) == len(paper["oracle"]) for v in by.values())  # every condition ran the same scenes
     text = md.read_text()
     assert "## Oracle location" in text and "| random grasp only |" in text and "37.5" in text
     assert main(["grasping", "--objects", str(objects), "--sections", "nope"]) == 2
     assert "--sections 'nope'" in capsys.readouterr().err
     assert main(["grasping", "--objects", str(objects), "--sections", "oracle", "--conditions", "x"]) == 2
-    assert set(r["paired"]["oracle"]) == {f"{a} vs {b}" for a, b in PAIRS["oracle"]}
+    assert set(r["paired"]["oracle"]) == {f"{a} vs {b}" for a, b in PAIRS["oracle"] if a in paper["oracle"]}
     assert r["paired"]["vision"]["vision_learned_regrasp vs vision_grasp"]["all"]["n"] == 1
     assert "McNemar p" in text
 
