@@ -208,6 +208,8 @@ collect:                    # gws-collect: the paper's protocol (docs/method.md#
   depth: true
   shard_episodes: 10        # one HDF5 shard per 10 episodes: the unit of resume and of determinism
   workers: 0                # 0: one worker process per core
+  put_away: place           # on the devices (docs/devices.md#collecting-on-your-robot): after an episode's last grasp
+                            # a held object is carried to a random pose in the box and put down; drop: let fall there
 
 arm:
   type: sim_wrist           # sim_wrist: a kinematic wrist; the Fetch arm comes with its own types

@@ -17,6 +17,7 @@ import hashlib
 import json
 import math
 import shutil
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -63,6 +64,10 @@ class CollectConfig:
     depth: bool = spec(True, doc="store depth frames next to RGB")
     shard_episodes: int = spec(10, lo=1, hi=10_000, doc="episodes (initial grasp + re-grasps) per shard file")
     workers: int = spec(0, lo=0, hi=1024, doc="worker processes; 0: one per core")
+    put_away: str = spec("place", choices=("place", "drop"),
+                         doc="on the devices, after an episode's last grasp: a held object is carried to a random "
+                             "pose inside the box and put down there (place), or let fall from the lift height "
+                             "there (drop, as the paper's collection did); the simulator places anew instead")
 
 
 MANIFEST = "manifest.json"
@@ -119,19 +124,26 @@ def _seed(*parts: int) -> int:
     return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(2, np.uint32).view(np.uint64)[0] >> 1)
 
 
-def _check_set(cfg: Any, cset: CollectSet, where: str) -> list[tuple[int, str]]:
-    """The (index, name) of the set's objects to collect; :class:`ConfigError` (naming the key and
-    ``cfg.source``) for a [lo, hi] with lo > hi or an ``only`` name the object set does not hold: what
-    the schema cannot check by itself (it checks each count >= 0)."""
+def sim_object_names(objects: str) -> list[str]:
+    """The object names of a simulated object set (a shipped name or a file), checked for spawning."""
     from gws.sim_backend.object_set import load_object_set
     from gws.sim_backend.spawn import check_object_set
 
+    return [o.name for o in check_object_set(load_object_set(objects)).objects]
+
+
+def _check_set(cfg: Any, cset: CollectSet, where: str,
+               names_of: Callable[[str], list[str]] = sim_object_names) -> list[tuple[int, str]]:
+    """The (index, name) of the set's objects to collect; :class:`ConfigError` (naming the key and
+    ``cfg.source``) for a [lo, hi] with lo > hi or an ``only`` name the object set does not hold: what
+    the schema cannot check by itself (it checks each count >= 0). ``names_of(cset.objects)`` lists the
+    set's objects (default: the simulator's object set; the real collection reads the lab's object file)."""
     for key in ("grasps", "regrasps"):
         lo, hi = getattr(cset, key)
         if lo > hi:
             raise ConfigError(cfg.source, f"{where}.{key}", getattr(cset, key), "[lo, hi] with lo <= hi",
                               "is not a range")
-    names = [o.name for o in check_object_set(load_object_set(cset.objects)).objects]
+    names = names_of(cset.objects)
     if not cset.only:
         return list(enumerate(names))
     missing = [n for n in cset.only if n not in names]
@@ -141,15 +153,16 @@ def _check_set(cfg: Any, cset: CollectSet, where: str) -> list[tuple[int, str]]:
     return [(names.index(n), n) for n in cset.only]
 
 
-def make_plan(cfg: Any, seed: int) -> list[ShardPlan]:
+def make_plan(cfg: Any, seed: int, names_of: Callable[[str], list[str]] = sim_object_names) -> list[ShardPlan]:
     """Every shard of the protocol, in a fixed order, from the config and the seed alone. Raises
-    :class:`ConfigError` for a set the schema passed but that cannot be collected (see :func:`_check_set`)."""
+    :class:`ConfigError` for a set the schema passed but that cannot be collected (see :func:`_check_set`;
+    ``names_of`` goes there)."""
     shards: list[ShardPlan] = []
     per_shard = int(cfg.collect.shard_episodes)
     for set_i, set_name in enumerate(SET_NAMES):
         cset: CollectSet = getattr(cfg.collect, set_name)
         (g_lo, g_hi), (r_lo, r_hi) = cset.grasps, cset.regrasps
-        for obj_i, name in _check_set(cfg, cset, f"collect.{set_name}"):
+        for obj_i, name in _check_set(cfg, cset, f"collect.{set_name}", names_of):
             rng = np.random.default_rng(_seed(seed, set_i, obj_i))
             n = int(rng.integers(g_lo, g_hi + 1))
             eps = [EpisodePlan(k, int(rng.integers(r_lo, r_hi + 1)), _seed(seed, set_i, obj_i, k))
@@ -168,10 +181,11 @@ do not, so changing them leaves a dataset resumable."""
 
 def plan_digest(cfg: Any, seed: int, plan: list[ShardPlan]) -> str:
     """What makes two collections the same dataset: the config sections that shape the data (but for how
-    the collection runs: ``collect.workers``, ``sim.gui``), the seed and the plan."""
+    the collection runs: ``collect.workers``, ``collect.put_away``, ``sim.gui``), the seed and the plan."""
     full = asdict(cfg)
     data = {name: full[name] for name in DIGEST_SECTIONS}
     data["collect"].pop("workers", None)
+    data["collect"].pop("put_away", None)  # how the robot moves the object between episodes: a resume may change it
     data["sim"].pop("gui", None)
     text = json.dumps({"config": data, "seed": seed, "plan": [asdict(s) for s in plan]}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -209,12 +223,12 @@ def _read_manifest(out: Path) -> dict[str, Any] | None:
     return data
 
 
-def pending_shards(cfg: Any, out: Path, seed: int, *,
-                   repair: bool = False) -> tuple[list[ShardPlan], list[ShardPlan], str, list[str]]:
-    """Checks the folder against the plan: the plan, the shards still to collect, the digest, the repaired
-    names."""
-    plan = make_plan(cfg, seed)
-    digest = plan_digest(cfg, seed, plan)
+def prepare_folder(cfg: Any, out: Path, seed: int, plan: list[ShardPlan], digest: str, *,
+                   robot: str | None = None) -> None:
+    """Checks that ``out`` is new, empty, or a folder of this plan (and, for a collection on the devices,
+    of this ``robot``: a one-line description of its devices), then creates it and writes its manifest.
+    :class:`OutFolderError` for a file or a foreign folder, :class:`CollectError` (one line) for a dataset
+    of another plan or robot."""
     if out.exists() and not out.is_dir():
         raise OutFolderError(f"--out {out}: is a file: expected a dataset folder (new, empty, or one gws-collect "
                            "made)")
@@ -222,6 +236,10 @@ def pending_shards(cfg: Any, out: Path, seed: int, *,
     if manifest is None and out.is_dir() and any(out.iterdir()):
         raise OutFolderError(f"--out {out}: a folder that is not empty and holds no {MANIFEST}: not a gws-collect "
                            "dataset, nothing touched; expected a new or empty folder, or one gws-collect made")
+    if manifest is not None and manifest.get("robot") != robot:
+        was, now = manifest.get("robot") or "the simulator", robot or "the simulator"
+        raise CollectError(f"{out}: collected on another robot ({was}; this config's: {now}). Use another --out, "
+                           "or restore that config.")
     if manifest is not None and manifest.get("plan_digest") != digest:
         raise CollectError(f"{out}: holds a dataset of another plan (seed {manifest.get('seed')}, digest "
                            f"{manifest.get('plan_digest')}; now seed {seed}, digest {digest}): the config or seed "
@@ -231,7 +249,17 @@ def pending_shards(cfg: Any, out: Path, seed: int, *,
         stale.unlink()
     write_json(out / MANIFEST, {"format": DATASET_FORMAT, "seed": seed, "plan_digest": digest,
                                 "shards": len(plan), "interactions": sum(s.interactions for s in plan),
+                                **({} if robot is None else {"robot": robot}),
                                 "config": yaml.safe_dump(asdict(cfg), sort_keys=False)})
+
+
+def pending_shards(cfg: Any, out: Path, seed: int, *,
+                   repair: bool = False) -> tuple[list[ShardPlan], list[ShardPlan], str, list[str]]:
+    """Checks the folder against the plan: the plan, the shards still to collect, the digest, the repaired
+    names."""
+    plan = make_plan(cfg, seed)
+    digest = plan_digest(cfg, seed, plan)
+    prepare_folder(cfg, out, seed, plan, digest)
     todo, repaired = [], []
     for shard in plan:
         path = out / shard.filename
