@@ -133,7 +133,7 @@ class TerminalOperator:
     def pause_requested(self) -> bool:
         if self._quit:
             raise OperatorQuit("the operator stopped the collection")
-        while True:
+        while not self._pause:  # the keys typed since the last safe point, up to a pause (the rest stay queued)
             ch = self._key(block=False)
             if not ch:
                 break

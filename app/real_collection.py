@@ -192,10 +192,9 @@ class PutAway(HardwareBehaviour):
         """Whether the observable lift test says the lifted grasp ``record`` (without its label) still holds."""
         return bool(record is not None and record.lifted and self.check.held_in_record(record))
 
-    def draw(self) -> GraspPose:
-        """A random put-away pose of the palm, at the grasp's height."""
+    def draw(self, grasp: GraspPose) -> GraspPose:
+        """A random put-away pose of the palm, at the height and about the yaw of ``grasp`` (the held one)."""
         assert self.rng is not None
-        grasp: GraspPose = self.get("grasp")
         (cx, cy), (sx, sy) = self.center, self.size
         x, y = cx + self.rng.uniform(-sx / 2, sx / 2), cy + self.rng.uniform(-sy / 2, sy / 2)
         theta = math.remainder(grasp.theta + self.rng.uniform(-math.pi / 2, math.pi / 2), 2 * math.pi)
@@ -213,10 +212,10 @@ class PutAway(HardwareBehaviour):
                 self.release = Release.drop(robot, robot.arm.pose().z, g.close_force)
                 self.feedback_message = "letting go (nothing held)"
             else:
-                lift_z = robot.arm.pose().z
+                lift_z, grasp = robot.arm.pose().z, self.get("grasp")
                 for _ in range(PUT_AWAY_DRAWS):
                     with deciding(self.name):
-                        target = self.draw()
+                        target = self.draw(grasp)
                     try:
                         robot.arm.move_to(GraspPose(target.x, target.y, lift_z, target.theta))
                     except MotionError:
