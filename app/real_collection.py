@@ -166,14 +166,18 @@ class PutAway(HardwareBehaviour):
     carried to a random pose inside the box (x, y uniform over the box, yaw turned by up to +-90 degrees,
     kept off the walls by ``limits``) and put down there (``how="place"``: lowered to its grasp height and
     let go) or let fall from the lift height (``"drop"``). A grasp that did not hold opens where it is.
+    Then the hand goes to ``clear`` when given (with a camera: above the box's edge away from the camera,
+    out of its view of the box, as the simulated collection clears the box before each placement).
 
     Blackboard: reads record, grasp, holding, lifted; writes holding."""
 
     def __init__(self, grasp_cfg: GraspConfig, limits: Callable[[GraspPose], GraspPose], center: tuple[float, float],
-                 size: tuple[float, float], how: str, check: LiftCheck, name: str = "PutAway") -> None:
+                 size: tuple[float, float], how: str, check: LiftCheck, clear: GraspPose | None = None,
+                 name: str = "PutAway") -> None:
         super().__init__(name)
         self.cfg, self.limits, self.center, self.size = grasp_cfg, limits, center, size
-        self.how, self.check = how, check
+        self.how, self.check, self.clear = how, check, clear
+        self.clearing = False
         self.keys(read=("record", "grasp", "holding", "lifted"), write=("holding",))
         self.rng: np.random.Generator | None = None
         self.release: Release | None = None
@@ -186,7 +190,7 @@ class PutAway(HardwareBehaviour):
             raise KeyError(f"{self.name}: setup() needs rng=")
 
     def initialise(self) -> None:
-        self.release, self.target = None, None
+        self.release, self.target, self.clearing = None, None, False
 
     def held(self, record: GraspRecord | None) -> bool:
         """Whether the observable lift test says the lifted grasp ``record`` (without its label) still holds."""
@@ -233,10 +237,18 @@ class PutAway(HardwareBehaviour):
             assert self.target is not None
             self.release = (Release.put_down(robot, self.target, g.close_force, g.approach_height, g.close_s)
                             if self.how == "place" else Release.drop(robot, robot.arm.pose().z, g.close_force))
-        if not self.release.update():
+        if not self.clearing:
+            if not self.release.update():
+                return Status.RUNNING
+            self.bb.holding = False
+            self.clearing = True
+            if self.clear is not None:  # out of the camera's view of the box, for the next vision grasp
+                try:
+                    robot.arm.move_to(self.clear)
+                except MotionError:
+                    pass  # where it is, then: the next vision grasp sees what it sees
             return Status.RUNNING
-        self.bb.holding = False
-        return Status.SUCCESS
+        return Status.RUNNING if robot.arm.is_moving() else Status.SUCCESS
 
 
 @dataclass
@@ -245,6 +257,25 @@ class CollectionParts:
 
     cfg: Config
     camera: bool
+    camera_xy: tuple[float, float] | None = None
+    """Where the camera is (x, y in the base frame, from its frame's pose): the hand clears its view."""
+
+    def clear_pose(self) -> GraspPose | None:
+        """Above the middle of the box's edge farthest from the camera, as high as the safety band allows less
+        1 cm, the palm along that edge: the head camera sees the box past it (None without a camera)."""
+        if self.camera_xy is None:
+            return None
+        ws = self.cfg.workspace
+        (cx, cy), (sx, sy) = ws.center, ws.size
+        u = np.array([cx - self.camera_xy[0], cy - self.camera_xy[1]])
+        if np.linalg.norm(u) < 1e-6:
+            return None
+        if abs(u[0]) * sy >= abs(u[1]) * sx:  # the far edge is an x edge (the camera in front or behind)
+            x, y, theta = cx + np.sign(u[0]) * sx / 2, cy, math.pi / 2
+        else:
+            x, y, theta = cx, cy + np.sign(u[1]) * sy / 2, 0.0
+        top = ws.table_height + self.cfg.safety.max_palm_height - 0.01
+        return pose_limits(self.cfg)(GraspPose(float(x), float(y), top, theta))
 
     def __post_init__(self) -> None:
         cfg, c, ws = self.cfg, self.cfg.collect, self.cfg.workspace
@@ -286,7 +317,7 @@ class CollectionParts:
             steps += [StageTimeout(Adjust(RandomRegrasp(), g, self.limits, name=f"Re-grasp {k + 1}"), t),
                       StageTimeout(LiftTest(g, name=f"Lift {k + 2}"), t)]
         steps.append(StageTimeout(PutAway(g, self.limits, tuple(ws.center), tuple(ws.size), cfg.collect.put_away,
-                                          self.check), t))
+                                          self.check, self.clear_pose()), t))
         pipeline = py_trees.composites.Sequence("Collect", memory=True, children=steps)
         return py_trees.composites.Selector("Episode", memory=True, children=[fault_guard(pipeline), SafeStop()])
 
@@ -452,11 +483,12 @@ class RealCollector:
                             old.copy(old["episodes"][eid], new["episodes"], eid)
 
     # --- the run ---------------------------------------------------------------------------------------------
-    def check_camera(self) -> None:
-        """One frame with depth from the camera, if the robot has one, before anything moves; one line else."""
+    def check_camera(self) -> tuple[float, float] | None:
+        """One frame with depth from the camera, if the robot has one, before anything moves (one line else);
+        where the camera is (x, y), from the frame's pose."""
         camera = self.session.robot.camera
         if camera is None:
-            return
+            return None
         try:
             frame = camera.capture()
         except HalError as e:
@@ -466,6 +498,8 @@ class RealCollector:
         if depth is None or not np.isfinite(np.asarray(depth, dtype=np.float64)).any():
             raise CollectError("camera: the frame holds no valid depth: the vision initial grasp needs it "
                                "(gws-check --only camera; or camera: {type: none} for touch localization)")
+        pose = np.asarray(frame.camera_to_world, dtype=np.float64)
+        return float(pose[0, 3]), float(pose[1, 3])
 
     def run(self) -> RealResult:
         t0 = time.perf_counter()
@@ -482,9 +516,9 @@ class RealCollector:
             return result
         robot = self.session.robot
         robot.connect()
-        self.check_camera()  # before anything moves
+        camera_xy = self.check_camera()  # before anything moves
         robot.activate()
-        parts = CollectionParts(self.cfg, camera=robot.camera is not None)
+        parts = CollectionParts(self.cfg, camera=robot.camera is not None, camera_xy=camera_xy)
         recorder = (FrameRecorder(robot.camera, self.cfg.collect.frame_scale, self.cfg.collect.depth)
                     if robot.camera is not None else None)
         names = list(dict.fromkeys(s.object_name for s in self.plan))

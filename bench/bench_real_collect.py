@@ -61,10 +61,16 @@ class Split:
         setattr(obj, name, timed)
 
 
-def measure(objects: list[str], episodes: int, seed: int, out: Path) -> dict[str, float]:
-    """The split of one emulated collection of ``objects`` x ``episodes`` (one re-grasp each)."""
-    overlay = {"collect": {"set1": {"only": objects, "grasps": [episodes, episodes], "regrasps": [1, 1]},
-                           "set2": {"grasps": [0, 0]}}}
+def measure(objects: list[str], episodes: int, seed: int, out: Path, arm: str | None = None,
+            camera: bool = True) -> dict[str, float]:
+    """The split of one emulated collection of ``objects`` x ``episodes`` (one re-grasp each); ``arm`` another
+    simulated arm type (``sim_fetch``: the Fetch with its planner and its paced motions)."""
+    overlay: dict[str, Any] = {"collect": {"set1": {"only": objects, "grasps": [episodes, episodes],
+                                                    "regrasps": [1, 1]}, "set2": {"grasps": [0, 0]}}}
+    if arm is not None:
+        overlay["arm"] = {"type": arm}
+    if not camera:  # touch localization and the random grasp, as config.robot.yaml ships (camera: none)
+        overlay.update(camera={"type": "none"}, policy={"initial": {"type": "random"}})
     path = out / "bench.yaml"
     path.write_text(yaml.safe_dump(overlay))
     cfg = load_config([ROOT / "config.emulated.yaml", path])
@@ -77,6 +83,8 @@ def measure(objects: list[str], episodes: int, seed: int, out: Path) -> dict[str
         split.wrap(robot.gripper, name, "drivers")
     for name in ("read", "latest", "tare"):
         split.wrap(robot.sensors, name, "drivers")
+    for name in ("move_to", "move_linear"):  # a planned arm plans in these (gws's own time, on the robot too)
+        split.wrap(robot.arm, name, "arm commands")
     split.wrap(robot, "connect", "start-up")
     split.wrap(robot, "activate", "start-up")
     operator = world.operator()
@@ -95,7 +103,7 @@ def measure(objects: list[str], episodes: int, seed: int, out: Path) -> dict[str
     own = wall - devices - split.seconds.get("operator", 0.0) - split.seconds.get("start-up", 0.0)
     agree = sum(a == b for a, b in zip(result.labels, world.truth, strict=False))
     return {"interactions": n, "wall_s": wall, "robot_s": robot_s, "devices_s": devices, "own_s": own,
-            "drivers_s": split.seconds.get("drivers", 0.0),
+            "drivers_s": split.seconds.get("drivers", 0.0), "arm_s": split.seconds.get("arm commands", 0.0),
             "operator_s": split.seconds.get("operator", 0.0), "startup_s": split.seconds.get("start-up", 0.0),
             "agree": agree, "labelled": min(len(world.truth), len(result.labels)), "fault": result.fault,
             "planned": sum(sh.interactions for sh in collector.plan)}
@@ -106,18 +114,23 @@ def main() -> None:
     ap.add_argument("--objects", nargs="+", default=["lego-brick", "jenga-block", "metal-cylinder"])
     ap.add_argument("--episodes", type=int, default=3, help="episodes per object (an initial grasp + 1 re-grasp)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--arm", help="another simulated arm type: sim_fetch (the Fetch's planner and pace)")
+    ap.add_argument("--no-camera", action="store_true",
+                    help="touch localization and the random grasp instead of the camera (config.robot.yaml's way)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="gws-bench-real-") as tmp:
-        r = measure(args.objects, args.episodes, args.seed, Path(tmp))
+        r = measure(args.objects, args.episodes, args.seed, Path(tmp), args.arm, camera=not args.no_camera)
     n = r["interactions"]
     if r["fault"]:
         print(f"the collection ended in a safe stop after {n} of {r['planned']} interactions: {r['fault']}")
+    if n == 0:
+        return
     print(f"{len(args.objects)} objects x {args.episodes} episodes: {n} grasp interactions (grasp, lift, label, "
           f"put down) through the emulators; start-up {r['startup_s']:.1f} s, operator {r['operator_s']:.1f} s")
     print(f"per interaction: robot time {r['robot_s'] / n:.2f} s (what the devices take on these timings), "
           f"wall {r['wall_s'] / n:.2f} s, of it devices (physics + emulators, camera) {r['devices_s'] / n:.2f} s, "
           f"gws's own {r['own_s'] / n:.3f} s, of which the drivers' requests to the emulators and their decoding "
-          f"{r['drivers_s'] / n:.3f} s")
+          f"{r['drivers_s'] / n:.3f} s, the arm's commands (planning, for a planned arm) {r['arm_s'] / n:.3f} s")
     print(f"gws's own time per interaction / target {TARGET_OWN_S:.0f} s: ratio {r['own_s'] / n / TARGET_OWN_S:.3f} "
           f"({'met' if r['own_s'] / n <= TARGET_OWN_S else 'MISSED'}); it adds "
           f"{100 * r['own_s'] / r['robot_s']:.1f} % to the robot time")
