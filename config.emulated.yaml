@@ -1,4 +1,6 @@
 # gws-run --sim --config config.emulated.yaml
+# gws-collect --emulated --config config.emulated.yaml --out DIR: the collection on the devices, rehearsed here
+# (docs/devices.md#collecting-on-your-robot)
 # The simulated robot, but the gripper and the fingertip sensors go through the REAL drivers
 # (gws.hal.robotiq, gws.hal.optoforce) talking to emulators of the devices that the simulator drives:
 # a Modbus TCP server on 127.0.0.1 (a free port) for the Robotiq 3F, and OptoForce DAQ frames on ptys.

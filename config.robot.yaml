@@ -76,3 +76,10 @@ arm:
   table_edge: 0.35            # x of the table's near edge in the world frame (the planner keeps the arm off the table from there)
   speed: 0.2                  # m/s of move_to's straight parts (out of and into the box); the tree gives its guarded lines their own
   transit_height: 0.25        # m above the table: the open fingertips cross the box this high (raise it for tall objects)
+
+# gws-collect --config config.robot.yaml --out DIR --objects FILE: the paper's collection protocol on this robot
+# (docs/devices.md#collecting-on-your-robot); FILE lists your objects: objects: [{name: ..., material: ...}, ...]
+collect:
+  put_away: place             # after an episode's last grasp a held object goes to a random pose in the box, put
+                              # down there; drop: let fall from the lift height there (the paper's way)
+  # set2: {only: [...]}       # Set 2: seven of YOUR objects over the materials (the default names shipped ones)

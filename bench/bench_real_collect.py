@@ -31,6 +31,7 @@ import yaml
 from gws.app.config import load_config
 from gws.app.emulated_collection import EmulatedWorld
 from gws.app.real_collection import RealCollector
+from gws.behaviors.scan import Localize, ScanWorkspace
 
 ROOT = Path(__file__).resolve().parent.parent
 TARGET_OWN_S = 1.0
@@ -85,6 +86,9 @@ def measure(objects: list[str], episodes: int, seed: int, out: Path, arm: str | 
         split.wrap(robot.sensors, name, "drivers")
     for name in ("move_to", "move_linear"):  # a planned arm plans in these (gws's own time, on the robot too)
         split.wrap(robot.arm, name, "arm commands")
+    originals = {leaf: leaf.__dict__.get("update") for leaf in (ScanWorkspace, Localize)}
+    for leaf in originals:  # touch localization: per episode, not part of a grasp interaction
+        split.wrap(leaf, "update", "localization")
     split.wrap(robot, "connect", "start-up")
     split.wrap(robot, "activate", "start-up")
     operator = world.operator()
@@ -97,13 +101,20 @@ def measure(objects: list[str], episodes: int, seed: int, out: Path, arm: str | 
         wall, robot_s = time.perf_counter() - t0, robot.clock.now() - r0
     finally:
         world.session.close()
+        for leaf, original in originals.items():  # the classes' own methods again
+            if original is None:
+                del leaf.update
+            else:
+                leaf.update = original
     # the operator's placement sleeps on the clock too (the object settling): the operator's, not the devices'
     devices = split.seconds.get("devices", 0.0)
     n = result.interactions
-    own = wall - devices - split.seconds.get("operator", 0.0) - split.seconds.get("start-up", 0.0)
+    localization = split.seconds.get("localization", 0.0)
+    own = wall - devices - localization - split.seconds.get("operator", 0.0) - split.seconds.get("start-up", 0.0)
     agree = sum(a == b for a, b in zip(result.labels, world.truth, strict=False))
     return {"interactions": n, "wall_s": wall, "robot_s": robot_s, "devices_s": devices, "own_s": own,
-            "drivers_s": split.seconds.get("drivers", 0.0), "arm_s": split.seconds.get("arm commands", 0.0),
+            "drivers_s": split.seconds.get("drivers", 0.0), "localization_s": localization,
+            "episodes": result.episodes, "arm_s": split.seconds.get("arm commands", 0.0),
             "operator_s": split.seconds.get("operator", 0.0), "startup_s": split.seconds.get("start-up", 0.0),
             "agree": agree, "labelled": min(len(world.truth), len(result.labels)), "fault": result.fault,
             "planned": sum(sh.interactions for sh in collector.plan)}
@@ -131,6 +142,9 @@ def main() -> None:
           f"wall {r['wall_s'] / n:.2f} s, of it devices (physics + emulators, camera) {r['devices_s'] / n:.2f} s, "
           f"gws's own {r['own_s'] / n:.3f} s, of which the drivers' requests to the emulators and their decoding "
           f"{r['drivers_s'] / n:.3f} s, the arm's commands (planning, for a planned arm) {r['arm_s'] / n:.3f} s")
+    if r["localization_s"]:
+        print(f"touch localization (the Scan and Localize leaves' own time, per episode, apart from the grasps): "
+              f"{r['localization_s'] / r['episodes']:.2f} s per episode")
     print(f"gws's own time per interaction / target {TARGET_OWN_S:.0f} s: ratio {r['own_s'] / n / TARGET_OWN_S:.3f} "
           f"({'met' if r['own_s'] / n <= TARGET_OWN_S else 'MISSED'}); it adds "
           f"{100 * r['own_s'] / r['robot_s']:.1f} % to the robot time")

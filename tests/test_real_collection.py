@@ -352,3 +352,39 @@ def test_scripted_operator_counts_safe_points() -> None:
     op = ScriptedOperator(lambda obj: None, pauses=[2], at_safe_point=calls.append)
     assert [op.pause_requested() for _ in range(3)] == [False, True, False]
     assert calls == [1, 2, 3]
+
+
+class _Camera:
+    """A camera stand-in whose frame has no valid depth (the lenses covered)."""
+
+    name = "camera"
+
+    def __init__(self) -> None:
+        self.captures = 0
+
+    def connect(self) -> None: ...
+    def activate(self) -> None: ...
+    def disconnect(self) -> None: ...
+
+    def capture(self):  # noqa: ANN201
+        from gws.hal.types import CameraFrame
+
+        self.captures += 1
+        return CameraFrame(rgb=np.zeros((4, 4, 3), np.uint8), depth=np.full((4, 4), np.nan, np.float32),
+                           intrinsics=np.eye(3), camera_to_world=np.eye(4), t=0.0)
+
+
+def test_a_camera_without_depth_is_one_line_before_anything_moves(small: Path, tmp_path: Path) -> None:
+    from gws.app.wiring import Session
+    from gws.data.plan import CollectError
+    from gws.hal.fake import fake_robot
+
+    robot = fake_robot()
+    robot.camera = _Camera()
+    cfg = load_config([ROOT / "config.emulated.yaml", small])
+    collector = RealCollector(cfg, Session(robot), ScriptedOperator(), tmp_path / "ds", 0, say=lambda line: None)
+    with pytest.raises(CollectError, match=r"^camera: the frame holds no valid depth") as e:
+        collector.run()
+    assert "\n" not in str(e.value)
+    assert robot.camera.captures == 1
+    assert not robot.gripper.is_active and not robot.arm.is_active  # nothing activated: nothing moved
