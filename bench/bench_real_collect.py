@@ -26,12 +26,14 @@ import time
 from pathlib import Path
 from typing import Any
 
+import py_trees
 import yaml
+from py_trees.common import Status
 
 from gws.app.config import load_config
 from gws.app.emulated_collection import EmulatedWorld
 from gws.app.real_collection import RealCollector
-from gws.behaviors.scan import Localize, ScanWorkspace
+from gws.behaviors.scan import Localize
 
 ROOT = Path(__file__).resolve().parent.parent
 TARGET_OWN_S = 1.0
@@ -86,9 +88,25 @@ def measure(objects: list[str], episodes: int, seed: int, out: Path, arm: str | 
         split.wrap(robot.sensors, name, "drivers")
     for name in ("move_to", "move_linear"):  # a planned arm plans in these (gws's own time, on the robot too)
         split.wrap(robot.arm, name, "arm commands")
-    originals = {leaf: leaf.__dict__.get("update") for leaf in (ScanWorkspace, Localize)}
-    for leaf in originals:  # touch localization: per episode, not part of a grasp interaction
-        split.wrap(leaf, "update", "localization")
+    tick = py_trees.trees.BehaviourTree.tick
+    scans: dict[int, Any] = {}
+
+    def timed_tick(tree: Any, *args: Any, **kwargs: Any) -> Any:
+        """A tick of the episode's tree while its touch localization runs counts to the localization (per
+        episode, not part of a grasp interaction), every other tick to gws's own time."""
+        if id(tree) not in scans:
+            scans[id(tree)] = next((n for n in tree.root.iterate() if isinstance(n, Localize)), None)
+        localize = scans[id(tree)]
+        if localize is None or localize.status is Status.SUCCESS or split.inside:
+            return tick(tree, *args, **kwargs)
+        split.inside, t = True, time.perf_counter()
+        try:
+            return tick(tree, *args, **kwargs)
+        finally:
+            split.inside = False
+            split.seconds["localization"] = split.seconds.get("localization", 0.0) + time.perf_counter() - t
+
+    py_trees.trees.BehaviourTree.tick = timed_tick  # type: ignore[method-assign]
     split.wrap(robot, "connect", "start-up")
     split.wrap(robot, "activate", "start-up")
     operator = world.operator()
@@ -101,11 +119,7 @@ def measure(objects: list[str], episodes: int, seed: int, out: Path, arm: str | 
         wall, robot_s = time.perf_counter() - t0, robot.clock.now() - r0
     finally:
         world.session.close()
-        for leaf, original in originals.items():  # the classes' own methods again
-            if original is None:
-                del leaf.update
-            else:
-                leaf.update = original
+        py_trees.trees.BehaviourTree.tick = tick  # type: ignore[method-assign]
     # the operator's placement sleeps on the clock too (the object settling): the operator's, not the devices'
     devices = split.seconds.get("devices", 0.0)
     n = result.interactions
@@ -143,7 +157,7 @@ def main() -> None:
           f"gws's own {r['own_s'] / n:.3f} s, of which the drivers' requests to the emulators and their decoding "
           f"{r['drivers_s'] / n:.3f} s, the arm's commands (planning, for a planned arm) {r['arm_s'] / n:.3f} s")
     if r["localization_s"]:
-        print(f"touch localization (the Scan and Localize leaves' own time, per episode, apart from the grasps): "
+        print(f"touch localization (the tree's ticks until Localize is done, per episode, apart from the grasps): "
               f"{r['localization_s'] / r['episodes']:.2f} s per episode")
     print(f"gws's own time per interaction / target {TARGET_OWN_S:.0f} s: ratio {r['own_s'] / n / TARGET_OWN_S:.3f} "
           f"({'met' if r['own_s'] / n <= TARGET_OWN_S else 'MISSED'}); it adds "
