@@ -250,7 +250,7 @@ def main_devices(args: argparse.Namespace, cfg: Any, seed: int, console: Any, er
             f"{len(world.truth)} grasps")
     if result.fault:
         return fail(f"safe stop: {result.fault}; the episodes collected are kept: re-run the same command to "
-                    "continue", 1)
+                    "continue", result.exit_code or 1)
     if result.stopped:
         say(f"gws-collect: stopped ({result.stopped}); re-run the same command to continue")
         return 0

@@ -372,11 +372,14 @@ class _Board:
 
 
 class _Signals:
-    """SIGINT / SIGTERM -> the tree's safe stop (a second one raises KeyboardInterrupt at once)."""
+    """SIGINT / SIGTERM while an episode's tree runs -> the tree's safe stop (a second one raises
+    KeyboardInterrupt at once); between episodes (the hand open, the operator asked) KeyboardInterrupt."""
 
     def __init__(self) -> None:
         self.reason = ""
         self.count = 0
+        self.exit_code = 0
+        self.ticking = False
         self._old: dict[int, Any] = {}
 
     def __enter__(self) -> _Signals:
@@ -394,7 +397,8 @@ class _Signals:
     def _handler(self, signum: int, frame: FrameType | None) -> None:
         self.count += 1
         self.reason = "interrupted (Ctrl-C)" if signum == signal.SIGINT else "terminated (SIGTERM)"
-        if self.count > 1:
+        self.exit_code = 130 if signum == signal.SIGINT else 143
+        if self.count > 1 or not self.ticking:
             raise KeyboardInterrupt
 
 
@@ -411,6 +415,8 @@ class RealResult:
     paused: int = 0
     fault: str = ""
     """The safe stop's reason ("" when the plan was finished or the operator stopped)."""
+    exit_code: int = 0
+    """0; 1 after a safe stop; 130 or 143 when a signal (Ctrl-C, SIGTERM) was its cause."""
     stopped: str = ""
     """Why the operator stopped ("" otherwise)."""
     per_interaction_s: list[float] = field(default_factory=list)
@@ -539,7 +545,7 @@ class RealCollector:
                             self.operator.place(self.object_to_place(shard, names, again=True))
                         entry, fault = self.episode(parts, shard, k, recorder, signals)
                         if fault:
-                            result.fault = fault
+                            result.fault, result.exit_code = fault, signals.exit_code or 1
                             break
                         entries.append(entry)
                         self.write_shard(shard, entries)
@@ -587,9 +593,24 @@ class RealCollector:
 
         tree = py_trees.trees.BehaviourTree(root)
         tree.setup(timeout=30.0, robot=robot, judge=self.session.judge, rng=rng, on_event=on_event)
-        clock, period = robot.clock, 1.0 / self.cfg.run.tick_hz
+        clock = robot.clock
         t_robot, t_wall = clock.now(), time.perf_counter()
         deadline = time.monotonic() + self.cfg.run.episode_timeout_s
+        signals.ticking = True
+        try:
+            self._tick(tree, root, board, signals, deadline)
+        finally:
+            signals.ticking = False
+        tree.shutdown()
+        if root.status is not Status.SUCCESS:
+            return EpisodeEntry(id="", seed=ep.seed, outcome="safe_stop", success=False, interactions=[]), \
+                str(board.get("fault") or "the collection's tree failed")
+        return self._entry(shard, k, board, recorder, scene, clock.now() - t_robot, time.perf_counter() - t_wall), ""
+
+    def _tick(self, tree: Any, root: Any, board: _Board, signals: _Signals, deadline: float) -> None:
+        """Ticks the episode's tree at ``run.tick_hz`` of robot time until it ends (a signal or the episode's
+        time limit: its safe stop)."""
+        clock, period = self.session.robot.clock, 1.0 / self.cfg.run.tick_hz
         while True:
             if signals.count:
                 board.raise_fault(signals.reason)
@@ -597,12 +618,13 @@ class RealCollector:
                 board.raise_fault(f"episode timed out after {self.cfg.run.episode_timeout_s:g} s")
             tree.tick()
             if root.status is not Status.RUNNING:
-                break
+                return
             clock.sleep(period)
-        tree.shutdown()
-        if root.status is not Status.SUCCESS:
-            return EpisodeEntry(id="", seed=ep.seed, outcome="safe_stop", success=False, interactions=[]), \
-                str(board.get("fault") or "the collection's tree failed")
+
+    def _entry(self, shard: ShardPlan, k: int, board: _Board, recorder: FrameRecorder | None,
+               scene: dict[str, np.ndarray] | None, robot_s: float, wall_s: float) -> EpisodeEntry:
+        """The episode's record from what its tree recorded (the trials' records and trace, the scans)."""
+        ep, robot = shard.episodes[k], self.session.robot
         records: list[GraspRecord] = board.get("records", []) or []
         trace = board.get("trace", []) or []
         frames = recorder.frames if recorder is not None else []
@@ -628,9 +650,8 @@ class RealCollector:
             probes=board.get("probes", []) or [], beliefs=board.get("beliefs", []) or [],
             estimate=board.get("estimate"),
             object_name=name, object_material=self.materials.get(name, ""), object_set=Path(shard.objects).stem,
-            fault="", sim_time_s=clock.now() - t_robot, wall_time_s=time.perf_counter() - t_wall,
-            collection=shard.collection)
-        return entry, ""
+            fault="", sim_time_s=robot_s, wall_time_s=wall_s, collection=shard.collection)
+        return entry
 
 
 @contextmanager

@@ -169,6 +169,24 @@ def test_it_resumes_after_a_kill_to_the_uninterrupted_plan(collected, small: Pat
 
 
 @pytest.mark.slow
+def test_ctrl_c_is_the_safe_stop_with_exit_130(small: Path, tmp_path: Path) -> None:
+    out = tmp_path / "ds"
+    cmd = [sys.executable, "-m", "gws.app.collect", "--emulated", "--out", str(out),
+           *sum((["--config", str(f)] for f in config_files(small)), [])]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list(out.glob("set1-000-*.h5")) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    time.sleep(0.5)  # inside the next episode's tree
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "interrupted" in lines[0], err
+    assert [ep["id"] for path in sorted(out.glob("*.h5")) for ep in read_episodes(path)][:1] == EPISODES[:1]
+
+
+@pytest.mark.slow
 def test_a_folder_of_another_plan_or_robot_is_refused_in_one_line(collected, small: Path, tmp_path: Path,  # noqa: ANN001
                                                                    capsys) -> None:
     out = tmp_path / "ds"
