@@ -82,4 +82,5 @@ arm:
 collect:
   put_away: place             # after an episode's last grasp a held object goes to a random pose in the box, put
                               # down there; drop: let fall from the lift height there (the paper's way)
-  # set2: {only: [...]}       # Set 2: seven of YOUR objects over the materials (the default names shipped ones)
+  # set2: {only: [...]}       # Set 2: seven of YOUR objects over the materials (the default names shipped ones;
+                              # {only: [], grasps: [0, 0]}: no Set 2)
