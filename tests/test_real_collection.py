@@ -406,3 +406,17 @@ def test_a_camera_without_depth_is_one_line_before_anything_moves(small: Path, t
     assert "\n" not in str(e.value)
     assert robot.camera.captures == 1
     assert not robot.gripper.is_active and not robot.arm.is_active  # nothing activated: nothing moved
+
+
+@pytest.mark.slow
+def test_the_bench_splits_an_interactions_time(bench_script, tmp_path: Path) -> None:  # noqa: ANN001
+    """bench/bench_real_collect.py on one episode: the devices' share and gws's own add up to less than the
+    wall time, the drivers' part lies inside gws's own, the robot time is the grasp's, and py_trees is restored."""
+    tick = __import__("py_trees").trees.BehaviourTree.tick
+    bench = bench_script("bench_real_collect")
+    r = bench.measure(["lego-brick"], 1, 0, tmp_path)
+    assert r["interactions"] == 2 and not r["fault"]
+    assert 0 < r["devices_s"] < r["wall_s"] and 0 < r["drivers_s"] < r["own_s"] < r["wall_s"] - r["devices_s"] + 1e-9
+    assert 4.0 < r["robot_s"] / 2 < 12.0  # approach, close 2.5 s, lift 1 s, hold, put down, put away
+    assert r["localization_s"] == 0.0
+    assert __import__("py_trees").trees.BehaviourTree.tick is tick
