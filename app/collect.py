@@ -236,8 +236,8 @@ def main_devices(args: argparse.Namespace, cfg: Any, seed: int, console: Any, er
     except (CollectError, RecordError) as e:
         return fail(str(e), 1)
     except HalError as e:
-        return fail(f"{e}; the robot was stopped; the episodes collected are kept: re-run the same command to "
-                    "continue", 1)
+        return fail(f"{e} (the devices were stopped; every episode collected is kept: re-run the same command "
+                    "to continue)", 1)
     except KeyboardInterrupt:
         return fail("interrupted; the episodes collected are kept: re-run the same command to continue", 130)
     per = (f", {np.mean(result.robot_per_interaction_s):.1f} s per grasp on the robot's clock "
