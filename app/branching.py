@@ -20,7 +20,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Hashable, Sequence
 from typing import Any
 
 import numpy as np
@@ -60,48 +60,79 @@ def episode_trace() -> list[dict[str, Any]]:
 def run_branches(open_session: Callable[[], Session], runs: Sequence[tuple[Config, TreeParts]], index: int,
                  rng_of: Callable[[], np.random.Generator], *, location: str = "touch",
                  placement: tuple[float, float, float] | None = None,
-                 observe: Observer | None = None) -> list[Outcome]:
+                 observe: Observer | None = None, initial: Sequence[Hashable] | None = None) -> list[Outcome]:
     """Episode ``index`` under each of ``runs`` (configurations and decision makers that differ only from
-    the initial grasp on), the scan made once; per run, in their order, what it gave. Each episode runs on
-    a robot of its own from ``open_session()`` (a fresh simulated robot: the branches share the first
-    run's, copied at the fork) and ``rng_of()``, the episode's random generator, made anew for each start."""
-    outcomes: list[Outcome | None] = [None] * len(runs)
+    the first stage after localization on), the scan made once; per run, in their order, what it gave.
 
-    def branch(start: EpisodeStart) -> None:
-        for k in range(1, len(runs)):
-            outcomes[k] = _in_child(session, runs[k], index, rng, start, observe)
+    ``initial[k]`` names run k's initial grasp (e.g. its policy's type): runs with the same one also share
+    the initial grasp, and part once it has closed. The first run of each kind goes on from the first run's
+    localization (a fork at the ``localized`` branch point), the others of its kind from its initial grasp
+    (at ``grasped``). Each episode runs on a robot of its own from ``open_session()`` (a fresh simulated
+    robot: a branch has its parent's, copied at the fork) and ``rng_of()``, the episode's random generator,
+    made anew for each start. ``observe`` watches each run's episode (in its own process for a branch)."""
+    kinds = list(initial) if initial is not None else list(range(len(runs)))
+    outcomes: dict[int, Outcome] = {}
+    if can_branch() and len(runs) > 1:
+        outcomes.update(_run(open_session(), runs, 0, kinds, index, rng_of(), None, location, placement, observe))
+    for k in range(len(runs)):  # never branched (a fork point not reached, or no fork): from the start, alone
+        if k not in outcomes:
+            outcomes.update(_run(open_session(), runs, k, [None] * len(runs), index, rng_of(), None, location,
+                                 placement, observe, alone=True))
+    return [outcomes[k] for k in range(len(runs))]
 
-    for k, (cfg, parts) in enumerate(runs):
-        if outcomes[k] is not None:
-            continue
-        session, rng = open_session(), rng_of()
-        try:
+
+def _run(session: Session, runs: Sequence[tuple[Config, TreeParts]], k: int, kinds: Sequence[Hashable],
+         index: int, rng: np.random.Generator, start: EpisodeStart | None, location: str,
+         placement: tuple[float, float, float] | None, observe: Observer | None,
+         alone: bool = False) -> dict[int, Outcome]:
+    """Run ``k``'s episode (from the start, or resumed from ``start``) and, by forks at its branch points,
+    those of the runs that go on from it: from its localization (started fresh only: the first run of each
+    other kind) and from its initial grasp (the other runs of its kind). Returns what each gave, by run."""
+    out: dict[int, Outcome] = {}
+    first_of_kind = {kinds[j]: j for j in reversed(range(len(runs)))}
+    own_kind = [j for j in range(len(runs)) if j != k and kinds[j] == kinds[k]]
+    other_kinds = [j for j in range(len(runs)) if j != k and first_of_kind[kinds[j]] == j and kinds[j] != kinds[k]]
+
+    def branch(here: EpisodeStart) -> None:
+        if alone:
+            return
+        if here.stage == "localized" and start is None:
+            for j in other_kinds:
+                out.update(_in_child(session, runs, j, kinds, index, rng, here, location, placement, observe))
+        elif here.stage == "grasped":
+            for j in own_kind:
+                out.update(_in_child(session, runs, j, [None] * len(runs), index, rng, here, location, placement,
+                                     observe))
+
+    cfg, parts = runs[k]
+    try:
+        if start is None:
             session.start()
-            fork = branch if k == 0 and len(runs) > 1 and can_branch() else None
-            watch = observe(session, parts) if observe is not None else None
-            summary, entry = run_episode(session, cfg, index, rng, quiet=True, parts=parts, location=location,
-                                         placement=placement, branch=fork, on_tick=watch[0] if watch else None)
-            outcomes[k] = (summary, entry, episode_trace(), watch[1]() if watch else None)
-        finally:
+        watch = observe(session, parts) if observe is not None else None
+        summary, entry = run_episode(session, cfg, index, rng, quiet=True, parts=parts, location=location,
+                                     placement=placement, branch=branch, resume=start,
+                                     on_tick=watch[0] if watch else None)
+        out[k] = (summary, entry, episode_trace(), watch[1]() if watch else None)
+    finally:
+        if start is None:
             session.close()
-    return [o for o in outcomes if o is not None]
+    return out
 
 
-def _in_child(session: Session, run: tuple[Config, TreeParts], index: int, rng: np.random.Generator,
-              start: EpisodeStart, observe: Observer | None) -> Outcome:
-    """Forks; the child goes on with the episode under ``run`` from ``start`` and sends back what it gave;
-    the parent waits for it and returns that (or raises :class:`BranchError`)."""
+def _in_child(session: Session, runs: Sequence[tuple[Config, TreeParts]], k: int, kinds: Sequence[Hashable],
+              index: int, rng: np.random.Generator, start: EpisodeStart, location: str,
+              placement: tuple[float, float, float] | None, observe: Observer | None) -> dict[int, Outcome]:
+    """Forks; the child goes on with run ``k``'s episode from ``start`` (forking again at its own branch
+    points) and sends back what it and its branches gave; the parent waits for it and returns that (or
+    raises :class:`BranchError`)."""
     reader, writer = multiprocessing.Pipe(duplex=False)  # the objects travel as the process pool's do
     pid = os.fork()
     if pid == 0:  # the child: never returns
         reader.close()
         code = 0
         try:
-            cfg, parts = run
-            watch = observe(session, parts) if observe is not None else None
-            summary, entry = run_episode(session, cfg, index, rng, quiet=True, parts=parts, resume=start,
-                                         on_tick=watch[0] if watch else None)
-            message: tuple[str, Any] = ("ok", (summary, entry, episode_trace(), watch[1]() if watch else None))
+            message: tuple[str, Any] = ("ok", _run(session, runs, k, kinds, index, rng, start, location, placement,
+                                                   observe))
         except BaseException:  # noqa: BLE001 - everything goes back to the parent
             message, code = ("error", traceback.format_exc()), 1
         try:

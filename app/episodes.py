@@ -205,12 +205,14 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
     ``interrupt`` (a command's :class:`Interrupt`): a signal becomes the tree's safe stop. ``on_tick`` is
     called after every tick, ``on_trial`` once per trial when it is over.
 
-    ``branch(start)`` is called once, when the first stage after localization is about to begin (the height
-    by touch or the initial grasp: its leaf's first ``initialise``, inside that tick), with the episode's
-    :class:`EpisodeStart`: the evaluation forks there to go on under other decision makers
-    (:mod:`gws.app.branching`). ``resume`` (such a start) goes on
-    with the episode from that moment, in a tree of ``parts`` whose localization stage is the estimate
-    already on the blackboard (``location="localized"``): no new scene, no new scan."""
+    ``branch(start)`` is called at the episode's two branch points, each once, with the episode's
+    :class:`EpisodeStart` there (``start.stage``): ``localized``, when the first stage after localization is
+    about to begin (the height by touch or the initial grasp: its leaf's first ``initialise``, inside that
+    tick), and ``grasped``, when the initial grasp has closed (its leaf's first SUCCESS). The evaluation forks
+    there to go on under other decision makers (:mod:`gws.app.branching`). ``resume`` (such a start) goes
+    on with the episode from that moment, in a tree of ``parts`` whose localization stage is the estimate
+    already on the blackboard (``location="localized"``) and, from ``grasped``, whose initial grasp is the
+    one on the blackboard: no new scene, no new scan, no new initial grasp."""
     if resume is None:
         py_trees.blackboard.Blackboard.clear()
         board = EpisodeBoard()
@@ -222,7 +224,8 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
     # the oracle (the object's true position) goes to the oracle condition's leaf alone; every node gets the
     # judge, which refuses inside a decision (gws.hal.robot: the truth boundary)
     oracle = session.object_xy if location == "oracle" else None
-    root = create_root(parts or tree_parts(cfg), location=location, oracle=oracle)
+    grasped = resume is not None and resume.stage == "grasped"
+    root = create_root(parts or tree_parts(cfg), location=location, oracle=oracle, grasped=grasped)
     tree = py_trees.trees.BehaviourTree(root)
     robot = session.robot
     tree.setup(timeout=30.0, robot=robot, judge=session.judge, rng=rng, on_event=session.on_event)
@@ -237,10 +240,15 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
     localize = next((n for n in root.iterate() if n.name == "Localize"), None)  # localization error measured
     if resume is not None:  # measured as the episode it goes on from measured it
         localize = next((n for n in root.iterate() if n.name == "Localized"), None) if resume.localized else None
-    if branch is not None:
-        start = EpisodeStart(board, truth, monitor, t0_sim, t0_wall, deadline, localize is not None)
-        _call_before_initial_grasp(root, lambda: branch(start))
     located: tuple[float, float] | None = None  # where the object is when localization ends
+    if grasped:
+        located = resume.located  # type: ignore[union-attr]
+    if branch is not None:
+        def start(stage: str) -> EpisodeStart:
+            return EpisodeStart(board, truth, monitor, t0_sim, t0_wall, deadline, localize is not None, stage,
+                                located)
+
+        _call_at_branch_points(root, lambda: branch(start("localized")), lambda: branch(start("grasped")))
     if viewer is not None:
         from gws.app.view import sim_truth
 
@@ -315,25 +323,42 @@ class EpisodeStart:
     deadline: float
     localized: bool
     """Whether the episode measures its localization error (a touch episode: its Localize leaf)."""
+    stage: str = "localized"
+    """Where the episode branched: ``localized`` (before the first stage after localization) or ``grasped``
+    (the initial grasp closed)."""
+    located: tuple[float, float] | None = None
+    """Where the object was when localization ended (the evaluation's truth), once known."""
 
 
-def _call_before_initial_grasp(root: py_trees.behaviour.Behaviour, hook: Callable[[], None]) -> None:
-    """Calls ``hook()`` once, just before the first leaf after localization begins (its first
-    ``initialise``): the height by touch where the initial policy measures it, else the initial grasp."""
+def _call_at_branch_points(root: py_trees.behaviour.Behaviour, localized: Callable[[], None],
+                           grasped: Callable[[], None]) -> None:
+    """Calls ``localized()`` once, just before the first leaf after localization begins (its first
+    ``initialise``: the height by touch where the initial policy measures it, else the initial grasp), and
+    ``grasped()`` once, when the initial grasp's leaf first succeeds (inside its ``update``)."""
     from gws.behaviors.grasp import InitialGrasp
     from gws.behaviors.height import MeasureHeight
 
     nodes = list(root.iterate())
-    node = next((n for n in nodes if isinstance(n, MeasureHeight)), None) or next(
-        n for n in nodes if isinstance(n, InitialGrasp))
-    initialise = node.initialise
+    initial = next((n for n in nodes if isinstance(n, InitialGrasp)), None)
+    if initial is None:  # resumed after the initial grasp: no branch point left
+        return
+    first = next((n for n in nodes if isinstance(n, MeasureHeight)), None) or initial
+    initialise, update = first.initialise, initial.update
 
-    def first() -> None:
-        node.initialise = initialise  # type: ignore[method-assign]
-        hook()
+    def initialise_first() -> None:
+        first.initialise = initialise  # type: ignore[method-assign]
+        localized()
         initialise()
 
-    node.initialise = first  # type: ignore[method-assign]
+    def update_until_grasped() -> Status:
+        status = update()
+        if status is Status.SUCCESS:
+            initial.update = update  # type: ignore[method-assign]
+            grasped()
+        return status
+
+    first.initialise = initialise_first  # type: ignore[method-assign]
+    initial.update = update_until_grasped  # type: ignore[method-assign]
 
 
 def _trials_over(board: EpisodeBoard, on_trial: Callable[[Trial], None], episode: int, done: int, *,

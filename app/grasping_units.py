@@ -123,7 +123,8 @@ def run_unit(base: Config, objects: str, seed: int, unit: Unit, checkpoints: dic
     location = "oracle" if unit.section == "oracle" else "touch"
     for index, placement in zip(unit.episodes, unit.placements, strict=True):
         outcomes = run_branches(fresh_robot, runs, index, lambda i=index: episode_rng(seed, i), location=location,
-                                placement=placement, observe=belief_errors)
+                                placement=placement, observe=belief_errors,
+                                initial=[specs[c]["initial"] for c in conditions])
         for condition, cfg, (summary, _, trace, errors) in zip(conditions, cfgs, outcomes, strict=True):
             out[condition].append(EpisodeResult(
                 unit.section, condition, index, summary.object, summary.group, bool(summary.success),
@@ -158,26 +159,27 @@ def belief_errors(session: Any, parts: Any) -> tuple[Callable[[Any], None], Call
 
 def shared_units(units: Sequence[Unit], specs: Mapping[str, Mapping[str, dict[str, Any]]], base: Config,
                  checkpoints: dict[str, str]) -> list[tuple[Unit, tuple[str, ...]]]:
-    """The units as they run: each touch unit with the other touch conditions of its object that branch from
-    its episodes (``(unit, shares)``), every other unit alone. Conditions share a scan only where their
-    configurations differ in ``policy`` alone (the scan reads none of it) and the platform forks.
-    ``specs``: per section, per condition, its decision makers."""
+    """The units as they run: each unit with the other conditions of its section and object that branch from
+    its episodes (``(unit, shares)``: they share the scan, and those of the same initial policy the initial
+    grasp too). Conditions branch only where their configurations differ in ``policy`` alone (what comes
+    before the branch points reads none of it) and the platform forks. ``specs``: per section, per
+    condition, its decision makers."""
     from gws.app.branching import can_branch
 
-    def scene_config(condition: str) -> Config:
-        return dataclasses.replace(condition_config(base, specs["touch"][condition], checkpoints),
+    def scene_config(unit: Unit) -> Config:
+        return dataclasses.replace(condition_config(base, specs[unit.section][unit.condition], checkpoints),
                                    policy=base.policy)
 
-    groups: dict[tuple[int, tuple, tuple], list[Unit]] = {}
+    groups: dict[tuple[str, int, tuple, tuple], list[Unit]] = {}
     out: list[tuple[Unit, tuple[str, ...]]] = []
     for u in units:
-        if u.section == "touch" and can_branch():
-            groups.setdefault((u.object_index, u.episodes, u.placements), []).append(u)
+        if can_branch():
+            groups.setdefault((u.section, u.object_index, u.episodes, u.placements), []).append(u)
         else:
             out.append((u, ()))
     for members in groups.values():
         first, rest = members[0], members[1:]
-        alike = [u for u in rest if scene_config(u.condition) == scene_config(first.condition)]
+        alike = [u for u in rest if scene_config(u) == scene_config(first)]
         out.append((first, tuple(u.condition for u in alike)))
         out += [(u, ()) for u in rest if u not in alike]
     return out

@@ -42,7 +42,7 @@ import py_trees
 
 from gws.behaviors.base import close_blackboard_to_decisions
 from gws.behaviors.decide import Encode, FreshGrasp, GraspMeasurement, Stability
-from gws.behaviors.grasp import Adjust, InitialGrasp, LiftAndVerify, LiftTest
+from gws.behaviors.grasp import Adjust, Grasped, InitialGrasp, LiftAndVerify, LiftTest
 from gws.behaviors.height import MeasureHeight
 from gws.behaviors.safety import SafeStop, StageTimeout, fault_guard
 from gws.behaviors.scan import Localize, Localized, OracleLocation, ScanWorkspace
@@ -138,10 +138,13 @@ already (``localized``: an episode resumed after its localization, :func:`gws.ap
 
 
 def create_root(parts: TreeParts, *, location: str = "touch",
-                oracle: Callable[[], tuple[float, float] | None] | None = None) -> py_trees.behaviour.Behaviour:
+                oracle: Callable[[], tuple[float, float] | None] | None = None,
+                grasped: bool = False) -> py_trees.behaviour.Behaviour:
     """The whole tree; safe to call with no robot (rendering, tests). ``setup(robot=, judge=, rng=)``
     hands the hardware to every behaviour. ``oracle`` (the simulator's object position) goes to the
-    ``Oracle location`` leaf alone, and only with ``location="oracle"`` (its setup fails without it)."""
+    ``Oracle location`` leaf alone, and only with ``location="oracle"`` (its setup fails without it).
+    ``grasped``: an episode resumed after its initial grasp (the initial grasp's trial on the blackboard):
+    the initial stage is :class:`~gws.behaviors.grasp.Grasped`, no height by touch."""
     if location not in LOCATIONS:
         raise ValueError(f"location {location!r}: expected one of {', '.join(LOCATIONS)}")
     if oracle is not None and location != "oracle":
@@ -162,7 +165,7 @@ def create_root(parts: TreeParts, *, location: str = "touch",
     leaves = Leaves(
         scan=scan,
         localize=localize,
-        initial=InitialGrasp(parts.initial_policy, g, parts.limits),
+        initial=Grasped() if grasped else InitialGrasp(parts.initial_policy, g, parts.limits),
         fresh=FreshGrasp(),
         adjust=Adjust(parts.regrasp, g, parts.limits),
         encode=Encode(parts.encoder),
@@ -173,7 +176,8 @@ def create_root(parts: TreeParts, *, location: str = "touch",
         measure=(GraspMeasurement(parts.regrasp) if not camera and location != "oracle"
                  and callable(getattr(parts.regrasp, "measure", None)) else None),  # where a touch belief exists
         height=(MeasureHeight(parts.initial_policy, parts.probe, parts.scan, parts.floor_z)
-                if not camera and getattr(parts.initial_policy, "measures_height", False) else None),
+                if not camera and not grasped and getattr(parts.initial_policy, "measures_height", False)
+                else None),
     )
     return assemble(leaves, max_trials=parts.max_trials, scan_timeout_s=parts.scan_timeout_s,
                     grasp_timeout_s=parts.grasp_timeout_s)

@@ -20,9 +20,10 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from py_trees.common import Status
+import py_trees
+from py_trees.common import Access, Status
 
-from gws.behaviors.base import HardwareBehaviour
+from gws.behaviors.base import NAMESPACE, HardwareBehaviour
 from gws.behaviors.trace import trace_line
 from gws.hal.errors import HalError, MotionError
 from gws.hal.types import GraspPose, GripperMode
@@ -130,6 +131,26 @@ class GraspBehaviour(HardwareBehaviour):
         assert self.robot is not None
         return Release.put_down(self.robot, self.bb.grasp, self.cfg.close_force, self.cfg.approach_height,
                                 self.cfg.close_s)
+
+
+class Grasped(py_trees.behaviour.Behaviour):
+    """An episode resumed after its initial grasp (:func:`gws.app.episodes.run_episode` with a ``resume``
+    of stage ``grasped``): the grasp is closed and its trial keys (record, interaction, grasp, trace) are on
+    the blackboard, written by the InitialGrasp of the episode it goes on from; succeeds at once.
+
+    Blackboard: reads holding."""
+
+    def __init__(self, name: str = "Grasped") -> None:
+        super().__init__(name)
+        self.bb = self.attach_blackboard_client(name=name, namespace=NAMESPACE)
+        self.bb.register_key("holding", access=Access.READ)
+
+    def update(self) -> Status:
+        if not self.bb.exists("holding"):
+            self.feedback_message = "no grasp on the blackboard"
+            return Status.FAILURE
+        self.feedback_message = "grasped before"
+        return Status.SUCCESS
 
 
 class InitialGrasp(GraspBehaviour):

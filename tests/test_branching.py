@@ -61,6 +61,29 @@ def test_a_branch_gives_the_episode_it_would_have_given_alone(box_set: Path, fir
         assert "height" in both[0][2][0] and "height" not in both[1][2][0]
 
 
+def test_branches_of_one_initial_grasp_part_after_it_and_each_gives_its_own_episode(box_set: Path) -> None:
+    """Four oracle conditions, three of one initial policy (they share the initial grasp and part when it has
+    closed) and height by touch (it parts at the localization): each gives the episode it gives alone."""
+    conditions = ("learned_regrasp", "random_grasp", "touch_height_grasp", "random_regrasp_lift_test")
+    runs = _runs(*conditions)
+    kinds = [CONDITIONS["oracle"][c]["initial"] for c in conditions]
+    index, placement = 5, (0.75, 0.0, 2.4)
+
+    def robot() -> SimSession:
+        return SimSession(runs[0][0], gui=False, seed=0, objects=str(box_set))
+
+    shared = run_branches(robot, runs, index, lambda: episode_rng(0, index), location="oracle", placement=placement,
+                          initial=kinds)
+    alone = [run_branches(robot, [run], index, lambda: episode_rng(0, index), location="oracle",
+                          placement=placement)[0] for run in runs]
+    for a, b in zip(shared, alone, strict=True):
+        assert _same(_without_wall(a), _without_wall(b))
+    first = [o[1].interactions[0] for o in shared]  # the same initial grasp where the policy is the same
+    assert _same(first[0].haptics.tolist(), first[1].haptics.tolist())
+    assert _same(first[0].haptics.tolist(), first[3].haptics.tolist())
+    assert not _same(first[0].pose, first[2].pose)  # height by touch grasped elsewhere
+
+
 def test_a_failing_branch_raises_with_its_traceback(box_set: Path) -> None:
     runs = _runs("random_grasp", "learned_regrasp")
     broken = (runs[1][0], dataclasses.replace(runs[1][1], grasp=None))  # the branch's tree cannot grasp
@@ -82,6 +105,21 @@ def test_an_episode_does_not_depend_on_the_episodes_before_it(box_set: Path) -> 
     first = run_unit(cfg, str(box_set), 0, Unit("oracle", "learned_regrasp", 0, (1,), ((0.75, 0.0, 0.8),)),
                      CHECKPOINTS, spec)
     assert _same(dataclasses.asdict(after[1]), dataclasses.asdict(first[0]))
+
+
+@pytest.mark.slow
+def test_shared_initial_grasps_give_the_report_of_separate_ones(box_set: Path) -> None:
+    reports = []
+    for share in (True, False):
+        settings = GraspingSettings(objects=str(box_set), sections=("oracle", "vision"), orientations=2,
+                                    vision_episodes=1, jobs=1, share_scans=share, bootstrap=50, beyond=True)
+        reports.append(run_grasping(plan_grasping([], settings)))
+    shared, separate = reports
+    oracle = len(CONDITIONS["oracle"])
+    assert shared["settings"]["shared_scans"] == 2 * (oracle - 1) + 1 and separate["settings"]["shared_scans"] == 0
+    assert _same(shared["episodes"], separate["episodes"])
+    assert _same({k: v for k, v in shared.items() if k != "settings"},
+                 {k: v for k, v in separate.items() if k != "settings"})
 
 
 @pytest.mark.slow
