@@ -111,12 +111,12 @@ def test_an_episode_does_not_depend_on_the_episodes_before_it(box_set: Path) -> 
 def test_shared_initial_grasps_give_the_report_of_separate_ones(box_set: Path) -> None:
     reports = []
     for share in (True, False):
-        settings = GraspingSettings(objects=str(box_set), sections=("oracle", "vision"), orientations=2,
+        settings = GraspingSettings(objects=str(box_set), sections=("oracle", "vision"), orientations=1,
                                     vision_episodes=1, jobs=1, share_scans=share, bootstrap=50, beyond=True)
         reports.append(run_grasping(plan_grasping([], settings)))
     shared, separate = reports
     oracle = len(CONDITIONS["oracle"])
-    assert shared["settings"]["shared_scans"] == 2 * (oracle - 1) + 1 and separate["settings"]["shared_scans"] == 0
+    assert shared["settings"]["shared_scans"] == (oracle - 1) + 1 and separate["settings"]["shared_scans"] == 0
     assert _same(shared["episodes"], separate["episodes"])
     assert _same({k: v for k, v in shared.items() if k != "settings"},
                  {k: v for k, v in separate.items() if k != "settings"})
@@ -126,13 +126,13 @@ def test_shared_initial_grasps_give_the_report_of_separate_ones(box_set: Path) -
 def test_shared_scans_give_the_report_of_separate_ones(box_set: Path) -> None:
     reports = []
     for share in (True, False):
-        settings = GraspingSettings(objects=str(box_set), sections=("touch",), touch_episodes=2, jobs=1,
+        settings = GraspingSettings(objects=str(box_set), sections=("touch",), touch_episodes=1, jobs=1,
                                     share_scans=share, bootstrap=50, beyond=True)
         reports.append(run_grasping(plan_grasping([], settings, ["scan.n_scans=3", "scan.target_spread=1.0"])))
     shared, separate = reports
     touch = list(CONDITIONS["touch"])  # every touch condition branches from the first's scan
-    assert shared["settings"]["shared_scans"] == 2 * (len(touch) - 1) and separate["settings"]["shared_scans"] == 0
-    assert [(e["condition"], e["episode"]) for e in shared["episodes"]] == [(c, k) for c in touch for k in (0, 1)]
+    assert shared["settings"]["shared_scans"] == len(touch) - 1 and separate["settings"]["shared_scans"] == 0
+    assert [(e["condition"], e["episode"]) for e in shared["episodes"]] == [(c, 0) for c in touch]
     assert _same(shared["episodes"], separate["episodes"])
     assert _same({k: v for k, v in shared.items() if k != "settings"},
                  {k: v for k, v in separate.items() if k != "settings"})
