@@ -64,6 +64,29 @@ J3_LIMITS = (-1.25, 1.05)
 SCISSOR_LIMITS = (-0.5, 0.5)
 OPEN_POSTURE = (J1_LIMITS[0], 0.0, -J1_LIMITS[0])
 """Joint angles (proximal, medial, distal) of an open finger: position 0."""
+PAD_OFFSET = (PHALANX_THICKNESS / 2 + PAD_SIZE[2] / 2, PHALANX_LENGTHS[2] - PAD_SIZE[1] / 2)
+"""m: the pad centre from the distal joint, across the distal (towards the grasp) and along it: (13, 11) mm
+(the pad on the distal's inner face, flush with the tip)."""
+CLOSING_TRAVEL = (J1_LIMITS[1] - J1_LIMITS[0]) + J2_LIMITS[1] + (J3_LIMITS[1] + J1_LIMITS[1])
+"""rad: the joint-space length of a finger's free closing path (position 0 to 255): the proximal with the
+distal kept parallel to the palm normal, then the medial, then the distal curl."""
+
+
+def closing_configuration(u: float) -> tuple[float, float, float]:
+    """Joint angles (q1, q2, q3) at progress ``u`` (rad) along the free closing path, the stages in turn."""
+    lo, q1_hi, q2_hi, q3_hi = J1_LIMITS[0], J1_LIMITS[1], J2_LIMITS[1], J3_LIMITS[1]
+    u1 = min(max(u, 0.0), q1_hi - lo)
+    rem = u - u1
+    u2 = min(max(rem, 0.0), q2_hi)
+    rem -= u2
+    u3 = min(max(rem, 0.0), q3_hi + q1_hi)
+    q1 = lo + u1
+    return (q1, u2, -q1 + u3)
+
+
+def closing_progress(position: float) -> float:
+    """Progress (rad) along the free closing path at finger position ``position`` (0-255, clipped)."""
+    return CLOSING_TRAVEL * min(max(position, 0), 255) / 255.0
 
 SCISSOR_ANGLES = {
     "basic": 0.0,

@@ -26,12 +26,14 @@ from __future__ import annotations
 import math
 
 from gws.description.hand import (
+    CLOSING_TRAVEL,
     J1_LIMITS,
     J2_LIMITS,
     J3_LIMITS,
-    PAD_SIZE,
+    PAD_OFFSET,
     PHALANX_LENGTHS,
-    PHALANX_THICKNESS,
+    closing_configuration,
+    closing_progress,
 )
 
 MAX_TORQUE = (2.0, 1.2, 0.6)
@@ -41,11 +43,6 @@ TIP_SPEED_MIN = 0.022
 TIP_SPEED_MAX = 0.110
 """... and at 255: the Robotiq manuals' "Minimum speed: 22 mm/s, Maximum speed: 110 mm/s, Speed / count:
 0.34 mm/s" (the speed register rSPA, linear in the count; docs/hardware.md#speed-and-force-in-physical-units)."""
-PAD_OFFSET = (PHALANX_THICKNESS / 2 + PAD_SIZE[2] / 2, PHALANX_LENGTHS[2] - PAD_SIZE[1] / 2)
-"""m: the pad centre from the distal joint, across the distal (towards the grasp) and along it: (13, 11) mm
-(:mod:`gws.description.hand`: the pad on the distal's inner face, flush with the tip)."""
-
-
 def _medial_lever(q3: float) -> float:
     """m from the medial joint to the pad centre with the distal at ``q3`` (rad, relative to the medial)."""
     y, a = PAD_OFFSET  # the pad centre at (y, -a) in the distal's frame (the phalanges hang along -z)
@@ -69,7 +66,7 @@ TIP_LEVERS = (
 ``tests/test_sim_gripper.py`` measures the pad's speed in each stage of a finger closing on nothing."""
 
 L1, Q1, Q2, Q3_HI = J1_LIMITS[0], J1_LIMITS[1], J2_LIMITS[1], J3_LIMITS[1]
-TRAVEL = (Q1 - L1) + Q2 + (Q3_HI + Q1)
+TRAVEL = CLOSING_TRAVEL
 """Joint-space length of the free closing path (proximal, then medial, then the distal curl)."""
 
 _POS_SCALE = 255.0 / TRAVEL
@@ -112,19 +109,10 @@ def progress(q1: float, q2: float, q3: float) -> float:
     return 2.0 * q1 + q2 + q3 - L1
 
 
-def free_configuration(u: float) -> tuple[float, float, float]:
-    """Joint angles at progress ``u`` (rad) along the free closing path; the inverse of :func:`progress`."""
-    u1 = min(max(u, 0.0), Q1 - L1)
-    rem = u - u1
-    u2 = min(max(rem, 0.0), Q2)
-    rem -= u2
-    u3 = min(max(rem, 0.0), Q3_HI + Q1)
-    q1 = L1 + u1
-    return (q1, u2, -q1 + u3)
-
-
-def position_to_progress(position: int) -> float:
-    return TRAVEL * min(max(position, 0), 255) / 255.0
+free_configuration = closing_configuration
+"""Joint angles at progress ``u`` (rad) along the free closing path; the inverse of :func:`progress`
+(:func:`gws.description.hand.closing_configuration`)."""
+position_to_progress = closing_progress
 
 
 def finger_reading(a: tuple, b: tuple, c: tuple) -> tuple[int, int]:

@@ -47,24 +47,18 @@ import numpy.typing as npt
 from gws.description.hand import (
     FINGER_BASES,
     FINGERS,
-    J1_LIMITS,
-    J2_LIMITS,
-    J3_LIMITS,
+    PAD_OFFSET,
     PAD_SIZE,
     PHALANX_LENGTHS,
-    PHALANX_THICKNESS,
     PHALANX_WIDTH,
     SCISSOR_ANGLES,
+    closing_configuration,
+    closing_progress,
 )
 from gws.planners.measurement.model import Injection, ShapeState, TouchModel
 
 FloatArray = npt.NDArray[np.float32]
 
-_L1, _Q1, _Q2, _Q3 = J1_LIMITS[0], J1_LIMITS[1], J2_LIMITS[1], J3_LIMITS[1]
-TRAVEL = (_Q1 - _L1) + _Q2 + (_Q3 + _Q1)
-"""rad: the joint-space length of a finger's free closing path (position 0 to 255)."""
-PAD_OFFSET = (PHALANX_THICKNESS / 2 + PAD_SIZE[2] / 2, PHALANX_LENGTHS[2] - PAD_SIZE[1] / 2)
-"""m: the pad centre from the distal joint, across the distal (into the grasp) and along it."""
 FINGER_HALF_WIDTH = PHALANX_WIDTH / 2
 """m: half the finger's width, by which the footprint is grown (the finger's line is its centre line)."""
 PAD_HALF = PAD_SIZE[2] / 2
@@ -72,15 +66,14 @@ PAD_HALF = PAD_SIZE[2] / 2
 half width is met that much less early than by the pad's face (``measure`` adds back the difference)."""
 
 
+_configuration = np.vectorize(lambda p: closing_configuration(closing_progress(p)), otypes=[float, float, float])
+
+
 def configuration(position: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Joint angles (q1, q2, q3) of a finger at ``position`` (0-255) along its free closing path: position
-    p is progress TRAVEL * p / 255 along the stages (proximal with the distal kept vertical, medial, distal)."""
-    u = TRAVEL * np.clip(np.asarray(position, np.float64), 0.0, 255.0) / 255.0
-    u1 = np.clip(u, 0.0, _Q1 - _L1)
-    u2 = np.clip(u - u1, 0.0, _Q2)
-    u3 = np.clip(u - u1 - u2, 0.0, _Q3 + _Q1)
-    q1 = _L1 + u1
-    return q1, u2, -q1 + u3
+    """Joint angles (q1, q2, q3) of a finger at ``position`` (0-255) along its free closing path
+    (:func:`gws.description.hand.closing_configuration`: the proximal with the distal kept vertical, the
+    medial, the distal), element by element."""
+    return _configuration(np.asarray(position, np.float64))
 
 
 def pad_offset(position: npt.ArrayLike) -> np.ndarray:
