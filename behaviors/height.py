@@ -13,7 +13,7 @@ from gws.behaviors.base import HardwareBehaviour
 from gws.hal.errors import MotionError
 from gws.skills.decisions import deciding
 from gws.skills.height_probe import HeightOutcome, HeightProbe
-from gws.skills.probe import ProbeGeometry, ProbeSettings
+from gws.skills.probe import POSTURE_STAGES, ProbeGeometry, ProbeSettings
 
 log = logging.getLogger("gws.tree")
 
@@ -54,17 +54,9 @@ class MeasureHeight(HardwareBehaviour):
     def step(self) -> Status:
         assert self.robot is not None
         gripper = self.robot.gripper
-        if self.stage == "posture":
-            gripper.set_mode(self.probe.mode)
-            self.stage = "posture-mode"
-        elif self.stage == "posture-mode":
-            status = gripper.status()
-            if status.ready and status.mode is self.probe.mode:
-                gripper.go_to(self.probe.position)
-                self.stage = "posture-wait"
-        elif self.stage == "posture-wait":
-            status = gripper.status()
-            if status.ready and not status.moving:
+        if self.stage in POSTURE_STAGES:
+            self.stage = self.probe.posture_step(gripper, self.stage)
+            if self.stage == "ready":
                 x, y = self.bb.estimate
                 with deciding(self.name):
                     d = self.policy.descent(float(x), float(y), self.probe.lead)

@@ -18,7 +18,7 @@ from gws.planners.particle_filter import ParticleFilter
 from gws.planners.scan import ScanLine, ScanPlanner, ScanSettings
 from gws.planners.touch_observations import ScanResult
 from gws.skills.decisions import deciding
-from gws.skills.probe import LineOutcome, ProbeGeometry, ProbeLine
+from gws.skills.probe import POSTURE_STAGES, LineOutcome, ProbeGeometry, ProbeLine
 
 
 def clip_line(line: ScanLine, lo: tuple[float, float], hi: tuple[float, float], probe: ProbeGeometry,
@@ -128,17 +128,9 @@ class ScanWorkspace(HardwareBehaviour):
     def step(self) -> Status:
         assert self.robot is not None
         gripper = self.robot.gripper
-        if self.stage == "posture":
-            gripper.set_mode(self.probe.mode)
-            self.stage = "posture-mode"
-        elif self.stage == "posture-mode":
-            status = gripper.status()
-            if status.ready and status.mode is self.probe.mode:
-                gripper.go_to(self.probe.position)
-                self.stage = "posture-wait"
-        elif self.stage == "posture-wait":
-            status = gripper.status()
-            if status.ready and not status.moving:
+        if self.stage in POSTURE_STAGES:
+            self.stage = self.probe.posture_step(gripper, self.stage)
+            if self.stage == "ready":
                 self.stage = "next"
         elif self.stage == "next":
             if self.pending is not None:  # the reverse of a line whose start was blocked

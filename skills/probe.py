@@ -28,9 +28,13 @@ import numpy as np
 
 from gws.config import check_fields, spec
 from gws.hal.limits import StallWatch
+from gws.hal.protocols import Gripper
 from gws.hal.robot import Robot
 from gws.hal.types import GraspPose, GripperMode
 from gws.skills.push_detector import PushDetector
+
+POSTURE_STAGES = ("posture", "posture-mode", "posture-wait")
+"""The stages of :meth:`ProbeGeometry.posture_step` before the hand is ``ready``."""
 
 
 @dataclass(frozen=True)
@@ -55,6 +59,21 @@ class ProbeGeometry:
     push_axes: tuple[tuple[float, float, float], ...] = ()
     """Per finger A, B, C: the unit vector, in that sensor's frame, of the force it reads when it pushes an
     object ahead along the scan (the posture fixes it): the axis of the push detector; empty = none."""
+
+    def posture_step(self, gripper: Gripper, stage: str) -> str:
+        """One step of putting the hand in the probe posture, a command or a poll (once per tick, from
+        ``posture``): the next stage of ``posture`` -> ``posture-mode`` (the mode set) -> ``posture-wait``
+        (the fingers sent to ``position``) -> ``ready`` (the gripper still, in the posture)."""
+        if stage == "posture":
+            gripper.set_mode(self.mode)
+            return "posture-mode"
+        status = gripper.status()
+        if stage == "posture-mode":
+            if status.ready and status.mode is self.mode:
+                gripper.go_to(self.position)
+                return "posture-wait"
+            return stage
+        return "ready" if status.ready and not status.moving else stage
 
     def palm_yaw(self, direction: tuple[float, float]) -> float:
         return math.atan2(direction[1], direction[0]) - self.lead
