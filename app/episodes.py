@@ -14,11 +14,9 @@ import dataclasses
 import json
 import logging
 import math
-import signal
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from types import FrameType
 from typing import Any
 
 import numpy as np
@@ -28,10 +26,10 @@ from py_trees.common import Status
 from gws.app.collection import truth_fields, watch_truth
 from gws.app.config import Config
 from gws.app.display import NullView, TreeView
+from gws.app.interrupts import DriverBoard, Interrupt
 from gws.app.sim_cli import class_figures, shape_classes
 from gws.app.tree import TreeParts, create_root
 from gws.app.wiring import Session, SimSession, episode_rng, tree_parts
-from gws.behaviors.base import NAMESPACE, register
 from gws.behaviors.trace import trace_line
 from gws.data.records import EpisodeEntry, InteractionEntry
 from gws.hal.errors import HalError
@@ -80,36 +78,6 @@ class EpisodeSummary:
     """round, elongated or light (simulation only: :func:`gws.app.sim_cli.shape_class`)."""
 
 
-class Interrupt:
-    """SIGINT (Ctrl-C) and SIGTERM (``kill``, a process manager stopping the run) -> a flag the tick loop
-    turns into ``/gws/fault`` (so the tree's safe stop runs and the record is written). A second signal
-    raises KeyboardInterrupt at once. ``reason`` and ``exit_code`` (130 for SIGINT, 143 for SIGTERM) say
-    which came first."""
-
-    SIGNALS = {signal.SIGINT: ("interrupted (Ctrl-C)", 130), signal.SIGTERM: ("terminated (SIGTERM)", 143)}
-
-    def __init__(self) -> None:
-        self.count = 0
-        self.reason, self.exit_code = "", 0
-        self._old: dict[int, Any] = {}
-
-    def __enter__(self) -> Interrupt:
-        for sig in self.SIGNALS:
-            self._old[sig] = signal.signal(sig, self._handler)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-
-    def _handler(self, signum: int, frame: FrameType | None) -> None:
-        self.count += 1
-        if self.count == 1:
-            self.reason, self.exit_code = self.SIGNALS.get(signal.Signals(signum), ("interrupted", 130))
-        if self.count > 1:
-            raise KeyboardInterrupt
-
-
 @dataclass(frozen=True)
 class Tick:
     """One tick of an episode's tree, as ``on_tick`` sees it, just after the tick.
@@ -154,21 +122,12 @@ READ_KEYS = (*SHOWN_KEYS, "records", "probes", "beliefs")
 registered client, as the leaves do."""
 
 
-class EpisodeBoard:
+class EpisodeBoard(DriverBoard):
     """The episode driver's blackboard client: reads :data:`READ_KEYS`, writes only ``fault`` (an interrupt
     or the episode's time limit becomes the tree's safe stop). Made after the blackboard is cleared."""
 
     def __init__(self) -> None:
-        self.client = py_trees.blackboard.Client(name="episode", namespace=NAMESPACE)
-        register(self.client, read=tuple(k for k in READ_KEYS if k != "fault"), write=("fault",))
-
-    def get(self, key: str, default: Any = None) -> Any:
-        return self.client.get(key) if self.client.exists(key) else default
-
-    def raise_fault(self, reason: str) -> None:
-        """Writes ``fault`` unless one is there already."""
-        if self.get("fault") is None:
-            self.client.set("fault", reason)
+        super().__init__("episode", READ_KEYS)
 
     def values(self) -> dict[str, Any]:
         """What the tree view shows of the blackboard (:data:`SHOWN_KEYS`), formatted."""

@@ -35,13 +35,11 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-import signal
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import h5py
@@ -52,9 +50,10 @@ from py_trees.common import Status
 
 import gws
 from gws.app.config import Config
+from gws.app.interrupts import DriverBoard, Interrupt
 from gws.app.operator import ObjectToPlace, Operator, OperatorQuit
 from gws.app.wiring import Session, filter_factory, initial_policy, pose_limits, probe_geometry
-from gws.behaviors.base import NAMESPACE, HardwareBehaviour, close_blackboard_to_decisions, register
+from gws.behaviors.base import HardwareBehaviour, close_blackboard_to_decisions
 from gws.behaviors.grasp import Adjust, InitialGrasp, LiftTest
 from gws.behaviors.safety import SafeStop, StageTimeout, fault_guard
 from gws.behaviors.scan import Localize, ScanWorkspace
@@ -356,52 +355,6 @@ class FrameRecorder:
             self.frames[-1][name] = self.capture()
 
 
-class _Board:
-    """The collection driver's blackboard client: reads what the episode recorded, writes only ``fault``."""
-
-    def __init__(self) -> None:
-        self.client = py_trees.blackboard.Client(name="collect", namespace=NAMESPACE)
-        register(self.client, read=("records", "trace", "probes", "beliefs", "estimate"), write=("fault",))
-
-    def get(self, key: str, default: Any = None) -> Any:
-        return self.client.get(key) if self.client.exists(key) else default
-
-    def raise_fault(self, reason: str) -> None:
-        if self.get("fault") is None:
-            self.client.set("fault", reason)
-
-
-class _Signals:
-    """SIGINT / SIGTERM while an episode's tree runs -> the tree's safe stop (a second one raises
-    KeyboardInterrupt at once); between episodes (the hand open, the operator asked) KeyboardInterrupt."""
-
-    def __init__(self) -> None:
-        self.reason = ""
-        self.count = 0
-        self.exit_code = 0
-        self.ticking = False
-        self._old: dict[int, Any] = {}
-
-    def __enter__(self) -> _Signals:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                self._old[sig] = signal.signal(sig, self._handler)
-            except ValueError:  # not the main thread
-                pass
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-
-    def _handler(self, signum: int, frame: FrameType | None) -> None:
-        self.count += 1
-        self.reason = "interrupted (Ctrl-C)" if signum == signal.SIGINT else "terminated (SIGTERM)"
-        self.exit_code = 130 if signum == signal.SIGINT else 143
-        if self.count > 1 or not self.ticking:
-            raise KeyboardInterrupt
-
-
 @dataclass
 class RealResult:
     """What a collection on the devices did."""
@@ -529,7 +482,7 @@ class RealCollector:
                     if robot.camera is not None else None)
         names = list(dict.fromkeys(s.object_name for s in self.plan))
         current = None
-        with _Signals() as signals:
+        with Interrupt(ticking=False) as signals:
             try:
                 for shard, k0 in todo:
                     if shard.object_name != current:
@@ -572,13 +525,13 @@ class RealCollector:
         return segment_object(camera.capture(), ws.table_height, tuple(ws.center), tuple(ws.size)) is not None
 
     def episode(self, parts: CollectionParts, shard: ShardPlan, k: int, recorder: FrameRecorder | None,
-                signals: _Signals) -> tuple[EpisodeEntry, str]:
+                signals: Interrupt) -> tuple[EpisodeEntry, str]:
         """One planned episode on its own tree; (its record, the safe stop's reason or "")."""
         ep = shard.episodes[k]
         rng = np.random.default_rng(ep.seed)
         robot = self.session.robot
         py_trees.blackboard.Blackboard.clear()
-        board = _Board()
+        board = DriverBoard("collect", ("records", "trace", "probes", "beliefs", "estimate"))
         root = parts.root(ep.regrasps)
         scene = None
         if recorder is not None:
@@ -607,7 +560,7 @@ class RealCollector:
                 str(board.get("fault") or "the collection's tree failed")
         return self._entry(shard, k, board, recorder, scene, clock.now() - t_robot, time.perf_counter() - t_wall), ""
 
-    def _tick(self, tree: Any, root: Any, board: _Board, signals: _Signals, deadline: float) -> None:
+    def _tick(self, tree: Any, root: Any, board: DriverBoard, signals: Interrupt, deadline: float) -> None:
         """Ticks the episode's tree at ``run.tick_hz`` of robot time until it ends (a signal or the episode's
         time limit: its safe stop)."""
         clock, period = self.session.robot.clock, 1.0 / self.cfg.run.tick_hz
@@ -621,7 +574,7 @@ class RealCollector:
                 return
             clock.sleep(period)
 
-    def _entry(self, shard: ShardPlan, k: int, board: _Board, recorder: FrameRecorder | None,
+    def _entry(self, shard: ShardPlan, k: int, board: DriverBoard, recorder: FrameRecorder | None,
                scene: dict[str, np.ndarray] | None, robot_s: float, wall_s: float) -> EpisodeEntry:
         """The episode's record from what its tree recorded (the trials' records and trace, the scans)."""
         ep, robot = shard.episodes[k], self.session.robot
