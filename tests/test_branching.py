@@ -52,7 +52,7 @@ def test_a_branch_gives_the_episode_it_would_have_given_alone(box_set: Path, fir
     both = run_branches(robot, runs, index, lambda: episode_rng(0, index), location="oracle", placement=placement)
     alone = [run_branches(robot, [run], index, lambda: episode_rng(0, index), location="oracle",
                           placement=placement)[0] for run in runs]
-    assert [o[0].trials for o in both] == [1, both[1][0].trials] and both[1][0].trials >= 1
+    assert both[0][0].trials == 1 and len(both[1][2]) == both[1][0].trials  # T_max 1; the branch's own trials
     for shared, single in zip(both, alone, strict=True):
         assert _same(_without_wall(shared), _without_wall(single))
     if first == "random_grasp":  # the branch went on from the first run's initial grasp: the same first grasp
