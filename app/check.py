@@ -30,13 +30,13 @@ import numpy as np
 
 from gws.app.config import Config, ConfigError, add_config_options, load_config
 from gws.app.registry import ORIGINS, SHIPPED, load_plugins, type_listing
+from gws.app.wiring import planned_arm
 from gws.description.hand import PUSH_AXES
 from gws.hal.builders import BuildContext, WallClock, builder_of, is_simulated
 from gws.hal.errors import HalError
 from gws.hal.optoforce.frames import FILTERS
 from gws.hal.robotiq.codec import FaultClass
 from gws.hal.types import FINGERS
-from gws.planners.planned_arm import PlannedArm
 from gws.skills import push_detector as pd
 
 RTT_READS = 20
@@ -224,7 +224,7 @@ def check_camera(camera: Any, *, fail: Callable[[str], CheckFailed]) -> None:
 
 def run_checks(cfg: Config, *, seconds: float, activate: bool, only: str | None) -> int:
     """Checks every configured real device; returns how many were checked. Raises :class:`CheckFailed`."""
-    ctx = BuildContext(config=cfg, clock=WallClock(), rng=np.random.default_rng(0), plan_arm=PlannedArm)
+    ctx = BuildContext(config=cfg, clock=WallClock(), rng=np.random.default_rng(0), plan_arm=planned_arm)
     checked = 0
     for section in CHECKED_SECTIONS:
         if only and section != only:

@@ -69,12 +69,15 @@ from gws.planners.policies import LiftTestOptions, NoEncoderOptions, RandomRegra
 from gws.planners.scan import ScanSettings
 from gws.planners.touch_height import TouchInitialOptions
 from gws.planners.vision import VisionInitialOptions
-from gws.sim_backend.camera import SimCameraConfig
-from gws.sim_backend.emulated_devices import SimOptoForceConfig, SimRobotiqConfig
-from gws.sim_backend.fetch_arm import SimFetchArmConfig
-from gws.sim_backend.gripper import SimGripperConfig
-from gws.sim_backend.tactile import SimSensorsConfig
-from gws.sim_backend.wrist import SimWristArmConfig
+from gws.sim_backend.options import (
+    SimCameraConfig,
+    SimFetchArmConfig,
+    SimGripperConfig,
+    SimOptoForceConfig,
+    SimRobotiqConfig,
+    SimSensorsConfig,
+    SimWristArmConfig,
+)
 from gws.skills.interaction import GraspConfig
 
 __all__ = [

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -33,7 +34,6 @@ from gws.planners.measurement.disk import DiskModel, Sensor
 from gws.planners.measurement.ellipse import EllipseModel
 from gws.planners.measurement.occupancy import MeasurementModel
 from gws.planners.particle_filter import ParticleFilter
-from gws.planners.planned_arm import PlannedArm
 from gws.skills.decisions import InitialGraspPolicy, refuse_truth, stability_threshold, truth_guarded
 from gws.skills.lift_check import LiftCheck
 from gws.skills.probe import ProbeGeometry
@@ -255,6 +255,15 @@ class SimSession(Session):
 
 
 
+def planned_arm(executor: Any, options: Any, *, seed: int) -> Any:
+    """``BuildContext.plan_arm`` of the real robot: the motion planner in front of a Fetch's trajectory executor
+    (:class:`gws.planners.planned_arm.PlannedArm`), imported when a Fetch is built: its collision checker loads
+    pybullet, which a robot with another arm never needs."""
+    from gws.planners.planned_arm import PlannedArm
+
+    return PlannedArm(executor, options, seed=seed)
+
+
 def open_session(cfg: Config, *, sim: bool, gui: bool = False, seed: int = 0,
                  objects: str | None = None) -> Session:
     """The simulated robot with ``sim``; otherwise the real devices named in the config, on the wall clock."""
@@ -264,7 +273,7 @@ def open_session(cfg: Config, *, sim: bool, gui: bool = False, seed: int = 0,
     if simulated:
         raise ValueError(f"{cfg.source}: gws-run without --sim needs real device types, but "
                          f"{', '.join(simulated)} name simulated devices; add --sim to run in simulation")
-    ctx = BuildContext(config=cfg, clock=WallClock(), rng=np.random.default_rng(seed), plan_arm=PlannedArm)
+    ctx = BuildContext(config=cfg, clock=WallClock(), rng=np.random.default_rng(seed), plan_arm=planned_arm)
     stability = cfg.policy.stability
     check = stability.check() if getattr(stability, "type", "") == "lift_test" else None
     return Session(assemble_robot(cfg, ctx), check)

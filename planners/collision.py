@@ -25,11 +25,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pybullet as p
-from pybullet_utils.bullet_client import BulletClient
 
 from gws.config.quiet import quiet_c_output
 from gws.description.fetch import ARM_JOINTS, ENVELOPE_LINKS, FINGER_ENV_DEPTH, fetch_urdf_path
+from gws.planners.bullet import BulletClient
+from gws.planners.bullet import pybullet as p
 from gws.planners.kinematics import FetchKinematics
 
 

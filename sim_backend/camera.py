@@ -18,18 +18,16 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
-import pybullet
-from pybullet_utils.bullet_client import BulletClient
 
-from gws.config import spec
 from gws.hal.errors import DeviceConnectionError
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.protocols import Clock
 from gws.hal.types import CameraFrame
+from gws.planners.bullet import BulletClient, pybullet
+from gws.sim_backend.options import SimCameraConfig
 
 _GL_TO_CV = np.diag([1.0, -1.0, -1.0, 1.0])
 """OpenGL camera axes (x right, y up, z backward) to OpenCV axes (x right, y down, z forward)."""
@@ -158,21 +156,6 @@ class SimCamera(Lifecycle):
 
 
 # --- options and builder (``camera: {type: sim}``) --------------------------------------------------------
-@dataclass(frozen=True)
-class SimCameraConfig:
-    """A head-mounted RGB-D camera looking down at the box."""
-
-    BACKEND: ClassVar[str] = "gws.sim_backend.camera:build_camera"
-    type: str = "sim"
-    width: int = spec(160, lo=8, hi=4096)
-    height: int = spec(120, lo=8, hi=4096)
-    fov_deg: float = spec(55.0, lo=5.0, hi=150.0, doc="vertical field of view")
-    eye: list[float] = spec([0.15, 0.0, 1.45], length=3, doc="camera position (Fetch head, roughly)")
-    target: list[float] = spec([0.70, 0.0, 0.72], length=3, doc="point the camera looks at")
-    near: float = spec(0.05, lo=0.001, hi=10.0)
-    far: float = spec(3.0, lo=0.01, hi=100.0)
-
-
 def build_camera(options: SimCameraConfig, ctx: Any) -> SimCamera:
     world = ctx.need_world("camera", options)
     return SimCamera(world.client, options, clock=ctx.clock)

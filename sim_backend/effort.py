@@ -31,42 +31,11 @@ from collections import deque
 
 import numpy as np
 
-from gws.config import spec
 from gws.hal.limits import floored_limit
 from gws.sim_backend.world import SimWorld
 
-EFFORT_RATE_HZ = 100.0
-"""Hz: the Fetch publishes ``/joint_states`` at about 100 Hz, and the real guard checks each message."""
-EFFORT_FLOOR = 15.0
-"""N: the real Fetch's floor of guarded-move limits (``FetchRosbridgeConfig.min_force_limit``)."""
-EFFORT_NOISE_STD = 2.0
-"""N per axis. No published figure for the Fetch's effort-based force noise was found; derived from the floor:
-a move is checked at 100 Hz against one noisy baseline sample, so the change has ``sqrt(2) * 2 = 2.8`` N per
-axis, and a 15 N floor is 5.3 of those: a 3-D Gaussian passes that on about 4e-6 of the samples, one false stop
-in some 40 minutes of guarded motion, which is what "a floor set so false stops are rare" means. A 3 N noise
-would stop every few seconds (the floor 3.5 sigma), a 1 N noise would have allowed a floor of 7-8 N."""
-EFFORT_LATENCY_S = 0.04
-"""s from the effort sample to the arm stopping: up to 10 ms of sample age at 100 Hz, the rosbridge websocket
-both ways (the joint state in, the cancel out: a few ms each on a local network, more under load), the action
-server and the trajectory controller's stop: some tens of ms."""
 NOISE_BLOCK = 512
 """Noise is drawn in blocks of this many samples (fewer generator calls; the same stream for a seed)."""
-
-
-_OPTIONS = {
-    "effort_noise_std": (EFFORT_NOISE_STD, 0.0, 50.0, "N per axis, white noise of the effort-based force estimate"),
-    "effort_rate_hz": (EFFORT_RATE_HZ, 1.0, 1000.0, "samples of the estimate per second"),
-    "effort_latency_s": (EFFORT_LATENCY_S, 0.0, 0.5, "s from a sample to the stop it triggers (joint states, guard, "
-                                                      "cancel)"),
-    "min_force_limit": (EFFORT_FLOOR, 0.0, 500.0, "N, floor of guarded-move limits (effort noise)"),
-}
-
-
-def effort_option(key: str):  # noqa: ANN201 - a dataclass field
-    """The config field of one effort option (``effort_noise_std``, ``effort_rate_hz``, ``effort_latency_s``,
-    ``min_force_limit``), its default, range and doc written once for every simulated arm's options."""
-    default, lo, hi, doc = _OPTIONS[key]
-    return spec(default, lo=lo, hi=hi, doc=doc)
 
 
 def external_force(contacts: tuple, body_id: int) -> tuple[float, float, float]:

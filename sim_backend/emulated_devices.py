@@ -18,11 +18,10 @@ passed; the driver's waits run on the HAL clock (simulated time), whose sleep st
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
-from gws.config import spec, spec_of
 from gws.hal.emulators.optoforce_pty import DaqEmulator, PtyDaq
 from gws.hal.emulators.robotiq_model import (
     FAULT_ACTIVATION_DELAYED,
@@ -36,10 +35,9 @@ from gws.hal.emulators.robotiq_model import (
 from gws.hal.emulators.robotiq_server import RobotiqServer
 from gws.hal.limits import grip_force_cap
 from gws.hal.optoforce.device import OptoForceSensors, make_sensors
-from gws.hal.optoforce.options import OptoForceConfig, SensorSettings, check_settings
+from gws.hal.optoforce.options import SensorSettings, check_settings
 from gws.hal.robotiq.codec import AxisStatus, Command, Status
 from gws.hal.robotiq.device import DriverSettings, Robotiq3F
-from gws.hal.robotiq.options import RobotiqDriverOptions
 from gws.hal.robotiq.transport import rtu_transport, tcp_transport
 from gws.hal.types import InitStatus, MotionStatus, ObjectStatus
 from gws.sim_backend.gripper import SimGripper, SimGripperConfig, build_gripper
@@ -243,40 +241,3 @@ def build_sim_optoforce(options: Any, ctx: Any) -> OptoForceSensors:
 
 
 # --- options (``gripper: {type: sim_robotiq}``, ``sensors: {type: sim_optoforce}``) --------------------------
-@dataclass(frozen=True)
-class SimRobotiqConfig(RobotiqDriverOptions):
-    """The simulated 3F served by the Modbus emulator and driven by the real driver (times are simulated)."""
-
-    BACKEND: ClassVar[str] = "gws.sim_backend.emulated_devices:build_sim_robotiq"
-    type: str = "sim_robotiq"
-    link: str = spec("tcp", choices=("tcp", "rtu"), doc="Modbus TCP on 127.0.0.1, or Modbus RTU on a pty")
-    activation_s: float = spec(0.2, lo=0.0, hi=10.0, doc="time the simulated activation takes")
-    mode_change_s: float = spec(0.3, lo=0.0, hi=10.0, doc="time a simulated mode change takes")
-    # the emulated links answer from this process: shorter waits than a real 3F needs (the ranges are the real one's)
-    timeout_s: float = spec_of(RobotiqDriverOptions, "timeout_s", default=0.5, doc="per request (wall clock)")
-    activation_timeout_s: float = spec_of(RobotiqDriverOptions, "activation_timeout_s", default=5.0)
-    mode_change_timeout_s: float = spec_of(RobotiqDriverOptions, "mode_change_timeout_s", default=5.0)
-    ack_timeout_s: float = spec_of(RobotiqDriverOptions, "ack_timeout_s", default=0.5)
-
-
-@dataclass(frozen=True)
-class SimOptoForceConfig:
-    """Simulated fingertip forces sampled at 1 kHz, sent as DAQ frames on ptys, read by the real driver. The
-    driver's keys are :class:`~gws.hal.optoforce.options.OptoForceConfig`'s (:func:`~gws.config.spec_of`: each
-    default and range written once, there), but for the sensitivity: the emulated sensors' 400 counts/N."""
-
-    BACKEND: ClassVar[str] = "gws.sim_backend.emulated_devices:build_sim_optoforce"
-    type: str = "sim_optoforce"
-    layout: str = spec("single", choices=("single", "quad"), doc="3 single-channel DAQs, or one 4-channel DAQ")
-    channels: list[int] = spec_of(OptoForceConfig, "channels", doc="quad: the channels of fingers A, B, C")
-    sensitivity: list[list[float]] = spec_of(OptoForceConfig, "sensitivity", default=[[400.0, 400.0, 400.0]] * 3,
-                                             doc="counts/N per finger and axis (emulator and driver alike)")
-    speed: int = spec_of(OptoForceConfig, "speed")
-    filter: int = spec_of(OptoForceConfig, "filter", doc="the emulated DAQ's low-pass (first order) at 1 kHz")
-    zero_on_connect: bool = spec_of(OptoForceConfig, "zero_on_connect")
-    read_timeout_s: float = spec_of(OptoForceConfig, "read_timeout_s")
-    dead_timeout_s: float = spec_of(OptoForceConfig, "dead_timeout_s", doc="simulated seconds")
-    config_timeout_s: float = spec_of(OptoForceConfig, "config_timeout_s", doc="simulated seconds")
-    overload_timeout_s: float = spec_of(OptoForceConfig, "overload_timeout_s", doc="simulated seconds")
-    noise_std: float = spec(0.9, lo=0.0, hi=10.0, doc="N per axis at 1 kHz: about 0.2 N after the 15 Hz filter")
-    bias_std: float = spec(0.05, lo=0.0, hi=10.0, doc="N, per-axis offset drawn once")

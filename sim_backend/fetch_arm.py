@@ -46,24 +46,25 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
-import pybullet as p
 
-from gws.config import SafetyConfig, spec
+from gws.config import SafetyConfig
 from gws.description.fetch import HOME, PALM_IN_WRIST, STOW
 from gws.description.hand import FINGER_REACH, PALM_HALF_HEIGHT
 from gws.hal.builders import BuildContext
-from gws.hal.fetch.options import FetchArmOptions, plan_arm
+from gws.hal.fetch.options import plan_arm
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.limits import check_joint_targets, workspace_transit_z
 from gws.hal.types import GraspPose
+from gws.planners.bullet import pybullet as p
 from gws.planners.kinematics import DOWN, FetchKinematics
 from gws.planners.trajectory import JointTrajectory
-from gws.sim_backend.effort import effort_option, static_normal_force
+from gws.sim_backend.effort import static_normal_force
 from gws.sim_backend.fetch_model import FetchBody, load_fetch
 from gws.sim_backend.gripper_model import GripperBody
+from gws.sim_backend.options import SimFetchArmConfig
 from gws.sim_backend.world import TABLE_SIZE, SimWorld
 from gws.sim_backend.wrist import (
     GUARD_BACKOFF,
@@ -73,22 +74,6 @@ from gws.sim_backend.wrist import (
     GuardedDrive,
     effort_monitor,
 )
-
-
-@dataclass(frozen=True)
-class SimFetchArmConfig(FetchArmOptions):
-    """The simulated Fetch arm: our Fetch model beside the table carrying the 3F, moving by IK and OMPL-planned
-    joint trajectories within its joint velocity limits (slower than sim_wrist, which teleports transits)."""
-
-    BACKEND: ClassVar[str] = "gws.sim_backend.fetch_arm:build_fetch_arm"
-    type: str = "sim_fetch"
-    start: str = spec("tuck", choices=("tuck", "home"), doc="arm posture at start: tucked, or over the box")
-    max_force: float = spec(400.0, lo=1.0, hi=5000.0, doc="N the mount constraint may exert on the 3F body")
-    # the arm's own contact sense, as the real Fetch's (gws.sim_backend.effort)
-    effort_noise_std: float = effort_option("effort_noise_std")
-    effort_rate_hz: float = effort_option("effort_rate_hz")
-    effort_latency_s: float = effort_option("effort_latency_s")
-    min_force_limit: float = effort_option("min_force_limit")
 
 
 @dataclass

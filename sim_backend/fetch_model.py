@@ -11,9 +11,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pybullet_utils.bullet_client import BulletClient
 
 from gws.description.fetch import ARM, JOINTS, TORSO, fetch_urdf_path
+from gws.planners.bullet import BulletClient
 
 
 @dataclass(frozen=True)
@@ -35,7 +35,7 @@ def load_fetch(client: BulletClient, base_xy: tuple[float, float], base_yaw: flo
                q: np.ndarray, *, gripper_envelope: bool = False) -> FetchBody:
     """Loads the Fetch with a fixed base at ``base_xy``/``base_yaw``, the torso at ``torso_height`` and the
     arm at ``q``; the joint motors hold that posture (position control at the URDF efforts)."""
-    import pybullet as p
+    from gws.planners.bullet import pybullet as p
 
     path = fetch_urdf_path(gripper_envelope=gripper_envelope)
     orn = (0.0, 0.0, math.sin(base_yaw / 2), math.cos(base_yaw / 2))
@@ -51,7 +51,7 @@ def load_fetch(client: BulletClient, base_xy: tuple[float, float], base_yaw: flo
 
 def set_posture(client: BulletClient, body: FetchBody, torso_height: float, q: np.ndarray) -> None:
     """Puts the torso and arm at these positions at rest, and the motors holding them there."""
-    import pybullet as p
+    from gws.planners.bullet import pybullet as p
 
     client.resetJointState(body.body_id, body.torso, torso_height, 0.0)
     for j, qi in zip(body.arm, q, strict=True):

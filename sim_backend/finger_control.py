@@ -36,10 +36,9 @@ import copy
 import math
 from dataclasses import dataclass
 
-import pybullet as p
-
 from gws.description.hand import J1_LIMITS, J2_LIMITS, J3_LIMITS, SCISSOR_ANGLES
 from gws.hal.types import FINGERS, InitStatus, ObjectStatus
+from gws.planners.bullet import pybullet as p
 from gws.sim_backend.finger_model import (
     MAX_TORQUE,
     TRAVEL,

@@ -11,10 +11,9 @@ reads the status back from the joints through the registers' model (:mod:`gws.si
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any
 
-from gws.config import SafetyConfig, spec
+from gws.config import SafetyConfig
 from gws.description.hand import SCISSOR_ANGLES
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.limits import grip_command, grip_force_cap
@@ -30,6 +29,7 @@ from gws.hal.types import (
 from gws.sim_backend.finger_control import FingerController
 from gws.sim_backend.finger_model import finger_reading
 from gws.sim_backend.gripper_model import GripperBody
+from gws.sim_backend.options import SimGripperConfig
 from gws.sim_backend.world import SimWorld
 
 STATUS_MEMO = 4096
@@ -177,13 +177,5 @@ class SimGripper(Lifecycle):
 
 
 # --- options and builder (``gripper: {type: sim}``) -------------------------------------------------------
-@dataclass(frozen=True)
-class SimGripperConfig:
-    BACKEND: ClassVar[str] = "gws.sim_backend.gripper:build_gripper"
-    type: str = "sim"
-    activation_s: float = spec(0.2, lo=0.0, hi=10.0, doc="time the activation takes")
-    mode_change_s: float = spec(0.3, lo=0.0, hi=10.0, doc="time a mode change takes")
-
-
 def build_gripper(options: SimGripperConfig, ctx: Any) -> SimGripper:
     return SimGripper(ctx.need_world("gripper", options), ctx.gripper_body, options, ctx.config.safety)

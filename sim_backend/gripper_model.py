@@ -14,8 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from pybullet_utils.bullet_client import BulletClient
-
 from gws.description.hand import (
     FINGERS,
     FRICTION_LINK,
@@ -24,6 +22,7 @@ from gws.description.hand import (
     OPEN_POSTURE,
     gripper_urdf_path,
 )
+from gws.planners.bullet import BulletClient
 
 PAD_STIFFNESS = 2.5e4
 """N/m of a pad's contact: the OptoForce silicone dome standing in for the fingertip sensor. The 3-axis
@@ -70,7 +69,7 @@ def load_gripper(client: BulletClient, position: tuple[float, float, float],
 
     The fingers start open (:data:`OPEN_POSTURE`); joint motors are disabled here (velocity motors at
     zero force) so the controller starts from a clean slate."""
-    import pybullet as p
+    from gws.planners.bullet import pybullet as p
 
     body = client.loadURDF(str(gripper_urdf_path(cache_dir)), position, orientation,
                            useFixedBase=False, flags=p.URDF_USE_INERTIA_FROM_FILE)

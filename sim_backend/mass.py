@@ -11,8 +11,8 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-import pybullet
-from pybullet_utils.bullet_client import BulletClient
+
+from gws.planners.bullet import BulletClient, pybullet
 
 
 def body_aabb(client: BulletClient, body: int) -> tuple[np.ndarray, np.ndarray]:

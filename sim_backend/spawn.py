@@ -13,11 +13,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pybullet
-from pybullet_utils.bullet_client import BulletClient
 
 from gws.config.quiet import quiet_c_output
 from gws.description.hand import MASS_RANGE
+from gws.planners.bullet import BulletClient, pybullet
 from gws.sim_backend.mass import body_aabb, body_volume, set_mass
 from gws.sim_backend.materials import apply_material, material_of
 from gws.sim_backend.object_set import (

@@ -21,15 +21,14 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
-from gws.config import spec
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.types import TactileSample
 from gws.sim_backend.gripper_model import GripperBody
+from gws.sim_backend.options import SimSensorsConfig
 from gws.sim_backend.world import SimWorld
 
 BUFFER_S = 60.0
@@ -294,19 +293,6 @@ class SimTactileSensors(Lifecycle):
 
 
 # --- options and builder (``sensors: {type: sim}``) -------------------------------------------------------
-@dataclass(frozen=True)
-class SimSensorsConfig:
-    """Fingertip sensors from the pad contact forces plus a sensor model."""
-
-    BACKEND: ClassVar[str] = "gws.sim_backend.tactile:build_sensors"
-    type: str = "sim"
-    rate_hz: float = spec(100.0, lo=1.0, hi=1000.0)
-    noise_std: float = spec(0.2, lo=0.0, hi=10.0, doc="N, Gaussian white noise per axis")
-    bias_std: float = spec(0.05, lo=0.0, hi=10.0, doc="N, per-axis offset drawn once per connect")
-    quantization: float = spec(0.01, lo=0.0, hi=1.0, doc="N per count; 0 disables")
-    lowpass_hz: float = spec(30.0, lo=0.0, hi=500.0, doc="first-order low-pass cut-off; 0 disables")
-
-
 def build_sensors(options: SimSensorsConfig, ctx: Any) -> SimTactileSensors:
     world = ctx.need_world("sensors", options)
     return SimTactileSensors(world, ctx.gripper_body, options, rng=np.random.default_rng(ctx.rng.integers(2**63)))

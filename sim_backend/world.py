@@ -25,13 +25,13 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
-import pybullet as p
-from pybullet_utils.bullet_client import BulletClient
 
 from gws.config import PhysicsConfig, WorkspaceConfig
 from gws.config.quiet import quiet_c_output
 from gws.hal.errors import DeviceConnectionError, HalError
 from gws.hal.limits import box_bounds
+from gws.planners.bullet import BulletClient
+from gws.planners.bullet import pybullet as p
 
 StepCallback = Callable[[], None]
 

@@ -38,19 +38,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
-import pybullet as p
 
-from gws.config import SafetyConfig, spec
+from gws.config import SafetyConfig
 from gws.description.hand import FINGER_REACH, PALM_HALF_HEIGHT
 from gws.hal.errors import MotionError
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.limits import check_target, checked_speed, guard_limit, workspace_transit_z
 from gws.hal.types import GraspPose, wrap_angle
-from gws.sim_backend.effort import EffortMonitor, effort_option, static_normal_force
+from gws.planners.bullet import pybullet as p
+from gws.sim_backend.effort import EffortMonitor, static_normal_force
 from gws.sim_backend.gripper_model import GripperBody
+from gws.sim_backend.options import SimWristArmConfig
 from gws.sim_backend.world import SimWorld
 
 SWEEP_MARGIN = 0.005
@@ -512,22 +513,6 @@ class SimWristArm(Lifecycle):
 
 
 # --- options and builder (``arm: {type: sim_wrist}``) ----------------------------------------------------
-@dataclass(frozen=True)
-class SimWristArmConfig:
-    """A kinematic wrist (the gripper's palm driven by a constraint); it never enters the table or walls."""
-
-    BACKEND: ClassVar[str] = "gws.sim_backend.wrist:build_wrist"
-    type: str = "sim_wrist"
-    speed: float = spec(0.25, lo=0.001, hi=2.0, doc="default Cartesian speed, m/s")
-    transit_height: float = spec(0.12, lo=0.02, hi=0.5, doc="m above the table for moves over the walls")
-    max_force: float = spec(400.0, lo=1.0, hi=5000.0, doc="N the wrist constraint may exert")
-    # the arm's own contact sense, as the real Fetch's (gws.sim_backend.effort)
-    effort_noise_std: float = effort_option("effort_noise_std")
-    effort_rate_hz: float = effort_option("effort_rate_hz")
-    effort_latency_s: float = effort_option("effort_latency_s")
-    min_force_limit: float = effort_option("min_force_limit")
-
-
 def build_wrist(options: SimWristArmConfig, ctx: Any) -> SimWristArm:
     """``arm: {type: sim_wrist}``; the effort noise from a generator spawned from the session's (``ctx.rng``; the
     other devices' streams are unchanged)."""

@@ -345,24 +345,46 @@ def test_the_real_paths_modules_import_nothing_of_the_simulator(module: str) -> 
     assert not bad, f"{module} imports {bad}"
 
 
-@pytest.mark.parametrize("module", ["gws.app.real_collection", "gws.app.operator", "gws.app.collect"])
-def test_importing_the_real_path_loads_no_more_of_the_simulator_than_the_config_schema(module: str) -> None:
-    """At run time: what the real path loads of gws.sim_backend is what the config schema (app/config.py, the
-    sim device types' option classes) loads already, nothing more; none of the simulated collection."""
+SCHEMA_ONLY = {"gws.sim_backend", "gws.sim_backend.options"}
+"""What loading a configuration may load of the simulator: the simulated device types' option classes."""
+
+
+@pytest.mark.parametrize("module", ["gws.app.real_collection", "gws.app.operator", "gws.app.collect", "gws.app.check"])
+def test_the_real_path_loads_nothing_of_the_simulator_nor_pybullet(module: str) -> None:
+    """At run time, on the robot's config: the real path and the config schema load no pybullet and nothing of
+    gws.sim_backend but the option classes (the schema knows the simulated types too); none of the simulated
+    collection. pybullet comes in only with a Fetch, whose motion planner checks collisions with it."""
     code = textwrap.dedent(f"""
         import sys
-        import gws.app.config
-        before = {{m for m in sys.modules if m.startswith(("pybullet", "gws.sim_backend"))}}
         import {module}
         import gws.app.data_cli
-        after = {{m for m in sys.modules if m.startswith(("pybullet", "gws.sim_backend"))}}
-        extra = sorted(after - before)
+        from gws.app.config import load_config
+        load_config([{str(ROOT / "config.robot.yaml")!r}])
+        loaded = {{m for m in sys.modules if m.startswith(("pybullet", "gws.sim_backend"))}}
+        extra = sorted(loaded - {SCHEMA_ONLY!r})
         assert not extra, extra
+        assert "gws.sim_backend.options" in loaded
         for m in ("gws.app.collection", "gws.app.episodes", "gws.app.emulated_collection"):
             assert m not in sys.modules, m
     """)
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
+
+
+def test_the_simulated_device_options_are_the_backends_own() -> None:
+    """The backends configure themselves with the classes the schema checks (one class each, not copies)."""
+    from gws.app.config import SHIPPED_DEVICE_TYPES
+    from gws.sim_backend import camera, fetch_arm, gripper, tactile, wrist
+
+    sim = sorted((section, name) for section, types in SHIPPED_DEVICE_TYPES.items() for name, cls in types.items()
+                 if cls.__module__ == "gws.sim_backend.options")
+    assert sim == [("arm", "sim_fetch"), ("arm", "sim_wrist"), ("camera", "sim"), ("gripper", "sim"),
+                   ("gripper", "sim_robotiq"), ("sensors", "sim"), ("sensors", "sim_optoforce")]
+    assert gripper.SimGripperConfig is SHIPPED_DEVICE_TYPES["gripper"]["sim"]
+    assert tactile.SimSensorsConfig is SHIPPED_DEVICE_TYPES["sensors"]["sim"]
+    assert camera.SimCameraConfig is SHIPPED_DEVICE_TYPES["camera"]["sim"]
+    assert wrist.SimWristArmConfig is SHIPPED_DEVICE_TYPES["arm"]["sim_wrist"]
+    assert fetch_arm.SimFetchArmConfig is SHIPPED_DEVICE_TYPES["arm"]["sim_fetch"]
 
 
 def test_scripted_operator_counts_safe_points() -> None:
