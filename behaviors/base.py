@@ -42,6 +42,16 @@ def blackboard(node: py_trees.behaviour.Behaviour, read: tuple[str, ...] = (),
     return client
 
 
+def read(client: py_trees.blackboard.Client, key: str, default: Any = None) -> Any:
+    """``client.get(key)``, or ``default`` where the key is not on the blackboard yet: one lookup, where
+    ``exists`` then ``get`` make two (each a KeyError raised and caught for a missing key; the safety reads run
+    every tick of every node). A key the client may not read raises AttributeError, as ``get`` does."""
+    try:
+        return client.get(key)
+    except KeyError:
+        return default
+
+
 def register(client: py_trees.blackboard.Client, read: tuple[str, ...] = (), write: tuple[str, ...] = ()) -> None:
     for k in read:
         client.register_key(k, access=Access.READ)
@@ -76,7 +86,7 @@ class HardwareBehaviour(py_trees.behaviour.Behaviour):
         self.robot = robot
 
     def get(self, key: str, default: Any = None) -> Any:
-        return self.bb.get(key) if self.bb.exists(key) else default
+        return read(self.bb, key, default)
 
     @property
     def faulted(self) -> bool:

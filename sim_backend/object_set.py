@@ -42,6 +42,7 @@ package to the layers' test) and names the shipped sets' folder beside it.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from collections.abc import Iterator
@@ -179,9 +180,27 @@ def resolve_set_path(name_or_path: str | Path) -> Path:
 def load_object_set(name_or_path: str | Path) -> ObjectSet:
     """Reads and validates an object-set file (see the module docstring for the schema).
 
+    A file read before in this process, unchanged since (the same size and modification time), gives the
+    same :class:`ObjectSet` again without parsing it (the evaluation builds a fresh robot, and reads its
+    object set, for every episode; the YAML parse was half of that).
+
     Raises :class:`ObjectSetError` on the first problem, naming the file, the object index and name,
     the key, the value and what is expected."""
     path = resolve_set_path(name_or_path)
+    try:
+        stat = path.stat()
+    except OSError:
+        return _load_object_set(path)  # the reader names the problem
+    return _load_unchanged(path, stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=16)
+def _load_unchanged(path: Path, mtime_ns: int, size: int) -> ObjectSet:
+    """:func:`_load_object_set` once per file version (an error is raised again on every call: not cached)."""
+    return _load_object_set(path)
+
+
+def _load_object_set(path: Path) -> ObjectSet:
     try:
         raw = read_yaml(path)
     except ConfigError as e:

@@ -468,3 +468,22 @@ def test_twinned_names_the_test_objects_the_tables_leave_out() -> None:
 
     assert twinned(load_object_set("test")) == {"soft-ball", "glass-jar", "glass-bauble"}
     assert twinned(load_object_set("validation")) == set()
+
+
+def test_a_set_read_again_is_parsed_once_and_again_when_the_file_changes(tmp_path):
+    """The evaluation reads its object set for every episode's fresh robot: an unchanged file gives the same
+    parsed set, a changed one (its size or time) its new content, a broken one its error every time."""
+    import os
+
+    path = tmp_path / "own.yaml"
+    body = "objects:\n  - {{name: {name}, primitive: {{shape: box, size: [0.05, 0.05, 0.05]}}, material: wood}}\n"
+    path.write_text(body.format(name="cube"))
+    first = load_object_set(path)
+    assert load_object_set(path) is first
+    path.write_text(body.format(name="block"))
+    os.utime(path, ns=(1, 1))  # a new modification time even within the file system's time resolution
+    assert load_object_set(path).names == ("block",)
+    path.write_text("objects: []\n")
+    for _ in range(2):
+        with pytest.raises(ObjectSetError, match="non-empty list"):
+            load_object_set(path)
