@@ -75,7 +75,8 @@ BUILT: list[LoggingArm] = []
 def build_logging_arm(options: LoggingArmOptions, ctx: Any) -> LoggingArm:
     """The builder ``BACKEND`` names: called with the options and the build context (the world, the clock,
     the seeded generator, the devices built before); it creates the device, the session connects it."""
-    from gws.sim_backend.wrist import SimWristArmConfig, build_wrist
+    from gws.sim_backend.options import SimWristArmConfig
+    from gws.sim_backend.wrist import build_wrist
 
     BUILT.append(LoggingArm(build_wrist(SimWristArmConfig(), ctx), options.show))
     return BUILT[-1]

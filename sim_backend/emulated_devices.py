@@ -40,8 +40,9 @@ from gws.hal.robotiq.codec import AxisStatus, Command, Status
 from gws.hal.robotiq.device import DriverSettings, Robotiq3F
 from gws.hal.robotiq.transport import rtu_transport, tcp_transport
 from gws.hal.types import InitStatus, MotionStatus, ObjectStatus
-from gws.sim_backend.gripper import SimGripper, SimGripperConfig, build_gripper
-from gws.sim_backend.tactile import SimSensorsConfig, SimTactileSensors, build_sensors
+from gws.sim_backend.gripper import SimGripper, build_gripper
+from gws.sim_backend.options import SimGripperConfig, SimSensorsConfig
+from gws.sim_backend.tactile import SimTactileSensors, build_sensors
 from gws.sim_backend.world import SimWorld
 
 OPEN_POSITION = 5

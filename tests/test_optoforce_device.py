@@ -18,7 +18,7 @@ from gws.hal.optoforce.frames import ZERO_CLEAR, ZERO_SET, DaqConfig, encode_sta
 from gws.hal.optoforce.options import OptoForceConfig, SensorSettings, check_settings
 from gws.hal.optoforce.timing import CounterClock
 from gws.hal.protocols import TactileSensors
-from gws.sim_backend.emulated_devices import SimOptoForceConfig
+from gws.sim_backend.options import SimOptoForceConfig
 
 SENS = ((400.0, 200.0, 100.0), (400.0, 400.0, 400.0), (50.0, -50.0, 80.0))
 EMULATED = ((400.0,) * 3,) * 3
