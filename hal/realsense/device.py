@@ -29,19 +29,14 @@ from typing import Any
 
 import numpy as np
 
-from gws.hal.errors import DeviceConnectionError, DeviceTimeout, HalError
-from gws.hal.lifecycle import Lifecycle
+from gws.hal.camera_common import DepthCamera, intrinsics_matrix, to_metres
+from gws.hal.errors import DeviceConnectionError, DeviceTimeout
 from gws.hal.protocols import Clock
 from gws.hal.realsense.options import RealSenseConfig
 from gws.hal.types import CameraFrame
 
 INSTALL = "pip install 'gws[realsense]'"
 """The extra that brings pyrealsense2."""
-FLOOR_TOLERANCE = 0.03
-"""m: ``gws-check`` fails when the box floor, seen through the configured transform, is farther than this from
-``workspace.table_height`` (a transform that is wrong by more would send the arm elsewhere than the object)."""
-WALL_MARGIN = 0.02
-"""m inside the box walls: the floor check's points (the walls' tops and faces stay out)."""
 MAX_AGE_S = 1.0
 """A host-clock timestamp older than this (or in the future) is not believed: ``t`` is then the arrival time."""
 
@@ -56,32 +51,15 @@ def import_sdk() -> Any:
     return rs
 
 
-def intrinsics_matrix(intr: Any) -> np.ndarray:
-    """3x3 pinhole matrix of an ``rs.intrinsics`` (fx, fy, ppx, ppy)."""
-    return np.array([[float(intr.fx), 0.0, float(intr.ppx)], [0.0, float(intr.fy), float(intr.ppy)],
-                     [0.0, 0.0, 1.0]])
-
-
-def z16_to_metres(z16: np.ndarray, scale: float) -> np.ndarray:
-    """z16 depth units to float32 metres; 0 (no measurement) becomes NaN."""
-    depth = z16.astype(np.float32) * np.float32(scale)
-    depth[z16 == 0] = np.nan
-    return depth
-
-
-class RealSenseCamera(Lifecycle):
+class RealSenseCamera(DepthCamera):
     """An Intel RealSense camera through pyrealsense2 (``rs``: the module, given so that tests can give a
     stand-in). ``workspace`` (the config's section, optional) is for the floor check of :meth:`self_check`."""
 
     name = "camera"
 
     def __init__(self, options: RealSenseConfig, rs: Any, clock: Clock | None = None, workspace: Any = None) -> None:
-        super().__init__()
-        self.options = options
+        super().__init__(options, clock, workspace)
         self._rs = rs
-        self._clock = clock
-        self._workspace = workspace
-        self._pose = options.pose()
         self._pipeline: Any = None
         self._align: Any = None
         self.depth_scale = 0.0
@@ -93,13 +71,6 @@ class RealSenseCamera(Lifecycle):
     def where(self) -> str:
         """The camera's identity for messages: its serial, or the first one."""
         return f"RealSense {self.options.serial}" if self.options.serial else "the first RealSense"
-
-    @property
-    def camera_to_base(self) -> np.ndarray:
-        return self._pose.copy()
-
-    def _fail(self, text: str) -> DeviceConnectionError:
-        return DeviceConnectionError(f"{self.where}: {text}", device=self.name)
 
     def _info(self, device: Any, what: str) -> str:
         try:
@@ -185,7 +156,7 @@ class RealSenseCamera(Lifecycle):
 
     def _stamp(self, depth: Any) -> float:
         """The frame's time on the robot's clock (module docstring)."""
-        now = self._clock.now() if self._clock is not None else time.monotonic()
+        now = self._now()
         ts = float(depth.get_timestamp())
         self.last_timestamp_ms, self.last_frame_number = ts, int(depth.get_frame_number())
         domain = self._rs.timestamp_domain
@@ -211,57 +182,20 @@ class RealSenseCamera(Lifecycle):
                                             f"{z16.shape} (align_depth aligns them)", device=self.name)
         else:
             rgb = np.zeros((*z16.shape, 3), dtype=np.uint8)
-        return CameraFrame(t=self._stamp(depth), rgb=rgb, depth=z16_to_metres(z16, self.depth_scale),
-                           intrinsics=intrinsics_matrix(intr), camera_to_world=self._pose.copy())
+        return CameraFrame(t=self._stamp(depth), rgb=rgb, depth=to_metres(z16, self.depth_scale),
+                           intrinsics=intrinsics_matrix(intr.fx, intr.fy, intr.ppx, intr.ppy),
+                           camera_to_world=self._pose.copy())
 
     # --- gws-check ---------------------------------------------------------------------------------------
-    def self_check(self) -> list[tuple[str, bool, str]]:
-        """Start-up checks for ``gws-check``, (what, passed, detail): the device, the streams, one frame's
-        depth (a frame must come within ``timeout_s`` and hold valid depth), and, given the workspace, where
-        the box floor lies through the configured transform. Needs ``connect()``; nothing moves."""
-        o, info = self.options, self.device_info
-        out = [("device", True, f"{info.get('name', '?')}, serial {info.get('serial_number', '?')}, firmware "
-                                f"{info.get('firmware_version', '?')}, USB {info.get('usb_type_descriptor', '?')}")]
-        try:
-            frame = self.capture()
-        except HalError as e:
-            out.append(("depth stream", False, str(e).removeprefix(f"{self.name}: ").removeprefix(f"{self.where}: ")))
-            return out
-        valid = np.isfinite(frame.depth)
-        k = frame.intrinsics
-        out.append(("streams", True, f"depth z16 {o.width}x{o.height} at {o.fps} fps, scale {self.depth_scale:g} m"
-                                     + (", colour rgb8" + (", depth aligned to it" if o.align_depth else "")
-                                        if o.color else ", no colour")
-                                     + f"; fx {k[0, 0]:.1f} fy {k[1, 1]:.1f} ppx {k[0, 2]:.1f} ppy {k[1, 2]:.1f}"))
-        if not valid.any():
-            out.append(("depth", False, "a frame with no valid depth (every pixel 0): expected depth of the scene "
-                                        "(the lenses covered, or the emitter off?)"))
-            return out
-        d = frame.depth[valid]
-        out.append(("depth", True, f"{valid.mean():.0%} of the pixels valid, {d.min():.3f} to {d.max():.3f} m "
-                                   f"(median {np.median(d):.3f} m)"))
-        if self._workspace is not None:
-            out.append(self._floor_check(frame))
-        return out
+    def device_line(self) -> str:
+        info = self.device_info
+        return (f"{info.get('name', '?')}, serial {info.get('serial_number', '?')}, firmware "
+                f"{info.get('firmware_version', '?')}, USB {info.get('usb_type_descriptor', '?')}")
 
-    def _floor_check(self, frame: CameraFrame) -> tuple[str, bool, str]:
-        """Where the box floor lies through the transform: the median height of the points inside the walls."""
-        ws = self._workspace
-        pts = frame.points().reshape(-1, 3)
-        rel = pts[:, :2] - np.asarray(ws.center, dtype=np.float64)
-        half = np.asarray(ws.size, dtype=np.float64) / 2 - WALL_MARGIN
-        inside = np.isfinite(pts[:, 2]) & (np.abs(rel[:, 0]) < half[0]) & (np.abs(rel[:, 1]) < half[1])
-        what = f"box floor (workspace.table_height {ws.table_height:g} m)"
-        if not inside.any():
-            return what, False, (f"no depth pixel falls inside the box at ({ws.center[0]:g}, {ws.center[1]:g}): "
-                                 "expected the box in view; check the camera's xyz/rpy (camera_to_base)")
-        z = float(np.median(pts[inside, 2]))
-        off = round(z - float(ws.table_height), 4) + 0.0  # + 0.0: no "-0.000"
-        ok = abs(off) <= FLOOR_TOLERANCE
-        detail = (f"{int(inside.sum())} points inside the walls, median height {z:.3f} m ({off:+.3f} m)"
-                  + ("" if ok else f": expected within {FLOOR_TOLERANCE} m with the box empty; check the camera's "
-                                   "xyz/rpy (camera_to_base)"))
-        return what, ok, detail
+    def streams_line(self, frame: CameraFrame) -> str:
+        o = self.options
+        return (f"depth z16 {o.width}x{o.height} at {o.fps} fps, scale {self.depth_scale:g} m"
+                + (", colour rgb8" + (", depth aligned to it" if o.align_depth else "") if o.color else ", no colour"))
 
 
 def build(options: RealSenseConfig, ctx: Any) -> RealSenseCamera:
