@@ -15,6 +15,9 @@ camera:
 #   rpy: [-2.4959, 0.0, -1.5708]  # ... roll, pitch, yaw about the fixed x, y, z axes (rad): here looking
 #                               # from the Fetch head at the box centre; or camera_to_base: a 4x4, rows
 #   timeout_s: 5.0              # a frame with depth must come within this
+# Or the paper's PrimeSense (Carmine 1.09, Xtion, Kinect 1) through OpenNI2 (pip install 'gws[openni2]' and
+# apt install libopenni2-0 libopenni2-dev): type: openni2, uri: "" (the first device, or an .oni recording),
+# registration: true (the pose is then the colour camera's), the same xyz/rpy and timeout_s
 
 gripper:
   type: robotiq_tcp           # robotiq_rtu: the same keys, with port/baudrate/slave instead of host/port/unit

@@ -8,8 +8,8 @@ skipped bytes, status errors, overloads), and per finger whether the scan's push
 at rest (its std and lag-1 correlation along the finger's push axis): the alarm the detector would set, the
 expected sweeping per false touch against the target (10 minutes) and the delay to a steady 0.2 N push
 against 0.5 s; a misfit is a problem. Simulated types are skipped; real types of other sections are
-skipped until they have a check. For the camera (``realsense``): the device, its streams, one frame with
-depth within the timeout, and the box floor's height through the configured camera-to-base transform. A
+skipped until they have a check. For the camera (``realsense``, ``openni2``): the device, its streams, one frame
+with depth within the timeout, and the box floor's height through the configured camera-to-base transform. A
 plugin's type (:mod:`gws.app.registry`) is connected and its ``self_check()`` run, if it has one.
 ``--list-types`` lists every type a section can name and where each comes from.
 
@@ -217,8 +217,9 @@ def check_plugin(device: Any, *, fail: Callable[[str], CheckFailed]) -> None:
 
 
 def check_camera(camera: Any, *, fail: Callable[[str], CheckFailed]) -> None:
-    """The RealSense: finds the camera, starts its streams and runs its ``self_check()`` (one frame with depth
-    within ``timeout_s``, the box floor through the configured transform); nothing moves."""
+    """A real camera (the RealSense, an OpenNI2 device: :class:`gws.hal.camera_common.DepthCamera`): finds the
+    camera, starts its streams and runs its ``self_check()`` (one frame with depth within ``timeout_s``, the box
+    floor through the configured transform); nothing moves."""
     check_plugin(camera, fail=fail)
 
 

@@ -53,6 +53,7 @@ from gws.config import (
 from gws.data.plan import CollectConfig, CollectSet
 from gws.hal.builders import NoCameraConfig
 from gws.hal.fetch.options import FetchRosbridgeConfig
+from gws.hal.openni2.options import OpenNI2Config
 from gws.hal.optoforce.options import OptoForceConfig
 from gws.hal.realsense.options import RealSenseConfig
 from gws.hal.robotiq.options import RobotiqDriverOptions, RobotiqRtuConfig, RobotiqTcpConfig
@@ -197,7 +198,7 @@ SHIPPED_DEVICE_TYPES: dict[str, dict[str, type]] = {
     "gripper": {"sim": SimGripperConfig, "robotiq_tcp": RobotiqTcpConfig, "robotiq_rtu": RobotiqRtuConfig,
                 "sim_robotiq": SimRobotiqConfig},
     "sensors": {"sim": SimSensorsConfig, "optoforce": OptoForceConfig, "sim_optoforce": SimOptoForceConfig},
-    "camera": {"sim": SimCameraConfig, "none": NoCameraConfig, "realsense": RealSenseConfig},
+    "camera": {"sim": SimCameraConfig, "none": NoCameraConfig, "realsense": RealSenseConfig, "openni2": OpenNI2Config},
 }
 """Per device section, the shipped types and their options dataclasses."""
 

@@ -154,9 +154,10 @@ def test_gws_check_lists_every_type_with_its_origin_and_checks_a_plugins_device(
     assert ["gripper", "lab_gripper", "package", "gws-lab-plugin", "0.1"] in rows
     assert ["policy.regrasp", "lab_nudge", "package", "gws-lab-plugin", "0.1"] in rows
     assert sum(row[:2] == ["policy.regrasp", "random"] for row in rows) == 1
-    assert ["camera", "realsense", "shipped"] in rows and ["policy.regrasp", "belief", "shipped"] in rows
+    assert ["camera", "realsense", "shipped"] in rows and ["camera", "openni2", "shipped"] in rows
+    assert ["policy.regrasp", "belief", "shipped"] in rows
     assert ["policy.initial", "touch", "shipped"] in rows
-    assert len(rows) == 25 and "regrasp.broken" in r.stderr
+    assert len(rows) == 26 and "regrasp.broken" in r.stderr
     r = python(plugins, "-m", "gws.app.check", "--set", "gripper.type=lab_gripper", "--only", "gripper")
     assert r.returncode == 0, r.stdout + r.stderr
     assert "gripper (lab_gripper, lab link 10.0.0.9)" in r.stdout and "ok  link: the lab gripper answers" in r.stdout

@@ -27,6 +27,19 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
+from camera_scene import (
+    DOWN,
+    DOWN_RPY,
+    DOWN_XYZ,
+    HEAD,
+    TABLE,
+    FixedClock,
+    Intrinsics,
+    Scene,
+    assert_head_view_corner,
+    assert_known_floor_pixel,
+    assert_vision_finds_box,
+)
 
 from gws.app.check import main as check_main
 from gws.app.config import ConfigError, load_config
@@ -35,56 +48,13 @@ from gws.hal.builders import BuildContext, WallClock
 from gws.hal.errors import DeviceConnectionError, DeviceTimeout, NotConnected
 from gws.hal.realsense.device import INSTALL, RealSenseCamera, build
 from gws.hal.realsense.options import RealSenseConfig
-from gws.planners.vision import VisionInitialOptions, build_vision_initial, segment_object
 
-TABLE = 0.72
-"""config.yaml's workspace.table_height (the box floor)."""
 SCALE = 0.00025
 """The stand-in device's depth scale (m per z16 unit; not the D435's 0.001, so that a fixed scale is caught)."""
 W, H = 160, 120
 
 
 # --- the stand-in for pyrealsense2 ----------------------------------------------------------------------
-@dataclass
-class Intrinsics:
-    width: int
-    height: int
-    fx: float
-    fy: float
-    ppx: float
-    ppy: float
-
-
-@dataclass
-class Scene:
-    """The world the stand-in's camera sees: the table plane and a box (centre x, y; size; yaw) on it."""
-
-    camera_to_base: np.ndarray
-    box_xy: tuple[float, float] = (0.72, 0.04)
-    box_size: tuple[float, float, float] = (0.12, 0.05, 0.04)
-    box_yaw: float = 0.4
-
-    def render(self, k: Intrinsics) -> np.ndarray:
-        """Depth along the optical axis (m) per pixel: the nearest hit of the table plane or the box."""
-        uu, vv = np.meshgrid(np.arange(k.width, dtype=np.float64), np.arange(k.height, dtype=np.float64))
-        d_cam = np.stack([(uu - k.ppx) / k.fx, (vv - k.ppy) / k.fy, np.ones_like(uu)], axis=-1)  # z = 1
-        r, t = self.camera_to_base[:3, :3], self.camera_to_base[:3, 3]
-        d = d_cam @ r.T
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s_floor = np.where(d[..., 2] < 0, (TABLE - t[2]) / d[..., 2], np.inf)
-            c, sn = math.cos(-self.box_yaw), math.sin(-self.box_yaw)
-            rot = np.array([[c, -sn, 0], [sn, c, 0], [0, 0, 1]])  # base -> box frame
-            o = rot @ (t - np.array([*self.box_xy, TABLE]))
-            db = d @ rot.T
-            half = np.array([self.box_size[0] / 2, self.box_size[1] / 2, self.box_size[2]])
-            lo = np.array([-half[0], -half[1], 0.0])
-            t1, t2 = (lo - o) / db, (half - o) / db
-            near = np.nanmax(np.minimum(t1, t2), axis=-1)
-            far = np.nanmin(np.maximum(t1, t2), axis=-1)
-            s_box = np.where((near <= far) & (near > 0), near, np.inf)
-        return np.minimum(s_floor, s_box)  # d_cam's z is 1: the ray parameter is the depth
-
-
 class Frame:
     def __init__(self, data: np.ndarray, intr: Intrinsics, ts_ms: float, domain: str, number: int) -> None:
         self._data, self._intr, self._ts, self._domain, self._number = data, intr, ts_ms, domain, number
@@ -116,8 +86,7 @@ class Frameset:
         if not dev.streams_depth:
             return None
         intr = dev.color_intr if self.aligned else dev.depth_intr
-        depth = dev.scene.render(intr)
-        z16 = np.where(np.isfinite(depth), np.round(depth / dev.depth_scale), 0).astype(np.uint16)
+        z16 = dev.scene.quantized(intr, dev.depth_scale)
         z16[dev.holes] = 0
         dev.frames += 1
         return Frame(z16, intr, dev.timestamp_ms(), dev.domain, dev.frames)
@@ -225,29 +194,6 @@ def standin(devices: list[StandInDevice]) -> types.ModuleType:
     return rs
 
 
-# --- the scenes ---------------------------------------------------------------------------------------------
-DOWN_XYZ = (0.70, 0.02, 1.30)
-DOWN_RPY = (math.pi, 0.0, -math.pi / 2)
-"""Looking straight down from 0.58 m above the floor: optical x = base -y, y = base -x, z = base -z."""
-DOWN = np.array([[0.0, -1.0, 0.0, DOWN_XYZ[0]], [-1.0, 0.0, 0.0, DOWN_XYZ[1]], [0.0, 0.0, -1.0, DOWN_XYZ[2]],
-                 [0.0, 0.0, 0.0, 1.0]])
-
-
-def look_at(eye: tuple[float, float, float], target: tuple[float, float, float]) -> np.ndarray:
-    """The optical frame (x right, y down, z forward) at ``eye`` looking at ``target``, world z up in the image."""
-    z = np.subtract(target, eye) / np.linalg.norm(np.subtract(target, eye))
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    out = np.eye(4)
-    out[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
-    out[:3, 3] = eye
-    return out
-
-
-HEAD = look_at((0.15, 0.0, 1.45), (0.70, 0.0, 0.72))
-"""The Fetch head's view of the box (the simulated camera's eye and target)."""
-
-
 def options(**kw: Any) -> RealSenseConfig:
     base: dict[str, Any] = {"width": W, "height": H}
     if "camera_to_base" not in kw:
@@ -262,14 +208,6 @@ def sdk(monkeypatch):
     rs = standin([dev])
     monkeypatch.setitem(sys.modules, "pyrealsense2", rs)
     return rs, dev
-
-
-class FixedClock:
-    def now(self) -> float:
-        return 100.0
-
-    def sleep(self, dt: float) -> None:
-        pass
 
 
 def camera(opts: RealSenseConfig, *, workspace: Any = None, clock: Any = None) -> RealSenseCamera:
@@ -329,56 +267,27 @@ def test_a_known_pixel_maps_to_the_expected_base_point(sdk) -> None:
     _, dev = sdk
     with camera(options(align_depth=False)) as cam:
         frame = cam.capture()
-    k = dev.depth_intr
-    u, v = 150, 110  # a floor pixel: optical (x, y, z) -> base (x0 - y, y0 - x, z0 - z)
-    z = DOWN_XYZ[2] - TABLE
-    expected = [DOWN_XYZ[0] - (v - k.ppy) / k.fy * z, DOWN_XYZ[1] - (u - k.ppx) / k.fx * z, TABLE]
-    np.testing.assert_allclose(frame.points()[v, u], expected, atol=2 * SCALE)
+    assert_known_floor_pixel(frame, dev.depth_intr, 2 * SCALE)
 
 
 def test_the_head_views_box_corner_lands_where_it_is(monkeypatch) -> None:
-    """An oblique view through a 4x4: the box's top corner nearest the camera, projected to its pixel and
-    back-projected with the frame's depth, comes back within the pixel's footprint."""
     scene = Scene(HEAD, box_yaw=0.0)
     dev = StandInDevice(scene)
     monkeypatch.setitem(sys.modules, "pyrealsense2", standin([dev]))
     with camera(options(camera_to_base=HEAD.tolist(), align_depth=False)) as cam:
-        frame = cam.capture()
-    x0, y0 = scene.box_xy
-    top = np.array([x0 - scene.box_size[0] / 2 + 0.005, y0, TABLE + scene.box_size[2]])  # 5 mm in from the edge
-    p = np.linalg.inv(HEAD) @ [*top, 1.0]
-    k = dev.depth_intr
-    u, v = int(round(k.fx * p[0] / p[2] + k.ppx)), int(round(k.fy * p[1] / p[2] + k.ppy))
-    assert float(frame.depth[v, u]) == pytest.approx(p[2], abs=0.01)
-    assert np.linalg.norm(frame.points()[v, u] - top) < 0.01  # a pixel here is ~6 mm wide
-    assert frame.points()[v, u][2] == pytest.approx(top[2], abs=2e-3)  # on the top face
+        assert_head_view_corner(cam.capture(), scene, dev.depth_intr)
 
 
 def test_the_vision_initial_grasp_finds_the_synthetic_box() -> None:
-    cfg = load_config([])
-    ws = cfg.workspace
-    assert ws.table_height == TABLE
     scene = Scene(DOWN)
     dev = StandInDevice(scene)
     rs = standin([dev])
-    cam = RealSenseCamera(options(), rs)
-    cam.connect()
-    frame = cam.capture()
-    view = segment_object(frame, ws.table_height, tuple(ws.center), tuple(ws.size))
-    assert view is not None
-    assert math.dist(view.centroid, scene.box_xy) < 0.003
-    diff = (view.axis - scene.box_yaw) % math.pi
-    assert min(diff, math.pi - diff) < 0.05
-    assert view.height == pytest.approx(scene.box_size[2], abs=0.003)
-    assert view.minor == pytest.approx(scene.box_size[1], abs=0.01)
-    policy = build_vision_initial(VisionInitialOptions(xy_sigma=0.0, theta_sigma=0.0, z_sigma=0.0), cfg)
-    pose, _ = policy.from_frame(frame, rng=np.random.default_rng(0))
-    assert math.dist((pose.x, pose.y), scene.box_xy) < 0.003
-    # and from the head's oblique view: the visible side faces pull the centroid towards the camera a little
+    with RealSenseCamera(options(), rs) as cam:
+        down = cam.capture()
     dev.scene = Scene(HEAD)
-    with RealSenseCamera(options(camera_to_base=HEAD.tolist()), rs) as head:
-        view = segment_object(head.capture(), ws.table_height, tuple(ws.center), tuple(ws.size))
-    assert view is not None and math.dist(view.centroid, scene.box_xy) < 0.015
+    with RealSenseCamera(options(camera_to_base=HEAD.tolist()), rs) as cam:
+        head = cam.capture()
+    assert_vision_finds_box(down, head, scene)
 
 
 def test_timestamps_are_the_robot_clock_less_the_frames_age_when_on_the_host_clock(sdk) -> None:
