@@ -15,14 +15,15 @@
 
 from __future__ import annotations
 
+import importlib
 import math
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
-from gws.config import ConfigError, spec
+from gws.config import ConfigError, check_fields, spec
 from gws.hal.errors import DeviceConnectionError, HalError
 from gws.hal.lifecycle import Lifecycle
 from gws.hal.protocols import Clock
@@ -52,13 +53,24 @@ class CameraPoseKeys:
 
 
 class CameraPose:
-    """Mixin of a camera's options dataclass (which has ``type`` and the keys of :class:`CameraPoseKeys`): the
-    pose's checks, for its ``__post_init__``, and the transform."""
+    """Mixin of a camera's options dataclass (which has ``type``, ``color`` and the keys of
+    :class:`CameraPoseKeys`): the checks of ``__post_init__`` and the transform."""
 
+    COLOUR_FRAME_KEY: ClassVar[str] = ""
+    """The camera's boolean key that puts depth in the colour camera's frame (so needs ``color``)."""
     type: str
+    color: bool
     xyz: list[float] | None
     rpy: list[float] | None
     camera_to_base: list[list[float]] | None
+
+    def __post_init__(self) -> None:
+        check_fields(self, "camera")
+        self.check_pose()
+        key = self.COLOUR_FRAME_KEY
+        if key and getattr(self, key) and not self.color:
+            raise ConfigError("", "camera.color", False, f"true, or {key}: false (depth is then in the colour "
+                              "camera's frame)", f"is not allowed with {key} true")
 
     def check_pose(self) -> None:
         """One form of the pose, complete, and a rigid 4x4; else a :class:`ConfigError` naming a key the file has."""
@@ -94,6 +106,15 @@ class CameraPose:
         out[:3, :3] = Rotation.from_euler("xyz", np.asarray(self.rpy, dtype=np.float64)).as_matrix()
         out[:3, 3] = np.asarray(self.xyz, dtype=np.float64)
         return out
+
+
+def import_sdk(module: str, camera_type: str, package: str, install: str) -> Any:
+    """The SDK's ``module``, or a :class:`DeviceConnectionError` of one line naming ``install`` (the extra)."""
+    try:
+        return importlib.import_module(module)
+    except ImportError as e:
+        raise DeviceConnectionError(f"camera.type {camera_type} needs {package}, which is not installed: {install}"
+                                    ) from e
 
 
 # --- the frames -------------------------------------------------------------------------------------------------

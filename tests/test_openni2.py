@@ -310,6 +310,7 @@ def install(monkeypatch, ni: types.ModuleType | None) -> None:
     """``from openni import openni2`` gives ``ni`` (None: the package is not installed)."""
     if ni is None:
         monkeypatch.setitem(sys.modules, "openni", None)
+        monkeypatch.setitem(sys.modules, "openni.openni2", None)
         return
     pkg = types.ModuleType("openni")
     pkg.openni2 = ni

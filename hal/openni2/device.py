@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from gws.hal import camera_common
 from gws.hal.camera_common import DepthCamera, intrinsics_matrix, to_metres
 from gws.hal.errors import DeviceConnectionError, DeviceTimeout
 from gws.hal.openni2.options import DEPTH_FORMATS, OpenNI2Config
@@ -51,12 +52,7 @@ LIBRARY = "libOpenNI2.so"
 
 def import_sdk() -> Any:
     """``openni.openni2``, or a :class:`DeviceConnectionError` of one line naming the extra to install."""
-    try:
-        from openni import openni2
-    except ImportError as e:
-        raise DeviceConnectionError(f"camera.type openni2 needs the openni package, which is not installed: {INSTALL}"
-                                    ) from e
-    return openni2
+    return camera_common.import_sdk("openni.openni2", "openni2", "the openni package", INSTALL)
 
 
 def library_dirs(library_dir: str) -> list[str]:

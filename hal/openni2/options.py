@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from gws.config import ConfigError, check_fields, spec, spec_of
+from gws.config import spec, spec_of
 from gws.hal.camera_common import CameraPose, CameraPoseKeys
 
 DEPTH_FORMATS = {"depth_1_mm": 0.001, "depth_100_um": 0.0001}
@@ -24,6 +24,7 @@ class OpenNI2Config(CameraPose):
     over the native libOpenNI2 and its PrimeSense (PS1080) driver; or a recorded ``.oni`` file."""
 
     BACKEND: ClassVar[str] = "gws.hal.openni2.device:build"
+    COLOUR_FRAME_KEY: ClassVar[str] = "registration"
     type: str = "openni2"
     uri: str = spec("", doc="the device's URI (as OpenNI2 lists them, e.g. 1d27/0601@1/5) or the path of an .oni "
                             "recording; empty: the first device found")
@@ -43,13 +44,6 @@ class OpenNI2Config(CameraPose):
     rpy: list[float] | None = spec_of(CameraPoseKeys, "rpy")
     camera_to_base: list[list[float]] | None = spec_of(CameraPoseKeys, "camera_to_base")
     timeout_s: float = spec_of(CameraPoseKeys, "timeout_s")
-
-    def __post_init__(self) -> None:
-        check_fields(self, "camera")
-        self.check_pose()
-        if self.registration and not self.color:
-            raise ConfigError("", "camera.color", False, "true, or registration: false (depth is registered to the "
-                              "colour camera)", "is not allowed with registration true")
 
     @property
     def depth_scale(self) -> float:

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from gws.hal import camera_common
 from gws.hal.camera_common import DepthCamera, intrinsics_matrix, to_metres
 from gws.hal.errors import DeviceConnectionError, DeviceTimeout
 from gws.hal.protocols import Clock
@@ -43,12 +44,7 @@ MAX_AGE_S = 1.0
 
 def import_sdk() -> Any:
     """pyrealsense2, or a :class:`DeviceConnectionError` of one line naming the extra to install."""
-    try:
-        import pyrealsense2 as rs
-    except ImportError as e:
-        raise DeviceConnectionError(f"camera.type realsense needs pyrealsense2, which is not installed: {INSTALL}"
-                                    ) from e
-    return rs
+    return camera_common.import_sdk("pyrealsense2", "realsense", "pyrealsense2", INSTALL)
 
 
 class RealSenseCamera(DepthCamera):

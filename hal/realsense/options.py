@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from gws.config import ConfigError, check_fields, spec, spec_of
+from gws.config import spec, spec_of
 from gws.hal.camera_common import CameraPose, CameraPoseKeys
 
 
@@ -22,6 +22,7 @@ class RealSenseConfig(CameraPose):
     """An Intel RealSense D400-series depth camera over USB 3, through pyrealsense2 (librealsense 2)."""
 
     BACKEND: ClassVar[str] = "gws.hal.realsense.device:build"
+    COLOUR_FRAME_KEY: ClassVar[str] = "align_depth"
     type: str = "realsense"
     serial: str = spec("", doc="the camera's serial number (rs-enumerate-devices); empty: the first RealSense found")
     width: int = spec(640, lo=16, hi=1920, doc="of the depth and colour streams, pixels (a mode the camera offers)")
@@ -36,10 +37,3 @@ class RealSenseConfig(CameraPose):
     rpy: list[float] | None = spec_of(CameraPoseKeys, "rpy")
     camera_to_base: list[list[float]] | None = spec_of(CameraPoseKeys, "camera_to_base")
     timeout_s: float = spec_of(CameraPoseKeys, "timeout_s")
-
-    def __post_init__(self) -> None:
-        check_fields(self, "camera")
-        self.check_pose()
-        if self.align_depth and not self.color:
-            raise ConfigError("", "camera.color", False, "true, or align_depth: false (depth is aligned to the colour "
-                              "camera)", "is not allowed with align_depth true")
