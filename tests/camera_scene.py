@@ -6,12 +6,20 @@ the vision planner's centroid)."""
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+import types
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
+import yaml
 
+from gws.app.check import main as check_main
 from gws.app.config import load_config
+from gws.hal.builders import BuildContext, WallClock
 from gws.hal.types import CameraFrame
 from gws.planners.vision import VisionInitialOptions, build_vision_initial, segment_object
 
@@ -87,12 +95,58 @@ HEAD = look_at((0.15, 0.0, 1.45), (0.70, 0.0, 0.72))
 """The Fetch head's view of the box (the simulated camera's eye and target)."""
 
 
+GOOD = {"xyz": list(DOWN_XYZ), "rpy": list(DOWN_RPY)}
+"""The pose keys of the view from :data:`DOWN`."""
+
+
 class FixedClock:
     def now(self) -> float:
         return 100.0
 
     def sleep(self, dt: float) -> None:
         pass
+
+
+# --- the cameras' harness ---------------------------------------------------------------------------------
+def options_of(cls: type, size: tuple[int, int], **kw: Any) -> Any:
+    """A camera's options (``cls``) of ``size`` (width, height) unless ``kw`` has one, looking from :data:`DOWN`
+    unless ``camera_to_base`` is given."""
+    base: dict[str, Any] = {"width": size[0], "height": size[1]}
+    if "camera_to_base" not in kw:
+        base |= GOOD
+    return cls(**(base | kw))
+
+
+def camera_of(build: Any, opts: Any, *, workspace: Any = None, clock: Any = None) -> Any:
+    """The camera that ``build`` (the backend's builder) makes of ``opts``."""
+    cfg = types.SimpleNamespace(workspace=workspace)
+    return build(opts, BuildContext(config=cfg, clock=clock or WallClock(), rng=np.random.default_rng(0)))
+
+
+def load_camera(tmp_path: Path, section: dict[str, Any]) -> Any:
+    """The configuration of a file whose ``camera:`` section is ``section``."""
+    path = tmp_path / "camera.yaml"
+    path.write_text(yaml.safe_dump({"camera": section}))
+    return load_config([str(path)])
+
+
+def run_check(tmp_path: Path, capsys: Any, section: dict[str, Any], *args: str) -> tuple[int, str, list[str]]:
+    """``gws-check --only camera`` on a file whose ``camera:`` section is ``section``: (exit status, stdout, the
+    lines of stderr)."""
+    path = tmp_path / "camera.yaml"
+    path.write_text(yaml.safe_dump({"camera": section}))
+    code = check_main(["--config", str(path), "--only", "camera", *args])
+    out = capsys.readouterr()
+    return code, out.out, out.err.strip().splitlines()
+
+
+def assert_imports_lazily(module: str, sdk: str) -> None:
+    """Importing the driver ``module`` loads nothing of the simulator, no ``sdk`` and no scipy."""
+    code = (f"import sys, {module}; "
+            f"bad = [m for m in ('pybullet', 'gws.sim_backend.world', '{sdk}', 'scipy') if m in sys.modules]; "
+            "print(bad); sys.exit(1 if bad else 0)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stdout + done.stderr
 
 
 # --- the checks ---------------------------------------------------------------------------------------------

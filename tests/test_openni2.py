@@ -21,7 +21,6 @@ from __future__ import annotations
 import ctypes
 import math
 import os
-import subprocess
 import sys
 import time
 import types
@@ -31,26 +30,28 @@ from typing import Any
 
 import numpy as np
 import pytest
-import yaml
 from camera_scene import (
     DOWN,
-    DOWN_RPY,
     DOWN_XYZ,
+    GOOD,
     HEAD,
     TABLE,
     FixedClock,
     Intrinsics,
     Scene,
     assert_head_view_corner,
+    assert_imports_lazily,
     assert_known_floor_pixel,
     assert_vision_finds_box,
+    camera_of,
+    load_camera,
+    options_of,
+    run_check,
 )
 
-from gws.app.check import main as check_main
-from gws.app.config import ConfigError, load_config
+from gws.app.config import ConfigError
 from gws.app.registry import type_listing
 from gws.config import builder_of
-from gws.hal.builders import BuildContext, WallClock
 from gws.hal.errors import DeviceConnectionError, DeviceTimeout, NotConnected
 from gws.hal.openni2.device import APT, INSTALL, OpenNI2Camera, build, library_dirs
 from gws.hal.openni2.options import OpenNI2Config
@@ -339,15 +340,11 @@ def _multiarch(monkeypatch):
 
 
 def options(**kw: Any) -> OpenNI2Config:
-    base: dict[str, Any] = {"width": W, "height": H}
-    if "camera_to_base" not in kw:
-        base |= {"xyz": list(DOWN_XYZ), "rpy": list(DOWN_RPY)}
-    return OpenNI2Config(**(base | kw))
+    return options_of(OpenNI2Config, (W, H), **kw)
 
 
 def camera(opts: OpenNI2Config, *, workspace: Any = None, clock: Any = None) -> OpenNI2Camera:
-    cfg = types.SimpleNamespace(workspace=workspace)
-    return build(opts, BuildContext(config=cfg, clock=clock or WallClock(), rng=np.random.default_rng(0)))
+    return camera_of(build, opts, workspace=workspace, clock=clock)
 
 
 def k_of(intr: Intrinsics) -> list[list[float]]:
@@ -569,12 +566,7 @@ def test_no_depth_frame_and_no_colour_frame_are_timeouts(sdk) -> None:
 
 # --- options --------------------------------------------------------------------------------------------------
 def _load(tmp_path: Path, camera_section: dict[str, Any]) -> Any:
-    path = tmp_path / "camera.yaml"
-    path.write_text(yaml.safe_dump({"camera": {"type": "openni2", **camera_section}}))
-    return load_config([str(path)])
-
-
-GOOD = {"xyz": list(DOWN_XYZ), "rpy": list(DOWN_RPY)}
+    return load_camera(tmp_path, {"type": "openni2", **camera_section})
 
 
 @pytest.mark.parametrize(("section", "words"), [
@@ -605,11 +597,7 @@ def test_good_options_load_and_name_the_openni2_builder(tmp_path: Path) -> None:
 
 # --- gws-check ------------------------------------------------------------------------------------------------
 def _check(tmp_path: Path, capsys, section: dict[str, Any], *args: str) -> tuple[int, str, list[str]]:
-    path = tmp_path / "camera.yaml"
-    path.write_text(yaml.safe_dump({"camera": {"type": "openni2", "width": W, "height": H, **section}}))
-    code = check_main(["--config", str(path), "--only", "camera", *args])
-    out = capsys.readouterr()
-    return code, out.out, out.err.strip().splitlines()
+    return run_check(tmp_path, capsys, {"type": "openni2", "width": W, "height": H, **section}, *args)
 
 
 def test_check_passes_with_the_camera_streaming_depth_onto_the_box_floor(sdk, tmp_path: Path, capsys) -> None:
@@ -659,11 +647,7 @@ def test_check_fails_in_one_line_when_no_depth_streams(sdk, tmp_path: Path, caps
 
 
 def test_the_driver_imports_nothing_of_the_simulator_and_no_sdk_until_built() -> None:
-    code = ("import sys, gws.hal.openni2.device; "
-            "bad = [m for m in ('pybullet', 'gws.sim_backend.world', 'openni', 'scipy') if m in sys.modules]; "
-            "print(bad); sys.exit(1 if bad else 0)")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert done.returncode == 0, done.stdout + done.stderr
+    assert_imports_lazily("gws.hal.openni2.device", "openni")
 
 
 def test_the_real_package_without_its_native_library_is_the_library_line(tmp_path: Path) -> None:

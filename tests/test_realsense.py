@@ -16,7 +16,6 @@ are checked against that geometry, and the vision planner finds the box from the
 from __future__ import annotations
 
 import math
-import subprocess
 import sys
 import time
 import types
@@ -29,22 +28,26 @@ import pytest
 import yaml
 from camera_scene import (
     DOWN,
-    DOWN_RPY,
     DOWN_XYZ,
+    GOOD,
     HEAD,
     TABLE,
     FixedClock,
     Intrinsics,
     Scene,
     assert_head_view_corner,
+    assert_imports_lazily,
     assert_known_floor_pixel,
     assert_vision_finds_box,
+    camera_of,
+    load_camera,
+    options_of,
+    run_check,
 )
 
 from gws.app.check import main as check_main
-from gws.app.config import ConfigError, load_config
+from gws.app.config import ConfigError
 from gws.config import builder_of
-from gws.hal.builders import BuildContext, WallClock
 from gws.hal.errors import DeviceConnectionError, DeviceTimeout, NotConnected
 from gws.hal.realsense.device import INSTALL, RealSenseCamera, build
 from gws.hal.realsense.options import RealSenseConfig
@@ -195,10 +198,7 @@ def standin(devices: list[StandInDevice]) -> types.ModuleType:
 
 
 def options(**kw: Any) -> RealSenseConfig:
-    base: dict[str, Any] = {"width": W, "height": H}
-    if "camera_to_base" not in kw:
-        base |= {"xyz": list(DOWN_XYZ), "rpy": list(DOWN_RPY)}
-    return RealSenseConfig(**(base | kw))
+    return options_of(RealSenseConfig, (W, H), **kw)
 
 
 @pytest.fixture
@@ -211,8 +211,7 @@ def sdk(monkeypatch):
 
 
 def camera(opts: RealSenseConfig, *, workspace: Any = None, clock: Any = None) -> RealSenseCamera:
-    cfg = types.SimpleNamespace(workspace=workspace)
-    return build(opts, BuildContext(config=cfg, clock=clock or WallClock(), rng=np.random.default_rng(0)))
+    return camera_of(build, opts, workspace=workspace, clock=clock)
 
 
 # --- frames ------------------------------------------------------------------------------------------------
@@ -354,12 +353,7 @@ def test_no_frames_and_frames_without_depth_are_timeouts(sdk) -> None:
 
 # --- options --------------------------------------------------------------------------------------------------
 def _load(tmp_path: Path, camera_section: dict[str, Any]) -> Any:
-    path = tmp_path / "camera.yaml"
-    path.write_text(yaml.safe_dump({"camera": {"type": "realsense", **camera_section}}))
-    return load_config([str(path)])
-
-
-GOOD = {"xyz": list(DOWN_XYZ), "rpy": list(DOWN_RPY)}
+    return load_camera(tmp_path, {"type": "realsense", **camera_section})
 
 
 @pytest.mark.parametrize(("section", "words"), [
@@ -392,11 +386,7 @@ def test_good_options_load_and_name_the_realsense_builder(tmp_path: Path) -> Non
 
 # --- gws-check ------------------------------------------------------------------------------------------------
 def _check(tmp_path: Path, capsys, section: dict[str, Any], *args: str) -> tuple[int, str, list[str]]:
-    path = tmp_path / "camera.yaml"
-    path.write_text(yaml.safe_dump({"camera": {"type": "realsense", "width": W, "height": H, **section}}))
-    code = check_main(["--config", str(path), "--only", "camera", *args])
-    out = capsys.readouterr()
-    return code, out.out, out.err.strip().splitlines()
+    return run_check(tmp_path, capsys, {"type": "realsense", "width": W, "height": H, **section}, *args)
 
 
 def test_check_passes_with_the_camera_streaming_depth_onto_the_box_floor(sdk, tmp_path: Path, capsys) -> None:
@@ -459,11 +449,7 @@ def test_check_skips_camera_none(tmp_path: Path, capsys) -> None:
 
 
 def test_the_driver_imports_nothing_of_the_simulator_and_no_sdk_until_built() -> None:
-    code = ("import sys, gws.hal.realsense.device; "
-            "bad = [m for m in ('pybullet', 'gws.sim_backend.world', 'pyrealsense2', 'scipy') if m in sys.modules]; "
-            "print(bad); sys.exit(1 if bad else 0)")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert done.returncode == 0, done.stdout + done.stderr
+    assert_imports_lazily("gws.hal.realsense.device", "pyrealsense2")
 
 
 def test_the_real_sdk_without_a_camera_is_the_absent_camera_line() -> None:
