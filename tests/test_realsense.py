@@ -16,7 +16,6 @@ are checked against that geometry, and the vision planner finds the box from the
 from __future__ import annotations
 
 import math
-import subprocess
 import sys
 import time
 import types
@@ -27,64 +26,38 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
+from camera_scene import (
+    DOWN,
+    DOWN_XYZ,
+    GOOD,
+    HEAD,
+    TABLE,
+    FixedClock,
+    Intrinsics,
+    Scene,
+    assert_head_view_corner,
+    assert_imports_lazily,
+    assert_known_floor_pixel,
+    assert_vision_finds_box,
+    camera_of,
+    load_camera,
+    options_of,
+    run_check,
+)
 
 from gws.app.check import main as check_main
-from gws.app.config import ConfigError, load_config
+from gws.app.config import ConfigError
 from gws.config import builder_of
-from gws.hal.builders import BuildContext, WallClock
 from gws.hal.errors import DeviceConnectionError, DeviceTimeout, NotConnected
 from gws.hal.realsense.device import INSTALL, RealSenseCamera, build
 from gws.hal.realsense.options import RealSenseConfig
-from gws.planners.vision import VisionInitialOptions, build_vision_initial, segment_object
 
-TABLE = 0.72
-"""config.yaml's workspace.table_height (the box floor)."""
 SCALE = 0.00025
 """The stand-in device's depth scale (m per z16 unit; not the D435's 0.001, so that a fixed scale is caught)."""
 W, H = 160, 120
 
 
 # --- the stand-in for pyrealsense2 ----------------------------------------------------------------------
-@dataclass
-class Intrinsics:
-    width: int
-    height: int
-    fx: float
-    fy: float
-    ppx: float
-    ppy: float
-
-
-@dataclass
-class Scene:
-    """The world the stand-in's camera sees: the table plane and a box (centre x, y; size; yaw) on it."""
-
-    camera_to_base: np.ndarray
-    box_xy: tuple[float, float] = (0.72, 0.04)
-    box_size: tuple[float, float, float] = (0.12, 0.05, 0.04)
-    box_yaw: float = 0.4
-
-    def render(self, k: Intrinsics) -> np.ndarray:
-        """Depth along the optical axis (m) per pixel: the nearest hit of the table plane or the box."""
-        uu, vv = np.meshgrid(np.arange(k.width, dtype=np.float64), np.arange(k.height, dtype=np.float64))
-        d_cam = np.stack([(uu - k.ppx) / k.fx, (vv - k.ppy) / k.fy, np.ones_like(uu)], axis=-1)  # z = 1
-        r, t = self.camera_to_base[:3, :3], self.camera_to_base[:3, 3]
-        d = d_cam @ r.T
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s_floor = np.where(d[..., 2] < 0, (TABLE - t[2]) / d[..., 2], np.inf)
-            c, sn = math.cos(-self.box_yaw), math.sin(-self.box_yaw)
-            rot = np.array([[c, -sn, 0], [sn, c, 0], [0, 0, 1]])  # base -> box frame
-            o = rot @ (t - np.array([*self.box_xy, TABLE]))
-            db = d @ rot.T
-            half = np.array([self.box_size[0] / 2, self.box_size[1] / 2, self.box_size[2]])
-            lo = np.array([-half[0], -half[1], 0.0])
-            t1, t2 = (lo - o) / db, (half - o) / db
-            near = np.nanmax(np.minimum(t1, t2), axis=-1)
-            far = np.nanmin(np.maximum(t1, t2), axis=-1)
-            s_box = np.where((near <= far) & (near > 0), near, np.inf)
-        return np.minimum(s_floor, s_box)  # d_cam's z is 1: the ray parameter is the depth
-
-
 class Frame:
     def __init__(self, data: np.ndarray, intr: Intrinsics, ts_ms: float, domain: str, number: int) -> None:
         self._data, self._intr, self._ts, self._domain, self._number = data, intr, ts_ms, domain, number
@@ -116,8 +89,7 @@ class Frameset:
         if not dev.streams_depth:
             return None
         intr = dev.color_intr if self.aligned else dev.depth_intr
-        depth = dev.scene.render(intr)
-        z16 = np.where(np.isfinite(depth), np.round(depth / dev.depth_scale), 0).astype(np.uint16)
+        z16 = dev.scene.quantized(intr, dev.depth_scale)
         z16[dev.holes] = 0
         dev.frames += 1
         return Frame(z16, intr, dev.timestamp_ms(), dev.domain, dev.frames)
@@ -225,34 +197,8 @@ def standin(devices: list[StandInDevice]) -> types.ModuleType:
     return rs
 
 
-# --- the scenes ---------------------------------------------------------------------------------------------
-DOWN_XYZ = (0.70, 0.02, 1.30)
-DOWN_RPY = (math.pi, 0.0, -math.pi / 2)
-"""Looking straight down from 0.58 m above the floor: optical x = base -y, y = base -x, z = base -z."""
-DOWN = np.array([[0.0, -1.0, 0.0, DOWN_XYZ[0]], [-1.0, 0.0, 0.0, DOWN_XYZ[1]], [0.0, 0.0, -1.0, DOWN_XYZ[2]],
-                 [0.0, 0.0, 0.0, 1.0]])
-
-
-def look_at(eye: tuple[float, float, float], target: tuple[float, float, float]) -> np.ndarray:
-    """The optical frame (x right, y down, z forward) at ``eye`` looking at ``target``, world z up in the image."""
-    z = np.subtract(target, eye) / np.linalg.norm(np.subtract(target, eye))
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    out = np.eye(4)
-    out[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
-    out[:3, 3] = eye
-    return out
-
-
-HEAD = look_at((0.15, 0.0, 1.45), (0.70, 0.0, 0.72))
-"""The Fetch head's view of the box (the simulated camera's eye and target)."""
-
-
 def options(**kw: Any) -> RealSenseConfig:
-    base: dict[str, Any] = {"width": W, "height": H}
-    if "camera_to_base" not in kw:
-        base |= {"xyz": list(DOWN_XYZ), "rpy": list(DOWN_RPY)}
-    return RealSenseConfig(**(base | kw))
+    return options_of(RealSenseConfig, (W, H), **kw)
 
 
 @pytest.fixture
@@ -264,17 +210,8 @@ def sdk(monkeypatch):
     return rs, dev
 
 
-class FixedClock:
-    def now(self) -> float:
-        return 100.0
-
-    def sleep(self, dt: float) -> None:
-        pass
-
-
 def camera(opts: RealSenseConfig, *, workspace: Any = None, clock: Any = None) -> RealSenseCamera:
-    cfg = types.SimpleNamespace(workspace=workspace)
-    return build(opts, BuildContext(config=cfg, clock=clock or WallClock(), rng=np.random.default_rng(0)))
+    return camera_of(build, opts, workspace=workspace, clock=clock)
 
 
 # --- frames ------------------------------------------------------------------------------------------------
@@ -329,56 +266,27 @@ def test_a_known_pixel_maps_to_the_expected_base_point(sdk) -> None:
     _, dev = sdk
     with camera(options(align_depth=False)) as cam:
         frame = cam.capture()
-    k = dev.depth_intr
-    u, v = 150, 110  # a floor pixel: optical (x, y, z) -> base (x0 - y, y0 - x, z0 - z)
-    z = DOWN_XYZ[2] - TABLE
-    expected = [DOWN_XYZ[0] - (v - k.ppy) / k.fy * z, DOWN_XYZ[1] - (u - k.ppx) / k.fx * z, TABLE]
-    np.testing.assert_allclose(frame.points()[v, u], expected, atol=2 * SCALE)
+    assert_known_floor_pixel(frame, dev.depth_intr, 2 * SCALE)
 
 
 def test_the_head_views_box_corner_lands_where_it_is(monkeypatch) -> None:
-    """An oblique view through a 4x4: the box's top corner nearest the camera, projected to its pixel and
-    back-projected with the frame's depth, comes back within the pixel's footprint."""
     scene = Scene(HEAD, box_yaw=0.0)
     dev = StandInDevice(scene)
     monkeypatch.setitem(sys.modules, "pyrealsense2", standin([dev]))
     with camera(options(camera_to_base=HEAD.tolist(), align_depth=False)) as cam:
-        frame = cam.capture()
-    x0, y0 = scene.box_xy
-    top = np.array([x0 - scene.box_size[0] / 2 + 0.005, y0, TABLE + scene.box_size[2]])  # 5 mm in from the edge
-    p = np.linalg.inv(HEAD) @ [*top, 1.0]
-    k = dev.depth_intr
-    u, v = int(round(k.fx * p[0] / p[2] + k.ppx)), int(round(k.fy * p[1] / p[2] + k.ppy))
-    assert float(frame.depth[v, u]) == pytest.approx(p[2], abs=0.01)
-    assert np.linalg.norm(frame.points()[v, u] - top) < 0.01  # a pixel here is ~6 mm wide
-    assert frame.points()[v, u][2] == pytest.approx(top[2], abs=2e-3)  # on the top face
+        assert_head_view_corner(cam.capture(), scene, dev.depth_intr)
 
 
 def test_the_vision_initial_grasp_finds_the_synthetic_box() -> None:
-    cfg = load_config([])
-    ws = cfg.workspace
-    assert ws.table_height == TABLE
     scene = Scene(DOWN)
     dev = StandInDevice(scene)
     rs = standin([dev])
-    cam = RealSenseCamera(options(), rs)
-    cam.connect()
-    frame = cam.capture()
-    view = segment_object(frame, ws.table_height, tuple(ws.center), tuple(ws.size))
-    assert view is not None
-    assert math.dist(view.centroid, scene.box_xy) < 0.003
-    diff = (view.axis - scene.box_yaw) % math.pi
-    assert min(diff, math.pi - diff) < 0.05
-    assert view.height == pytest.approx(scene.box_size[2], abs=0.003)
-    assert view.minor == pytest.approx(scene.box_size[1], abs=0.01)
-    policy = build_vision_initial(VisionInitialOptions(xy_sigma=0.0, theta_sigma=0.0, z_sigma=0.0), cfg)
-    pose, _ = policy.from_frame(frame, rng=np.random.default_rng(0))
-    assert math.dist((pose.x, pose.y), scene.box_xy) < 0.003
-    # and from the head's oblique view: the visible side faces pull the centroid towards the camera a little
+    with RealSenseCamera(options(), rs) as cam:
+        down = cam.capture()
     dev.scene = Scene(HEAD)
-    with RealSenseCamera(options(camera_to_base=HEAD.tolist()), rs) as head:
-        view = segment_object(head.capture(), ws.table_height, tuple(ws.center), tuple(ws.size))
-    assert view is not None and math.dist(view.centroid, scene.box_xy) < 0.015
+    with RealSenseCamera(options(camera_to_base=HEAD.tolist()), rs) as cam:
+        head = cam.capture()
+    assert_vision_finds_box(down, head, scene)
 
 
 def test_timestamps_are_the_robot_clock_less_the_frames_age_when_on_the_host_clock(sdk) -> None:
@@ -445,12 +353,7 @@ def test_no_frames_and_frames_without_depth_are_timeouts(sdk) -> None:
 
 # --- options --------------------------------------------------------------------------------------------------
 def _load(tmp_path: Path, camera_section: dict[str, Any]) -> Any:
-    path = tmp_path / "camera.yaml"
-    path.write_text(yaml.safe_dump({"camera": {"type": "realsense", **camera_section}}))
-    return load_config([str(path)])
-
-
-GOOD = {"xyz": list(DOWN_XYZ), "rpy": list(DOWN_RPY)}
+    return load_camera(tmp_path, {"type": "realsense", **camera_section})
 
 
 @pytest.mark.parametrize(("section", "words"), [
@@ -483,11 +386,7 @@ def test_good_options_load_and_name_the_realsense_builder(tmp_path: Path) -> Non
 
 # --- gws-check ------------------------------------------------------------------------------------------------
 def _check(tmp_path: Path, capsys, section: dict[str, Any], *args: str) -> tuple[int, str, list[str]]:
-    path = tmp_path / "camera.yaml"
-    path.write_text(yaml.safe_dump({"camera": {"type": "realsense", "width": W, "height": H, **section}}))
-    code = check_main(["--config", str(path), "--only", "camera", *args])
-    out = capsys.readouterr()
-    return code, out.out, out.err.strip().splitlines()
+    return run_check(tmp_path, capsys, {"type": "realsense", "width": W, "height": H, **section}, *args)
 
 
 def test_check_passes_with_the_camera_streaming_depth_onto_the_box_floor(sdk, tmp_path: Path, capsys) -> None:
@@ -550,11 +449,7 @@ def test_check_skips_camera_none(tmp_path: Path, capsys) -> None:
 
 
 def test_the_driver_imports_nothing_of_the_simulator_and_no_sdk_until_built() -> None:
-    code = ("import sys, gws.hal.realsense.device; "
-            "bad = [m for m in ('pybullet', 'gws.sim_backend.world', 'pyrealsense2', 'scipy') if m in sys.modules]; "
-            "print(bad); sys.exit(1 if bad else 0)")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert done.returncode == 0, done.stdout + done.stderr
+    assert_imports_lazily("gws.hal.realsense.device", "pyrealsense2")
 
 
 def test_the_real_sdk_without_a_camera_is_the_absent_camera_line() -> None:
