@@ -230,6 +230,8 @@ gripper:
   type: sim
   activation_s: 0.2
   mode_change_s: 0.3
+  pad_stiffness: 25000.0    # N/m of a fingertip pad's contact: the sensor's dome (the OptoForce's, 1.6 mm at 40 N)
+  pad_damping: 10.0         # N s/m of a fingertip pad's contact
 
 sensors:
   type: sim

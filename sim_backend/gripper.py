@@ -28,7 +28,7 @@ from gws.hal.types import (
 )
 from gws.sim_backend.finger_control import FingerController
 from gws.sim_backend.finger_model import finger_reading
-from gws.sim_backend.gripper_model import GripperBody
+from gws.sim_backend.gripper_model import GripperBody, set_pad_dynamics
 from gws.sim_backend.options import SimGripperConfig
 from gws.sim_backend.world import SimWorld
 
@@ -178,4 +178,8 @@ class SimGripper(Lifecycle):
 
 # --- options and builder (``gripper: {type: sim}``) -------------------------------------------------------
 def build_gripper(options: SimGripperConfig, ctx: Any) -> SimGripper:
-    return SimGripper(ctx.need_world("gripper", options), ctx.gripper_body, options, ctx.config.safety)
+    """The 3F on the loaded body, its pads given the options' contact stiffness and damping (the fingertip
+    sensor's dome: ``gripper.pad_stiffness``, ``gripper.pad_damping``)."""
+    world = ctx.need_world("gripper", options)
+    set_pad_dynamics(world.client, ctx.gripper_body, options.pad_stiffness, options.pad_damping)
+    return SimGripper(world, ctx.gripper_body, options, ctx.config.safety)

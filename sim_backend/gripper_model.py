@@ -4,9 +4,11 @@
 The dimensions, limits and the URDF text are the robot description's (:mod:`gws.description.hand`).
 Self-collision stays off (the fingers interleave when closing on nothing, as A passes between B and C).
 
-The pads carry the compliance of the fingertip sensor they stand for (:data:`PAD_STIFFNESS`,
-:data:`PAD_DAMPING`): Bullet combines it in series with the touched body's (docs/sim-physics.md#contact-
-parameters-and-materials), so what the sensor feels is the dome and the material together.
+The pads carry the compliance of the fingertip sensor they stand for (by default :data:`PAD_STIFFNESS`,
+:data:`PAD_DAMPING`, whose reasons are in :mod:`gws.sim_backend.options`; ``gripper.pad_stiffness`` and
+``gripper.pad_damping`` change them as another sensor's dome would, :func:`set_pad_dynamics`): Bullet
+combines it in series with the touched body's (docs/sim-physics.md#contact-parameters-and-materials), so
+what the sensor feels is the dome and the material together.
 """
 
 from __future__ import annotations
@@ -23,17 +25,10 @@ from gws.description.hand import (
     gripper_urdf_path,
 )
 from gws.planners.bullet import BulletClient
+from gws.sim_backend.options import PAD_DAMPING, PAD_STIFFNESS
 
-PAD_STIFFNESS = 2.5e4
-"""N/m of a pad's contact: the OptoForce silicone dome standing in for the fingertip sensor. The 3-axis
-domes deflect on the order of a millimetre over their 10-40 N normal ranges (2.5e4 N/m: 1.6 mm at 40 N, as
-seen per contact point; a flat pad contact has up to 4 points in Bullet, about 1e5 N/m in all). Against a
-rigid part (1e6 N/m) the series stiffness is 2.4e4, against a plush (5e2) 4.9e2: the dome sets what a
-stiff part feels like and the material what a soft one does."""
-PAD_DAMPING = 10.0
-"""N s/m of a pad's contact: silicone's loss factor (~0.1-0.3) on the dome's stiffness and a phalanx's
-0.1 kg share of the finger (0.2 sqrt(2.5e4 x 0.1) = 10). Bullet adds the two bodies' damping; the
-materials add 0.6-7."""
+__all__ = ["PAD_DAMPING", "PAD_STIFFNESS", "GripperBody", "load_gripper", "set_pad_dynamics"]
+
 
 
 @dataclass(frozen=True)
@@ -63,9 +58,10 @@ class GripperBody:
 
 def load_gripper(client: BulletClient, position: tuple[float, float, float],
                  orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0),
-                 cache_dir: str | Path | None = None) -> GripperBody:
+                 cache_dir: str | Path | None = None, pad_stiffness: float = PAD_STIFFNESS,
+                 pad_damping: float = PAD_DAMPING) -> GripperBody:
     """Loads the gripper with its palm link origin at ``position`` and sets friction per link and the pads'
-    compliance (:data:`PAD_STIFFNESS`).
+    compliance (``pad_stiffness`` N/m, ``pad_damping`` N s/m: by default the OptoForce dome's).
 
     The fingers start open (:data:`OPEN_POSTURE`); joint motors are disabled here (velocity motors at
     zero force) so the controller starts from a clean slate."""
@@ -83,11 +79,18 @@ def load_gripper(client: BulletClient, position: tuple[float, float, float],
     for f in FINGERS:
         for j in joints[f]:
             client.changeDynamics(body, j, lateralFriction=FRICTION_LINK)
-        client.changeDynamics(body, pads[f], lateralFriction=FRICTION_PAD, contactStiffness=PAD_STIFFNESS,
-                              contactDamping=PAD_DAMPING)
+        client.changeDynamics(body, pads[f], lateralFriction=FRICTION_PAD, contactStiffness=pad_stiffness,
+                              contactDamping=pad_damping)
     for j in range(client.getNumJoints(body)):
         client.setJointMotorControl2(body, j, p.VELOCITY_CONTROL, targetVelocity=0.0, force=0.0)
     for f in FINGERS:
         for j, q in zip(joints[f], OPEN_POSTURE, strict=True):
             client.resetJointState(body, j, q, 0.0)
     return GripperBody(body, joints, scissor, pads, finger_links, link_finger)
+
+
+def set_pad_dynamics(client: BulletClient, body: GripperBody, stiffness: float, damping: float) -> None:
+    """Gives the three pads of a loaded gripper the contact ``stiffness`` (N/m) and ``damping`` (N s/m) of
+    another fingertip sensor (the gripper's builder does, from ``gripper.pad_stiffness`` / ``pad_damping``)."""
+    for link in body.pad_links:
+        client.changeDynamics(body.body_id, link, contactStiffness=float(stiffness), contactDamping=float(damping))

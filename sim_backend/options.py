@@ -51,12 +51,35 @@ def effort_option(key: str):  # noqa: ANN201 - a dataclass field
     return spec(default, lo=lo, hi=hi, doc=doc)
 
 
+PAD_STIFFNESS = 2.5e4
+"""N/m of a pad's contact: the OptoForce silicone dome standing in for the fingertip sensor. The 3-axis
+domes deflect on the order of a millimetre over their 10-40 N normal ranges (2.5e4 N/m: 1.6 mm at 40 N, as
+seen per contact point; a flat pad contact has up to 4 points in Bullet, about 1e5 N/m in all). Against a
+rigid part (1e6 N/m) the series stiffness is 2.4e4, against a plush (5e2) 4.9e2: the dome sets what a
+stiff part feels like and the material what a soft one does."""
+PAD_DAMPING = 10.0
+"""N s/m of a pad's contact: silicone's loss factor (~0.1-0.3) on the dome's stiffness and a phalanx's
+0.1 kg share of the finger (0.2 sqrt(2.5e4 x 0.1) = 10). Bullet adds the two bodies' damping; the
+materials add 0.6-7."""
+PAD_STIFFNESS_RANGE = (2e3, 1e6)
+"""N/m a fingertip sensor's contact may have: from a soft gel skin (2e3: 5 mm at 10 N, as optical gel tips
+deflect) to a rigid strain-gauge tip (1e6, a metal part's: the contact is then as stiff as Bullet's 240 Hz
+step keeps stable on the 3F's 0.1 kg phalanges)."""
+PAD_DAMPING_RANGE = (0.0, 200.0)
+"""N s/m: c = 2 zeta sqrt(k m) with zeta <= 0.3 on the stiffest pad and a phalanx's 0.1 kg (as the materials'
+range)."""
+
+
 @dataclass(frozen=True)
 class SimGripperConfig:
     BACKEND: ClassVar[str] = "gws.sim_backend.gripper:build_gripper"
     type: str = "sim"
     activation_s: float = spec(0.2, lo=0.0, hi=10.0, doc="time the activation takes")
     mode_change_s: float = spec(0.3, lo=0.0, hi=10.0, doc="time a mode change takes")
+    pad_stiffness: float = spec(PAD_STIFFNESS, lo=PAD_STIFFNESS_RANGE[0], hi=PAD_STIFFNESS_RANGE[1],
+                                doc="N/m of a fingertip pad's contact (the sensor's dome; the default the OptoForce's)")
+    pad_damping: float = spec(PAD_DAMPING, lo=PAD_DAMPING_RANGE[0], hi=PAD_DAMPING_RANGE[1],
+                              doc="N s/m of a fingertip pad's contact")
 
 
 @dataclass(frozen=True)
