@@ -46,8 +46,9 @@ def test_an_out_of_range_pad_option_is_one_line_naming_the_key(key, value):
 
 def test_the_standin_overlay_changes_the_sensor_and_the_pads_only():
     base, standin = load_config(), load_config([DEFAULT_CONFIG, STANDIN])
-    assert (standin.gripper.pad_stiffness, standin.gripper.pad_damping) == (8000.0, 6.0)
-    assert (standin.sensors.noise_std, standin.sensors.bias_std, standin.sensors.lowpass_hz) == (0.6, 0.5, 15.0)
-    assert standin.sensors.noise_std == pytest.approx(3 * base.sensors.noise_std)
+    assert (standin.gripper.pad_stiffness, standin.gripper.pad_damping) == (1e5, 20.0)
+    assert (standin.sensors.noise_std, standin.sensors.bias_std, standin.sensors.quantization) == (1.5, 1.0, 0.1)
+    assert standin.sensors.noise_std == pytest.approx(7.5 * base.sensors.noise_std)
+    assert (standin.sensors.rate_hz, standin.sensors.lowpass_hz) == (base.sensors.rate_hz, base.sensors.lowpass_hz)
     for section in ("physics", "grasp", "collect", "features", "decisions", "arm", "camera", "policy"):
         assert getattr(standin, section) == getattr(base, section), section
