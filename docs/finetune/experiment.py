@@ -356,7 +356,28 @@ def _verdict(r: dict[str, Any]) -> str:
             f"{_pct(row['finetuned']['mean'])}: {g:.2f} of the gap recovered.")
 
 
-DISCUSSION = ""
+DISCUSSION = """**What the numbers say.**
+
+- The stand-in's sensor costs the shipped model 5.7 points on the same 13 objects and plan (seed 1): 92.1 % on
+  the grasps of a 3F with the shipped sensor, 86.4 % on the stand-in's. The AUC drops less (0.969 to 0.952):
+  the grasps are still ranked, the probabilities are off (in the pilot the mean p rose well above the success
+  rate: noise reads as contact).
+- Fine-tuning from the shipped weights recovers **more than the whole gap** to a model trained from random
+  weights on all 1,586 stand-in grasps of the pool, already at N = 100 (90.1 %); at N = 500 90.9 %, 2.15 times
+  the gap to (b), and as much as fine-tuning on the whole pool (b', 90.2 %: within the draws' spread).
+  The shipped weights carry what a few hundred grasps cannot teach a net from scratch (c0 reaches (b)'s
+  88.5 % only from N = 500 on); what the stand-in changes is likely mostly that shift of the output, which
+  few grasps correct.
+- More grasps do not help beyond a few hundred here: from N = 100 to 1,000 the fine-tuned accuracy stays
+  within 90.1-90.9 % (standard deviations 0.4-0.6 over 5 draws; the test's 800 grasps give each accuracy a
+  binomial standard error of about 1 point, shared by all rows as they score the same grasps), and none
+  reaches the shipped sensor's 92.1 %: 7.5x the noise loses information that no training here got back;
+  fine-tuning the auto-encoder too (b2) adds nothing on the whole pool (88.8 % against 88.5 %).
+- The hyper-parameters (lr 1e-4, 30 epochs) were chosen at N = 500 on the 174 validation grasps, where the
+  grid's six cells lie within 90.8-92.5 %; at N = 1,000 the same 30 epochs are twice the steps, which may be
+  why it ends slightly below N = 500. A lab with fewer grasps than these should hold out a part of its own
+  (by object) for the p_threshold, as gws-train does by episode.
+"""
 """What the numbers say, written after the run (kept when REPORT.md is re-made with --report-only)."""
 
 
