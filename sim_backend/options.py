@@ -63,8 +63,7 @@ PAD_DAMPING = 10.0
 materials add 0.6-7."""
 PAD_STIFFNESS_RANGE = (2e3, 1e6)
 """N/m a fingertip sensor's contact may have: from a soft gel skin (2e3: 5 mm at 10 N, as optical gel tips
-deflect) to a rigid strain-gauge tip (1e6, a metal part's contact stiffness: then the part, not the tip, sets
-what a stiff contact feels like)."""
+deflect) to a rigid strain-gauge tip (1e6, as rigid as a metal part's contact)."""
 PAD_DAMPING_RANGE = (0.0, 200.0)
 """N s/m: c = 2 zeta sqrt(k m) with zeta <= 0.3 on the stiffest pad and a phalanx's 0.1 kg (as the materials'
 range)."""
