@@ -151,11 +151,13 @@ class Experiment:
         return np.sort(idx[:n])
 
     def stability(self, train: np.ndarray, *, H: np.ndarray | None = None, init: bool, lr: float | None = None,
-                  epochs: int | None = None, features: dict[str, Any] | None = None) -> dict[str, Any]:
+                  epochs: int | None = None, features: dict[str, Any] | None = None,
+                  success: np.ndarray | None = None) -> dict[str, Any]:
         """M_stability trained (``init``: from the shipped weights, as ``gws-train stability --init``) on the
         interactions ``train``, the validation part held out (its p_threshold chosen there); scored on the
-        validation part and the held-out objects."""
+        validation part and the held-out objects (``H``, ``success``: other rows, the stand-in's first)."""
         H = self.H if H is None else H
+        y = self.data.success if success is None else success
         cfg = dataclasses.replace(self.net_cfg, **{k: v for k, v in (("lr", lr), ("epochs", epochs)) if v is not None})
         weights = None
         if init:
@@ -163,14 +165,13 @@ class Experiment:
                                       make_net(STABILITY_KIND, cfg, H.shape[1]).architecture())
         self.runs += 1
         out = self.work / f"stability-{self.runs}"
-        data = stability_data(H, self.data.success, train, self.validation, f"{self.digest}|run {self.runs}",
+        data = stability_data(H, y, train, self.validation, f"{self.digest}|run {self.runs}",
                               features or _features_info(self.encoder, "default"), "stand-in")
         t0 = time.perf_counter()
         meta = train_decision(STABILITY_KIND, cfg, data, out, init=weights)
         seconds = time.perf_counter() - t0
         net, meta = load_decision_net(out, STABILITY_KIND)
         threshold = float(meta["threshold"]["value"])
-        y = self.data.success
         return {"train": int(len(train)), "lr": cfg.lr, "epochs": cfg.epochs, "init": "shipped" if init else "random",
                 "seconds": round(seconds, 2),
                 "validation": scores(logits_of(net, H[self.validation]), y[self.validation], threshold),
@@ -207,6 +208,45 @@ class Experiment:
         return H, {**_features_info(encoder, str(out)), "seconds": round(seconds, 1), "epochs": FEATURE_EPOCHS,
                    "l2_train_n": (m.get("train") or {}).get("l2_n"),
                    "l2_held_out_n": (m.get("held_out") or {}).get("l2_n")}
+
+
+MIX_NS = (100, 500)
+MIX_RATIO = 1.0
+
+
+def mixed_runs(ex: Experiment, sim_dir: Path, lr: float, epochs: int) -> dict[str, Any]:
+    """(c) with ``--mix SIM_DIR --mix-ratio 1``: the shipped M_stability fine-tuned on N stand-in interactions and
+    about as many simulated ones beside them (whole episodes of the simulated dataset, drawn by
+    :func:`gws.data.dataset.mixed_split` as gws-train draws them), the stand-in's validation part held out."""
+    from types import SimpleNamespace
+
+    from gws.data.dataset import mixed_split
+
+    t0 = time.perf_counter()
+    sim = HapticDataset(sim_dir, window=ex.encoder.window)
+    H_sim = ex.encoder.encode_batch(sim.haptics, sim.controls, sim.lengths)
+    keep = np.flatnonzero(sim.labelled)
+    n = len(ex.data)
+    H = np.concatenate([ex.H, H_sim[keep]])
+    success = np.concatenate([ex.data.success, sim.success[keep]])
+    episode = np.concatenate([ex.data.episode, sim.episode[keep] + int(ex.data.episode.max()) + 1])
+    load_s = time.perf_counter() - t0
+    rows = []
+    for n_own in MIX_NS:
+        runs = []
+        for seed in SEEDS:
+            # the N own interactions and the simulated ones alone: the rest of the stand-in is not drawn from
+            cand = np.concatenate([ex.subset(n_own, seed), n + np.arange(len(keep))])
+            own = cand < n
+            train = cand[mixed_split(SimpleNamespace(episode=episode[cand]), own, 0.0, seed, MIX_RATIO).train]
+            r = ex.stability(train, H=H, success=success, init=True, lr=lr, epochs=epochs)
+            r["simulated"] = int((train >= n).sum())
+            runs.append(r)
+        rows.append({"n": n_own, "ratio": MIX_RATIO, "simulated": _mean_std([r["simulated"] for r in runs]),
+                     "finetuned": _mean_std([r["test"]["accuracy"] for r in runs])})
+        print(f"(c-mix) N {n_own} + simulated: {rows[-1]['finetuned']['mean']:.3f}", flush=True)
+    return {"dataset": str(sim_dir), "interactions": int(len(keep)), "digest": content_digest(sim_dir),
+            "load_s": round(load_s, 1), "rows": rows}
 
 
 def _mean_std(values: list[float]) -> dict[str, float]:
@@ -264,6 +304,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             result["features_finetuned"] = info
             result["b2_all_features"] = ex.stability(ex.train_pool, H=H2, init=False, features=info)
             print(f"(b2) features too: {result['b2_all_features']['test']['accuracy']:.3f}", flush=True)
+        if args.mix is not None:
+            result["mixed"] = mixed_runs(ex, args.mix, lr, epochs)
         if args.reference is not None:
             objects = ex.test_objects
             set2 = [o for o in load_config().collect.set2.only if o in objects]
@@ -326,6 +368,21 @@ def report(r: dict[str, Any]) -> str:
         rows.append(f"| {row['n']} | {_pct(f['mean'])} ± {100 * f['std']:.1f} | {_pct(ft['mean'])} ± "
                     f"{100 * ft['std']:.1f} | {_pct(s['mean'])} ± {100 * s['std']:.1f} | {gap} | {to_best} |")
     table2 = "\n".join(rows)
+    if "mixed" in r:
+        m = r["mixed"]
+        by_n = {row["n"]: row for row in r["c_finetuned"]}
+        mixed = [f"With `--mix` (the shipped simulated dataset, {m['interactions']} interactions, about as many "
+                 "simulated interactions as own ones, whole episodes, as gws-train draws them; the same lr and "
+                 "epochs):", "", "| N stand-in grasps | + simulated | (c) --init alone | --init with --mix 1 |",
+                 "|---|---|---|---|"]
+        for row in m["rows"]:
+            f, alone = row["finetuned"], by_n.get(row["n"], {}).get("finetuned")
+            alone_text = "-" if alone is None else f"{_pct(alone['mean'])} ± {100 * alone['std']:.1f}"
+            mixed.append(f"| {row['n']} | {row['simulated']['mean']:.0f} | {alone_text} | {_pct(f['mean'])} ± "
+                         f"{100 * f['std']:.1f} |")
+        mixed_text = "\n".join(mixed)
+    else:
+        mixed_text = "(`--mix` was not run.)"
     t = r["tuning"]
     grid = ", ".join(f"lr {g['lr']:g} / {g['epochs']} epochs {_pct(g['validation_accuracy'])}" for g in t["grid"])
     return TEMPLATE.read_text().format(table1=table1, table2=table2, grid=grid, lr=t["chosen"]["lr"],
@@ -333,7 +390,7 @@ def report(r: dict[str, Any]) -> str:
                            test_objects=", ".join(ds["test_objects"]), n_test_objects=len(ds["test_objects"]),
                            pool=ds["train_pool"]["interactions"], validation=ds["validation"]["interactions"],
                            test=ds["test"]["interactions"], total=ds["interactions"], minutes=r["seconds"] / 60,
-                           features=_features_line(r), verdict=_verdict(r), discussion=DISCUSSION,
+                           features=_features_line(r), verdict=_verdict(r), mixed=mixed_text, discussion=DISCUSSION,
                            reference_n=r.get("a_reference", {}).get("interactions", "-"))
 
 
@@ -373,6 +430,10 @@ DISCUSSION = """**What the numbers say.**
   binomial standard error of about 1 point, shared by all rows as they score the same grasps), and none
   reaches the shipped sensor's 92.1 %: 7.5x the noise loses information that no training here got back;
   fine-tuning the auto-encoder too (b2) adds nothing on the whole pool (88.8 % against 88.5 %).
+- Mixing in the simulated dataset (`--mix`, as many simulated interactions as own ones) costs here: 88.9 %
+  at N = 100 and 89.7 % at N = 500, about a point under fine-tuning on the stand-in's grasps alone. The
+  simulated grasps likely pull the model back towards the shipped sensor's readings (smaller ratios were not
+  tried); a sensor closer to the simulated one may fare otherwise.
 - The hyper-parameters (lr 1e-4, 30 epochs) were chosen at N = 500 on the 174 validation grasps, where the
   grid's six cells lie within 90.8-92.5 %; at N = 1,000 the same 30 epochs are twice the steps, which may be
   why it ends slightly below N = 500. A lab with fewer grasps than these should hold out a part of its own
@@ -418,6 +479,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--no-collect", action="store_true", help="use --data as it is")
     ap.add_argument("--no-features", action="store_true", help="skip (b2), the auto-encoder's fine-tuning")
+    ap.add_argument("--mix", type=Path, metavar="SIM_DIR",
+                    help="also fine-tune on N stand-in interactions mixed 1:1 with this simulated dataset's (the "
+                         "shipped one: gws-collect --out SIM_DIR with the shipped config)")
     ap.add_argument("--out", type=Path, default=HERE, help="where finetune.json and REPORT.md go")
     ap.add_argument("--report-only", action="store_true", help="re-write REPORT.md from --out's finetune.json")
     ap.add_argument("--score", type=Path, nargs="+", metavar="DIR",
