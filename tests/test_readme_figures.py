@@ -93,3 +93,17 @@ def test_the_grasping_report_is_the_test_objects_under_the_shipped_weights() -> 
     assert s["checkpoints"] == {"features": "default", "stability": "default", "regrasp": "default"}
     assert s["near_twins"] == ["glass-bauble", "glass-jar", "soft-ball"]
     assert s["episodes"] == 1040
+
+
+def test_the_readme_fine_tuning_figures_are_the_committed_stand_in_report() -> None:
+    """The real-robot steps' stand-in figures (shipped as is, fine-tuned on 500, trained on all from scratch)
+    are docs/finetune/finetune.json's, which `python docs/finetune/experiment.py` writes."""
+    report = json.loads((ROOT / "docs" / "finetune" / "finetune.json").read_text())
+    step = (ROOT / "README.md").read_text().split("\n6. **Teach it your sensors**", 1)[1].split("\n## ", 1)[0]
+    text = " ".join(step.split())
+    at500 = next(r for r in report["c_finetuned"] if r["n"] == 500)
+    want = {"shipped": 100 * report["a_shipped"]["test"]["accuracy"], "fine-tuned": 100 * at500["finetuned"]["mean"],
+            "scratch": 100 * report["b_all"]["test"]["accuracy"]}
+    got = [float(x) for x in re.findall(r"(\d+\.\d) %", text)]
+    assert got == [round(want["shipped"], 1), round(want["fine-tuned"], 1), round(want["scratch"], 1)], (got, want)
+    assert f"{report['b_all']['train']:,}" in text and "500" in text
