@@ -349,11 +349,15 @@ SCHEMA_ONLY = {"gws.sim_backend", "gws.sim_backend.options"}
 """What loading a configuration may load of the simulator: the simulated device types' option classes."""
 
 
-@pytest.mark.parametrize("module", ["gws.app.real_collection", "gws.app.operator", "gws.app.collect", "gws.app.check"])
+@pytest.mark.parametrize("module", ["gws.app.real_collection", "gws.app.operator", "gws.app.collect", "gws.app.check",
+                                    "gws.app.run"])
 def test_the_real_path_loads_nothing_of_the_simulator_nor_pybullet(module: str) -> None:
-    """At run time, on the robot's config: the real path and the config schema load no pybullet and nothing of
+    """At run time, on the robot's config: the real path (the collection, gws-check, gws-run) and the config
+    schema load no pybullet and nothing of
     gws.sim_backend but the option classes (the schema knows the simulated types too); none of the simulated
     collection. pybullet comes in only with a Fetch, whose motion planner checks collisions with it."""
+    simulated = ["gws.app.collection", "gws.app.emulated_collection"]
+    simulated += [] if module == "gws.app.run" else ["gws.app.episodes"]  # gws-run's episodes run on the robot too
     code = textwrap.dedent(f"""
         import sys
         import {module}
@@ -364,7 +368,7 @@ def test_the_real_path_loads_nothing_of_the_simulator_nor_pybullet(module: str) 
         extra = sorted(loaded - {SCHEMA_ONLY!r})
         assert not extra, extra
         assert "gws.sim_backend.options" in loaded
-        for m in ("gws.app.collection", "gws.app.episodes", "gws.app.emulated_collection"):
+        for m in {simulated!r}:
             assert m not in sys.modules, m
     """)
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
