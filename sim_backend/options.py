@@ -70,6 +70,17 @@ range)."""
 
 
 @dataclass(frozen=True)
+class EffortOptions:
+    """The keys every simulated arm has for its own contact sense, as the real Fetch's (an effort-based estimate
+    of the force on the hand, :mod:`gws.sim_backend.effort`); each simulated arm's options extend it."""
+
+    effort_noise_std: float = effort_option("effort_noise_std")
+    effort_rate_hz: float = effort_option("effort_rate_hz")
+    effort_latency_s: float = effort_option("effort_latency_s")
+    min_force_limit: float = effort_option("min_force_limit")
+
+
+@dataclass(frozen=True)
 class SimGripperConfig:
     BACKEND: ClassVar[str] = "gws.sim_backend.gripper:build_gripper"
     type: str = "sim"
@@ -110,7 +121,7 @@ class SimCameraConfig:
 
 
 @dataclass(frozen=True)
-class SimWristArmConfig:
+class SimWristArmConfig(EffortOptions):
     """A kinematic wrist (the gripper's palm driven by a constraint); it never enters the table or walls."""
 
     BACKEND: ClassVar[str] = "gws.sim_backend.wrist:build_wrist"
@@ -118,15 +129,10 @@ class SimWristArmConfig:
     speed: float = spec(0.25, lo=0.001, hi=2.0, doc="default Cartesian speed, m/s")
     transit_height: float = spec(0.12, lo=0.02, hi=0.5, doc="m above the table for moves over the walls")
     max_force: float = spec(400.0, lo=1.0, hi=5000.0, doc="N the wrist constraint may exert")
-    # the arm's own contact sense, as the real Fetch's (gws.sim_backend.effort)
-    effort_noise_std: float = effort_option("effort_noise_std")
-    effort_rate_hz: float = effort_option("effort_rate_hz")
-    effort_latency_s: float = effort_option("effort_latency_s")
-    min_force_limit: float = effort_option("min_force_limit")
 
 
 @dataclass(frozen=True)
-class SimFetchArmConfig(FetchArmOptions):
+class SimFetchArmConfig(FetchArmOptions, EffortOptions):
     """The simulated Fetch arm: our Fetch model beside the table carrying the 3F, moving by IK and OMPL-planned
     joint trajectories within its joint velocity limits (slower than sim_wrist, which teleports transits)."""
 
@@ -134,11 +140,6 @@ class SimFetchArmConfig(FetchArmOptions):
     type: str = "sim_fetch"
     start: str = spec("tuck", choices=("tuck", "home"), doc="arm posture at start: tucked, or over the box")
     max_force: float = spec(400.0, lo=1.0, hi=5000.0, doc="N the mount constraint may exert on the 3F body")
-    # the arm's own contact sense, as the real Fetch's (gws.sim_backend.effort)
-    effort_noise_std: float = effort_option("effort_noise_std")
-    effort_rate_hz: float = effort_option("effort_rate_hz")
-    effort_latency_s: float = effort_option("effort_latency_s")
-    min_force_limit: float = effort_option("min_force_limit")
 
 
 @dataclass(frozen=True)
