@@ -2,8 +2,9 @@
 
 ``gws-eval perception --data DIR --test-data DIR2 --features CKPT_DIR --report FILE.json --out REPORT.md``
 and ``gws-eval grasping [--objects SET] [--sections ...] --report FILE.json --out REPORT.md``: the command
-line of both evaluations. It parses the options, loads the datasets and checkpoints, shows the progress
-(a rich bar on a terminal, else a line per step), writes the JSON, REPORT.md and the figures. What the
+line of both evaluations (``gws-eval grasping --data DIR``: a collected dataset's own grasping rates, no
+simulation, :mod:`gws.app.dataset_grasping`). It parses the options, loads the datasets and checkpoints, shows
+the progress (a rich bar on a terminal, else a line per step), writes the JSON, REPORT.md and the figures. What the
 evaluations measure, and how: :mod:`gws.app.perception_eval` (on :mod:`gws.app.perception_data`; its
 report and figures :mod:`gws.app.perception_report`) and :mod:`gws.app.grasping_eval` (its report
 :mod:`gws.app.grasping_report`); both run from Python without this module.
@@ -137,12 +138,17 @@ def add_grasping_parser(sub: Any) -> None:
     g.add_argument("--no-shared-scans", action="store_true",
                    help="every touch condition scans its scene itself (default: they scan it once and branch where "
                         "they part, the same episodes in about half the time)")
+    g.add_argument("--data", type=Path, metavar="DIR",
+                   help="no simulation: the rates of the grasps a collected dataset holds (a robot's own, from "
+                        "gws-collect): initial grasps and random re-grasps, by group, material and object")
     g.add_argument("--report", type=Path, metavar="FILE.json", help="the tables as JSON")
     g.add_argument("--out", type=Path, metavar="REPORT.md", help="the Markdown report")
     g.add_argument("--plain", action="store_true", help="no progress bar")
 
 
 def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv: Sequence[str] = ()) -> int:
+    if args.data is not None:
+        return dataset_main(args, console, err)
     from gws.sim_backend.object_set import ObjectSetError
 
     sections = [s.strip() for s in args.sections.split(",") if s.strip()]
@@ -178,6 +184,20 @@ def grasping_main(args: argparse.Namespace, console: Console, err: Console, argv
     run = report["settings"]
     console.print(f"{run['episodes']} episodes in {run['wall_s'] / 60:.1f} min", highlight=False)
     write_grasping(report, args.out, args.report)
+    return 0
+
+
+def dataset_main(args: argparse.Namespace, console: Console, err: Console) -> int:
+    """``gws-eval grasping --data DIR``: the dataset's own grasping rates (app/dataset_grasping.py), no simulation."""
+    from gws.app.dataset_grasping import DatasetError, dataset_grasping, markdown, write_dataset_report
+
+    try:
+        report = dataset_grasping(args.data)
+    except DatasetError as e:
+        err.print(f"gws-eval grasping: --data {e}", markup=False, highlight=False, soft_wrap=True)
+        return 2
+    console.print(markdown(report), markup=False, highlight=False, soft_wrap=True)
+    write_dataset_report(report, args.out, args.report)
     return 0
 
 
