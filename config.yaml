@@ -207,6 +207,10 @@ collect:                    # gws-collect: the paper's protocol (docs/method.md#
                             # object's true position (the closed loop's regime, oracle location)
   lift_all: true            # lift every grasp (the paper's protocol); false: an episode's grasps before its last
                             # are let go before the lift, as the tree's loop does (no label)
+  regrasp: random           # re-grasp adjustments: random, uniform within the ranges (the paper's protocol), or
+                            # learned: pi_regrasp(H of the grasp before) of regrasp_checkpoint (its own loop's data)
+  regrasp_checkpoint: default  # with learned: the gws-train regrasp folder (default: the shipped one)
+  regrasp_explore: 0.2      # with learned: probability of a uniform random adjustment instead of the policy's
   frame_scale: 2            # stored frames: camera resolution / 2 (80x60 on the defaults)
   depth: true
   shard_episodes: 10        # one HDF5 shard per 10 episodes: the unit of resume and of determinism

@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from gws.app.config import Config
+from gws.app.config import Config, build_policy
 from gws.app.runner import Runner, WorkerLost, default_jobs, ray_session, run_units
 from gws.app.wiring import SimSession, pose_limits
 from gws.config.atomic import replacing
@@ -136,6 +136,15 @@ class ShardCollector:
         self.random = RandomGraspPolicy(ws.table_height)
         self.truth = TruthMonitor(self.world, self.robot.arm)
         """The labeller's truth (touch before the lift, peak static force), reset before each grasp."""
+        self.encoder: Any = None
+        self.policy: Any = None
+        if c.regrasp == "learned":  # collect.regrasp: learned: the loop's own policy (built as the tree builds it)
+            from gws.models.decisions import build_learned_regrasp  # torch: only when asked for
+            from gws.models.settings import LearnedRegraspOptions
+            self.encoder = build_policy(cfg.policy.encoder, cfg)
+            self.policy = build_learned_regrasp(LearnedRegraspOptions(checkpoint=c.regrasp_checkpoint), cfg)
+        self.choices: list[tuple[str, np.ndarray]] = []
+        """collect.regrasp: learned: per re-grasp, who chose the adjustment (policy / explore / fallback) and it."""
 
     def close(self) -> None:
         self.truth.close()
@@ -178,6 +187,20 @@ class ShardCollector:
                                  rate_hz=float(self.robot.sensors.rate_hz), lifted=lift, **truth)
         return record, entry
 
+    def _learned_adjustment(self, previous: Any, rng: np.random.Generator) -> np.ndarray:
+        """collect.regrasp: learned: pi_regrasp on H of ``previous``'s pre-lift window (what the loop sees before
+        it lets go), or with probability collect.regrasp_explore a uniform random adjustment."""
+        if rng.random() < float(self.cfg.collect.regrasp_explore):
+            _, delta = random_regrasp(previous.pose, rng)
+            self.choices.append(("explore", np.asarray(delta, np.float64)))
+            return np.asarray(delta, np.float64)
+        seen = pre_lift(previous)
+        with deciding("collection: learned re-grasp"):
+            h = self.encoder.encode(seen)
+            delta = np.asarray(self.policy.adjustment(h, seen, rng), np.float64)
+        self.choices.append(("policy", delta))
+        return delta
+
     def episode(self, ep: EpisodePlan) -> EpisodeEntry:
         rng = np.random.default_rng(ep.seed)
         ws = self.cfg.workspace
@@ -212,8 +235,15 @@ class ShardCollector:
             previous = record
             entry = None
             lift = c.lift_all or n == ep.regrasps - 1
-            for _ in range(MAX_REGRASP_DRAWS):
-                target, delta = random_regrasp(previous.pose, rng)
+            learned = self._learned_adjustment(previous, rng) if self.policy is not None else None
+            for draw in range(MAX_REGRASP_DRAWS):
+                if learned is not None and draw == 0:  # the policy's (or exploration's) first; then uniform draws
+                    delta = learned
+                    target = previous.pose.offset(*(float(v) for v in delta))
+                else:
+                    target, delta = random_regrasp(previous.pose, rng)
+                    if learned is not None:
+                        self.choices.append(("fallback", np.asarray(delta, np.float64)))
                 pose = self.clip(target)  # the box, the grasp floor, the open fingers off the walls
                 done = np.array([pose.x - previous.pose.x, pose.y - previous.pose.y, pose.z - previous.pose.z,
                                  delta[3]])  # the adjustment as executed: the label's action
@@ -232,6 +262,14 @@ class ShardCollector:
             object_material=truth.material, object_set=truth.set_name, object_group=truth.group,
             true_pose=truth.pose, fault=note, sim_time_s=self.robot.clock.now() - t_sim,
             wall_time_s=time.perf_counter() - t_wall, collection=self.shard.collection)
+
+
+def pre_lift(record: Any) -> Any:
+    """``record`` as the loop sees it before the lift: the samples and events up to the lift, no label."""
+    lift = float(record.events["lift"])
+    keep = np.asarray(record.t) <= lift
+    return dataclasses.replace(record, t=record.t[keep], haptics=record.haptics[keep], controls=record.controls[keep],
+                               events={k: v for k, v in record.events.items() if v <= lift}, success=None)
 
 
 _PROGRESS: Any = None

@@ -60,6 +60,13 @@ class CollectConfig:
                             "around the object's true position (the closed loop's regime, oracle location)")
     lift_all: bool = spec(True, doc="lift every grasp (the paper's protocol); false: an episode's grasps before "
                                     "its last are let go before the lift, as the tree's loop does (no label)")
+    regrasp: str = spec("random", choices=("random", "learned"),
+                        doc="re-grasp adjustments: uniform within the ranges (the paper's protocol), or the learned "
+                            "policy's (regrasp_checkpoint) on the previous grasp's H, with regrasp_explore")
+    regrasp_checkpoint: str = spec("default", doc="with regrasp: learned, the gws-train regrasp folder, or default "
+                                                  "(the shipped one); policy.encoder gives its features")
+    regrasp_explore: float = spec(0.2, lo=0.0, hi=1.0, doc="with regrasp: learned, the probability of a uniform "
+                                                           "random adjustment instead of the policy's")
     frame_scale: int = spec(2, lo=1, hi=64, doc="frames are stored at the camera's resolution divided by this")
     depth: bool = spec(True, doc="store depth frames next to RGB")
     shard_episodes: int = spec(10, lo=1, hi=10_000, doc="episodes (initial grasp + re-grasps) per shard file")
@@ -187,6 +194,9 @@ def plan_digest(cfg: Any, seed: int, plan: list[ShardPlan]) -> str:
     data["collect"].pop("workers", None)
     data["collect"].pop("put_away", None)  # how the robot moves the object between episodes: a resume may change it
     data["sim"].pop("gui", None)
+    if data["collect"].get("regrasp") == "random":  # the paper's re-grasps: the digest of the datasets before them
+        for key in ("regrasp", "regrasp_checkpoint", "regrasp_explore"):
+            data["collect"].pop(key, None)
     text = json.dumps({"config": data, "seed": seed, "plan": [asdict(s) for s in plan]}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
