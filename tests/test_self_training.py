@@ -93,3 +93,42 @@ def test_a_bad_regrasp_choice_is_refused_in_one_line(tmp_path) -> None:  # noqa:
     bad.write_text("collect: {regrasp_explore: 1.5}\n")
     with pytest.raises(ConfigError, match="collect.regrasp_explore"):
         load_config(bad)
+
+
+def test_the_rounds_paired_comparison_from_per_object_counts_is_the_episode_bootstrap() -> None:
+    import importlib.util
+    from pathlib import Path
+
+    from gws.app.stats import paired_bootstrap
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "grasping" / "self_training.py"
+    spec = importlib.util.spec_from_file_location("self_training", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    rng = np.random.default_rng(3)
+    objs = np.repeat([f"o{i}" for i in range(6)], 4)
+    a, b = rng.random(24) < 0.6, rng.random(24) < 0.4
+    counts = {n: (int(a[objs == n].sum()), 4) for n in set(objs)}
+    base = {n: (int(b[objs == n].sum()), 4) for n in set(objs)}
+    got = mod.paired_vs(counts, {**base, "other": (1, 3)}, n_boot=2000)  # an object only one side ran: left out
+    want = paired_bootstrap(a, b, objs, n_boot=2000, rng=np.random.default_rng(0))
+    assert got["n"] == 24 and got["objects"] == 6
+    assert np.isclose(got["difference"], 100 * want.difference)
+    np.testing.assert_allclose(got["ci95"], [100 * v for v in want.interval], atol=100 / 24 + 1e-9)
+
+
+def test_the_collections_learned_regrasp_decides_behind_the_truth_boundary(tiny_cfg, monkeypatch) -> None:  # noqa: ANN001
+    from gws.app import collection as collect_mod
+    from gws.skills.decisions import TruthLeak
+
+    cfg = tiny_cfg[1]
+    cfg = dataclasses.replace(cfg, collect=dataclasses.replace(cfg.collect, regrasp="learned", regrasp_explore=0.0))
+    shard = next(s for s in make_plan(cfg, seed=7) if s.collection == "set2")
+    collector = collect_mod.ShardCollector(cfg, shard)
+    try:
+        world = collector.world
+        monkeypatch.setattr(collector.policy, "adjustment", lambda h, record, rng: world.object_pose())  # a spy
+        with pytest.raises(TruthLeak, match="collection: learned re-grasp"):
+            collector.episode(shard.episodes[0])
+    finally:
+        collector.close()
