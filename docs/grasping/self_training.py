@@ -92,11 +92,11 @@ def main(argv: list[str] | None = None) -> None:
     manifest = json.loads((args.base / "manifest.json").read_text())
     rounds: list[dict[str, Any]] = []
 
-    def evaluate(r: int, ckpt: str, conditions: str) -> tuple[dict[str, Any], float]:
+    def evaluate(r: int, ckpt: str, conditions: str) -> tuple[dict[str, Any], float | None]:
         folder = work / f"r{r}"
         folder.mkdir(parents=True, exist_ok=True)
         report = folder / "eval.json"
-        took = 0.0
+        took = None  # an existing report is read, not run again
         if not report.exists():
             took = run([py, "-m", "gws.app.eval", "grasping", "--objects", "validation", "--sections", SECTION,
                         "--conditions", conditions, "--orientations", str(args.orientations), "--regrasp", ckpt,
@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> None:
                    "training": {"datasets": [str(args.base)], "base_interactions": manifest["interactions"]},
                    "validation": {LEARNED: r0[SECTION][LEARNED]["all"], RANDOM: r0[SECTION][RANDOM]["all"]},
                    "paired_learned_vs_random": r0["paired"][SECTION].get(f"{LEARNED} vs {RANDOM}", {}).get("all"),
-                   "eval_s": round(t0, 1)})
+                   "eval_s": None if t0 is None else round(t0, 1)})
     datasets = [args.base]
     previous = "default"
     for r in range(1, args.rounds + 1):
@@ -125,7 +125,7 @@ def main(argv: list[str] | None = None) -> None:
         t_collect = run([py, "-m", "gws.app.collect", "--out", str(data), "--seed", str(r), "--workers",
                          str(args.jobs), "--plain", *(x for s in sets for x in ("--set", s))], folder / "collect.log")
         datasets.append(data)
-        t_train = 0.0
+        t_train = None
         if not (ckpt / "meta.json").exists():
             t_train = run([py, "-m", "gws.app.train", "regrasp", *(x for d in datasets for x in ("--data", str(d))),
                            "--features", "default", "--out", str(ckpt), "--plain"], folder / "train.log")
@@ -135,10 +135,16 @@ def main(argv: list[str] | None = None) -> None:
                        "training": {"datasets": [str(d) for d in datasets], **regrasp_samples(ckpt)},
                        "validation": {LEARNED: rep[SECTION][LEARNED]["all"]},
                        "paired_vs_round0": paired_vs(per_object(rep, LEARNED), base0),
-                       "collect_s": round(t_collect, 1), "train_s": round(t_train, 1), "eval_s": round(t_eval, 1)})
+                       "paired_vs_random": paired_vs(per_object(rep, LEARNED), per_object(r0, RANDOM)),
+                       "collect_s": round(t_collect, 1), "train_s": None if t_train is None else round(t_train, 1),
+                       "eval_s": None if t_eval is None else round(t_eval, 1)})
         previous = str(ckpt)
         write_out(args, rounds)
     write_out(args, rounds)
+
+
+def _s(seconds: float | None) -> str:
+    return "-" if seconds is None else f"{seconds:.0f}"
 
 
 def write_out(args: argparse.Namespace, rounds: list[dict[str, Any]]) -> None:
@@ -160,7 +166,7 @@ def write_out(args: argparse.Namespace, rounds: list[dict[str, Any]]) -> None:
         pairs = f"{t.get('train', '?')} / {t.get('held_out', '?')}" if r["round"] else "shipped"
         lines.append(f"| {r['round']} | {r['collected_interactions']} | {pairs} | {v['rate']:.1f} "
                      f"[{v['ci95'][0]:.1f}, {v['ci95'][1]:.1f}] ({v['successes']}/{v['n']}) | {vs} | "
-                     f"{r.get('collect_s', 0):.0f} / {r.get('train_s', 0):.0f} / {r.get('eval_s', 0):.0f} |")
+                     f"{' / '.join(_s(r.get(k)) for k in ('collect_s', 'train_s', 'eval_s'))} |")
     if RANDOM in rounds[0]["validation"]:
         v = rounds[0]["validation"][RANDOM]
         lines += ["", f"random_regrasp (the paper's baseline, same scenes): {v['rate']:.1f} % "
