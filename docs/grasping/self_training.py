@@ -82,6 +82,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--grasps", type=int, default=5, help="random initial grasps per training object per round")
     ap.add_argument("--regrasps", type=int, default=2, help="learned re-grasps after each (all lifted)")
     ap.add_argument("--explore", type=float, default=0.2, help="collect.regrasp_explore")
+    ap.add_argument("--lift-all", choices=("true", "false"), default="true",
+                    help="collect.lift_all: false lets go of an episode's grasps before its last before the lift, as "
+                         "the loop does (only the last re-grasp is labelled)")
     ap.add_argument("--base", type=Path, default=Path("/tmp/ds_stop"), help="the shipped training dataset")
     ap.add_argument("--orientations", type=int, default=4, help="gws-eval --orientations (validation objects)")
     ap.add_argument("--jobs", type=int, default=2)
@@ -117,7 +120,7 @@ def main(argv: list[str] | None = None) -> None:
         folder = work / f"r{r}"
         folder.mkdir(parents=True, exist_ok=True)
         data, ckpt = folder / "data", folder / "regrasp"
-        sets = ["collect.initial=random", "collect.lift_all=true", "collect.regrasp=learned",
+        sets = ["collect.initial=random", f"collect.lift_all={args.lift_all}", "collect.regrasp=learned",
                 f"collect.regrasp_checkpoint={previous}", f"collect.regrasp_explore={args.explore}",
                 f"collect.set1.grasps=[{args.grasps},{args.grasps}]",
                 f"collect.set1.regrasps=[{args.regrasps},{args.regrasps}]",
@@ -131,6 +134,7 @@ def main(argv: list[str] | None = None) -> None:
                            "--features", "default", "--out", str(ckpt), "--plain"], folder / "train.log")
         rep, t_eval = evaluate(r, str(ckpt), LEARNED)
         rounds.append({"round": r, "policy": str(ckpt), "collected_with": previous, "explore": args.explore,
+                       "lift_all": args.lift_all == "true",
                        "collected_interactions": manifest_interactions(data),
                        "training": {"datasets": [str(d) for d in datasets], **regrasp_samples(ckpt)},
                        "validation": {LEARNED: rep[SECTION][LEARNED]["all"]},
@@ -153,7 +157,10 @@ def write_out(args: argparse.Namespace, rounds: list[dict[str, Any]]) -> None:
     lines = ["# Self-training rounds of pi_regrasp (validation objects, oracle location)", "",
              f"Written by `python docs/grasping/self_training.py {' '.join(sys.argv[1:])}`: per round, "
              f"{args.grasps} random initial grasps per training object, each followed by {args.regrasps} re-grasps "
-             f"from the previous round's policy (exploration {args.explore}), every grasp lifted and labelled; "
+             f"from the previous round's policy (exploration {args.explore}), "
+             + ("every grasp lifted and labelled; " if args.lift_all == "true" else
+                "the grasps before an episode's last let go before the lift as the loop does, the last labelled; ")
+             +
              "pi_regrasp retrained on the shipped training data plus every round's data; evaluated on the "
              f"validation objects ({args.orientations} canonical yaws each). Paired: the same scenes in every round.",
              "", "| round | collected | re-grasp pairs (train / held out) | learned_regrasp % [95 %] | "
