@@ -125,14 +125,23 @@ def main(argv: list[str] | None = None) -> None:
                 f"collect.set1.grasps=[{args.grasps},{args.grasps}]",
                 f"collect.set1.regrasps=[{args.regrasps},{args.regrasps}]",
                 "collect.set2.grasps=[0,0]", "collect.set2.regrasps=[0,0]"]
-        t_collect = run([py, "-m", "gws.app.collect", "--out", str(data), "--seed", str(r), "--workers",
-                         str(args.jobs), "--plain", *(x for s in sets for x in ("--set", s))], folder / "collect.log")
+        times_file = folder / "times.json"  # each step's seconds when it ran (a resumed run skips it)
+        times = json.loads(times_file.read_text()) if times_file.exists() else {}
+        if "collect_s" not in times:
+            times["collect_s"] = round(run([py, "-m", "gws.app.collect", "--out", str(data), "--seed", str(r),
+                                            "--workers", str(args.jobs), "--plain",
+                                            *(x for s in sets for x in ("--set", s))], folder / "collect.log"), 1)
+            write_json(times_file, times)
         datasets.append(data)
-        t_train = None
         if not (ckpt / "meta.json").exists():
-            t_train = run([py, "-m", "gws.app.train", "regrasp", *(x for d in datasets for x in ("--data", str(d))),
-                           "--features", "default", "--out", str(ckpt), "--plain"], folder / "train.log")
+            times["train_s"] = round(run([py, "-m", "gws.app.train", "regrasp",
+                                          *(x for d in datasets for x in ("--data", str(d))), "--features", "default",
+                                          "--out", str(ckpt), "--plain"], folder / "train.log"), 1)
+            write_json(times_file, times)
         rep, t_eval = evaluate(r, str(ckpt), LEARNED)
+        if t_eval is not None:
+            times["eval_s"] = round(t_eval, 1)
+            write_json(times_file, times)
         rounds.append({"round": r, "policy": str(ckpt), "collected_with": previous, "explore": args.explore,
                        "lift_all": args.lift_all == "true",
                        "collected_interactions": manifest_interactions(data),
@@ -140,8 +149,7 @@ def main(argv: list[str] | None = None) -> None:
                        "validation": {LEARNED: rep[SECTION][LEARNED]["all"]},
                        "paired_vs_round0": paired_vs(per_object(rep, LEARNED), base0),
                        "paired_vs_random": paired_vs(per_object(rep, LEARNED), per_object(r0, RANDOM)),
-                       "collect_s": round(t_collect, 1), "train_s": None if t_train is None else round(t_train, 1),
-                       "eval_s": None if t_eval is None else round(t_eval, 1)})
+                       **{k: times.get(k) for k in ("collect_s", "train_s", "eval_s")}})
         previous = str(ckpt)
         write_out(args, rounds)
     write_out(args, rounds)
