@@ -25,8 +25,8 @@ pose, and RGB(-D) frames at four events: ``scene`` (before anything moves), ``be
 grasp), ``during`` (fingers closed), ``after`` (lifted and held). The labeller also records two pieces of
 the simulator's truth per interaction (:class:`~gws.sim_backend.truth_monitor.TruthMonitor`, never read by
 a decision): whether the fingers touched the object before the lift, and the largest force a guarded move
-put on the table or walls (``gws-data info`` counts both). :func:`watch_truth` and :func:`truth_fields`
-give the ``gws-run`` record path the same.
+put on the table or walls (``gws-data info`` counts both). :func:`gws.app.wiring.watch_truth` and
+:func:`~gws.app.wiring.truth_fields` give the ``gws-run`` record path the same.
 """
 
 from __future__ import annotations
@@ -75,21 +75,6 @@ log = logging.getLogger(__name__)
 
 
 # --- the labeller's truth ----------------------------------------------------------------------------------
-def watch_truth(session: Any) -> TruthMonitor | None:
-    """A :class:`TruthMonitor` on a simulated session's world and arm (None for the real robot, where no
-    truth is known). The labeller's: hand it to no decision; ``close()`` it with the session's episode."""
-    world = getattr(session, "world", None)
-    if world is None or not hasattr(world, "add_post_step"):
-        return None
-    return TruthMonitor(world, session.robot.arm)
-
-
-def truth_fields(monitor: TruthMonitor | None, record: Any) -> dict[str, Any]:
-    """The :class:`~gws.data.records.InteractionEntry` truth fields of ``record`` (ask in the records'
-    order); empty (unknown) without a monitor."""
-    return {} if monitor is None else monitor.interaction_truth(record)
-
-
 # --- one shard, in a worker process ------------------------------------------------------------------------
 class _Recorder:
     """Camera frames at the interaction's events, with the camera's intrinsics and pose beside each."""

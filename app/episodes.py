@@ -28,7 +28,7 @@ from gws.app.display import NullView, TreeView
 from gws.app.interrupts import DriverBoard, Interrupt
 from gws.app.sim_cli import class_figures, shape_classes
 from gws.app.tree import TreeParts, create_root
-from gws.app.wiring import Session, SimSession, episode_rng, tree_parts
+from gws.app.wiring import Session, SimSession, episode_rng, tree_parts, truth_fields, watch_truth
 from gws.behaviors.trace import trace_line
 from gws.data.records import EpisodeEntry, InteractionEntry
 from gws.hal.errors import HalError
@@ -146,16 +146,6 @@ class EpisodeBoard(DriverBoard):
         return out
 
 
-def _watch_truth(session: Session) -> Any:
-    """The labeller's truth monitor of a simulated session (:func:`gws.app.collection.watch_truth`, imported
-    here: the simulated collection loads the simulator), None on the robot, where no truth is known."""
-    if not hasattr(getattr(session, "world", None), "add_post_step"):
-        return None
-    from gws.app.collection import watch_truth
-
-    return watch_truth(session)
-
-
 def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Generator, view_live: bool | None = False,
                 interrupt: Interrupt | None = None, stream: Any = None, *, parts: TreeParts | None = None,
                 location: str = "touch", placement: tuple[float, float, float] | None = None,
@@ -185,7 +175,7 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
         py_trees.blackboard.Blackboard.clear()
         board = EpisodeBoard()
         truth = session.begin_episode(index, rng, placement=placement)
-        monitor = _watch_truth(session)  # the labeller's view of the grasps (simulation only); no node sees it
+        monitor = watch_truth(session)  # the labeller's view of the grasps (simulation only); no node sees it
     else:
         board, truth, monitor = resume.board, resume.truth, resume.monitor
         location = "localized"
@@ -266,7 +256,7 @@ def run_episode(session: Session, cfg: Config, index: int, rng: np.random.Genera
         id=f"{index:04d}", seed=int(session.seed), outcome=outcome, success=success,
         interactions=[dataclasses.replace(_interaction(r, j, float(robot.sensors.rate_hz),
                                                        trace[j] if j < len(trace) else {}),
-                                          **({} if monitor is None else monitor.interaction_truth(r)))
+                                          **truth_fields(monitor, r))
                       for j, r in enumerate(records)],
         probes=board.get("probes", []) or [], beliefs=board.get("beliefs", []) or [], object_name=truth.name,
         object_material=truth.material, object_set=truth.set_name, object_group=truth.group,

@@ -255,6 +255,24 @@ class SimSession(Session):
 
 
 
+def watch_truth(session: Any) -> Any:
+    """A :class:`~gws.sim_backend.truth_monitor.TruthMonitor` on a simulated session's world and arm (imported
+    here: on the robot, where no truth is known, the simulator is never loaded; None there). The labeller's:
+    hand it to no decision; ``close()`` it with the session's episode."""
+    world = getattr(session, "world", None)
+    if world is None or not hasattr(world, "add_post_step"):
+        return None
+    from gws.sim_backend.truth_monitor import TruthMonitor
+
+    return TruthMonitor(world, session.robot.arm)
+
+
+def truth_fields(monitor: Any, record: Any) -> dict[str, Any]:
+    """The :class:`~gws.data.records.InteractionEntry` truth fields of ``record`` (ask in the records'
+    order); empty (unknown) without a monitor."""
+    return {} if monitor is None else monitor.interaction_truth(record)
+
+
 def planned_arm(executor: Any, options: Any, *, seed: int) -> Any:
     """``BuildContext.plan_arm`` of the real robot: the motion planner in front of a Fetch's trajectory executor
     (:class:`gws.planners.planned_arm.PlannedArm`), imported when a Fetch is built: its collision checker loads

@@ -125,7 +125,7 @@ def test_the_peak_static_force_is_the_arms_counter_per_tick_and_nan_without_one(
 def test_the_run_record_helpers_watch_a_simulated_session_only(scene) -> None:  # noqa: ANN001
     from types import SimpleNamespace
 
-    from gws.app.collection import truth_fields, watch_truth
+    from gws.app.wiring import truth_fields, watch_truth
 
     r, cfg, w, _, state = scene
     assert watch_truth(SimpleNamespace(robot=r)) is None  # the real robot: no world, no truth
