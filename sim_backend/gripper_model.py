@@ -58,10 +58,10 @@ class GripperBody:
 
 def load_gripper(client: BulletClient, position: tuple[float, float, float],
                  orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0),
-                 cache_dir: str | Path | None = None, pad_stiffness: float = PAD_STIFFNESS,
-                 pad_damping: float = PAD_DAMPING) -> GripperBody:
+                 cache_dir: str | Path | None = None) -> GripperBody:
     """Loads the gripper with its palm link origin at ``position`` and sets friction per link and the pads'
-    compliance (``pad_stiffness`` N/m, ``pad_damping`` N s/m: by default the OptoForce dome's).
+    compliance (the OptoForce dome's, :data:`PAD_STIFFNESS` and :data:`PAD_DAMPING`; another sensor's through
+    :func:`set_pad_dynamics`).
 
     The fingers start open (:data:`OPEN_POSTURE`); joint motors are disabled here (velocity motors at
     zero force) so the controller starts from a clean slate."""
@@ -79,8 +79,8 @@ def load_gripper(client: BulletClient, position: tuple[float, float, float],
     for f in FINGERS:
         for j in joints[f]:
             client.changeDynamics(body, j, lateralFriction=FRICTION_LINK)
-        client.changeDynamics(body, pads[f], lateralFriction=FRICTION_PAD, contactStiffness=pad_stiffness,
-                              contactDamping=pad_damping)
+        client.changeDynamics(body, pads[f], lateralFriction=FRICTION_PAD, contactStiffness=PAD_STIFFNESS,
+                              contactDamping=PAD_DAMPING)
     for j in range(client.getNumJoints(body)):
         client.setJointMotorControl2(body, j, p.VELOCITY_CONTROL, targetVelocity=0.0, force=0.0)
     for f in FINGERS:
