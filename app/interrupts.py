@@ -10,7 +10,7 @@ from typing import Any
 
 import py_trees
 
-from gws.behaviors.base import NAMESPACE, register
+from gws.behaviors.base import NAMESPACE, read_key, register
 
 
 class Interrupt:
@@ -57,7 +57,7 @@ class DriverBoard:
         register(self.client, read=tuple(k for k in read if k != "fault"), write=("fault",))
 
     def get(self, key: str, default: Any = None) -> Any:
-        return self.client.get(key) if self.client.exists(key) else default
+        return read_key(self.client, key, default)
 
     def raise_fault(self, reason: str) -> None:
         """Writes ``fault`` unless one is there already."""

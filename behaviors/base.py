@@ -42,7 +42,7 @@ def blackboard(node: py_trees.behaviour.Behaviour, read: tuple[str, ...] = (),
     return client
 
 
-def read(client: py_trees.blackboard.Client, key: str, default: Any = None) -> Any:
+def read_key(client: py_trees.blackboard.Client, key: str, default: Any = None) -> Any:
     """``client.get(key)``, or ``default`` where the key is not on the blackboard yet: one lookup, where
     ``exists`` then ``get`` make two (each a KeyError raised and caught for a missing key; the safety reads run
     every tick of every node). A key the client may not read raises AttributeError, as ``get`` does."""
@@ -86,7 +86,7 @@ class HardwareBehaviour(py_trees.behaviour.Behaviour):
         self.robot = robot
 
     def get(self, key: str, default: Any = None) -> Any:
-        return read(self.bb, key, default)
+        return read_key(self.bb, key, default)
 
     @property
     def faulted(self) -> bool:

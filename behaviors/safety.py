@@ -5,7 +5,7 @@ from __future__ import annotations
 import py_trees
 from py_trees.common import Status
 
-from gws.behaviors.base import NAMESPACE, HardwareBehaviour, blackboard, read
+from gws.behaviors.base import NAMESPACE, HardwareBehaviour, blackboard, read_key
 from gws.hal.errors import HalError
 
 
@@ -30,7 +30,7 @@ class StageTimeout(py_trees.decorators.Timeout):
     def update(self) -> Status:
         status = super().update()
         if timeout_fired(self, status):
-            if read(self.bb, "fault") is None:
+            if read_key(self.bb, "fault") is None:
                 self.bb.fault = f"stage {self.stage} timed out after {self.duration:g} s"
         return status
 
@@ -40,7 +40,7 @@ def fault_guard(child: py_trees.behaviour.Behaviour) -> py_trees.decorators.Eter
 
     def no_fault(blackboard: py_trees.blackboard.Client) -> bool:
         key = f"{NAMESPACE}/fault"
-        return read(blackboard, key) is None
+        return read_key(blackboard, key) is None
 
     return py_trees.decorators.EternalGuard(name="No fault?", child=child, condition=no_fault,
                                             blackboard_keys=[f"{NAMESPACE}/fault"])
