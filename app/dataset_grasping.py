@@ -19,8 +19,8 @@ from typing import Any
 
 from gws.app.stats import wilson
 from gws.config.atomic import write_json, write_text
-from gws.data.dataset import dataset_files
-from gws.data.records import RecordError, episode_group, interaction_group, open_record
+from gws.data.dataset import summarize
+from gws.data.records import RecordError
 
 KIND_NAMES = {"initial": "initial grasps (the one-grasp rows)", "regrasp": "random re-grasps after a put-down"}
 """What each interaction kind of a dataset is, in the tables."""
@@ -46,32 +46,13 @@ def dataset_grasping(path: str | Path) -> dict[str, Any]:
     t0 = time.perf_counter()
     path = Path(path)
     try:
-        files = dataset_files(path)
+        s = summarize(path)  # the one pass over the records gws-data info makes
     except RecordError as e:
         raise DatasetError(f"{e}: expected a folder gws-collect wrote") from None
-    if not files:
-        raise DatasetError(f"{path}: holds no *.h5 record files: expected a folder gws-collect wrote")
-    rows: list[tuple[str, str, str, str, bool]] = []  # kind, object, group, material, success
-    episodes, unlabelled, cut_short = 0, 0, 0
-    for f in files:
-        try:
-            with open_record(f) as h:
-                for eid in h["episodes"]:
-                    g = episode_group(h, eid, f.name)
-                    episodes += 1
-                    cut_short += bool(str(g.attrs.get("fault", "")))
-                    obj = str(g.attrs["object_name"])
-                    group = str(g.attrs.get("object_group", "")) or "-"
-                    material = str(g.attrs.get("object_material", "")) or "unknown"
-                    for j in g["interactions"]:
-                        ig = interaction_group(g, j, f.name)
-                        if not bool(ig.attrs.get("lifted", True)):
-                            unlabelled += 1
-                            continue
-                        rows.append((str(ig.attrs["kind"]), obj, group, material, bool(ig.attrs["success"])))
-        except (RecordError, OSError, KeyError) as e:
-            raise DatasetError(f"{f}: does not read ({e}): expected a record gws-collect wrote "
-                               "(gws-data info names every damaged file)") from None
+    if s.damaged:
+        raise DatasetError(f"{path}: {s.damaged[0]}: expected records gws-collect wrote (gws-data info names every "
+                           "damaged file)")
+    rows = [(r.kind, r.object, r.group or "-", r.material, r.success) for r in s.labelled]
     kinds: dict[str, Any] = {}
     for kind in sorted({r[0] for r in rows}, key=lambda k: (k != "initial", k)):
         mine = [r for r in rows if r[0] == kind]
@@ -83,8 +64,8 @@ def dataset_grasping(path: str | Path) -> dict[str, Any]:
             by["object"][obj].append(ok)
         kinds[kind] = {"what": KIND_NAMES.get(kind, kind), "all": cell([r[4] for r in mine]),
                        **{f"by_{k}": {name: cell(v) for name, v in sorted(d.items())} for k, d in by.items()}}
-    return {"dataset": str(path), "files": len(files), "episodes": episodes, "interactions": len(rows) + unlabelled,
-            "labelled": len(rows), "unlabelled": unlabelled, "cut_short": cut_short, "kinds": kinds,
+    return {"dataset": str(path), "files": s.files, "episodes": s.episodes, "interactions": s.interactions,
+            "labelled": len(rows), "unlabelled": s.unlabelled, "cut_short": s.cut_short, "kinds": kinds,
             "wall_s": time.perf_counter() - t0}
 
 

@@ -72,6 +72,18 @@ class Rate:
         return self.ok / self.n if self.n else float("nan")
 
 
+@dataclass(frozen=True)
+class Labelled:
+    """One labelled grasp interaction of a dataset: its kind (``initial``, ``regrasp``), the object, its group
+    (``A``/``B`` of the object file, "" for none), material, and whether it held."""
+
+    kind: str
+    object: str
+    group: str
+    material: str
+    success: bool
+
+
 @dataclass
 class Summary:
     path: Path
@@ -103,6 +115,8 @@ class Summary:
     the recorded positions show: fingers stopped at once, as on the box floor)."""
     peak_static_force: float = float("nan")
     """N, the largest force any guarded move put on the table or walls (NaN: not recorded)."""
+    labelled: list[Labelled] = field(default_factory=list)
+    """Every labelled interaction, in the files' order (the rates above count these)."""
 
     @property
     def success(self) -> Rate:
@@ -175,7 +189,8 @@ def summarize(path: str | Path) -> Summary:
                     g = episode_group(h, eid, f.name)
                     s.episodes += 1
                     s.cut_short += bool(str(g.attrs.get("fault", "")))
-                    s.objects.add(str(g.attrs["object_name"]))
+                    obj, group = str(g.attrs["object_name"]), str(g.attrs.get("object_group", ""))
+                    s.objects.add(obj)
                     set_name = str(g.attrs.get("collection", "")) or "run"
                     material = str(g.attrs["object_material"]) or "unknown"
                     for j in g["interactions"]:
@@ -193,6 +208,7 @@ def summarize(path: str | Path) -> Summary:
                         s.by_kind[str(ig.attrs["kind"])].add(ok)
                         s.by_material[material].add(ok)
                         s.by_mode[str(ig.attrs["mode"])].add(ok)
+                        s.labelled.append(Labelled(str(ig.attrs["kind"]), obj, group, material, ok))
         except (RecordError, OSError, KeyError) as e:
             s.damaged.append(f"{f.name}: {e}")
     return s

@@ -71,3 +71,9 @@ def test_the_command_writes_both_reports_and_refuses_a_folder_without_records(da
     assert len(err) == 1 and str(empty) in err[0] and "no *.h5 record files" in err[0]
     with pytest.raises(DatasetError, match="no \\*.h5 record files"):
         dataset_grasping(empty)
+
+
+def test_a_damaged_record_is_one_error_naming_it(dataset: Path) -> None:
+    (dataset / "c.h5").write_bytes(b"not an HDF5 file")
+    with pytest.raises(DatasetError, match=r"c\.h5"):
+        dataset_grasping(dataset)
