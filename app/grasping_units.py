@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from gws.app.config import POLICY_TYPES, Config, ConfigError
+from gws.models.settings import STEP_KEYS
 
 
 # --- one unit of work: one condition, one object, its episodes ------------------------------------------------
@@ -62,11 +63,13 @@ def condition_config(cfg: Config, spec: dict[str, Any], checkpoints: dict[str, s
                                                                                                   "lift_test")
     else:  # T_max = 1: never asked; the lift test stands in
         stability = options("stability", "lift_test")
-    if spec["regrasp"] == "learned":
-        regrasp = options("regrasp", "learned", checkpoint=checkpoints["regrasp"])
-    elif spec["regrasp"] == "belief":  # the configuration's options where it names the type, its checkpoint ours
-        base = cfg.policy.regrasp if cfg.policy.regrasp.type == "belief" else options("regrasp", "belief")
-        regrasp = dataclasses.replace(base, checkpoint=checkpoints["regrasp"])
+    if spec["regrasp"] in ("learned", "belief"):
+        # the configuration's options where it names the type, its checkpoint ours; the learned step range
+        # (step_xy, step_z, step_yaw_deg) is the configuration's under either type
+        ours = cfg.policy.regrasp
+        base = ours if ours.type == spec["regrasp"] else options("regrasp", spec["regrasp"])
+        steps = {k: getattr(ours, k) for k in STEP_KEYS if hasattr(ours, k)}
+        regrasp = dataclasses.replace(base, checkpoint=checkpoints["regrasp"], **steps)
     else:
         regrasp = options("regrasp", "random")
     initial = cfg.policy.initial if cfg.policy.initial.type == spec["initial"] else options("initial", spec["initial"])

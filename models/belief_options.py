@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from gws.config import spec
+from gws.config import spec, spec_of
 from gws.models.settings import LearnedRegraspOptions
 from gws.planners.belief_regrasp import BeliefRegrasp
 from gws.planners.measurement.grasp_outcome import GraspOutcomeModel
@@ -22,6 +22,9 @@ class BeliefRegraspOptions:
     BACKEND: ClassVar[str] = "gws.models.belief_options:build_belief_regrasp"
     type: str = "belief"
     checkpoint: str = spec("default", doc="pi_regrasp's checkpoint folder (gws-train regrasp --out), or default")
+    step_xy: float = spec_of(LearnedRegraspOptions, "step_xy")
+    step_z: float = spec_of(LearnedRegraspOptions, "step_z")
+    step_yaw_deg: float = spec_of(LearnedRegraspOptions, "step_yaw_deg")
     recentre_distance: float = spec(0.025, lo=0.0, hi=0.5,
                                     doc="m: re-centre on the belief when it is further than this from the grasp")
     grasp_sigma: float = spec(0.005, lo=0.0, hi=0.05, doc="m: the motion model's std before a grasp is weighed")
@@ -61,5 +64,7 @@ def build_belief_regrasp(options: BeliefRegraspOptions, config: Any) -> BeliefRe
     belief, which every closed grasp updates (:class:`~gws.planners.belief_regrasp.BeliefRegrasp`)."""
     from gws.models.decisions import build_learned_regrasp  # torch: only when the tree is built
 
-    inner = build_learned_regrasp(LearnedRegraspOptions(checkpoint=options.checkpoint), config)
+    learned = LearnedRegraspOptions(checkpoint=options.checkpoint, step_xy=options.step_xy, step_z=options.step_z,
+                                    step_yaw_deg=options.step_yaw_deg)
+    inner = build_learned_regrasp(learned, config)
     return BeliefRegrasp(inner, options.outcome_model(), options.recentre_distance, options.grasp_sigma)

@@ -228,10 +228,18 @@ class LearnedStability:
 
 class LearnedRegrasp:
     """pi_regrasp as the tree's Adjust policy: per dimension the bin of the highest predicted success, at its
-    centre. ``last_bins`` (4,) and ``last_probabilities`` (4, bins) hold the last decision, for the trace."""
+    centre. The bins cut the range the policy was trained on (:data:`REGRASP_LIMITS`, the paper's); ``limits``
+    applies the same bins over another range (``policy.regrasp.step_xy``, ``step_z``, ``step_yaw_deg``): the
+    chosen bin's centre scaled, chosen on the validation objects (docs/protocol.md#the-re-grasp-step-range).
+    ``last_bins`` (4,) and ``last_probabilities`` (4, bins) hold the last decision, for the trace."""
 
-    def __init__(self, net: RegraspNet, meta: dict[str, Any] | None = None, source: str | Path = "") -> None:
+    def __init__(self, net: RegraspNet, meta: dict[str, Any] | None = None, source: str | Path = "",
+                 limits: Sequence[float] | None = None) -> None:
         self.net = net.eval()
+        self.limits = REGRASP_LIMITS.copy() if limits is None else np.asarray(limits, np.float64)
+        if self.limits.shape != REGRASP_LIMITS.shape or not np.all(self.limits > 0):
+            raise ValueError("step limits must be 4 positive half-ranges (dx, dy, dz, dtheta), "
+                             f"got {self.limits.tolist()}")
         self.meta = meta or {}
         self.source = str(source)
         self.name = f"pi_regrasp ({_label(Path(self.source)) if self.source else 'in memory'}, " \
@@ -247,7 +255,7 @@ class LearnedRegrasp:
             p = torch.sigmoid(self.net(x))[0].numpy().astype(np.float64)
         bins = p.argmax(axis=-1).astype(np.int64)
         self.last_bins, self.last_probabilities = bins, p
-        return bins_adjustment(bins, REGRASP_LIMITS, self.net.bins)
+        return bins_adjustment(bins, self.limits, self.net.bins)
 
 
 # --- builders (policy.stability / policy.regrasp: {type: learned}) -------------------------------------------
@@ -298,4 +306,4 @@ def build_learned_stability(options: LearnedStabilityOptions, config: Any) -> Le
 def build_learned_regrasp(options: LearnedRegraspOptions, config: Any) -> LearnedRegrasp:
     """``policy.regrasp: {type: learned}``: the checkpoint's pi_regrasp."""
     net, meta, path = _load_for_config("regrasp", options.checkpoint, REGRASP_KIND, config)
-    return LearnedRegrasp(net, meta, path)  # type: ignore[arg-type]
+    return LearnedRegrasp(net, meta, path, limits=options.step_limits())  # type: ignore[arg-type]

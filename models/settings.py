@@ -9,6 +9,7 @@ training of M_stability and pi_regrasp), and the ``policy:`` options of the lear
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 from typing import Any, ClassVar
 
@@ -116,3 +117,22 @@ class LearnedRegraspOptions:
     BACKEND: ClassVar[str] = "gws.models.decisions:build_learned_regrasp"
     checkpoint: str = spec(doc="the checkpoint folder gws-train regrasp --out wrote, or default")
     type: str = "learned"
+    step_xy: float = spec(0.025, lo=0.005, hi=0.1,
+                          doc="m: the step range of dx and dy, the chosen bin's centre scaled from the trained range "
+                              "to +-this (the paper's 2.5 cm, the range the policy was trained on; docs/protocol.md)")
+    step_z: float = spec(0.025, lo=0.005, hi=0.1, doc="m: the step range of dz, as step_xy")
+    step_yaw_deg: float = spec(45.0, lo=5.0, hi=180.0, doc="degrees: the step range of dtheta, as step_xy")
+
+    def step_limits(self) -> tuple[float, float, float, float]:
+        """The half-ranges (dx, dy, dz in m, dtheta in rad) the chosen bins are applied over."""
+        return step_limits(self)
+
+
+STEP_KEYS: tuple[str, ...] = ("step_xy", "step_z", "step_yaw_deg")
+"""The learned re-grasp's step-range keys (``policy.regrasp: {type: learned}`` and ``{type: belief}``)."""
+
+
+def step_limits(options: Any) -> tuple[float, float, float, float]:
+    """The applied step's half-ranges of options with ``step_xy``, ``step_z`` and ``step_yaw_deg`` (m, m, m, rad)."""
+    return (float(options.step_xy), float(options.step_xy), float(options.step_z),
+            math.radians(float(options.step_yaw_deg)))

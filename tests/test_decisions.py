@@ -423,3 +423,42 @@ def test_gws_train_joins_datasets_given_twice(tiny, tmp_path: Path) -> None:
     assert meta["dataset"]["samples"] == 22
     assert meta["dataset"]["digest"] == joined_digest([tiny["ds"], tiny["ds"]]) != content_digest(tiny["ds"])
     assert joined_digest([tiny["ds"]]) == content_digest(tiny["ds"])
+
+
+def test_the_step_range_scales_the_chosen_bins_centre_and_reaches_the_tree_through_both_regrasp_types() -> None:
+    from gws.models.belief_options import BeliefRegraspOptions, build_belief_regrasp
+    from gws.models.settings import LearnedRegraspOptions
+
+    cfg = load_config().with_overrides(policy={"encoder": build_policy_options("encoder")})
+    enc = build_policy(cfg.policy.encoder, cfg)
+    h = enc.encode(_record())
+    paper = build_policy(LearnedRegraspOptions(checkpoint="default"), cfg)
+    wide = build_policy(LearnedRegraspOptions(checkpoint="default", step_xy=0.04, step_z=0.06, step_yaw_deg=90.0), cfg)
+    d_paper = paper.adjustment(h, _record(), np.random.default_rng(0))
+    d_wide = wide.adjustment(h, _record(), np.random.default_rng(0))
+    np.testing.assert_array_equal(paper.last_bins, wide.last_bins)  # the same decision ...
+    np.testing.assert_allclose(d_paper, bins_adjustment(paper.last_bins))  # ... the paper's range by default
+    np.testing.assert_allclose(d_wide, d_paper * np.array([0.04, 0.04, 0.06, np.pi / 2]) / REGRASP_LIMITS)
+    belief = build_belief_regrasp(BeliefRegraspOptions(step_z=0.06), cfg)
+    np.testing.assert_allclose(belief.inner.limits, [0.025, 0.025, 0.06, np.pi / 4])
+    with pytest.raises(ValueError, match="4 positive half-ranges"):
+        LearnedRegrasp(paper.net, limits=[0.025, 0.025, 0.0, 0.7])
+
+
+def test_a_step_range_out_of_its_bounds_is_one_line_naming_the_key() -> None:
+    from gws.config import ConfigError
+
+    with pytest.raises(ConfigError, match=r"policy\.regrasp\.step_z = 0\.5 is out of range: expected a number in "
+                                          r"\[0\.005, 0\.1\]"):
+        load_config(None, ["policy.regrasp.step_z=0.5"])
+
+
+def test_the_evaluations_learned_and_belief_conditions_take_the_configurations_step_range() -> None:
+    from gws.app.grasping_units import condition_config
+
+    cfg = load_config(None, ["policy.regrasp.step_z=0.06", "policy.regrasp.step_xy=0.04"])
+    checkpoints = {"features": "default", "stability": "default", "regrasp": "default"}
+    for kind in ("learned", "belief"):
+        spec = {"stability": "learned", "regrasp": kind, "initial": "random", "max_trials": 4}
+        options = condition_config(cfg, spec, checkpoints).policy.regrasp
+        assert (options.type, options.step_xy, options.step_z, options.step_yaw_deg) == (kind, 0.04, 0.06, 45.0)

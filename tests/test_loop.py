@@ -74,9 +74,11 @@ def test_never_stable_grasps_end_after_t_max_with_the_last_lifted(session, max_t
     assert summary.trials == max_trials and len(spy.seen) == max_trials
     assert all("hold" not in seen["events"] for seen in spy.seen)
     assert [it.lifted for it in entry.interactions] == [False] * (max_trials - 1) + [True]
+    steps = np.asarray(cfg.policy.regrasp.step_limits())  # the learned step's range (the config's)
+    assert steps[2] > REGRASP_LIMITS[2]  # the default's height step is longer than the paper's
     for prev, it in zip(entry.interactions, entry.interactions[1:], strict=False):
         delta = np.asarray(it.adjustment)
-        assert np.all(np.abs(delta) <= REGRASP_LIMITS + 1e-9)
+        assert np.all(np.abs(delta) <= steps + 1e-9)
         moved = np.abs(np.asarray(it.pose)[:3] - np.asarray(prev.pose)[:3])
         assert np.all(moved <= np.abs(delta[:3]) + 1e-6)  # g + delta, clipped into the box at most
     assert all(it.p_stable == 0.0 for it in entry.interactions)

@@ -11,7 +11,8 @@ written to docs/protocol/validation/CHOICE/; the summary, with each winner, to
 docs/protocol/validation/choices.json. Later choices run on the earlier winners' overlays, so the order is
 the order of the dependencies: the palm height range of the random initial grasp first (every grasping
 condition uses it), then the localization model (the touch section uses it), then the footprint-following
-yaw (on the touch section), then the stability threshold (on the oracle section). The winners are the
+yaw (on the touch section), then the stability threshold (on the oracle section), then the learned re-grasp's
+step range, its dz first and then its dx, dy (on the oracle section). The winners are the
 defaults of config.yaml; tests/test_protocol.py checks that they agree with choices.json.
 
 The rules:
@@ -27,6 +28,10 @@ The rules:
   the paper's uniform yaw (0).
 * ``p_threshold`` (``policy.p_threshold``): the higher oracle learned re-grasp success; a tie keeps the
   estimator's own threshold (null), chosen on held-out training episodes.
+* ``regrasp_step_z`` (``policy.regrasp.step_z``) and then ``regrasp_step_xy`` (``policy.regrasp.step_xy``):
+  the range the learned re-grasp's chosen bin is applied over (its centre scaled from the trained +-2.5 cm).
+  Rule: the higher oracle learned re-grasp success; a tie keeps the paper's 2.5 cm. dz's first candidates
+  were 2.5, 4 and 6 cm; 6 cm won at the edge, and 8 and 10 cm (the schema's largest) were added after.
 """
 
 from __future__ import annotations
@@ -71,6 +76,7 @@ class Choice:
     score: Callable[[dict[str, Any]], float]  # of a candidate's report: higher is better
     default: str  # the candidate a tie keeps
     rule: str
+    paired: tuple[str, str] | None = None  # (section, condition) compared episode by episode with the default's
 
 
 def _rate(report: dict[str, Any], section: str, condition: str) -> float:
@@ -79,6 +85,11 @@ def _rate(report: dict[str, Any], section: str, condition: str) -> float:
 
 def _localization_error(report: dict[str, Any]) -> float:
     return float(report["summary"]["mean_error_m"])
+
+
+def _learned(**step: float) -> dict[str, Any]:
+    """The shipped pi_regrasp (``policy.regrasp: {type: learned}``) with the step range ``step``."""
+    return {"type": "learned", "checkpoint": "default", **step}
 
 
 CHOICES: tuple[Choice, ...] = (
@@ -104,6 +115,20 @@ CHOICES: tuple[Choice, ...] = (
         Candidate("p_0_7", {"policy": {"p_threshold": 0.7}}, [*ORACLE, "--conditions", "learned_regrasp"])),
         score=lambda r: _rate(r, "oracle", "learned_regrasp"), default="p_own",
         rule="higher oracle learned re-grasp success; a tie keeps the estimator's own"),
+    Choice("regrasp_step_z", "policy.regrasp.step_z", tuple(
+        Candidate(f"step_z_{round(1000 * z)}mm", {"policy": {"regrasp": _learned(step_z=z)}},
+                  [*ORACLE, "--conditions", "learned_regrasp"])
+        for z in (0.025, 0.04, 0.06, 0.08, 0.1)),
+        score=lambda r: _rate(r, "oracle", "learned_regrasp"), default="step_z_25mm",
+        rule="higher oracle learned re-grasp success; a tie keeps the paper's 2.5 cm",
+        paired=("oracle", "learned_regrasp")),
+    Choice("regrasp_step_xy", "policy.regrasp.step_xy", tuple(
+        Candidate(f"step_xy_{round(1000 * xy)}mm", {"policy": {"regrasp": {"step_xy": xy}}},
+                  [*ORACLE, "--conditions", "learned_regrasp"])
+        for xy in (0.025, 0.04)),
+        score=lambda r: _rate(r, "oracle", "learned_regrasp"), default="step_xy_25mm",
+        rule="higher oracle learned re-grasp success; a tie keeps the paper's 2.5 cm",
+        paired=("oracle", "learned_regrasp")),
 )
 
 
@@ -141,6 +166,12 @@ def run_choice(choice: Choice, chosen: dict[str, Any], force: bool) -> dict[str,
         data = json.loads(report.read_text())
         rows.append({"candidate": cand.name, "value": _value(cand.overlay, choice.key), "command": shlex.join(command),
                      "score": choice.score(data), "figure": _figure(choice, data)})
+    if choice.paired:
+        base = json.loads((folder / f"{choice.default}.json").read_text())
+        for row, cand in zip(rows, choice.candidates, strict=True):
+            if cand.name != choice.default:
+                row["paired_vs_" + choice.default] = paired(json.loads((folder / f"{cand.name}.json").read_text()),
+                                                            base, *choice.paired)
     best = max(r["score"] for r in rows)
     tied = [r for r in rows if r["score"] == best]
     winner = next((r for r in tied if r["candidate"] == choice.default), tied[0])
@@ -163,6 +194,27 @@ def _figure(choice: Choice, data: dict[str, Any]) -> dict[str, Any]:
             out[f"{section}/{condition}"] = {"rate": round(cell["rate"], 1), "n": cell["n"],
                                              "ci95": [round(x, 1) for x in cell["ci95"]]}
     return out
+
+
+def paired(report: dict[str, Any], base: dict[str, Any], section: str, condition: str) -> dict[str, Any]:
+    """A candidate's episodes against the default candidate's, the same scenes (the same seed) episode by
+    episode: the difference of success (points) with a 95 % interval from a bootstrap over objects, the
+    discordant episodes and the exact McNemar p."""
+    from gws.app.stats import mcnemar_exact, paired_bootstrap
+
+    def outcomes(r: dict[str, Any]) -> dict[int, dict[str, Any]]:
+        return {e["episode"]: e for e in r["episodes"] if e["section"] == section and e["condition"] == condition}
+
+    a, b = outcomes(report), outcomes(base)
+    if sorted(a) != sorted(b) or any(a[e]["object"] != b[e]["object"] for e in a):
+        raise SystemExit(f"choose.py: the {section}/{condition} episodes of the two reports are not the same scenes")
+    eps = sorted(a)
+    x, y = [int(a[e]["success"]) for e in eps], [int(b[e]["success"]) for e in eps]
+    d = paired_bootstrap(x, y, [a[e]["object"] for e in eps])
+    m = mcnemar_exact(x, y)
+    lo, hi = d.interval
+    return {"difference_points": round(100 * d.difference, 1), "ci95_points": [round(100 * lo, 1), round(100 * hi, 1)],
+            "discordant": [m.a_only, m.b_only], "mcnemar_p": float(f"{m.p_value:.2g}"), "episodes": len(eps)}
 
 
 def localization_paired(folder: Path) -> dict[str, Any]:

@@ -1,0 +1,13 @@
+localization:
+  model: ellipse
+policy:
+  initial:
+    align_aspect: 1.5
+    dz_high: 0.085
+    type: random
+  p_threshold: null
+  regrasp:
+    checkpoint: default
+    step_xy: 0.04
+    step_z: 0.1
+    type: learned

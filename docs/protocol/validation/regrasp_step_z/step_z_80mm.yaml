@@ -1,0 +1,12 @@
+localization:
+  model: ellipse
+policy:
+  initial:
+    align_aspect: 1.5
+    dz_high: 0.085
+    type: random
+  p_threshold: null
+  regrasp:
+    checkpoint: default
+    step_z: 0.08
+    type: learned
