@@ -130,9 +130,10 @@ policy:                     # the decision makers, each a type: the learned ones
     # (docs/method.md#height-by-touch): initial: {type: touch, grip_depth: 0.08, descent_speed: 0.05}
   encoder: {type: autoencoder, checkpoint: default}  # Encode: H = M_ENC(pre-lift window); default = the shipped weights
   stability: {type: learned, checkpoint: default}    # Stability?: M_stability(H) before the lift (models/weights/MODEL_CARD.md)
-  regrasp: {type: learned, checkpoint: default, step_z: 0.1}  # Adjust: pi_regrasp(H), the arg-max bin per dimension,
-                            # its centre applied over +-2.5 cm in x, y (step_xy), +-10 cm in z (step_z) and +-45 deg
-                            # (step_yaw_deg); the paper's ranges are 2.5 cm each: the z range was chosen on the
+  regrasp: {type: learned, checkpoint: default, step_xy: 0.025, step_z: 0.1, step_yaw_deg: 90.0}
+                            # Adjust: pi_regrasp(H), the arg-max bin per dimension, its centre applied over +-2.5 cm in
+                            # x, y (step_xy), +-10 cm in z (step_z) and +-90 deg (step_yaw_deg); the paper's: 2.5 cm each
+                            # and 45 deg (step_z: 0.025, step_yaw_deg: 45); the z and yaw ranges were chosen on the
                             # validation objects (docs/protocol.md#the-re-grasp-step-range)
   # The paper's baselines, one line each: encoder: none, stability: lift_test (lift, then judge by what the
   # fingers feel: docs/lift_check.md), regrasp: random (uniform within the re-grasp ranges, docs/method.md#re-grasping).

@@ -125,9 +125,11 @@ class ShardCollector:
         self.policy: Any = None
         if c.regrasp == "learned":  # collect.regrasp: learned: the loop's own policy (built as the tree builds it)
             from gws.models.decisions import build_learned_regrasp  # torch: only when asked for
-            from gws.models.settings import LearnedRegraspOptions
+            from gws.models.settings import PAPER_STEP, LearnedRegraspOptions
             self.encoder = build_policy(cfg.policy.encoder, cfg)
-            self.policy = build_learned_regrasp(LearnedRegraspOptions(checkpoint=c.regrasp_checkpoint), cfg)
+            # its steps within the range the data's bins cut (the paper's), so each is binned as it was applied
+            options = LearnedRegraspOptions(checkpoint=c.regrasp_checkpoint, **PAPER_STEP)
+            self.policy = build_learned_regrasp(options, cfg)
         self.choices: list[tuple[str, np.ndarray]] = []
         """collect.regrasp: learned: per re-grasp, who chose the adjustment (policy / explore / fallback) and it."""
 

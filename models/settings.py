@@ -120,8 +120,12 @@ class LearnedRegraspOptions:
     step_xy: float = spec(0.025, lo=0.005, hi=0.1,
                           doc="m: the step range of dx and dy, the chosen bin's centre scaled from the trained range "
                               "to +-this (the paper's 2.5 cm, the range the policy was trained on; docs/protocol.md)")
-    step_z: float = spec(0.025, lo=0.005, hi=0.1, doc="m: the step range of dz, as step_xy")
-    step_yaw_deg: float = spec(45.0, lo=5.0, hi=180.0, doc="degrees: the step range of dtheta, as step_xy")
+    step_z: float = spec(0.1, lo=0.005, hi=0.1,
+                         doc="m: the step range of dz, as step_xy (the paper's 2.5 cm; 10 cm chosen on the validation "
+                             "objects)")
+    step_yaw_deg: float = spec(90.0, lo=5.0, hi=180.0,
+                               doc="degrees: the step range of dtheta, as step_xy (the paper's 45; 90 chosen on the "
+                                   "validation objects)")
 
     def step_limits(self) -> tuple[float, float, float, float]:
         """The half-ranges (dx, dy, dz in m, dtheta in rad) the chosen bins are applied over."""
@@ -130,6 +134,10 @@ class LearnedRegraspOptions:
 
 STEP_KEYS: tuple[str, ...] = ("step_xy", "step_z", "step_yaw_deg")
 """The learned re-grasp's step-range keys (``policy.regrasp: {type: learned}`` and ``{type: belief}``)."""
+
+PAPER_STEP: dict[str, float] = {"step_xy": 0.025, "step_z": 0.025, "step_yaw_deg": 45.0}
+"""The paper's re-grasp ranges as step-range keys: the range pi_regrasp is trained on
+(:data:`gws.planners.grasp_sampler.REGRASP_LIMITS`), which a collection that records the applied step keeps."""
 
 
 def step_limits(options: Any) -> tuple[float, float, float, float]:

@@ -294,8 +294,8 @@ def test_the_builders_load_the_checkpoints_and_decide_from_the_features(trained,
     assert stab.probability(h, _record(True)) == stab.probability(h, _record(False))
     assert 0.0 <= stab.probability(h, _record()) <= 1.0
     d = regr.adjustment(h, _record(True), np.random.default_rng(0))
-    assert d.shape == (4,) and np.all(np.abs(d) < REGRASP_LIMITS)
-    assert np.any(np.isclose(d[:, None], bin_centres()), axis=1).all()  # bin centres
+    assert d.shape == (4,) and np.all(np.abs(d) < regr.limits)
+    assert np.any(np.isclose(d[:, None], bin_centres(regr.limits)), axis=1).all()  # bin centres of the step range
     np.testing.assert_array_equal(d, regr.adjustment(h, _record(False), np.random.default_rng(1)))
     with pytest.raises(ValueError, match="no haptic features"):
         stab.probability(None, _record())
@@ -395,7 +395,8 @@ def test_the_shipped_weights_build_and_decide() -> None:
     assert stab.name.startswith("M_stability (shipped") and 0.05 <= stab.threshold <= 0.95
     h = enc.encode(_record())
     assert 0.0 <= stab.probability(h, _record()) <= 1.0
-    assert np.all(np.abs(regr.adjustment(h, _record(), np.random.default_rng(0))) < REGRASP_LIMITS)
+    assert np.all(np.abs(regr.adjustment(h, _record(), np.random.default_rng(0))) < regr.limits)
+    np.testing.assert_allclose(regr.limits, [0.025, 0.025, 0.1, np.pi / 2])  # the chosen step range by default
     from gws.planners.policies import NoEncoderOptions
 
     bare = load_config().with_overrides(policy={"encoder": NoEncoderOptions(),
@@ -427,12 +428,12 @@ def test_gws_train_joins_datasets_given_twice(tiny, tmp_path: Path) -> None:
 
 def test_the_step_range_scales_the_chosen_bins_centre_and_reaches_the_tree_through_both_regrasp_types() -> None:
     from gws.models.belief_options import BeliefRegraspOptions, build_belief_regrasp
-    from gws.models.settings import LearnedRegraspOptions
+    from gws.models.settings import PAPER_STEP, LearnedRegraspOptions
 
     cfg = load_config().with_overrides(policy={"encoder": build_policy_options("encoder")})
     enc = build_policy(cfg.policy.encoder, cfg)
     h = enc.encode(_record())
-    paper = build_policy(LearnedRegraspOptions(checkpoint="default"), cfg)
+    paper = build_policy(LearnedRegraspOptions(checkpoint="default", **PAPER_STEP), cfg)
     wide = build_policy(LearnedRegraspOptions(checkpoint="default", step_xy=0.04, step_z=0.06, step_yaw_deg=90.0), cfg)
     d_paper = paper.adjustment(h, _record(), np.random.default_rng(0))
     d_wide = wide.adjustment(h, _record(), np.random.default_rng(0))
@@ -440,7 +441,7 @@ def test_the_step_range_scales_the_chosen_bins_centre_and_reaches_the_tree_throu
     np.testing.assert_allclose(d_paper, bins_adjustment(paper.last_bins))  # ... the paper's range by default
     np.testing.assert_allclose(d_wide, d_paper * np.array([0.04, 0.04, 0.06, np.pi / 2]) / REGRASP_LIMITS)
     belief = build_belief_regrasp(BeliefRegraspOptions(step_z=0.06), cfg)
-    np.testing.assert_allclose(belief.inner.limits, [0.025, 0.025, 0.06, np.pi / 4])
+    np.testing.assert_allclose(belief.inner.limits, [0.025, 0.025, 0.06, np.pi / 2])
     with pytest.raises(ValueError, match="4 positive half-ranges"):
         LearnedRegrasp(paper.net, limits=[0.025, 0.025, 0.0, 0.7])
 
@@ -461,4 +462,4 @@ def test_the_evaluations_learned_and_belief_conditions_take_the_configurations_s
     for kind in ("learned", "belief"):
         spec = {"stability": "learned", "regrasp": kind, "initial": "random", "max_trials": 4}
         options = condition_config(cfg, spec, checkpoints).policy.regrasp
-        assert (options.type, options.step_xy, options.step_z, options.step_yaw_deg) == (kind, 0.04, 0.06, 45.0)
+        assert (options.type, options.step_xy, options.step_z, options.step_yaw_deg) == (kind, 0.04, 0.06, 90.0)

@@ -12,7 +12,7 @@ docs/protocol/validation/choices.json. Later choices run on the earlier winners'
 the order of the dependencies: the palm height range of the random initial grasp first (every grasping
 condition uses it), then the localization model (the touch section uses it), then the footprint-following
 yaw (on the touch section), then the stability threshold (on the oracle section), then the learned re-grasp's
-step range, its dz first and then its dx, dy (on the oracle section). The winners are the
+step range, its dz first, then its dx, dy, then its dtheta (on the oracle section). The winners are the
 defaults of config.yaml; tests/test_protocol.py checks that they agree with choices.json.
 
 The rules:
@@ -28,9 +28,11 @@ The rules:
   the paper's uniform yaw (0).
 * ``p_threshold`` (``policy.p_threshold``): the higher oracle learned re-grasp success; a tie keeps the
   estimator's own threshold (null), chosen on held-out training episodes.
-* ``regrasp_step_z`` (``policy.regrasp.step_z``) and then ``regrasp_step_xy`` (``policy.regrasp.step_xy``):
+* ``regrasp_step_z`` (``policy.regrasp.step_z``), then ``regrasp_step_xy`` (``policy.regrasp.step_xy``), then
+  ``regrasp_step_yaw`` (``policy.regrasp.step_yaw_deg``, the paper's 45 degrees against 90, added after the
+  first two had run):
   the range the learned re-grasp's chosen bin is applied over (its centre scaled from the trained +-2.5 cm).
-  Rule: the higher oracle learned re-grasp success; a tie keeps the paper's 2.5 cm. dz's first candidates
+  Rule: the higher oracle learned re-grasp success; a tie keeps the paper's range. dz's first candidates
   were 2.5, 4 and 6 cm; 6 cm won at the edge, and 8 and 10 cm (the schema's largest) were added after.
 """
 
@@ -116,18 +118,26 @@ CHOICES: tuple[Choice, ...] = (
         score=lambda r: _rate(r, "oracle", "learned_regrasp"), default="p_own",
         rule="higher oracle learned re-grasp success; a tie keeps the estimator's own"),
     Choice("regrasp_step_z", "policy.regrasp.step_z", tuple(
-        Candidate(f"step_z_{round(1000 * z)}mm", {"policy": {"regrasp": _learned(step_z=z)}},
+        Candidate(f"step_z_{round(1000 * z)}mm",
+                  {"policy": {"regrasp": _learned(step_xy=0.025, step_z=z, step_yaw_deg=45.0)}},
                   [*ORACLE, "--conditions", "learned_regrasp"])
         for z in (0.025, 0.04, 0.06, 0.08, 0.1)),
         score=lambda r: _rate(r, "oracle", "learned_regrasp"), default="step_z_25mm",
         rule="higher oracle learned re-grasp success; a tie keeps the paper's 2.5 cm",
         paired=("oracle", "learned_regrasp")),
     Choice("regrasp_step_xy", "policy.regrasp.step_xy", tuple(
-        Candidate(f"step_xy_{round(1000 * xy)}mm", {"policy": {"regrasp": {"step_xy": xy}}},
+        Candidate(f"step_xy_{round(1000 * xy)}mm", {"policy": {"regrasp": {"step_xy": xy, "step_yaw_deg": 45.0}}},
                   [*ORACLE, "--conditions", "learned_regrasp"])
         for xy in (0.025, 0.04)),
         score=lambda r: _rate(r, "oracle", "learned_regrasp"), default="step_xy_25mm",
         rule="higher oracle learned re-grasp success; a tie keeps the paper's 2.5 cm",
+        paired=("oracle", "learned_regrasp")),
+    Choice("regrasp_step_yaw", "policy.regrasp.step_yaw_deg", tuple(
+        Candidate(f"step_yaw_{yaw}deg", {"policy": {"regrasp": {"step_yaw_deg": float(yaw)}}},
+                  [*ORACLE, "--conditions", "learned_regrasp"])
+        for yaw in (45, 90)),
+        score=lambda r: _rate(r, "oracle", "learned_regrasp"), default="step_yaw_45deg",
+        rule="higher oracle learned re-grasp success; a tie keeps the paper's 45 degrees",
         paired=("oracle", "learned_regrasp")),
 )
 

@@ -8,5 +8,7 @@ policy:
   p_threshold: null
   regrasp:
     checkpoint: default
+    step_xy: 0.025
+    step_yaw_deg: 45.0
     step_z: 0.06
     type: learned
