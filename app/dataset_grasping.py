@@ -52,20 +52,19 @@ def dataset_grasping(path: str | Path) -> dict[str, Any]:
     if s.damaged:
         raise DatasetError(f"{path}: {s.damaged[0]}: expected records gws-collect wrote (gws-data info names every "
                            "damaged file)")
-    rows = [(r.kind, r.object, r.group or "-", r.material, r.success) for r in s.labelled]
     kinds: dict[str, Any] = {}
-    for kind in sorted({r[0] for r in rows}, key=lambda k: (k != "initial", k)):
-        mine = [r for r in rows if r[0] == kind]
+    for kind in sorted({r.kind for r in s.labelled}, key=lambda k: (k != "initial", k)):
+        mine = [r for r in s.labelled if r.kind == kind]
         by: dict[str, dict[str, list[bool]]] = {"group": defaultdict(list), "material": defaultdict(list),
                                                "object": defaultdict(list)}
-        for _, obj, group, material, ok in mine:
-            by["group"][group].append(ok)
-            by["material"][material].append(ok)
-            by["object"][obj].append(ok)
-        kinds[kind] = {"what": KIND_NAMES.get(kind, kind), "all": cell([r[4] for r in mine]),
+        for r in mine:
+            by["group"][r.group or "-"].append(r.success)
+            by["material"][r.material].append(r.success)
+            by["object"][r.object].append(r.success)
+        kinds[kind] = {"what": KIND_NAMES.get(kind, kind), "all": cell([r.success for r in mine]),
                        **{f"by_{k}": {name: cell(v) for name, v in sorted(d.items())} for k, d in by.items()}}
     return {"dataset": str(path), "files": s.files, "episodes": s.episodes, "interactions": s.interactions,
-            "labelled": len(rows), "unlabelled": s.unlabelled, "cut_short": s.cut_short, "kinds": kinds,
+            "labelled": len(s.labelled), "unlabelled": s.unlabelled, "cut_short": s.cut_short, "kinds": kinds,
             "wall_s": time.perf_counter() - t0}
 
 

@@ -54,7 +54,7 @@ from gws.app.grasping_units import (  # noqa: F401 - the units are part of this 
     shared_units,
 )
 from gws.app.runner import Runner, default_jobs, run_units
-from gws.app.stats import DEFAULT_BOOT, mcnemar_exact, paired_bootstrap, wilson
+from gws.app.stats import DEFAULT_BOOT, paired_comparison, wilson
 
 SECTIONS = ("oracle", "touch", "vision")
 
@@ -201,13 +201,8 @@ def paired(results: Sequence[EpisodeResult], n_boot: int = DEFAULT_BOOT, seed: i
                 objs = [la[e].object for e in eps]
                 c: dict[str, Any] = {"n": len(eps), "objects": len(set(objs))}
                 if eps:
-                    boot = paired_bootstrap(a, b, objs, n_boot=n_boot,
-                                            rng=np.random.default_rng([seed, s_index, p_index, g_index]))
-                    test = mcnemar_exact(a, b)
-                    c.update({"learned_rate": 100 * float(a.mean()), "baseline_rate": 100 * float(b.mean()),
-                              "difference": 100 * boot.difference, "ci95": [100 * v for v in boot.interval],
-                              "learned_only": test.a_only, "baseline_only": test.b_only,
-                              "mcnemar_p": test.p_value})
+                    c.update(paired_comparison(a, b, objs, n_boot=n_boot,
+                                               rng=np.random.default_rng([seed, s_index, p_index, g_index])))
                 entry[group] = c
             out.setdefault(section, {})[f"{learned} vs {baseline}"] = entry
     return out

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from gws.app.config import POLICY_TYPES, Config, ConfigError
-from gws.models.settings import STEP_KEYS
+from gws.models.settings import step_options
 
 
 # --- one unit of work: one condition, one object, its episodes ------------------------------------------------
@@ -68,8 +68,7 @@ def condition_config(cfg: Config, spec: dict[str, Any], checkpoints: dict[str, s
         # (step_xy, step_z, step_yaw_deg) is the configuration's under either type
         ours = cfg.policy.regrasp
         base = ours if ours.type == spec["regrasp"] else options("regrasp", spec["regrasp"])
-        steps = {k: getattr(ours, k) for k in STEP_KEYS if hasattr(ours, k)}
-        regrasp = dataclasses.replace(base, checkpoint=checkpoints["regrasp"], **steps)
+        regrasp = dataclasses.replace(base, checkpoint=checkpoints["regrasp"], **step_options(ours))
     else:
         regrasp = options("regrasp", "random")
     initial = cfg.policy.initial if cfg.policy.initial.type == spec["initial"] else options("initial", spec["initial"])

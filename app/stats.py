@@ -126,3 +126,16 @@ def mcnemar_exact(a: Sequence[int] | np.ndarray, b: Sequence[int] | np.ndarray) 
     if a_only + b_only == 0:
         return McNemar(0, 0, 1.0)
     return McNemar(a_only, b_only, float(binomtest(a_only, a_only + b_only, 0.5).pvalue))
+
+
+def paired_comparison(a: Sequence[int] | np.ndarray, b: Sequence[int] | np.ndarray, groups: Sequence[Any] | np.ndarray,
+                      n_boot: int = DEFAULT_BOOT, rng: np.random.Generator | int | None = None) -> dict[str, Any]:
+    """One paired row of a table, learned ``a`` against baseline ``b`` over the same items (``groups``: each
+    item's object), in percent: both rates, the difference with its object-bootstrap 95 % interval
+    (:func:`paired_bootstrap`) and the discordant items with their exact McNemar p (:func:`mcnemar_exact`)."""
+    a_arr, b_arr = np.asarray(a, bool), np.asarray(b, bool)
+    boot = paired_bootstrap(a_arr, b_arr, groups, n_boot=n_boot, rng=rng)
+    test = mcnemar_exact(a_arr, b_arr)
+    return {"learned_rate": 100 * float(a_arr.mean()), "baseline_rate": 100 * float(b_arr.mean()),
+            "difference": 100 * boot.difference, "ci95": [100 * v for v in boot.interval],
+            "learned_only": test.a_only, "baseline_only": test.b_only, "mcnemar_p": test.p_value}

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from gws.config import spec, spec_of
-from gws.models.settings import LearnedRegraspOptions
+from gws.models.settings import LearnedRegraspOptions, step_options
 from gws.planners.belief_regrasp import BeliefRegrasp
 from gws.planners.measurement.grasp_outcome import GraspOutcomeModel
 
@@ -64,7 +64,5 @@ def build_belief_regrasp(options: BeliefRegraspOptions, config: Any) -> BeliefRe
     belief, which every closed grasp updates (:class:`~gws.planners.belief_regrasp.BeliefRegrasp`)."""
     from gws.models.decisions import build_learned_regrasp  # torch: only when the tree is built
 
-    learned = LearnedRegraspOptions(checkpoint=options.checkpoint, step_xy=options.step_xy, step_z=options.step_z,
-                                    step_yaw_deg=options.step_yaw_deg)
-    inner = build_learned_regrasp(learned, config)
+    inner = build_learned_regrasp(LearnedRegraspOptions(checkpoint=options.checkpoint, **step_options(options)), config)
     return BeliefRegrasp(inner, options.outcome_model(), options.recentre_distance, options.grasp_sigma)

@@ -15,6 +15,7 @@ from typing import Any, ClassVar
 
 from gws.config import spec
 from gws.models.window import N_CONTROLS, N_HAPTICS, PRE_LIFT, WindowSpec
+from gws.planners.grasp_sampler import REGRASP_LIMITS
 
 
 @dataclass(frozen=True)
@@ -117,7 +118,7 @@ class LearnedRegraspOptions:
     BACKEND: ClassVar[str] = "gws.models.decisions:build_learned_regrasp"
     checkpoint: str = spec(doc="the checkpoint folder gws-train regrasp --out wrote, or default")
     type: str = "learned"
-    step_xy: float = spec(0.025, lo=0.005, hi=0.1,
+    step_xy: float = spec(float(REGRASP_LIMITS[0]), lo=0.005, hi=0.1,
                           doc="m: the step range of dx and dy, the chosen bin's centre scaled from the trained range "
                               "to +-this (the paper's 2.5 cm, the range the policy was trained on; docs/protocol.md)")
     step_z: float = spec(0.1, lo=0.005, hi=0.1,
@@ -129,18 +130,19 @@ class LearnedRegraspOptions:
 
     def step_limits(self) -> tuple[float, float, float, float]:
         """The half-ranges (dx, dy, dz in m, dtheta in rad) the chosen bins are applied over."""
-        return step_limits(self)
+        return (float(self.step_xy), float(self.step_xy), float(self.step_z), math.radians(float(self.step_yaw_deg)))
 
 
 STEP_KEYS: tuple[str, ...] = ("step_xy", "step_z", "step_yaw_deg")
 """The learned re-grasp's step-range keys (``policy.regrasp: {type: learned}`` and ``{type: belief}``)."""
 
-PAPER_STEP: dict[str, float] = {"step_xy": 0.025, "step_z": 0.025, "step_yaw_deg": 45.0}
-"""The paper's re-grasp ranges as step-range keys: the range pi_regrasp is trained on
-(:data:`gws.planners.grasp_sampler.REGRASP_LIMITS`), which a collection that records the applied step keeps."""
+PAPER_STEP: dict[str, float] = {"step_xy": float(REGRASP_LIMITS[0]), "step_z": float(REGRASP_LIMITS[2]),
+                                "step_yaw_deg": math.degrees(float(REGRASP_LIMITS[3]))}
+"""The paper's re-grasp ranges (:data:`gws.planners.grasp_sampler.REGRASP_LIMITS`, the range pi_regrasp is
+trained on) as step-range keys: what a collection that records the applied step keeps."""
 
 
-def step_limits(options: Any) -> tuple[float, float, float, float]:
-    """The applied step's half-ranges of options with ``step_xy``, ``step_z`` and ``step_yaw_deg`` (m, m, m, rad)."""
-    return (float(options.step_xy), float(options.step_xy), float(options.step_z),
-            math.radians(float(options.step_yaw_deg)))
+def step_options(options: Any) -> dict[str, float]:
+    """The step-range keys (:data:`STEP_KEYS`) of ``options``, as keyword arguments; empty for a policy without
+    them (``{type: random}``)."""
+    return {k: getattr(options, k) for k in STEP_KEYS if hasattr(options, k)}

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from gws.app.stats import mcnemar_exact, paired_bootstrap, wilson
+from gws.app.stats import mcnemar_exact, paired_bootstrap, paired_comparison, wilson
 
 
 # --- Wilson ----------------------------------------------------------------------------------------------------
@@ -126,3 +126,15 @@ def test_bootstrap_costs_milliseconds_on_1040_episodes():
     for _ in range(6):  # the report's pairs
         paired_bootstrap(a, b, groups, n_boot=10_000, rng=rng)
     assert time.perf_counter() - t0 < 5.0
+
+
+def test_a_paired_row_is_the_bootstrap_and_mcnemar_in_percent() -> None:
+    a = [1, 1, 0, 1, 0, 1, 1, 0]
+    b = [0, 1, 0, 0, 0, 1, 0, 1]
+    objects = ["x", "x", "y", "y", "z", "z", "w", "w"]
+    row = paired_comparison(a, b, objects, n_boot=500, rng=3)
+    boot = paired_bootstrap(a, b, objects, n_boot=500, rng=3)
+    test = mcnemar_exact(a, b)
+    assert row["learned_rate"] == 62.5 and row["baseline_rate"] == 37.5
+    assert row["difference"] == pytest.approx(25.0) and row["ci95"] == [100 * v for v in boot.interval]
+    assert (row["learned_only"], row["baseline_only"], row["mcnemar_p"]) == (3, 1, test.p_value)

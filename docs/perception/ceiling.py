@@ -28,6 +28,8 @@ from sklearn.ensemble import HistGradientBoostingClassifier
 from sklearn.metrics import balanced_accuracy_score, confusion_matrix
 from sklearn.model_selection import GroupKFold, train_test_split
 
+from gws.config.atomic import write_json
+
 
 def load(folder: Path, length: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[str]]:
     """(features, material index, object name, touched before the lift, material names) of every interaction."""
@@ -82,11 +84,9 @@ def main(argv: list[str] | None = None) -> int:
     held = _scores(y, pred, touched)
     result = {"data": str(args.data), "length_s": args.length, "features": int(x.shape[1]), "materials": names,
               "touched_share": round(float(touched.mean()), 3), "split_80_20": split, "objects_held_out": held}
-    print(json.dumps({k: v for k, v in result.items()}, indent=1))
+    print(json.dumps(result, indent=1))
     if args.out:
-        tmp = args.out.with_suffix(".tmp")
-        tmp.write_text(json.dumps(result, indent=1) + "\n")
-        tmp.replace(args.out)
+        write_json(args.out, result)
     return 0
 
 

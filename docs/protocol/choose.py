@@ -162,6 +162,7 @@ def run_choice(choice: Choice, chosen: dict[str, Any], force: bool) -> dict[str,
     folder = OUT / choice.name
     folder.mkdir(parents=True, exist_ok=True)
     rows = []
+    reports: dict[str, dict[str, Any]] = {}
     for cand in choice.candidates:
         overlay = _merge(chosen, cand.overlay)
         cfg, report = folder / f"{cand.name}.yaml", folder / f"{cand.name}.json"
@@ -173,15 +174,14 @@ def run_choice(choice: Choice, chosen: dict[str, Any], force: bool) -> dict[str,
             t0 = time.monotonic()
             subprocess.run(command, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
             print(f"[{choice.name}] {cand.name}: {time.monotonic() - t0:.0f} s", flush=True)
-        data = json.loads(report.read_text())
+        data = reports[cand.name] = json.loads(report.read_text())
         rows.append({"candidate": cand.name, "value": _value(cand.overlay, choice.key), "command": shlex.join(command),
                      "score": choice.score(data), "figure": _figure(choice, data)})
     if choice.paired:
-        base = json.loads((folder / f"{choice.default}.json").read_text())
         for row, cand in zip(rows, choice.candidates, strict=True):
             if cand.name != choice.default:
-                row["paired_vs_" + choice.default] = paired(json.loads((folder / f"{cand.name}.json").read_text()),
-                                                            base, *choice.paired)
+                row["paired_vs_" + choice.default] = paired(reports[cand.name], reports[choice.default],
+                                                            *choice.paired)
     best = max(r["score"] for r in rows)
     tied = [r for r in rows if r["score"] == best]
     winner = next((r for r in tied if r["candidate"] == choice.default), tied[0])
@@ -210,7 +210,7 @@ def paired(report: dict[str, Any], base: dict[str, Any], section: str, condition
     """A candidate's episodes against the default candidate's, the same scenes (the same seed) episode by
     episode: the difference of success (points) with a 95 % interval from a bootstrap over objects, the
     discordant episodes and the exact McNemar p."""
-    from gws.app.stats import mcnemar_exact, paired_bootstrap
+    from gws.app.stats import paired_comparison
 
     def outcomes(r: dict[str, Any]) -> dict[int, dict[str, Any]]:
         return {e["episode"]: e for e in r["episodes"] if e["section"] == section and e["condition"] == condition}
@@ -219,12 +219,11 @@ def paired(report: dict[str, Any], base: dict[str, Any], section: str, condition
     if sorted(a) != sorted(b) or any(a[e]["object"] != b[e]["object"] for e in a):
         raise SystemExit(f"choose.py: the {section}/{condition} episodes of the two reports are not the same scenes")
     eps = sorted(a)
-    x, y = [int(a[e]["success"]) for e in eps], [int(b[e]["success"]) for e in eps]
-    d = paired_bootstrap(x, y, [a[e]["object"] for e in eps])
-    m = mcnemar_exact(x, y)
-    lo, hi = d.interval
-    return {"difference_points": round(100 * d.difference, 1), "ci95_points": [round(100 * lo, 1), round(100 * hi, 1)],
-            "discordant": [m.a_only, m.b_only], "mcnemar_p": float(f"{m.p_value:.2g}"), "episodes": len(eps)}
+    c = paired_comparison([a[e]["success"] for e in eps], [b[e]["success"] for e in eps],
+                          [a[e]["object"] for e in eps])
+    return {"difference_points": round(c["difference"], 1), "ci95_points": [round(v, 1) for v in c["ci95"]],
+            "discordant": [c["learned_only"], c["baseline_only"]], "mcnemar_p": float(f"{c['mcnemar_p']:.2g}"),
+            "episodes": len(eps)}
 
 
 def localization_paired(folder: Path) -> dict[str, Any]:
